@@ -1,0 +1,1 @@
+"""The user-facing top: the gapbench CLI, trials, scoring, reports and the virtual bench."""

@@ -1,0 +1,20 @@
+"""Sub-command modules; each has `register(subparsers)`."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+
+MODULES = ("genome", "cpl", "sim", "evolve", "board", "calibrate", "bench", "demo")
+
+
+def register_all(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """Register every available command module's sub-commands."""
+    for name in MODULES:
+        try:
+            mod = importlib.import_module(f"bench.commands.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"bench.commands.{name}":
+                continue
+            raise
+        mod.register(sub)

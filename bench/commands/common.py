@@ -1,0 +1,61 @@
+"""Helpers shared by sub-commands: argument types and output-path checks."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from bench.errors import CliError
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1: {text!r}")
+    return value
+
+
+def nonneg_int(text: str) -> int:
+    """argparse type: an integer >= 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0: {text!r}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a positive number: {text!r}")
+    return value
+
+
+def output_file(path: str) -> Path:
+    """A file path whose directory exists (checked before any work is done)."""
+    p = Path(path)
+    if p.exists() and p.is_dir():
+        raise CliError(f"{p}: is a directory, expected a file path")
+    if not p.parent.exists():
+        raise CliError(f"{p}: directory {p.parent} does not exist")
+    return p
+
+
+def input_file(path: str) -> Path:
+    """An existing, readable file."""
+    p = Path(path)
+    if not p.exists():
+        raise CliError(f"{p}: no such file")
+    if p.is_dir():
+        raise CliError(f"{p}: is a directory, expected a file")
+    return p

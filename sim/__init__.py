@@ -1,0 +1,1 @@
+"""The simulated world: genome, phenotype, controller, envelope, MuJoCo world, evolution."""
