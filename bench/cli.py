@@ -56,7 +56,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     except errors as exc:
         code = getattr(exc, "code", 1)
-        print(f"gapbench {args.command}: error: {exc}", file=sys.stderr)
+        label = getattr(args, "cmd_label", args.command)
+        print(f"gapbench {label}: error: {exc}", file=sys.stderr)
         return code if isinstance(code, int) and code > 0 else 1
     except BrokenPipeError:
         return 1

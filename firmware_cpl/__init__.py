@@ -1,0 +1,1 @@
+"""The robot side: CPL compiler, parser and interpreter, board protocol, uploader and emulator."""
