@@ -25,13 +25,8 @@ def run_demo(*, out: Path, seed: int, quick: bool) -> int:
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()
     summary: dict[str, object] = {"seed": seed, "stages": []}
-    try:
-        from bench.demo_cpl import cpl_stage
-    except ImportError:
-        cpl_stage = None
-    stages = "random genomes -> validate -> mirror -> build guide"
-    if cpl_stage is not None:
-        stages += " -> compile CPL -> dry run"
+    from bench.demo_cpl import cpl_stage
+    stages = "random genomes -> validate -> mirror -> build guide -> compile CPL -> dry run"
     _say(f"the virtual bench is not built yet: running the stages that exist ({stages})")
     rng = np.random.default_rng(seed)
     genomes = {}
@@ -46,10 +41,8 @@ def run_demo(*, out: Path, seed: int, quick: bool) -> int:
              f"in {out / f'guide-{species}'}")
         genomes[species] = g
         assert parse_genome(genome_to_xml(g)) == g
-    summary["stages"] = ["random", "validate", "mirror", "guide"]
-    if cpl_stage is not None:
-        summary["cpl"] = cpl_stage(genomes, out, _say)
-        summary["stages"] = [*summary["stages"], "compile", "dry-run"]  # type: ignore[misc]
+    summary["cpl"] = cpl_stage(genomes, out, _say)
+    summary["stages"] = ["random", "validate", "mirror", "guide", "compile", "dry-run"]
     summary["elapsed_s"] = round(time.monotonic() - t0, 2)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     _say(f"done in {summary['elapsed_s']} s; summary in {out / 'summary.json'}")

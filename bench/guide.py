@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import html
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -71,7 +72,7 @@ def _to_plot(x: float, y: float) -> tuple[float, float]:
     return -y, x
 
 
-def _rect(box: tuple, **kw: object) -> Rectangle:
+def _rect(box: tuple, **kw: Any) -> Rectangle:
     (x0, y0, _), (x1, y1, _) = box
     px0, py0 = _to_plot(x1, y1)
     px1, py1 = _to_plot(x0, y0)

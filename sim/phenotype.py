@@ -260,7 +260,7 @@ def phenotype(genome: Genome) -> Phenotype:
         points += _corners(box)
     lo = tuple(min(b[0][i] for b in boxes) for i in range(3))
     hi = tuple(max(b[1][i] for b in boxes) for i in range(3))
-    sensors.sort(key=lambda s: ("IR1 IR2 IR3 IR4 Brush1 Brush2 Brush3 Brush4".split().index(s.id)))
+    sensors.sort(key=lambda s: (["IR1", "IR2", "IR3", "IR4", "Brush1", "Brush2", "Brush3", "Brush4"].index(s.id)))
     return Phenotype(species=doc.species, bricks=tuple(bricks), sensors=tuple(sensors),
                      chassis_parts=CHASSIS_PARTS, footprint=convex_hull(points),
                      bbox=(lo, hi), conflicts=tuple(conflicts))  # type: ignore[arg-type]

@@ -8,7 +8,7 @@ import importlib
 MODULES = ("genome", "cpl", "sim", "evolve", "board", "calibrate", "bench", "demo")
 
 
-def register_all(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register_all(sub: argparse._SubParsersAction) -> None:
     """Register every available command module's sub-commands."""
     for name in MODULES:
         try:

@@ -95,7 +95,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("compile", help="translate a genome's controller to a CPL program")
     p.add_argument("file", metavar="FILE", help="genotype or phenotype XML")
     p.add_argument("--out", required=True, metavar="PROGRAM.cpl")

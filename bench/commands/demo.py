@@ -14,7 +14,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return run_demo(out=Path(args.out), seed=args.seed, quick=args.quick)
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demo", help="run the main job end to end and write a report")
     p.add_argument("--out", default="demo-output", metavar="DIR", help="output directory (default demo-output)")
     p.add_argument("--seed", type=nonneg_int, default=2005)

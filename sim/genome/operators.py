@@ -6,7 +6,9 @@ its input.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 
@@ -16,6 +18,7 @@ from sim.genome.model import LEFT_SENSOR_IDS, Controller, Genome, HiddenNode, Ou
 from sim.genome.mutable import MBrick, MConn, MGenome, MSensor, freeze, thaw
 
 SENSOR_RULES = ("free", "local")
+T = TypeVar("T")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -49,14 +52,14 @@ class MutationConfig:
             raise ValueError(f"max_bricks must be >= 1, got {self.max_bricks}")
 
 
-def _other(rng: np.random.Generator, choices: tuple, current: object) -> object:
+def _other(rng: np.random.Generator, choices: Sequence[T], current: T) -> T:
     """A uniformly drawn legal value different from `current` (or `current` if none)."""
     others = [c for c in choices if c != current]
     return others[int(rng.integers(len(others)))] if others else current
 
 
 def _other_int(rng: np.random.Generator, lo: int, hi: int, current: int) -> int:
-    return int(_other(rng, tuple(range(lo, hi + 1)), current))  # type: ignore[arg-type]
+    return _other(rng, tuple(range(lo, hi + 1)), current)
 
 
 def _hit(rng: np.random.Generator, p: float) -> bool:
@@ -90,7 +93,7 @@ def _mutate_body(g: MGenome, rng: np.random.Generator, cfg: MutationConfig) -> N
     moves: list[tuple[MSensor, MBrick]] = []
     for b, _parent, level in list(g.walk()):
         if _hit(rng, p):
-            b.size = int(_other(rng, BRICK_SIZES, b.size))  # type: ignore[arg-type]
+            b.size = _other(rng, BRICK_SIZES, b.size)
             _redraw_dependents(rng, b)
         if _hit(rng, p):
             b.orientation = "Y" if b.orientation == "X" else "X"

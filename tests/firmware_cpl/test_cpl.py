@@ -48,7 +48,8 @@ def test_appendix_b_parses_and_runs_one_second_per_loop():
     m, d, ticks = run_once(APPENDIX_B, StaticDevices((200, 0, 0, 35), (0, 1, 0, 0), 0))
     assert ticks == 100  # (send main 100): one second at 10 ms ticks
     assert d.sent["light8"] == "off"
-    assert d.motors in {(a, b) for a in ("fastforward", "stop", "slowreverse") for b in ("fastforward", "stop", "slowreverse")}
+    used = ("fastforward", "stop", "slowreverse")
+    assert d.motors[0] in used and d.motors[1] in used
     assert m.run_until_pause() == 100  # the loop goes on
 
 

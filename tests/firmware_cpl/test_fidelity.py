@@ -12,7 +12,7 @@ from firmware_cpl.devices import StaticDevices
 from firmware_cpl.errors import CplCompileError
 from firmware_cpl.interpreter import Machine
 from sim.controller import COMMAND_WORDS, commands_for, quantize
-from sim.genome import read_genome, random_genome
+from sim.genome import random_genome, read_genome
 from sim.genome.model import Controller, HiddenNode, OutputNode
 
 from ..conftest import DATA

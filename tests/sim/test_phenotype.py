@@ -1,4 +1,5 @@
 """Phenotype geometry: placements per the spec, mirroring, sensor directions (Table 3.7)."""
+# ruff: noqa: E501
 
 from __future__ import annotations
 

@@ -1,0 +1,22 @@
+"""`gapbench demo` runs end to end on what exists and leaves its outputs and summary."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+from ..conftest import gapbench_cmd
+
+
+def test_demo_runs_and_writes_summary(tmp_path):
+    out = tmp_path / "demo"
+    r = subprocess.run(gapbench_cmd() + ["demo", "--out", str(out), "--quick"], capture_output=True,
+                       text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "[demo]" in r.stdout
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["stages"][-1] == "dry-run"
+    for species in ("predator", "prey"):
+        assert (out / f"{species}.cpl").read_text().startswith("; Auto translated controller.")
+        assert summary["cpl"][species]["dry_run_agreement"] == 1.0
+        assert list((out / f"guide-{species}").glob("level-*.png"))
