@@ -15,6 +15,12 @@ SHARED = ROOT.parent / "shared"
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 
+def appendix_b_path() -> Path:
+    """The thesis's Appendix B program: ../shared/data when present, else the copy in tests/data."""
+    shared = SHARED / "data" / "appendix-b.cpl"
+    return shared if shared.exists() else DATA / "appendix-b.cpl"
+
+
 @pytest.fixture
 def data_dir() -> Path:
     return DATA

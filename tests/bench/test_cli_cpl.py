@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import subprocess
 
-from ..conftest import DATA, SHARED, gapbench_cmd
+from ..conftest import DATA, appendix_b_path, gapbench_cmd
 
 
 def run(*args):
@@ -23,7 +23,7 @@ def test_compile_check_run(tmp_path):
 
 
 def test_appendix_b_runs_from_the_cli():
-    r = run("cpl", "run", str(SHARED / "data" / "appendix-b.cpl"), "--ir", "200,0,0,35", "--brush", "0,1,0,0")
+    r = run("cpl", "run", str(appendix_b_path()), "--ir", "200,0,0,35", "--brush", "0,1,0,0")
     assert r.returncode == 0, r.stderr
     words = dict(kv.split("=") for kv in r.stdout.split())
     assert set(words) == {"left", "right"}
@@ -31,14 +31,14 @@ def test_appendix_b_runs_from_the_cli():
 
 def test_errors_are_one_line_with_file_line_col(tmp_path):
     bad = tmp_path / "bad.cpl"
-    bad.write_text((SHARED / "data" / "appendix-b.cpl").read_text().replace("motor1 stop", "motor1 halt"))
+    bad.write_text(appendix_b_path().read_text().replace("motor1 stop", "motor1 halt"))
     r = run("cpl", "check", str(bad))
     assert r.returncode == 1
     line = r.stderr.strip()
     assert "\n" not in line and f"{bad}:" in line and "unknown word 'halt'" in line
     r = run("compile", str(DATA / "example-predator.xml"), "--out", str(tmp_path / "x.cpl"), "--int-bits", "16")
     assert r.returncode == 1 and "16-bit range" in r.stderr and not (tmp_path / "x.cpl").exists()
-    r = run("cpl", "run", str(SHARED / "data" / "appendix-b.cpl"), "--ir", "300,0,0,0")
+    r = run("cpl", "run", str(appendix_b_path()), "--ir", "300,0,0,0")
     assert r.returncode == 1 and "outside 0..255" in r.stderr
     r = run("compile", str(DATA / "example-predator.xml"), "--out", str(tmp_path / "x.cpl"), "--ir", "cubic")
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1

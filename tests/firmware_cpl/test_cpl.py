@@ -14,9 +14,9 @@ from firmware_cpl.syntax import parse
 from sim.controller import COMMAND_WORDS, commands_for
 from sim.genome.model import Controller, HiddenNode, OutputNode
 
-from ..conftest import SHARED
+from ..conftest import appendix_b_path
 
-APPENDIX_B = (SHARED / "data" / "appendix-b.cpl").read_text()
+APPENDIX_B = appendix_b_path().read_text()
 
 
 def wrap(body: str, locals_: str = "(x 0) (y 0)") -> str:
@@ -165,3 +165,12 @@ def test_devices_are_read_each_iteration():
     d.set((0, 0, 77, 0), (0, 0, 0, 0), 0)
     m.run_until_pause()
     assert m.value("x") == 77 and d.reads["infra3"] == 2
+
+
+def test_shipped_copy_of_appendix_b_matches_the_shared_artefact():
+    from ..conftest import DATA, SHARED
+
+    shared = SHARED / "data" / "appendix-b.cpl"
+    if not shared.exists():
+        pytest.skip("../shared is not beside this checkout")
+    assert (DATA / "appendix-b.cpl").read_bytes() == shared.read_bytes()

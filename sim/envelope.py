@@ -1,0 +1,346 @@
+"""The Jakobi noise envelope (`gapbench.envelope/1`): model, file I/O, presets and sampling."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ENVELOPE_FORMAT = "gapbench.envelope/1"
+COMMANDS = ("fastforward", "slowforward", "stop", "slowreverse", "fastreverse")
+WHEELS = ("left", "right")
+
+
+class EnvelopeError(ValueError):
+    """A malformed envelope document; the message names the file and the field."""
+
+
+@dataclass(frozen=True)
+class Interval:
+    """A point estimate inside [low, high]."""
+
+    estimate: float
+    low: float
+    high: float
+
+    @staticmethod
+    def fixed(value: float) -> Interval:
+        """low == estimate == high."""
+        return Interval(value, value, value)
+
+    def draw(self, rng: np.random.Generator) -> float:
+        """Uniform in [low, high] (exactly the value when fixed)."""
+        return float(self.low) if self.low == self.high else float(rng.uniform(self.low, self.high))
+
+    def to_json(self) -> dict[str, float]:
+        return {"estimate": self.estimate, "low": self.low, "high": self.high}
+
+
+@dataclass(frozen=True)
+class ResponseRow:
+    """Raw IR reading (0..255) interval at a beam distance (cm)."""
+
+    distance_cm: float
+    estimate: float
+    low: float
+    high: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class Envelope:
+    """Every base-set aspect's range (units in the field names: s, cm, cm/s, raw 0..255)."""
+
+    robot: str | None
+    control_period_s: Interval
+    motor_speed_cm_s: dict[str, dict[str, Interval]]
+    actuation_latency_s: Interval
+    ir_latency_s: Interval
+    ir_max_range_cm: Interval
+    ir_response: tuple[ResponseRow, ...]
+    brush_latency_s: Interval
+    brush_p_miss: Interval
+    brush_p_false: Interval
+    unmodelled: dict[str, Any] = field(default_factory=dict)
+    fit: dict[str, Any] | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        """The document as JSON-ready data."""
+        doc: dict[str, Any] = {
+            "format": ENVELOPE_FORMAT,
+            "robot": self.robot,
+            "control_period_s": self.control_period_s.to_json(),
+            "motor_speed_cm_s": {w: {c: self.motor_speed_cm_s[w][c].to_json() for c in COMMANDS}
+                                 for w in WHEELS},
+            "actuation_latency_s": self.actuation_latency_s.to_json(),
+            "ir": {
+                "latency_s": self.ir_latency_s.to_json(),
+                "max_range_cm": self.ir_max_range_cm.to_json(),
+                "response": [{"distance_cm": r.distance_cm, "estimate": r.estimate, "low": r.low, "high": r.high}
+                             for r in self.ir_response],
+            },
+            "brush": {"latency_s": self.brush_latency_s.to_json(), "p_miss": self.brush_p_miss.to_json(),
+                      "p_false": self.brush_p_false.to_json()},
+            "unmodelled": self.unmodelled,
+        }
+        if self.fit is not None:
+            doc["fit"] = self.fit
+        return doc
+
+
+# --- reading and validation -------------------------------------------------------------------
+class _Reader:
+    def __init__(self, source: str):
+        self.source = source
+
+    def fail(self, path: str, value: object, reason: str) -> EnvelopeError:
+        shown = json.dumps(value) if not isinstance(value, str) else repr(value)
+        if len(shown) > 60:
+            shown = shown[:57] + "..."
+        return EnvelopeError(f"{self.source}: field {path} = {shown}: {reason}")
+
+    def get(self, obj: Any, key: str, path: str) -> Any:
+        if not isinstance(obj, dict):
+            raise self.fail(path, obj, "must be an object")
+        if key not in obj:
+            raise EnvelopeError(f"{self.source}: field {path}.{key} is missing" if path else
+                                f"{self.source}: field {key} is missing")
+        return obj[key]
+
+    def number(self, value: Any, path: str) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise self.fail(path, value, "must be a finite number")
+        return float(value)
+
+    def interval(self, obj: Any, path: str, lo: float = -math.inf, hi: float = math.inf) -> Interval:
+        vals = [self.number(self.get(obj, k, path), f"{path}.{k}") for k in ("estimate", "low", "high")]
+        e, low, high = vals
+        if not low <= e <= high:
+            raise self.fail(path, obj, "needs low <= estimate <= high")
+        if low < lo or high > hi:
+            raise self.fail(path, obj, f"must lie within [{lo:g}, {hi:g}]")
+        return Interval(e, low, high)
+
+    def envelope(self, doc: Any) -> Envelope:
+        if not isinstance(doc, dict):
+            raise self.fail("(document)", doc, "must be a JSON object")
+        fmt = doc.get("format", ENVELOPE_FORMAT)
+        if fmt != ENVELOPE_FORMAT:
+            raise self.fail("format", fmt, f"unknown format (expected {ENVELOPE_FORMAT})")
+        robot = doc.get("robot")
+        if robot is not None and not isinstance(robot, str):
+            raise self.fail("robot", robot, "must be a robot name or null")
+        period = self.interval(self.get(doc, "control_period_s", ""), "control_period_s", 1e-6)
+        speeds_doc = self.get(doc, "motor_speed_cm_s", "")
+        speeds: dict[str, dict[str, Interval]] = {}
+        for w in WHEELS:
+            wd = self.get(speeds_doc, w, "motor_speed_cm_s")
+            speeds[w] = {c: self.interval(self.get(wd, c, f"motor_speed_cm_s.{w}"),
+                                          f"motor_speed_cm_s.{w}.{c}") for c in COMMANDS}
+        act = self.interval(self.get(doc, "actuation_latency_s", ""), "actuation_latency_s", 0.0)
+        ir = self.get(doc, "ir", "")
+        ir_lat = self.interval(self.get(ir, "latency_s", "ir"), "ir.latency_s", 0.0)
+        ir_range = self.interval(self.get(ir, "max_range_cm", "ir"), "ir.max_range_cm", 0.0)
+        rows_doc = self.get(ir, "response", "ir")
+        if not isinstance(rows_doc, list) or not rows_doc:
+            raise self.fail("ir.response", rows_doc, "must be a non-empty list of rows")
+        rows: list[ResponseRow] = []
+        for i, r in enumerate(rows_doc):
+            p = f"ir.response[{i}]"
+            d = self.number(self.get(r, "distance_cm", p), f"{p}.distance_cm")
+            if d < 0:
+                raise self.fail(f"{p}.distance_cm", d, "must be >= 0")
+            if rows and d <= rows[-1].distance_cm:
+                raise self.fail(f"{p}.distance_cm", d, "rows must be in ascending distance")
+            iv = self.interval(r, p, 0.0, 255.0)
+            rows.append(ResponseRow(d, iv.estimate, iv.low, iv.high))
+        brush = self.get(doc, "brush", "")
+        b_lat = self.interval(self.get(brush, "latency_s", "brush"), "brush.latency_s", 0.0)
+        p_miss = self.interval(self.get(brush, "p_miss", "brush"), "brush.p_miss", 0.0, 1.0)
+        p_false = self.interval(self.get(brush, "p_false", "brush"), "brush.p_false", 0.0, 1.0)
+        unmodelled = doc.get("unmodelled", {})
+        if not isinstance(unmodelled, dict):
+            raise self.fail("unmodelled", unmodelled, "must be an object")
+        fit = doc.get("fit")
+        if fit is not None and not isinstance(fit, dict):
+            raise self.fail("fit", fit, "must be an object")
+        return Envelope(robot=robot, control_period_s=period, motor_speed_cm_s=speeds, actuation_latency_s=act,
+                        ir_latency_s=ir_lat, ir_max_range_cm=ir_range, ir_response=tuple(rows),
+                        brush_latency_s=b_lat, brush_p_miss=p_miss, brush_p_false=p_false,
+                        unmodelled=unmodelled, fit=fit)
+
+
+def parse_envelope(text: str | bytes, source: str = "<string>") -> Envelope:
+    """Parse and validate an envelope document.
+
+    Raises:
+        EnvelopeError: naming the source and the field.
+    """
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise EnvelopeError(f"{source}:{exc.lineno}:{exc.colno}: not valid JSON: {exc.msg}") from None
+    return _Reader(source).envelope(doc)
+
+
+def read_envelope(path: str | Path) -> Envelope:
+    """Read and validate an envelope file."""
+    p = Path(path)
+    try:
+        text = p.read_bytes()
+    except OSError as exc:
+        raise EnvelopeError(f"{p}: cannot read file: {exc.strerror or exc}") from None
+    return parse_envelope(text, str(p))
+
+
+def envelope_json(env: Envelope) -> str:
+    """Stable, indented JSON text."""
+    return json.dumps(env.to_json(), indent=2) + "\n"
+
+
+def write_envelope(env: Envelope, path: str | Path) -> None:
+    """Write atomically (temporary file renamed into place)."""
+    p = Path(path)
+    tmp = p.with_name(p.name + ".tmp")
+    tmp.write_text(envelope_json(env), encoding="utf-8")
+    tmp.replace(p)
+
+
+# --- presets ------------------------------------------------------------------------------------
+THESIS_SPEEDS = {"fastforward": 33.0, "slowforward": 20.0, "stop": 0.0, "slowreverse": -20.0, "fastreverse": -33.0}
+
+
+def thesis_preset() -> Envelope:
+    """LEGACY preset from the thesis's hand-set noise (thesis-facts.md), not a measurement.
+
+    Motor speeds: Table 3.1 with the widest per-trial noise (+-1.5 cm/s) on moving commands,
+    stop exactly 0. Latencies 0 (the thesis's instantaneous sensing). IR: 90 cm range; the
+    response rows are the reading of the garbled noise functions (band levels 1.0 / 0.8 /
+    0.5 / 0.2 / 0.0 with function 1's uniform term taken as the full width of the interval),
+    times 255. Brush: contact missed / false 1..5 % of readings.
+    """
+    def speed(v: float) -> Interval:
+        return Interval.fixed(0.0) if v == 0 else Interval(v, v - 1.5, v + 1.5)
+
+    bands = [(5.0, 1.0, 0.0), (20.0, 0.8, 0.8), (40.0, 0.5, 0.5), (60.0, 0.2, 0.2), (80.0, 0.0, 1.0)]
+    rows = []
+    for d, level, amp in bands:
+        lo, hi = max(0.0, level - amp / 2), min(1.0, level + amp / 2)
+        rows.append(ResponseRow(d, round(level * 255, 3), round(lo * 255, 3), round(hi * 255, 3)))
+    return Envelope(
+        robot=None, control_period_s=Interval.fixed(0.1),
+        motor_speed_cm_s={w: {c: speed(v) for c, v in THESIS_SPEEDS.items()} for w in WHEELS},
+        actuation_latency_s=Interval.fixed(0.0), ir_latency_s=Interval.fixed(0.0),
+        ir_max_range_cm=Interval.fixed(90.0), ir_response=tuple(rows), brush_latency_s=Interval.fixed(0.0),
+        brush_p_miss=Interval(0.02, 0.01, 0.05), brush_p_false=Interval(0.02, 0.01, 0.05),
+        unmodelled={}, fit={"recordings": [], "samples": {"motor": 0, "ir": 0, "brush": 0},
+                            "notes": ["legacy preset from the thesis's hand-set noise, not a measurement"]})
+
+
+def perfect_preset() -> Envelope:
+    """A perfect world: the thesis preset's estimates with no noise and zero latency."""
+    t = thesis_preset()
+
+    def fix(iv: Interval) -> Interval:
+        return Interval.fixed(iv.estimate)
+
+    return Envelope(
+        robot=None, control_period_s=fix(t.control_period_s),
+        motor_speed_cm_s={w: {c: fix(iv) for c, iv in d.items()} for w, d in t.motor_speed_cm_s.items()},
+        actuation_latency_s=Interval.fixed(0.0), ir_latency_s=Interval.fixed(0.0),
+        ir_max_range_cm=fix(t.ir_max_range_cm),
+        ir_response=tuple(ResponseRow(r.distance_cm, r.estimate, r.estimate, r.estimate) for r in t.ir_response),
+        brush_latency_s=Interval.fixed(0.0), brush_p_miss=Interval.fixed(0.0), brush_p_false=Interval.fixed(0.0),
+        unmodelled={}, fit={"recordings": [], "samples": {"motor": 0, "ir": 0, "brush": 0},
+                            "notes": ["perfect world: no noise, no latency"]})
+
+
+PRESETS = {"thesis": thesis_preset, "perfect": perfect_preset}
+
+
+# --- sampling -------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class TrialDraw:
+    """One trial's per-robot draws (spec: drawn once per trial, uniformly from the intervals)."""
+
+    control_period_s: float
+    wheel_speed_cm_s: dict[str, dict[str, float]]
+    actuation_latency_s: float
+    ir_latency_s: float
+    ir_max_range_cm: float
+    brush_latency_s: float
+    brush_p_miss: float
+    brush_p_false: float
+
+    def latency_steps(self, dt_s: float) -> tuple[int, int, int]:
+        """(actuation, IR, brush) latencies in physics steps of dt_s."""
+        return (round(self.actuation_latency_s / dt_s), round(self.ir_latency_s / dt_s),
+                round(self.brush_latency_s / dt_s))
+
+
+def draw_trial(env: Envelope, rng: np.random.Generator) -> TrialDraw:
+    """The per-trial draws for one robot, in a fixed order (reproducible)."""
+    period = env.control_period_s.draw(rng)
+    speeds = {w: {c: env.motor_speed_cm_s[w][c].draw(rng) for c in COMMANDS} for w in WHEELS}
+    return TrialDraw(period, speeds, env.actuation_latency_s.draw(rng), env.ir_latency_s.draw(rng),
+                     env.ir_max_range_cm.draw(rng), env.brush_latency_s.draw(rng), env.brush_p_miss.draw(rng),
+                     env.brush_p_false.draw(rng))
+
+
+def response_bounds(env: Envelope, distance_cm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Low and high raw reading at each distance (linear interpolation between rows, flat outside)."""
+    d = np.array([r.distance_cm for r in env.ir_response])
+    lo = np.interp(distance_cm, d, [r.low for r in env.ir_response])
+    hi = np.interp(distance_cm, d, [r.high for r in env.ir_response])
+    return lo, hi
+
+
+def sample_ir(env: Envelope, distance_cm: np.ndarray, max_range_cm: np.ndarray | float,
+              rng: np.random.Generator) -> np.ndarray:
+    """Raw IR readings (int, 0..255) for beam distances; 0 beyond the drawn maximum range.
+
+    `distance_cm` may hold inf (nothing hit). Shapes broadcast; one uniform draw per reading.
+    """
+    dist = np.asarray(distance_cm, dtype=float)
+    lo, hi = response_bounds(env, np.where(np.isfinite(dist), dist, 0.0))
+    u = rng.random(dist.shape)
+    raw = np.rint(lo + u * (hi - lo))
+    raw = np.where(dist > max_range_cm, 0.0, raw)
+    return np.clip(raw, 0, 255).astype(np.int64)
+
+
+def sample_brush(touching: np.ndarray, p_miss: np.ndarray | float, p_false: np.ndarray | float,
+                 rng: np.random.Generator) -> np.ndarray:
+    """Switch readings (0/1): a touch is missed with p_miss, a false contact appears with p_false."""
+    t = np.asarray(touching, dtype=bool)
+    u = rng.random(t.shape)
+    return np.where(t, u >= p_miss, u < p_false).astype(np.int64)
+
+
+class DelayLine:
+    """A per-channel delay of whole steps: push the current value, get the value `delay` steps ago.
+
+    Args:
+        initial: the value reported before `delay` steps have been pushed, shape (C,).
+        delay_steps: per-channel delays (C,) in steps (>= 0).
+    """
+
+    def __init__(self, initial: np.ndarray, delay_steps: np.ndarray):
+        self.delay = np.asarray(delay_steps, dtype=np.int64)
+        if (self.delay < 0).any():
+            raise ValueError("delays must be >= 0")
+        init = np.asarray(initial)
+        self.size = int(self.delay.max(initial=0)) + 1
+        self.buf = np.repeat(init[None, ...], self.size, axis=0)
+        self.t = 0
+        self.cols = np.arange(init.shape[0])
+
+    def push(self, value: np.ndarray) -> np.ndarray:
+        """Store this step's value; return each channel's value from `delay` steps ago."""
+        self.buf[self.t % self.size] = value
+        out = self.buf[(self.t - self.delay) % self.size, self.cols]
+        self.t += 1
+        return out
