@@ -1,0 +1,62 @@
+"""Simulator-side commands available so far: envelope show / preset."""
+
+from __future__ import annotations
+
+import argparse
+
+from bench.commands.common import input_file, output_file
+
+
+def _iv(iv: object) -> str:
+    e, lo, hi = iv.estimate, iv.low, iv.high  # type: ignore[attr-defined]
+    return f"{e:g}" if lo == hi else f"{e:g}  [{lo:g}, {hi:g}]"
+
+
+def cmd_show(args: argparse.Namespace) -> int:
+    from sim.envelope import COMMANDS, read_envelope
+
+    env = read_envelope(input_file(args.file))
+    print(f"envelope {args.file} (robot: {env.robot or 'any'})")
+    print(f"  control period (s)       {_iv(env.control_period_s)}")
+    print(f"  actuation latency (s)    {_iv(env.actuation_latency_s)}")
+    print("  wheel speed (cm/s)       left                  right")
+    for c in COMMANDS:
+        left, right = env.motor_speed_cm_s["left"][c], env.motor_speed_cm_s["right"][c]
+        print(f"    {c:<22} {_iv(left):<21} {_iv(right)}")
+    print(f"  IR latency (s)           {_iv(env.ir_latency_s)}")
+    print(f"  IR max range (cm)        {_iv(env.ir_max_range_cm)}")
+    print("  IR response              distance (cm)  raw reading [low, high]")
+    for r in env.ir_response:
+        print(f"    {'':<22} {r.distance_cm:>8g}       {r.estimate:g}  [{r.low:g}, {r.high:g}]")
+    print(f"  brush latency (s)        {_iv(env.brush_latency_s)}")
+    print(f"  brush p_miss             {_iv(env.brush_p_miss)}")
+    print(f"  brush p_false            {_iv(env.brush_p_false)}")
+    if env.unmodelled:
+        print(f"  unmodelled               {env.unmodelled}")
+    for note in (env.fit or {}).get("notes", []):
+        print(f"  note: {note}")
+    return 0
+
+
+def cmd_preset(args: argparse.Namespace) -> int:
+    from sim.envelope import PRESETS, write_envelope
+
+    out = output_file(args.out)
+    write_envelope(PRESETS[args.name](), out)
+    print(f"wrote {out} ({args.name} preset)")
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from sim.envelope import PRESETS
+
+    env = sub.add_parser("envelope", help="show noise envelopes or write a preset")
+    esub = env.add_subparsers(dest="envelope_command", metavar="COMMAND", parser_class=type(env))
+    esub.required = True
+    p = esub.add_parser("show", help="print an envelope as a table")
+    p.add_argument("file", metavar="FILE")
+    p.set_defaults(func=cmd_show, cmd_label="envelope show")
+    p = esub.add_parser("preset", help="write a preset envelope (thesis: legacy hand-set noise; perfect)")
+    p.add_argument("name", choices=sorted(PRESETS))
+    p.add_argument("--out", required=True, metavar="FILE")
+    p.set_defaults(func=cmd_preset, cmd_label="envelope preset")
