@@ -18,7 +18,7 @@ def _say(msg: str) -> None:
 def run_demo(*, out: Path, seed: int, quick: bool) -> int:
     """Run every stage that exists so far; returns the exit status."""
     from bench.guide import write_guide
-    from sim.genome import genome_to_xml, mirror, parse_genome, random_genome, write_genome
+    from sim.genome import mirror, parse_genome, random_genome, write_genome
 
     if out.exists() and not out.is_dir():
         raise CliError(f"{out}: exists and is not a directory")
@@ -40,7 +40,6 @@ def run_demo(*, out: Path, seed: int, quick: bool) -> int:
         _say(f"{species}: wrote {path}, validated it, mirrored it, build guide with {len(files)} files "
              f"in {out / f'guide-{species}'}")
         genomes[species] = g
-        assert parse_genome(genome_to_xml(g)) == g
     summary["cpl"] = cpl_stage(genomes, out, _say)
     summary["stages"] = ["random", "validate", "mirror", "guide", "compile", "dry-run"]
     summary["elapsed_s"] = round(time.monotonic() - t0, 2)

@@ -144,8 +144,13 @@ class Machine:
         return CplRuntimeError(f"integer overflow: {what} exceeds the {self.int_bits}-bit range",
                                node.line, node.col)
 
-    def _expr(self, node: Node) -> Callable[[Env], Any]:
+    def _checked_expr(self, node: Node) -> Callable[[Env], Any]:
+        """Type-check a whole expression once, then compile it."""
         self._type(node)
+        return self._expr(node)
+
+    def _expr(self, node: Node) -> Callable[[Env], Any]:
+        """Compile an expression already checked by `_type`."""
         lo, hi = self.lo, self.hi
         if isinstance(node, (Int, Bool)):
             const = node.value
@@ -236,7 +241,7 @@ class Machine:
                 raise CplCompileError(f"cannot store a boolean in int variable {node.name!r}",
                                       node.expr.line, node.expr.col)
             i = self.slots[node.name]
-            f = self._expr(node.expr)
+            f = self._expr(node.expr)  # checked just above
 
             def setf(env: Env) -> None:
                 env[i] = f(env)
@@ -250,7 +255,7 @@ class Machine:
             write, dev, word = self.devices.write, node.device, node.word
             return lambda env: write(dev, word)
         if isinstance(node, Cond):
-            clauses = [(self._expr(t), self._plain_block(b)) for t, b in node.clauses]
+            clauses = [(self._checked_expr(t), self._plain_block(b)) for t, b in node.clauses]
 
             def cond(env: Env) -> None:
                 for test, body in clauses:
@@ -259,7 +264,7 @@ class Machine:
                         return
             return cond
         if isinstance(node, While):
-            test, body = self._expr(node.test), self._plain_block(node.body)
+            test, body = self._checked_expr(node.test), self._plain_block(node.body)
 
             def loop(env: Env) -> None:
                 while test(env):
@@ -290,7 +295,7 @@ class Machine:
                 yield ticks
             return pause
         if isinstance(node, While):
-            test, body = self._expr(node.test), self._block_gen(node.body)
+            test, body = self._checked_expr(node.test), self._block_gen(node.body)
 
             def loop(env: Env) -> Iterator[int]:
                 while test(env):
@@ -298,7 +303,7 @@ class Machine:
                     yield from body(env)
             return loop
         if isinstance(node, Cond):
-            clauses = [(self._expr(t), self._block_gen(b)) for t, b in node.clauses]
+            clauses = [(self._checked_expr(t), self._block_gen(b)) for t, b in node.clauses]
 
             def cond(env: Env) -> Iterator[int]:
                 for test, body in clauses:

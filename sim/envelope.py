@@ -10,6 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from sim.files import write_atomic
+
 ENVELOPE_FORMAT = "gapbench.envelope/1"
 COMMANDS = ("fastforward", "slowforward", "stop", "slowreverse", "fastreverse")
 WHEELS = ("left", "right")
@@ -203,10 +205,7 @@ def envelope_json(env: Envelope) -> str:
 
 def write_envelope(env: Envelope, path: str | Path) -> None:
     """Write atomically (temporary file renamed into place)."""
-    p = Path(path)
-    tmp = p.with_name(p.name + ".tmp")
-    tmp.write_text(envelope_json(env), encoding="utf-8")
-    tmp.replace(p)
+    write_atomic(path, envelope_json(env).encode("utf-8"))
 
 
 # --- presets ------------------------------------------------------------------------------------

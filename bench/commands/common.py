@@ -3,28 +3,30 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 from pathlib import Path
 
 from bench.errors import CliError
 
 
-def _int_at_least(lo: int, what: str):  # noqa: ANN202
+def int_in(lo: int, hi: int | None = None) -> Callable[[str], int]:
+    """An argparse type accepting integers in lo..hi (no upper bound when hi is None)."""
+    what = f">= {lo}" if hi is None else f"in {lo}..{hi}"
+
     def parse(text: str) -> int:
         try:
             value = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-        if value < lo:
+        if value < lo or (hi is not None and value > hi):
             raise argparse.ArgumentTypeError(f"must be {what}: {text!r}")
         return value
 
     return parse
 
 
-positive_int = _int_at_least(1, ">= 1")
-positive_int.__doc__ = "argparse type: an integer >= 1."
-nonneg_int = _int_at_least(0, ">= 0")
-nonneg_int.__doc__ = "argparse type: an integer >= 0."
+positive_int = int_in(1)
+nonneg_int = int_in(0)
 
 
 def positive_float(text: str) -> float:

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import argparse
 
-from bench.commands.common import input_file, output_file, positive_float
+from bench.commands.common import input_file, int_in, output_file, positive_float
 from bench.errors import CliError
 from firmware_cpl.errors import CplError
 from sim.controller import IR_MAPPINGS
+from sim.files import write_atomic
 
 
 def _read_text(path: str) -> str:
@@ -18,14 +19,7 @@ def _read_text(path: str) -> str:
         raise CliError(f"{p}: not UTF-8 text (byte {exc.start})") from None
 
 
-def int_bits(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if not 8 <= v <= 64:
-        raise argparse.ArgumentTypeError(f"must be in 8..64: {text!r}")
-    return v
+int_bits = int_in(8, 64)
 
 
 def cmd_compile(args: argparse.Namespace) -> int:
@@ -39,9 +33,7 @@ def cmd_compile(args: argparse.Namespace) -> int:
         text = compile_genome(genome, opts, source=args.file)
     except CplError as exc:
         raise CliError(f"{args.file}: {exc}") from None
-    tmp = out.with_name(out.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(out)
+    write_atomic(out, text.encode("utf-8"))
     print(f"wrote {out} ({len(text.encode())} bytes, {opts.int_bits}-bit, pause {opts.pause_ticks} ticks "
           f"of {opts.tick_ms:g} ms, IR {opts.ir})")
     return 0

@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
 from bench.commands.common import input_file, output_file
 
+if TYPE_CHECKING:
+    from sim.envelope import Interval
 
-def _iv(iv: object) -> str:
-    e, lo, hi = iv.estimate, iv.low, iv.high  # type: ignore[attr-defined]
-    return f"{e:g}" if lo == hi else f"{e:g}  [{lo:g}, {hi:g}]"
+
+def _iv(iv: Interval) -> str:
+    return f"{iv.estimate:g}" if iv.low == iv.high else f"{iv.estimate:g}  [{iv.low:g}, {iv.high:g}]"
 
 
 def cmd_show(args: argparse.Namespace) -> int:

@@ -9,6 +9,7 @@ from pathlib import Path
 from lxml import etree
 
 from sim.chassis import BRICK_SIZES, HALF_COLUMNS, PLANE_COLUMNS, PLANE_ROWS, SENSOR_BASE_SIZE
+from sim.files import write_atomic
 from sim.genome.errors import GenotypeError, describe
 from sim.genome.model import (
     ALL_SENSOR_IDS,
@@ -403,7 +404,4 @@ def genome_to_xml(genome: Genome) -> bytes:
 
 def write_genome(genome: Genome, path: str | Path) -> None:
     """Write the document atomically (a temporary file renamed into place)."""
-    p = Path(path)
-    tmp = p.with_name(p.name + ".tmp")
-    tmp.write_bytes(genome_to_xml(genome))
-    tmp.replace(p)
+    write_atomic(path, genome_to_xml(genome))
