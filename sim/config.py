@@ -1,0 +1,190 @@
+"""Contest configuration: a frozen dataclass with units in the field names, loaded from TOML."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+SEMANTICS = ("cpl", "float")
+IR_MAPPINGS = ("linear", "three-level")
+FITNESS_FORMS = ("final", "exp1")
+BREAKAGE_RULES = ("off", "contact", "force")
+
+
+class ConfigError(ValueError):
+    """A bad configuration value; the message names the file, the field and the value."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class Obstacle:
+    """A box standing on the arena floor (arena frame, cm, degrees)."""
+
+    center_cm: tuple[float, float]
+    size_cm: tuple[float, float]
+    yaw_deg: float = 0.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class ContestConfig:
+    """Everything about a contest that is not the robots or the noise envelope.
+
+    Attributes:
+        steps: control steps per contest (the thesis: 600).
+        step_s: length of a control step (s); trajectories and fitness use this grid.
+        physics_dt_s: MuJoCo time step (s); latencies are resolved to it.
+        semantics: controller arithmetic, "cpl" (what the board runs) or "float".
+        ir_mapping: raw IR -> network input, "linear" (raw/255, Appendix B) or "three-level".
+        fitness_form: "final" (Tables 3.8/3.9) or "exp1".
+        arena_width_cm, arena_height_cm: inner wall lengths drawn uniformly per trial
+            (the thesis: 325 +- 100 and 280 +- 100); equal bounds fix the size.
+        wall_height_cm, wall_thickness_cm: the walls' size.
+        obstacles: boxes in the arena (same in every trial).
+        start_clearance_cm: minimum gap between a robot's outline and a wall, an obstacle or
+            the other robot at the start.
+        ir_cone_half_angle_deg: half-angle of the IR beam cone.
+        ir_cone_rays: rays per IR beam: 1 (axis only), 5 (axis + 4 at the cone's edge,
+            up/down/left/right) or 9 (+ the 4 diagonals).
+        hall_window_s, hall_threshold_cm: Hall reads 1 when the robot moved less than the
+            threshold over the last window.
+        motor_force_n: the largest force the drive exerts (a robot pushing a wall stalls).
+        breakage: "off", "contact" (a brick touched by a wall, obstacle or the other robot
+            breaks off with everything built on it) or "force" (the same above breakage_force_n).
+        breakage_force_n: contact normal force that breaks a brick under the "force" rule.
+    """
+
+    steps: int = 600
+    step_s: float = 0.1
+    physics_dt_s: float = 0.02
+    semantics: str = "cpl"
+    ir_mapping: str = "linear"
+    fitness_form: str = "final"
+    arena_width_cm: tuple[float, float] = (225.0, 425.0)
+    arena_height_cm: tuple[float, float] = (180.0, 380.0)
+    wall_height_cm: float = 30.0
+    wall_thickness_cm: float = 2.0
+    obstacles: tuple[Obstacle, ...] = ()
+    start_clearance_cm: float = 10.0
+    ir_cone_half_angle_deg: float = 10.0
+    ir_cone_rays: int = 5
+    hall_window_s: float = 1.0
+    hall_threshold_cm: float = 1.0
+    motor_force_n: float = 10.0
+    breakage: str = "off"
+    breakage_force_n: float = 5.0
+
+    def __post_init__(self) -> None:
+        check_config(self, "<config>")
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per control step."""
+        return max(1, round(self.step_s / self.physics_dt_s))
+
+    @property
+    def duration_s(self) -> float:
+        """Nominal contest length (s)."""
+        return self.steps * self.step_s
+
+
+def _fail(source: str, name: str, value: object, reason: str) -> ConfigError:
+    return ConfigError(f"{source}: field {name} = {value!r}: {reason}")
+
+
+def check_config(cfg: ContestConfig, source: str) -> None:
+    """Refuse impossible values, naming the field."""
+    def positive(name: str) -> None:
+        v = getattr(cfg, name)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+            raise _fail(source, name, v, "must be a positive number")
+
+    for name in ("step_s", "physics_dt_s", "wall_height_cm", "wall_thickness_cm", "hall_window_s",
+                 "motor_force_n", "breakage_force_n"):
+        positive(name)
+    if isinstance(cfg.steps, bool) or not isinstance(cfg.steps, int) or cfg.steps < 1:
+        raise _fail(source, "steps", cfg.steps, "must be an integer >= 1")
+    if cfg.physics_dt_s > cfg.step_s:
+        raise _fail(source, "physics_dt_s", cfg.physics_dt_s, f"must not exceed step_s ({cfg.step_s})")
+    if abs(cfg.step_s / cfg.physics_dt_s - round(cfg.step_s / cfg.physics_dt_s)) > 1e-6:
+        raise _fail(source, "physics_dt_s", cfg.physics_dt_s, f"must divide step_s ({cfg.step_s})")
+    for name, choices in (("semantics", SEMANTICS), ("ir_mapping", IR_MAPPINGS),
+                          ("fitness_form", FITNESS_FORMS), ("breakage", BREAKAGE_RULES)):
+        if getattr(cfg, name) not in choices:
+            raise _fail(source, name, getattr(cfg, name), f"must be one of {', '.join(choices)}")
+    for name in ("arena_width_cm", "arena_height_cm"):
+        lo, hi = getattr(cfg, name)
+        if not (math.isfinite(lo) and math.isfinite(hi) and 60.0 <= lo <= hi):
+            raise _fail(source, name, [lo, hi], "needs 60 <= low <= high (cm)")
+    for name in ("start_clearance_cm", "hall_threshold_cm", "ir_cone_half_angle_deg"):
+        v = getattr(cfg, name)
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+            raise _fail(source, name, v, "must be a number >= 0")
+    if cfg.ir_cone_half_angle_deg >= 60:
+        raise _fail(source, "ir_cone_half_angle_deg", cfg.ir_cone_half_angle_deg, "must be < 60")
+    if cfg.ir_cone_rays not in (1, 5, 9):
+        raise _fail(source, "ir_cone_rays", cfg.ir_cone_rays, "must be 1, 5 or 9")
+    for i, ob in enumerate(cfg.obstacles):
+        if min(ob.size_cm) <= 0:
+            raise _fail(source, f"obstacles[{i}].size_cm", list(ob.size_cm), "sizes must be > 0")
+
+
+def _pair(source: str, name: str, value: Any) -> tuple[float, float]:
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return (float(value), float(value))
+    if (isinstance(value, list) and len(value) == 2
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+        return (float(value[0]), float(value[1]))
+    raise _fail(source, name, value, "must be a number or [low, high]")
+
+
+def config_from_dict(doc: dict[str, Any], source: str = "<config>") -> ContestConfig:
+    """Build a config from a TOML table (the `[contest]` table or the document itself)."""
+    table = doc.get("contest", doc)
+    if not isinstance(table, dict):
+        raise _fail(source, "contest", table, "must be a table")
+    known = {f.name: f for f in dataclasses.fields(ContestConfig)}
+    kwargs: dict[str, Any] = {}
+    for key, value in table.items():
+        if key not in known:
+            raise _fail(source, key, value, f"unknown field (known: {', '.join(sorted(known))})")
+        if key in ("arena_width_cm", "arena_height_cm"):
+            kwargs[key] = _pair(source, key, value)
+        elif key == "obstacles":
+            if not isinstance(value, list):
+                raise _fail(source, key, value, "must be a list of tables")
+            obs = []
+            for i, o in enumerate(value):
+                try:
+                    obs.append(Obstacle(center_cm=_pair(source, f"obstacles[{i}].center_cm", o["center_cm"]),
+                                        size_cm=_pair(source, f"obstacles[{i}].size_cm", o["size_cm"]),
+                                        yaw_deg=float(o.get("yaw_deg", 0.0))))
+                except (KeyError, TypeError, ValueError) as exc:
+                    raise _fail(source, f"obstacles[{i}]", o, f"needs center_cm and size_cm ({exc})") from None
+            kwargs[key] = tuple(obs)
+        else:
+            default = known[key].default
+            if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+                value = float(value)
+            if type(value) is not type(default):
+                raise _fail(source, key, value, f"must be of type {type(default).__name__}")
+            kwargs[key] = value
+    try:
+        cfg = ContestConfig(**kwargs)
+    except ConfigError as exc:
+        raise ConfigError(str(exc).replace("<config>", source, 1)) from None
+    return cfg
+
+
+def read_config(path: str | Path) -> ContestConfig:
+    """Read a TOML experiment file's `[contest]` table."""
+    p = Path(path)
+    try:
+        doc = tomllib.loads(p.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot read file: {exc.strerror or exc}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{p}: not valid TOML: {exc}") from None
+    return config_from_dict(doc, str(p))

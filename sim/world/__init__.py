@@ -1,0 +1,1 @@
+"""The MuJoCo world: the only package that imports mujoco."""

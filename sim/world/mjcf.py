@@ -1,0 +1,235 @@
+"""MJCF text for robots and arenas built from phenotypes (cm in the genome, metres in MuJoCo).
+
+Each robot is one rigid body on a planar base (slide x, slide y, hinge yaw), driven by three
+velocity servos acting at its origin in its own frame: forward speed, sideways speed (held
+at 0, the tyres' grip) and yaw rate; differential-drive kinematics turn wheel speeds into
+those set-points. Own bricks are geoms of the same body, so they never collide with each
+other; exact duplicate bricks are built once. The floor does not collide (the base is planar).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from xml.sax.saxutils import quoteattr
+
+from sim import chassis as ch
+from sim.chassis import level_z_range
+from sim.config import ContestConfig
+from sim.contest import Arena
+from sim.phenotype import Box, Phenotype, cells_box
+
+CM = 0.01  # metres per cm
+RAY_GROUP = 0  # geoms the IR beams and brush wires see: walls, obstacles, robots
+FLOOR_GROUP = 1
+HULL_GROUP = 3  # collision slabs (invisible to beams)
+PAD_GROUP = 5  # unused geom slots (models of a batch need equal sizes)
+ROLE_RGBA = {"pred": ("0.80 0.20 0.15 1", "0.95 0.55 0.45 1"), "prey": ("0.15 0.35 0.80 1", "0.50 0.70 0.95 1")}
+SENSOR_RGBA = {"IR": "0.95 0.85 0.10 1", "Brush": "0.20 0.75 0.30 1"}
+DENSITY = {"box": 700.0, "plane": 500.0, "brick": 550.0, "wheel": 900.0, "other": 500.0}
+
+
+@dataclass(frozen=True)
+class GeomSpec:
+    """One geom of a robot: name, MJCF attributes (no name), and the brick build step it belongs to."""
+
+    name: str
+    attrs: str
+    brick_step: int | None = None
+
+
+def _f(v: float) -> str:
+    return f"{v:.6g}"
+
+
+def _box_attrs(box: Box, rgba: str, density: float) -> str:
+    (x0, y0, z0), (x1, y1, z1) = box
+    pos = " ".join(_f((a + b) / 2 * CM) for a, b in ((x0, x1), (y0, y1), (z0, z1)))
+    size = " ".join(_f((b - a) / 2 * CM) for a, b in ((x0, x1), (y0, y1), (z0, z1)))
+    return f'type="box" pos="{pos}" size="{size}" rgba="{rgba}" density="{density:g}" group="{RAY_GROUP}"'
+
+
+def robot_geoms(role: str, ph: Phenotype) -> list[GeomSpec]:
+    """Chassis parts, unique bricks (exact duplicates built once) and sensor bases, robot frame."""
+    body_rgba, brick_rgba = ROLE_RGBA.get(role, ROLE_RGBA["pred"])
+    geoms: list[GeomSpec] = []
+    for name, box in ph.chassis_parts:
+        (x0, y0, z0), (x1, y1, z1) = box
+        cx, cy, cz = (x0 + x1) / 2 * CM, (y0 + y1) / 2 * CM, (z0 + z1) / 2 * CM
+        if name.startswith("wheel"):
+            attrs = (f'type="cylinder" pos="{_f(cx)} {_f(cy)} {_f(cz)}" size="{_f(ch.WHEEL_RADIUS_CM * CM)} '
+                     f'{_f(ch.WHEEL_WIDTH_CM / 2 * CM)}" zaxis="0 1 0" rgba="0.15 0.15 0.15 1" '
+                     f'density="{DENSITY["wheel"]:g}" group="{RAY_GROUP}"')
+        elif name == "dolly":
+            attrs = (f'type="sphere" pos="{_f(cx)} {_f(cy)} {_f(cz)}" size="{_f(ch.DOLLY_RADIUS_CM * CM)}" '
+                     f'rgba="0.3 0.3 0.3 1" density="{DENSITY["other"]:g}" group="{RAY_GROUP}"')
+        else:
+            attrs = _box_attrs(box, body_rgba, DENSITY.get(name, DENSITY["other"]))
+        geoms.append(GeomSpec(f"{role}_{name}", attrs))
+    for b in ph.unique_bricks:
+        geoms.append(GeomSpec(f"{role}_brick{b.step}", _box_attrs(b.box, brick_rgba, DENSITY["brick"]), b.step))
+    for s in ph.sensors:
+        geoms.append(GeomSpec(f"{role}_{s.id}_base", _box_attrs(s.base_box, SENSOR_RGBA[s.type], DENSITY["brick"]),
+                              s.host_step))
+    return geoms
+
+
+HULL_SLABS = 8
+
+
+def _extent_y(poly: tuple[tuple[float, float], ...], xa: float, xb: float) -> tuple[float, float]:
+    """Lowest and highest y of a convex polygon over x in [xa, xb]."""
+    ys: list[float] = []
+    n = len(poly)
+    for i in range(n):
+        (x0, y0), (x1, y1) = poly[i], poly[(i + 1) % n]
+        if xa <= x0 <= xb:
+            ys.append(y0)
+        for x in (xa, xb):
+            if (x0 - x) * (x1 - x) < 0:
+                ys.append(y0 + (y1 - y0) * (x - x0) / (x1 - x0))
+    return min(ys), max(ys)
+
+
+def hull_slabs(ph: Phenotype, n: int = HULL_SLABS) -> list[Box]:
+    """The robot's collision solid: n boxes side by side along x, together just covering its
+    outline (convex hull), from near the floor to its top. A fixed count keeps every model's
+    layout the same."""
+    poly = ph.footprint
+    x0 = min(x for x, _ in poly)
+    x1 = max(x for x, _ in poly)
+    top = ph.bbox[1][2]
+    edges = [x0 + (x1 - x0) * i / n for i in range(n + 1)]
+    boxes: list[Box] = []
+    for xa, xb in zip(edges, edges[1:]):
+        lo, hi = _extent_y(poly, xa, xb)
+        boxes.append(((xa, lo, 0.2), (xb, hi, top)))
+    return boxes
+
+
+def robot_body_xml(role: str, ph: Phenotype, slots: int | None = None, hull: bool = True) -> str:
+    """The robot's <body>: planar joints, geoms, padding up to `slots` geoms, sensor sites.
+
+    With `hull`, the parts only carry mass and meet the beams; collisions use the slabs of
+    `hull_slabs` (the robot's outline).
+    Without, every part collides (needed when bricks break off one by one).
+    """
+    geoms = robot_geoms(role, ph)
+    if slots is not None and slots < len(geoms):
+        raise ValueError(f"{role}: {len(geoms)} geoms do not fit in {slots} slots")
+    lines = [f'<body name="{role}">',
+             f'  <joint name="{role}_x" type="slide" axis="1 0 0"/>',
+             f'  <joint name="{role}_y" type="slide" axis="0 1 0"/>',
+             f'  <joint name="{role}_yaw" type="hinge" axis="0 0 1"/>',
+             f'  <site name="{role}_drive" pos="0 0 0" size="0.005" group="4"/>']
+    if hull:
+        for i, box in enumerate(hull_slabs(ph)):
+            attrs = _box_attrs(box, "1 1 1 0.15", 0.0).replace(f'group="{RAY_GROUP}"', f'group="{HULL_GROUP}"')
+            lines.append(f'  <geom name="{role}_hull{i}" {attrs}/>')
+    # The parts sit in a welded child body: with hull collisions, a body whose geoms never
+    # collide costs the collision pipeline almost nothing.
+    lines.append(f'  <body name="{role}_parts">')
+    solid = ' contype="0" conaffinity="0"' if hull else ""
+    for g in geoms:
+        lines.append(f'    <geom name="{g.name}" {g.attrs}{solid}/>')
+    for i in range((slots or len(geoms)) - len(geoms)):
+        # with brick collisions pads sit in the collision tree (one layout for every model of a
+        # batch) but collide with nothing
+        pad = 'contype="0" conaffinity="0"' if hull else 'contype="8" conaffinity="0"'
+        lines.append(f'    <geom name="{role}_pad{i}" type="sphere" size="0.001" pos="0 0 0.05" {pad} '
+                     f'density="0" rgba="0 0 0 0" group="{PAD_GROUP}"/>')
+    for s in ph.sensors:
+        x, y, z = s.position
+        yaw = math.radians(s.yaw_deg)
+        lines.append(f'    <site name="{role}_{s.id}" pos="{_f(x * CM)} {_f(y * CM)} {_f(z * CM)}" '
+                     f'zaxis="{_f(math.cos(yaw))} {_f(math.sin(yaw))} 0" size="0.004" group="4"/>')
+    lines.append("  </body>")
+    lines.append("</body>")
+    return "\n".join(lines)
+
+
+def actuators_xml(role: str, cfg: ContestConfig) -> str:
+    """Velocity servos at the robot origin, in its frame: forward, sideways, yaw rate."""
+    f = cfg.motor_force_n
+    torque = f * ch.WHEEL_BASE_CM / 2 * CM
+    return "\n".join([
+        f'<velocity name="{role}_forward" site="{role}_drive" gear="1 0 0 0 0 0" kv="400" '
+        f'forcelimited="true" forcerange="{-f:g} {f:g}"/>',
+        f'<velocity name="{role}_side" site="{role}_drive" gear="0 1 0 0 0 0" kv="400" '
+        f'forcelimited="true" forcerange="{-5 * f:g} {5 * f:g}"/>',
+        f'<velocity name="{role}_turn" site="{role}_drive" gear="0 0 0 0 0 1" kv="4" '
+        f'forcelimited="true" forcerange="{-torque:g} {torque:g}"/>',
+    ])
+
+
+def arena_xml(arena: Arena, cfg: ContestConfig, obstacle_slots: int | None = None) -> str:
+    """Floor, four walls around [0, W] x [0, H] (inner faces) and obstacles."""
+    w, h = arena.width_cm * CM, arena.height_cm * CM
+    t, z = cfg.wall_thickness_cm * CM, cfg.wall_height_cm * CM
+    walls = [("wall_south", w / 2, -t / 2, w / 2 + t, t / 2), ("wall_north", w / 2, h + t / 2, w / 2 + t, t / 2),
+             ("wall_west", -t / 2, h / 2, t / 2, h / 2 + t), ("wall_east", w + t / 2, h / 2, t / 2, h / 2 + t)]
+    lines = [f'<geom name="floor" type="plane" pos="{_f(w / 2)} {_f(h / 2)} 0" size="{_f(w / 2 + 0.5)} '
+             f'{_f(h / 2 + 0.5)} 0.1" material="floor" contype="0" conaffinity="0" group="{FLOOR_GROUP}"/>']
+    for name, x, y, sx, sy in walls:
+        lines.append(f'<geom name="{name}" type="box" pos="{_f(x)} {_f(y)} {_f(z / 2)}" '
+                     f'size="{_f(sx)} {_f(sy)} {_f(z / 2)}" rgba="0.55 0.5 0.45 1" group="{RAY_GROUP}"/>')
+    for i, ob in enumerate(arena.obstacles):
+        lines.append(f'<geom name="obstacle{i}" type="box" pos="{_f(ob.center_cm[0] * CM)} {_f(ob.center_cm[1] * CM)} '
+                     f'{_f(z / 2)}" size="{_f(ob.size_cm[0] / 2 * CM)} {_f(ob.size_cm[1] / 2 * CM)} {_f(z / 2)}" '
+                     f'euler="0 0 {ob.yaw_deg:g}" rgba="0.45 0.42 0.40 1" group="{RAY_GROUP}"/>')
+    for i in range((obstacle_slots or 0) - len(arena.obstacles)):
+        lines.append(f'<geom name="obstacle_pad{i}" type="sphere" size="0.001" pos="-1 -1 -1" contype="8" '
+                     f'conaffinity="0" rgba="0 0 0 0" group="{PAD_GROUP}"/>')
+    return "\n".join(lines)
+
+
+def _header(name: str, cfg: ContestConfig, view_w: float, view_h: float, center: tuple[float, float]) -> str:
+    extent = max(view_w, view_h, 0.5)
+    return f"""<mujoco model={quoteattr(name)}>
+  <compiler angle="degree" autolimits="true"/>
+  <option timestep="{cfg.physics_dt_s:g}" integrator="implicitfast" gravity="0 0 -9.81"/>
+  <visual>
+    <global offwidth="1600" offheight="1600"/>
+    <headlight ambient="0.45 0.45 0.45" diffuse="0.5 0.5 0.5"/>
+  </visual>
+  <asset>
+    <texture name="grid" type="2d" builtin="checker" width="256" height="256" rgb1="0.88 0.88 0.86"
+             rgb2="0.82 0.82 0.80"/>
+    <material name="floor" texture="grid" texrepeat="10 10"/>
+  </asset>
+  <default>
+    <geom friction="0.4 0.005 0.0001" solref="0.02 1"/>
+  </default>
+  <statistic center="{_f(center[0])} {_f(center[1])} 0.1" extent="{_f(extent)}"/>"""
+
+
+def contest_xml(arena: Arena, pred: Phenotype, prey: Phenotype, cfg: ContestConfig,
+                slots: int | None = None, obstacle_slots: int | None = None, hull: bool = True) -> str:
+    """A contest world: arena, both robots, drives, and the predator-prey touch sensor.
+
+    Robots sit at the arena origin in the model; start poses are joint positions (qpos).
+    """
+    w, h = arena.width_cm * CM, arena.height_cm * CM
+    margin = 2 * cfg.wall_thickness_cm * CM + 0.1
+    fovy = max(h + margin, (w + margin) * 0.75)
+    parts = [_header("gapbench-contest", cfg, w, h, (w / 2, h / 2)), "  <worldbody>",
+             '    <light pos="0 0 4" dir="0 0 -1" directional="true"/>',
+             f'    <camera name="top" pos="{_f(w / 2)} {_f(h / 2)} 4" xyaxes="1 0 0 0 1 0" '
+             f'projection="orthographic" fovy="{_f(fovy)}"/>',
+             arena_xml(arena, cfg, obstacle_slots),
+             robot_body_xml("pred", pred, slots, hull), robot_body_xml("prey", prey, slots, hull),
+             "  </worldbody>", "  <actuator>", actuators_xml("pred", cfg), actuators_xml("prey", cfg), "  </actuator>",
+             "  <sensor>", '    <contact name="touch" subtree1="pred" subtree2="prey" data="found" num="1"/>', "  </sensor>",
+             "</mujoco>"]
+    return "\n".join(parts) + "\n"
+
+
+def robot_xml(ph: Phenotype, cfg: ContestConfig, role: str = "pred") -> str:
+    """A model of one robot on an open floor, for inspection in MuJoCo's viewer."""
+    parts = [_header(f"gapbench-{ph.species}", cfg, 0.6, 0.6, (0.0, 0.0)), "  <worldbody>",
+             '    <light pos="0 0 3" dir="0 0 -1" directional="true"/>',
+             '    <geom name="floor" type="plane" size="1 1 0.1" material="floor" contype="0" conaffinity="0" '
+             f'group="{FLOOR_GROUP}"/>',
+             robot_body_xml(role, ph), "  </worldbody>", "  <actuator>", actuators_xml(role, cfg),
+             "  </actuator>", "</mujoco>"]
+    return "\n".join(parts) + "\n"
