@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+import tomllib
 
 SEMANTICS = ("cpl", "float")
 IR_MAPPINGS = ("linear", "three-level")
@@ -50,10 +51,12 @@ class ContestConfig:
             up/down/left/right) or 9 (+ the 4 diagonals).
         hall_window_s, hall_threshold_cm: Hall reads 1 when the robot moved less than the
             threshold over the last window.
-        motor_force_n: the largest force the drive exerts (a robot pushing a wall stalls).
-        breakage: "off", "contact" (a brick touched by a wall, obstacle or the other robot
-            breaks off with everything built on it) or "force" (the same above breakage_force_n).
-        breakage_force_n: contact normal force that breaks a brick under the "force" rule.
+        drive_kv_forward: gain of the forward and sideways velocity servos (N per m/s).
+        drive_kv_turn: gain of the yaw-rate servo (N m per rad/s).
+        breakage: reserved for brick breakage ("contact": a touched brick breaks off with
+            everything built on it; "force": the same above breakage_force_n); only "off" is
+            accepted so far.
+        breakage_force_n: contact normal force that would break a brick under "force".
     """
 
     steps: int = 600
@@ -72,7 +75,8 @@ class ContestConfig:
     ir_cone_rays: int = 5
     hall_window_s: float = 1.0
     hall_threshold_cm: float = 1.0
-    motor_force_n: float = 10.0
+    drive_kv_forward: float = 100.0
+    drive_kv_turn: float = 4.0
     breakage: str = "off"
     breakage_force_n: float = 5.0
 
@@ -102,7 +106,7 @@ def check_config(cfg: ContestConfig, source: str) -> None:
             raise _fail(source, name, v, "must be a positive number")
 
     for name in ("step_s", "physics_dt_s", "wall_height_cm", "wall_thickness_cm", "hall_window_s",
-                 "motor_force_n", "breakage_force_n"):
+                 "drive_kv_forward", "drive_kv_turn", "breakage_force_n"):
         positive(name)
     if isinstance(cfg.steps, bool) or not isinstance(cfg.steps, int) or cfg.steps < 1:
         raise _fail(source, "steps", cfg.steps, "must be an integer >= 1")
@@ -124,6 +128,8 @@ def check_config(cfg: ContestConfig, source: str) -> None:
             raise _fail(source, name, v, "must be a number >= 0")
     if cfg.ir_cone_half_angle_deg >= 60:
         raise _fail(source, "ir_cone_half_angle_deg", cfg.ir_cone_half_angle_deg, "must be < 60")
+    if cfg.breakage != "off":
+        raise _fail(source, "breakage", cfg.breakage, "brick breakage is not implemented yet; use \"off\"")
     if cfg.ir_cone_rays not in (1, 5, 9):
         raise _fail(source, "ir_cone_rays", cfg.ir_cone_rays, "must be 1, 5 or 9")
     for i, ob in enumerate(cfg.obstacles):

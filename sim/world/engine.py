@@ -68,13 +68,14 @@ def cone_offsets(cfg: ContestConfig) -> np.ndarray:
 
 
 def prepare(cfg: ContestConfig, envelopes: tuple[Envelope, Envelope], phenos: tuple[Phenotype, Phenotype],
-            seed: int) -> ContestSetup:
-    """The contest's draws: arena, start poses, per-robot envelope draws and per-reading noise."""
+            seed: int, start: tuple[Pose, Pose] | None = None) -> ContestSetup:
+    """The contest's draws: arena, start poses (unless given), per-robot envelope draws and per-reading noise."""
     world_ss, *robot_ss = np.random.SeedSequence(seed).spawn(3)
     world = np.random.default_rng(world_ss)
     arena = draw_arena(cfg, world)
     radii = (robot_radius_cm(phenos[0]), robot_radius_cm(phenos[1]))
-    start = draw_start_poses(arena, radii, cfg.start_clearance_cm, world)
+    drawn = draw_start_poses(arena, radii, cfg.start_clearance_cm, world)
+    start = drawn if start is None else start
     draws, n_ir, n_br = [], [], []
     n_phys = cfg.steps * cfg.substeps
     for env, ss in zip(envelopes, robot_ss):
@@ -121,10 +122,10 @@ class _Role:
         self.yaw = np.zeros((k, 8))
         self.present = np.zeros((k, 8), bool)
         for i, ph in enumerate(phenos):
-            for s in ph.sensors:
-                j = SENSOR_IDS.index(s.id)
-                self.pos[i, j] = s.position
-                self.yaw[i, j] = math.radians(s.yaw_deg)
+            for sensor in ph.sensors:
+                j = SENSOR_IDS.index(sensor.id)
+                self.pos[i, j] = sensor.position
+                self.yaw[i, j] = math.radians(sensor.yaw_deg)
                 self.present[i, j] = True
         self.ir_dist = np.full((k, u, 4), np.inf)
         self.touch = np.zeros((k, u, 4), bool)
@@ -156,9 +157,12 @@ class ContestBatch:
     """K contests stepped together. Build, then `run()`."""
 
     def __init__(self, pairs: Sequence[tuple[Genome, Genome]], cfg: ContestConfig,
-                 envelopes: tuple[Envelope, Envelope], seeds: Sequence[int], *, nthread: int = 1):
+                 envelopes: tuple[Envelope, Envelope], seeds: Sequence[int], *, nthread: int = 1,
+                 starts: Sequence[tuple[Pose, Pose]] | None = None):
         if len(pairs) != len(seeds) or not pairs:
             raise ValueError("need one seed per contest and at least one contest")
+        if starts is not None and len(starts) != len(pairs):
+            raise ValueError("need one pair of start poses per contest")
         self.cfg, self.envelopes = cfg, envelopes
         self.genomes = [tuple(p) for p in pairs]
         cache: dict[int, Phenotype] = {}
@@ -169,7 +173,8 @@ class ContestBatch:
             return cache[id(g)]
 
         self.phenos = [(ph(a), ph(b)) for a, b in pairs]
-        self.setups = [prepare(cfg, envelopes, p, int(s)) for p, s in zip(self.phenos, seeds)]
+        self.setups = [prepare(cfg, envelopes, p, int(s), None if starts is None else starts[i])
+                       for i, (p, s) in enumerate(zip(self.phenos, seeds))]
         hull = cfg.breakage == "off"
         slots = max(len(robot_geoms(role, p[i])) for p in self.phenos for i, role in enumerate(ROLES))
         obstacle_slots = max(len(s.arena.obstacles) for s in self.setups)
@@ -186,6 +191,16 @@ class ContestBatch:
         self.geomgroup = np.zeros(6, np.uint8)
         self.geomgroup[RAY_GROUP] = 1
         self.offsets = cone_offsets(cfg)
+
+    def place(self, poses: np.ndarray | None = None) -> np.ndarray:
+        """Reset every contest to its start poses (or to `poses`, (k, 2, 3) m/rad); returns them."""
+        if poses is None:
+            poses = np.array([[[p.x_cm * CM, p.y_cm * CM, math.radians(p.yaw_deg)] for p in s.start]
+                              for s in self.setups])
+        self.batch.reset()
+        self.batch.bind("qpos")[:] = poses.reshape(len(self.models), -1)
+        self._beam_geometry()
+        return poses
 
     # --- sensing --------------------------------------------------------------------------------
     def _beam_geometry(self) -> None:
@@ -247,18 +262,12 @@ class ContestBatch:
     # --- main loop ------------------------------------------------------------------------------
     def run(self) -> list[ContestResult]:
         """Run every contest to its end (catch or last step)."""
-        cfg, b = self.cfg, self.batch
+        cfg = self.cfg
         k = len(self.models)
         n_phys = cfg.steps * cfg.substeps
         hist = np.zeros((k, n_phys + 1, 2, 3))
         self.ctrl_log = np.zeros((k, n_phys, self.models[0].nu))  # what the drives were told, per physics step
-        b.reset()
-        qpos = b.bind("qpos")
-        for i, s in enumerate(self.setups):
-            start = [v for p in s.start for v in (p.x_cm * CM, p.y_cm * CM, math.radians(p.yaw_deg))]
-            qpos[i] = start
-            hist[i, 0] = np.reshape(start, (2, 3))
-        self._beam_geometry()
+        hist[:, 0] = self.place()
         end = np.full(k, n_phys)  # last state index of each contest
         caught = np.zeros(k, bool)
         active = np.ones(k, bool)
@@ -315,7 +324,8 @@ class ContestBatch:
         ids = np.arange(len(self.models))
         ir, br = self._rays(ids, hist[:, 0])
         for r, ro in enumerate(self.roles):
-            for lat, store, val in ((ro.l_ir, ro.ir_dist, ir[:, r]), (ro.l_br, ro.touch, br[:, r] <= ch.BRUSH_LENGTH_CM)):
+            touch = br[:, r] <= ch.BRUSH_LENGTH_CM
+            for lat, store, val in ((ro.l_ir, ro.ir_dist, ir[:, r]), (ro.l_br, ro.touch, touch)):
                 last = np.minimum(lat // ro.period, ro.updates - 1)
                 for i in ids:
                     store[i, : last[i] + 1] = val[i]
@@ -398,9 +408,13 @@ class ContestBatch:
 
 
 def run_contests(pairs: Sequence[tuple[Genome, Genome]], cfg: ContestConfig, envelopes: tuple[Envelope, Envelope],
-                 seeds: Sequence[int], *, nthread: int = 1) -> list[ContestResult]:
-    """Run contests (predator, prey) with one seed each; the same seed gives the same contest, bit for bit."""
-    return ContestBatch(pairs, cfg, envelopes, seeds, nthread=nthread).run()
+                 seeds: Sequence[int], *, nthread: int = 1,
+                 starts: Sequence[tuple[Pose, Pose]] | None = None) -> list[ContestResult]:
+    """Run contests (predator, prey) with one seed each; the same seed gives the same contest, bit for bit.
+
+    `starts` replaces the drawn start poses (tests, replays of recorded trials).
+    """
+    return ContestBatch(pairs, cfg, envelopes, seeds, nthread=nthread, starts=starts).run()
 
 
 def run_contest(pred: Genome, prey: Genome, cfg: ContestConfig, envelopes: tuple[Envelope, Envelope],

@@ -14,10 +14,9 @@ from dataclasses import dataclass
 from xml.sax.saxutils import quoteattr
 
 from sim import chassis as ch
-from sim.chassis import level_z_range
 from sim.config import ContestConfig
 from sim.contest import Arena
-from sim.phenotype import Box, Phenotype, cells_box
+from sim.phenotype import Box, Phenotype
 
 CM = 0.01  # metres per cm
 RAY_GROUP = 0  # geoms the IR beams and brush wires see: walls, obstacles, robots
@@ -149,16 +148,17 @@ def robot_body_xml(role: str, ph: Phenotype, slots: int | None = None, hull: boo
 
 
 def actuators_xml(role: str, cfg: ContestConfig) -> str:
-    """Velocity servos at the robot origin, in its frame: forward, sideways, yaw rate."""
-    f = cfg.motor_force_n
-    torque = f * ch.WHEEL_BASE_CM / 2 * CM
+    """Velocity servos at the robot origin, in its frame: forward, sideways (held at 0), yaw rate.
+
+    The gains are stiff (a commanded speed is 84 % reached after two physics steps of 20 ms)
+    and the servos are unlimited: MuJoCo integrates them implicitly, which is stable at a
+    large step only while no force limit clamps them. A robot driving into a wall is held by
+    the contact, not by a motor limit.
+    """
     return "\n".join([
-        f'<velocity name="{role}_forward" site="{role}_drive" gear="1 0 0 0 0 0" kv="400" '
-        f'forcelimited="true" forcerange="{-f:g} {f:g}"/>',
-        f'<velocity name="{role}_side" site="{role}_drive" gear="0 1 0 0 0 0" kv="400" '
-        f'forcelimited="true" forcerange="{-5 * f:g} {5 * f:g}"/>',
-        f'<velocity name="{role}_turn" site="{role}_drive" gear="0 0 0 0 0 1" kv="4" '
-        f'forcelimited="true" forcerange="{-torque:g} {torque:g}"/>',
+        f'<velocity name="{role}_forward" site="{role}_drive" gear="1 0 0 0 0 0" kv="{cfg.drive_kv_forward:g}"/>',
+        f'<velocity name="{role}_side" site="{role}_drive" gear="0 1 0 0 0 0" kv="{cfg.drive_kv_forward:g}"/>',
+        f'<velocity name="{role}_turn" site="{role}_drive" gear="0 0 0 0 0 1" kv="{cfg.drive_kv_turn:g}"/>',
     ])
 
 
@@ -203,6 +203,11 @@ def _header(name: str, cfg: ContestConfig, view_w: float, view_h: float, center:
   <statistic center="{_f(center[0])} {_f(center[1])} 0.1" extent="{_f(extent)}"/>"""
 
 
+def view_margin_m(cfg: ContestConfig) -> float:
+    """Border around the arena in the top view (m)."""
+    return 2 * cfg.wall_thickness_cm * CM + 0.1
+
+
 def contest_xml(arena: Arena, pred: Phenotype, prey: Phenotype, cfg: ContestConfig,
                 slots: int | None = None, obstacle_slots: int | None = None, hull: bool = True) -> str:
     """A contest world: arena, both robots, drives, and the predator-prey touch sensor.
@@ -210,8 +215,7 @@ def contest_xml(arena: Arena, pred: Phenotype, prey: Phenotype, cfg: ContestConf
     Robots sit at the arena origin in the model; start poses are joint positions (qpos).
     """
     w, h = arena.width_cm * CM, arena.height_cm * CM
-    margin = 2 * cfg.wall_thickness_cm * CM + 0.1
-    fovy = max(h + margin, (w + margin) * 0.75)
+    fovy = h + view_margin_m(cfg)
     parts = [_header("gapbench-contest", cfg, w, h, (w / 2, h / 2)), "  <worldbody>",
              '    <light pos="0 0 4" dir="0 0 -1" directional="true"/>',
              f'    <camera name="top" pos="{_f(w / 2)} {_f(h / 2)} 4" xyaxes="1 0 0 0 1 0" '
@@ -219,7 +223,8 @@ def contest_xml(arena: Arena, pred: Phenotype, prey: Phenotype, cfg: ContestConf
              arena_xml(arena, cfg, obstacle_slots),
              robot_body_xml("pred", pred, slots, hull), robot_body_xml("prey", prey, slots, hull),
              "  </worldbody>", "  <actuator>", actuators_xml("pred", cfg), actuators_xml("prey", cfg), "  </actuator>",
-             "  <sensor>", '    <contact name="touch" subtree1="pred" subtree2="prey" data="found" num="1"/>', "  </sensor>",
+             "  <sensor>", '    <contact name="touch" subtree1="pred" subtree2="prey" data="found" num="1"/>',
+             "  </sensor>",
              "</mujoco>"]
     return "\n".join(parts) + "\n"
 

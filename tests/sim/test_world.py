@@ -1,0 +1,302 @@
+"""The MuJoCo world and contest engine: physics sanity, sensor geometry, latency, catches, determinism."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from sim.config import ContestConfig
+from sim.contest import Pose
+from sim.controller import FASTFORWARD, SLOWREVERSE, STOP
+from sim.envelope import Interval, perfect_preset, thesis_preset
+from sim.genome.model import Controller, Genome, HiddenNode, OutputNode
+from sim.genome.xmlio import read_genome
+from sim.phenotype import phenotype
+from sim.world.engine import ContestBatch, run_contest, run_contests
+from sim.world.mjcf import contest_xml, robot_xml
+from tests.conftest import DATA
+
+PRED = read_genome(DATA / "standard-predator-20.xml")
+PREY = read_genome(DATA / "standard-prey-20.xml")
+ARENA = ContestConfig(arena_width_cm=(400.0, 400.0), arena_height_cm=(300.0, 300.0), steps=50)
+FAR = Pose(x_cm=350.0, y_cm=250.0, yaw_deg=0.0)
+
+
+def constant(genome: Genome, left: int, right: int) -> Genome:
+    """The genome with a network that always outputs (left, right), whatever it senses."""
+    inputs = genome.controller.inputs
+
+    def out(name: str, cmd: int) -> OutputNode:
+        # the weighted sum is always 0: FastForward needs 0 > upper, SlowReverse 0 < lower
+        lower, upper = {FASTFORWARD: (-2.0, -1.0), SLOWREVERSE: (1.0, 2.0), STOP: (-1.0, 1.0)}[cmd]
+        return OutputNode(name=name, lower=lower, upper=upper, weights=(("h1", 0.0),))
+
+    hidden = (HiddenNode(name="h1", threshold=0.5, weights=tuple((i, 0.0) for i in inputs)),)
+    return dataclasses.replace(genome, controller=Controller(hidden=hidden, outputs=(out("left", left),
+                                                                                     out("right", right))))
+
+
+def drive(left: int, right: int, start: Pose, *, cfg: ContestConfig = ARENA, prey_start: Pose = FAR,
+          env=None, seed: int = 0):
+    env = env or perfect_preset()
+    return run_contests([(constant(PRED, left, right), constant(PREY, STOP, STOP))], cfg, (env, env), [seed],
+                        starts=[(start, prey_start)])[0]
+
+
+# --- physics sanity ------------------------------------------------------------------------------------
+def test_fastforward_covers_33_cm_per_second() -> None:
+    res = drive(FASTFORWARD, FASTFORWARD, Pose(x_cm=100.0, y_cm=150.0, yaw_deg=0.0))
+    i1, i3 = 10, 30  # 1 s and 3 s
+    speed = (res.poses[i3, 0, 0] - res.poses[i1, 0, 0]) / 2.0
+    assert speed == pytest.approx(33.0, abs=0.3)
+    assert abs(res.poses[i3, 0, 1] - 150.0) < 0.05  # straight: no sideways drift
+    assert abs(res.poses[i3, 0, 2]) < 0.05
+
+
+def test_heading_sets_the_direction_of_travel() -> None:
+    res = drive(FASTFORWARD, FASTFORWARD, Pose(x_cm=200.0, y_cm=100.0, yaw_deg=90.0))
+    assert res.poses[20, 0, 1] - res.poses[0, 0, 1] == pytest.approx(66.0, abs=1.5)
+    assert abs(res.poses[20, 0, 0] - 200.0) < 0.1
+
+
+def test_one_wheel_forward_turns_about_the_other_wheel() -> None:
+    # left stopped, right fast forward: yaw rate 33 / 11 = 3 rad/s about the left wheel's contact point
+    start = Pose(x_cm=200.0, y_cm=150.0, yaw_deg=0.0)
+    res = drive(STOP, FASTFORWARD, start)
+    yaw = np.unwrap(np.radians(res.poses[:, 0, 2]))
+    rate = (yaw[20] - yaw[10]) / 1.0
+    assert rate == pytest.approx(33.0 / 11.0, rel=0.02)
+    pivot = np.array([200.0, 150.0 + 5.5])  # the left wheel
+    radius = np.hypot(*(res.poses[5:, 0, :2] - pivot).T)
+    assert np.allclose(radius, 5.5, atol=0.3)
+
+
+def test_opposite_wheels_spin_in_place() -> None:
+    env = perfect_preset()
+    # wire the left wheel's "fastforward" to -33 cm/s: left -33, right +33 is a spin on the spot
+    speeds = {w: {c: (Interval.fixed(-33.0) if (w == "left" and c == "fastforward") else iv)
+                  for c, iv in d.items()} for w, d in env.motor_speed_cm_s.items()}
+    env = dataclasses.replace(env, motor_speed_cm_s=speeds)
+    res = drive(FASTFORWARD, FASTFORWARD, Pose(x_cm=200.0, y_cm=150.0, yaw_deg=0.0), env=env)
+    centre_moves = np.hypot(*(res.poses[:, 0, :2] - res.poses[0, 0, :2]).T)
+    assert centre_moves.max() < 0.05
+    yaw = np.unwrap(np.radians(res.poses[:, 0, 2]))
+    assert (yaw[20] - yaw[10]) == pytest.approx(66.0 / 11.0, rel=0.02)  # counter-clockwise
+
+
+def test_a_wall_stops_the_robot() -> None:
+    cfg = dataclasses.replace(ARENA, steps=60)
+    res = drive(FASTFORWARD, FASTFORWARD, Pose(x_cm=300.0, y_cm=150.0, yaw_deg=0.0), cfg=cfg)
+    front = max(x for x, _ in phenotype(PRED).footprint)
+    x = res.poses[:, 0, 0]
+    assert x[-1] + front == pytest.approx(400.0, abs=1.0)  # resting against the east wall's inner face
+    assert np.ptp(x[-20:]) < 1.0  # stalled (a contact jitter under 1 cm), not creeping through
+    assert np.all(x + front < 400.0 + 1.0)
+
+
+# --- sensors ---------------------------------------------------------------------------------------------
+OUTSIDE = Pose(x_cm=-300.0, y_cm=-300.0, yaw_deg=0.0)  # beyond the walls: beams meet a wall first
+
+
+def _pose_array(start: Pose, other: Pose = OUTSIDE) -> np.ndarray:
+    return np.array([[[start.x_cm / 100, start.y_cm / 100, math.radians(start.yaw_deg)],
+                      [other.x_cm / 100, other.y_cm / 100, math.radians(other.yaw_deg)]]])
+
+
+def _batch(start: Pose, rays: int = 1, prey_start: Pose = OUTSIDE) -> ContestBatch:
+    """A world with both robots placed (beams are cast in the world's current state)."""
+    cfg = dataclasses.replace(ARENA, ir_cone_rays=rays)
+    env = perfect_preset()
+    b = ContestBatch([(PRED, PREY)], cfg, (env, env), [0], starts=[(start, FAR)])
+    b.place(_pose_array(start, prey_start))
+    return b
+
+
+def _wall_distance(x: float, y: float, yaw_deg: float, w: float = 400.0, h: float = 300.0) -> float:
+    dx, dy = math.cos(math.radians(yaw_deg)), math.sin(math.radians(yaw_deg))
+    ts = []
+    if dx > 1e-9:
+        ts.append((w - x) / dx)
+    if dx < -1e-9:
+        ts.append(-x / dx)
+    if dy > 1e-9:
+        ts.append((h - y) / dy)
+    if dy < -1e-9:
+        ts.append(-y / dy)
+    return min(ts)
+
+
+@pytest.mark.parametrize("yaw", [0.0, 37.0, 90.0, 180.0, -120.0])
+def test_ir_reads_the_distance_to_the_wall(yaw: float) -> None:
+    start = Pose(x_cm=150.0, y_cm=120.0, yaw_deg=yaw)
+    b = _batch(start)
+    ir, _ = b._rays(np.array([0]), _pose_array(start))
+    ph = phenotype(PRED)
+    for j, sid in enumerate(("IR1", "IR2", "IR3", "IR4")):
+        s = ph.sensor(sid)
+        c, si = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
+        x = start.x_cm + c * s.position[0] - si * s.position[1]
+        y = start.y_cm + si * s.position[0] + c * s.position[1]
+        expect = _wall_distance(x, y, yaw + s.yaw_deg)
+        assert ir[0, 0, j] == pytest.approx(expect, abs=1e-6), sid
+
+
+def test_cone_sees_no_further_than_its_axis_and_sees_a_low_robot() -> None:
+    start = Pose(x_cm=150.0, y_cm=120.0, yaw_deg=20.0)
+    axis, _ = _batch(start, 1)._rays(np.array([0]), _pose_array(start))
+    cone, _ = _batch(start, 5)._rays(np.array([0]), _pose_array(start))
+    assert np.all(cone <= axis + 1e-9)
+
+
+def test_ir_sees_the_other_robot_in_front() -> None:
+    ph = phenotype(PRED)
+    s = ph.sensor("IR1")
+    yaw = -s.yaw_deg  # turn the robot so that IR1 looks along +x
+    start = Pose(x_cm=100.0, y_cm=150.0, yaw_deg=yaw)
+    c, si = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
+    sx = start.x_cm + c * s.position[0] - si * s.position[1]
+    sy = start.y_cm + si * s.position[0] + c * s.position[1]
+    prey = Pose(x_cm=sx + 60.0, y_cm=sy, yaw_deg=90.0)  # prey centred 60 cm ahead on the beam
+    b = _batch(start, 5, prey_start=prey)
+    ir, _ = b._rays(np.array([0]), _pose_array(start, prey))
+    assert 40.0 < ir[0, 0, 0] < 60.0  # its near side, well before the east wall (~290 cm)
+
+
+@pytest.mark.parametrize("gap, touching", [(12.0, True), (19.5, True), (20.5, False), (30.0, False)])
+def test_brush_touches_within_its_20_cm_wire(gap: float, touching: bool) -> None:
+    ph = phenotype(PRED)
+    s = ph.sensor("Brush1")
+    yaw = -s.yaw_deg  # the brush points along +x
+    c, si = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
+    x_local = c * s.position[0] - si * s.position[1]
+    y_local = si * s.position[0] + c * s.position[1]
+    start = Pose(x_cm=400.0 - gap - x_local, y_cm=150.0 - y_local, yaw_deg=yaw)
+    b = _batch(start)
+    _, br = b._rays(np.array([0]), _pose_array(start))
+    assert bool(br[0, 0, 0] <= 20.0) is touching
+
+
+def test_ir_raw_is_zero_beyond_the_drawn_range_and_full_close_up() -> None:
+    res = drive(STOP, STOP, Pose(x_cm=200.0, y_cm=150.0, yaw_deg=0.0))
+    log = res.robots[0]
+    far = np.isinf(log.ir_distance_cm) | (log.ir_distance_cm > 90.0)
+    assert np.all(log.raw[:, :4][far] == 0)
+    env = perfect_preset()
+    lo = np.interp(log.ir_distance_cm[~far], [r.distance_cm for r in env.ir_response],
+                   [r.low for r in env.ir_response])
+    assert np.array_equal(log.raw[:, :4][~far], np.rint(lo).astype(int))
+
+
+def test_hall_reads_one_when_stuck_and_zero_when_moving() -> None:
+    moving = drive(FASTFORWARD, FASTFORWARD, Pose(x_cm=100.0, y_cm=150.0, yaw_deg=0.0)).robots[0]
+    still = drive(STOP, STOP, Pose(x_cm=100.0, y_cm=150.0, yaw_deg=0.0)).robots[0]
+    assert np.all(still.raw[:, 8] == 1)
+    assert np.all(moving.raw[11:, 8] == 0)  # after the first second (window 1 s)
+    assert moving.raw[0, 8] == 1  # not moved yet at the start
+
+
+# --- latency --------------------------------------------------------------------------------------------
+def _with_latency(ir: float = 0.0, brush: float = 0.0, act: float = 0.0):
+    env = perfect_preset()
+    return dataclasses.replace(env, ir_latency_s=Interval.fixed(ir), brush_latency_s=Interval.fixed(brush),
+                               actuation_latency_s=Interval.fixed(act))
+
+
+def test_ir_readings_arrive_exactly_after_the_drawn_latency() -> None:
+    start = Pose(x_cm=100.0, y_cm=150.0, yaw_deg=0.0)
+    now = drive(FASTFORWARD, FASTFORWARD, start, env=_with_latency()).robots[0]
+    late = drive(FASTFORWARD, FASTFORWARD, start, env=_with_latency(ir=0.3)).robots[0]
+    assert late.draw.ir_latency_s == 0.3
+    assert np.array_equal(late.ir_distance_cm[3:], now.ir_distance_cm[:-3])
+    assert np.array_equal(late.ir_distance_cm[:4], np.repeat(now.ir_distance_cm[:1], 4, 0))
+    # 0.06 s is 3 physics steps of 20 ms, between control steps: at constant speed the reading is the
+    # world 0.6 of the way from the previous control step to this one
+    mid = drive(FASTFORWARD, FASTFORWARD, start, env=_with_latency(ir=0.06)).robots[0]
+    assert np.allclose(mid.ir_distance_cm[3:], 0.6 * now.ir_distance_cm[2:-1] + 0.4 * now.ir_distance_cm[3:],
+                       atol=0.02)
+    assert not np.allclose(mid.ir_distance_cm[3:], now.ir_distance_cm[3:], atol=0.1)
+
+
+def test_brush_step_change_arrives_after_its_latency() -> None:
+    start = Pose(x_cm=330.0, y_cm=150.0, yaw_deg=0.0)  # driving into the east wall
+    now = drive(FASTFORWARD, FASTFORWARD, start, env=_with_latency()).robots[0]
+    late = drive(FASTFORWARD, FASTFORWARD, start, env=_with_latency(brush=0.5)).robots[0]
+    first_now = np.argmax(now.raw[:, 4:8].any(1))
+    first_late = np.argmax(late.raw[:, 4:8].any(1))
+    assert now.raw[:, 4:8].any() and first_late - first_now == 5
+
+
+def test_commands_reach_the_wheels_after_the_actuation_latency() -> None:
+    start = Pose(x_cm=100.0, y_cm=150.0, yaw_deg=0.0)
+    now = drive(FASTFORWARD, FASTFORWARD, start, env=_with_latency())
+    late = drive(FASTFORWARD, FASTFORWARD, start, env=_with_latency(act=0.2))
+    assert np.all(late.poses[:3, 0, 0] == 100.0)
+    assert np.allclose(late.poses[2:40, 0, 0], now.poses[:38, 0, 0], atol=1e-9)
+
+
+# --- contests -------------------------------------------------------------------------------------------
+def test_robots_driving_at_each_other_end_the_contest_with_a_catch() -> None:
+    cfg = dataclasses.replace(ARENA, steps=100)
+    env = perfect_preset()
+    res = run_contests([(constant(PRED, FASTFORWARD, FASTFORWARD), constant(PREY, FASTFORWARD, FASTFORWARD))],
+                       cfg, (env, env), [0], starts=[(Pose(x_cm=100.0, y_cm=150.0, yaw_deg=0.0),
+                                                      Pose(x_cm=300.0, y_cm=150.0, yaw_deg=180.0))])[0]
+    ph, pq = phenotype(PRED), phenotype(PREY)
+    gap = 200.0 - max(x for x, _ in ph.footprint) - max(x for x, _ in pq.footprint)
+    assert res.caught and res.catch_time_s == pytest.approx(gap / 66.0, abs=0.06)
+    assert res.t_s[-1] == pytest.approx(res.catch_time_s)
+    assert res.fitness.caught and res.fitness.predator >= 10.0
+    assert res.summary()["fitness"] == {"predator": res.fitness.predator, "prey": res.fitness.prey}
+
+
+def test_same_seed_same_contest_bit_for_bit_alone_or_in_company() -> None:
+    env = thesis_preset()
+    cfg = dataclasses.replace(ContestConfig(), steps=80)
+    rng = np.random.default_rng(4)
+    from sim.genome.generate import random_genome
+
+    others = [(random_genome(rng, "predator"), random_genome(rng, "prey")) for _ in range(3)]
+    together = run_contests([others[0], (PRED, PREY), others[1], others[2]], cfg, (env, env), [7, 11, 7, 8])
+    alone = run_contest(PRED, PREY, cfg, (env, env), 11)
+    again = run_contest(PRED, PREY, cfg, (env, env), 11)
+    for r in (together[1], again):
+        assert np.array_equal(r.poses, alone.poses)
+        assert np.array_equal(r.robots[0].raw, alone.robots[0].raw)
+        assert np.array_equal(r.robots[1].commands, alone.robots[1].commands)
+        assert r.summary() == alone.summary()
+    assert not np.array_equal(run_contest(PRED, PREY, cfg, (env, env), 12).poses, alone.poses)
+
+
+def test_noise_draws_stay_inside_the_envelope() -> None:
+    env = thesis_preset()
+    cfg = dataclasses.replace(ContestConfig(), steps=100)
+    results = run_contests([(PRED, PREY)] * 6, cfg, (env, env), list(range(6)))
+    for res in results:
+        for log in res.robots:
+            for wheel in ("left", "right"):
+                for cmd, v in log.draw.wheel_speed_cm_s[wheel].items():
+                    iv = env.motor_speed_cm_s[wheel][cmd]
+                    assert iv.low <= v <= iv.high
+            d = log.ir_distance_cm
+            ok = np.isfinite(d) & (d <= 90.0)
+            lo = np.interp(d[ok], [r.distance_cm for r in env.ir_response], [r.low for r in env.ir_response])
+            hi = np.interp(d[ok], [r.distance_cm for r in env.ir_response], [r.high for r in env.ir_response])
+            raw = log.raw[:, :4][ok]
+            assert np.all((raw >= np.floor(lo)) & (raw <= np.ceil(hi)))
+
+
+def test_models_compile_and_robot_bodies_do_not_collide_with_themselves() -> None:
+    ph = phenotype(PRED)
+    m = mujoco.MjModel.from_xml_string(robot_xml(ph, ContestConfig()))
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    assert d.ncon == 0  # overlapping bricks and the chassis are one body
+    from sim.contest import Arena
+
+    m2 = mujoco.MjModel.from_xml_string(contest_xml(Arena(width_cm=300, height_cm=200), ph, phenotype(PREY),
+                                                    ContestConfig()))
+    assert m2.nu == 6 and m2.nq == 6
