@@ -46,6 +46,7 @@ def main() -> None:
     nominal = cfg.steps * cfg.substeps
     ContestBatch([(pred, prey)] * 2, cfg, (env, env), [0, 1]).run()  # warm-up
     best_run = best_build = best_bare = float("inf")
+    split = (0.0, 0.0)
     for _ in range(args.repeat):
         t0 = time.perf_counter()
         batch = ContestBatch([(pred, prey)] * k, cfg, (env, env), list(range(k)))
@@ -53,7 +54,9 @@ def main() -> None:
         results = batch.run()
         t2 = time.perf_counter()
         steps = batch.end_step
-        best_build, best_run = min(best_build, t1 - t0), min(best_run, t2 - t1)
+        best_build = min(best_build, t1 - t0)
+        if t2 - t1 < best_run:
+            best_run, split = t2 - t1, (batch.rob.time_physics_s, batch.rob.time_rays_s)
         # bare: the same models and drive set-points, stepped in C
         t3 = time.perf_counter()
         for i, m in enumerate(batch.models):
@@ -74,11 +77,17 @@ def main() -> None:
           f"IR rays per beam {cfg.ir_cone_rays}; {caught} caught, {total_steps / k:.0f} physics steps per contest")
     print(f"model build: {best_build / k * 1000:.1f} ms per contest")
     print(f"contest: {ms_contest:.1f} ms per 60 s contest (one thread)")
+    per = nominal * 1000 / total_steps
+    print(f"  of which MuJoCo stepping {split[0] * per:.1f} ms, MuJoCo ray casts (IR beams, brushes) "
+          f"{split[1] * per:.1f} ms, Python (controllers, noise, delay lines, bookkeeping) "
+          f"{(best_run - split[0] - split[1]) * per:.1f} ms")
     print(f"bare   : {ms_bare:.1f} ms per 60 s contest (mujoco.rollout, same models and set-points)")
     print(f"ratio bare/contest: {ms_bare / ms_contest:.2f}")
     print(json.dumps({"ms_per_contest": round(ms_contest, 2), "bare_ms_per_contest": round(ms_bare, 2),
                       "ratio": round(ms_bare / ms_contest, 3), "contests": k, "rays_per_beam": cfg.ir_cone_rays,
-                      "build_ms_per_contest": round(best_build / k * 1000, 2)}))
+                      "build_ms_per_contest": round(best_build / k * 1000, 2),
+                      "stepping_ms": round(split[0] * per, 2), "rays_ms": round(split[1] * per, 2),
+                      "python_ms": round((best_run - split[0] - split[1]) * per, 2)}))
 
 
 if __name__ == "__main__":

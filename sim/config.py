@@ -53,10 +53,11 @@ class ContestConfig:
             threshold over the last window.
         drive_kv_forward: gain of the forward and sideways velocity servos (N per m/s).
         drive_kv_turn: gain of the yaw-rate servo (N m per rad/s).
-        breakage: reserved for brick breakage ("contact": a touched brick breaks off with
-            everything built on it; "force": the same above breakage_force_n); only "off" is
-            accepted so far.
-        breakage_force_n: contact normal force that would break a brick under "force".
+        breakage: "off", "contact" (a brick touched by a wall, an obstacle or the other robot
+            breaks off with everything built on it; a touched sensor base loses its sensor) or
+            "force" (the same when the net contact force exceeds breakage_force_n). With
+            breakage on, every part collides on its own (no hull slabs), which is slower.
+        breakage_force_n: contact force (N) that breaks a part under "force".
     """
 
     steps: int = 600
@@ -128,8 +129,6 @@ def check_config(cfg: ContestConfig, source: str) -> None:
             raise _fail(source, name, v, "must be a number >= 0")
     if cfg.ir_cone_half_angle_deg >= 60:
         raise _fail(source, "ir_cone_half_angle_deg", cfg.ir_cone_half_angle_deg, "must be < 60")
-    if cfg.breakage != "off":
-        raise _fail(source, "breakage", cfg.breakage, "brick breakage is not implemented yet; use \"off\"")
     if cfg.ir_cone_rays not in (1, 5, 9):
         raise _fail(source, "ir_cone_rays", cfg.ir_cone_rays, "must be 1, 5 or 9")
     for i, ob in enumerate(cfg.obstacles):

@@ -12,6 +12,7 @@ contest at once) and the due controllers are evaluated as one numpy batch. Event
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -33,11 +34,11 @@ from sim.contest import (
     wrap_deg,
 )
 from sim.controller import COMMAND_WORDS, STOP, ControllerBatch, evaluate, take
-from sim.envelope import Envelope, TrialDraw, draw_trial, response_bounds
+from sim.envelope import Envelope, TrialDraw, draw_trial
 from sim.fitness import contest_fitness
 from sim.genome.model import Genome
 from sim.phenotype import Phenotype, phenotype
-from sim.world.mjcf import CM, RAY_GROUP, contest_xml, robot_geoms
+from sim.world.mjcf import BREAK_SENSOR_DIM, CM, PAD_GROUP, RAY_GROUP, contest_xml, robot_geoms, slot_names
 
 SENSOR_IDS = ("IR1", "IR2", "IR3", "IR4", "Brush1", "Brush2", "Brush3", "Brush4")
 CODES = tuple(sorted(COMMAND_WORDS))  # -2..2
@@ -89,67 +90,79 @@ def prepare(cfg: ContestConfig, envelopes: tuple[Envelope, Envelope], phenos: tu
     return ContestSetup(seed, arena, start, (draws[0], draws[1]), (n_ir[0], n_ir[1]), (n_br[0], n_br[1]))
 
 
-class _Role:
-    """Per-robot-role arrays over the K contests of a batch."""
+class _Robots:
+    """Per-robot arrays over the K contests of a batch, shape (K, 2, ...): index 0 pred, 1 prey."""
 
-    def __init__(self, r: int, phenos: list[Phenotype], setups: list[ContestSetup], genomes: list[Genome],
-                 env: Envelope, cfg: ContestConfig, body_id: int):
+    def __init__(self, phenos: list[tuple[Phenotype, Phenotype]], setups: list[ContestSetup],
+                 genomes: list[tuple[Genome, Genome]], envelopes: tuple[Envelope, Envelope], cfg: ContestConfig):
         k = len(phenos)
-        self.r, self.env, self.body_id = r, env, body_id
         dt = cfg.physics_dt_s
-        draws = [s.draws[r] for s in setups]
-        self.period = np.array([max(1, round(d.control_period_s / dt)) for d in draws])
-        lat = np.array([d.latency_steps(dt) for d in draws])
-        self.l_act, self.l_ir, self.l_br = lat[:, 0], lat[:, 1], lat[:, 2]
+        draws = [[s.draws[r] for r in range(2)] for s in setups]
+        self.envelopes = envelopes
+        self.same_envelope = envelopes[0] is envelopes[1] or envelopes[0] == envelopes[1]
+        # IR response rows per robot role: distance, low, high
+        self.response = [tuple(np.array([getattr(row, f) for row in env.ir_response]) for f in
+                               ("distance_cm", "low", "high")) for env in envelopes]
+        self.period = np.array([[max(1, round(d.control_period_s / dt)) for d in row] for row in draws])
+        lat = np.array([[d.latency_steps(dt) for d in row] for row in draws])  # (k, 2, 3)
+        self.l_act, self.l_ir, self.l_br = lat[..., 0], lat[..., 1], lat[..., 2]
         n_phys = cfg.steps * cfg.substeps
         self.updates = n_phys // self.period + 1
         u = int(self.updates.max())
-        self.max_range = np.array([d.ir_max_range_cm for d in draws])
-        self.p_miss = np.array([d.brush_p_miss for d in draws])[:, None]
-        self.p_false = np.array([d.brush_p_false for d in draws])[:, None]
-        self.speeds = np.zeros((k, 2, len(CODES)))  # cm/s per wheel per command code
-        for i, d in enumerate(draws):
-            for w, wheel in enumerate(("left", "right")):
-                for j, code in enumerate(CODES):
-                    self.speeds[i, w, j] = d.wheel_speed_cm_s[wheel][COMMAND_WORDS[code]]
-        self.noise_ir = np.zeros((k, u, 4))
-        self.noise_br = np.zeros((k, u, 4))
+        self.max_range = np.array([[d.ir_max_range_cm for d in row] for row in draws])
+        self.p_miss = np.array([[d.brush_p_miss for d in row] for row in draws])
+        self.p_false = np.array([[d.brush_p_false for d in row] for row in draws])
+        # drive set-points per command pair: (k, 2, 5 left codes, 5 right codes) forward m/s and yaw rate
+        wheel = np.array([[[[d.wheel_speed_cm_s[w][COMMAND_WORDS[c]] for c in CODES] for w in ("left", "right")]
+                           for d in row] for row in draws])  # (k, 2, 2, 5) cm/s
+        vl, vr = wheel[:, :, 0, :, None], wheel[:, :, 1, None, :]
+        self.fwd = (vl + vr) / 2 * CM
+        self.turn = (vr - vl) / ch.WHEEL_BASE_CM
+        self.noise_ir = np.zeros((k, 2, u, 4))
+        self.noise_br = np.zeros((k, 2, u, 4))
         for i, s in enumerate(setups):
-            self.noise_ir[i, : len(s.noise_ir[r])] = s.noise_ir[r]
-            self.noise_br[i, : len(s.noise_brush[r])] = s.noise_brush[r]
+            for r in range(2):
+                self.noise_ir[i, r, : len(s.noise_ir[r])] = s.noise_ir[r]
+                self.noise_br[i, r, : len(s.noise_brush[r])] = s.noise_brush[r]
         # sensor geometry in the robot frame (cm, rad)
-        self.pos = np.zeros((k, 8, 3))
-        self.yaw = np.zeros((k, 8))
-        self.present = np.zeros((k, 8), bool)
-        for i, ph in enumerate(phenos):
-            for sensor in ph.sensors:
-                j = SENSOR_IDS.index(sensor.id)
-                self.pos[i, j] = sensor.position
-                self.yaw[i, j] = math.radians(sensor.yaw_deg)
-                self.present[i, j] = True
-        self.ir_dist = np.full((k, u, 4), np.inf)
-        self.touch = np.zeros((k, u, 4), bool)
-        self.raw = np.zeros((k, u, 9), np.int64)
-        self.cmd = np.zeros((k, u, 2), np.int64)
-        self.done_updates = np.zeros(k, np.int64)
-        self.ctrl = ControllerBatch([g.controller for g in genomes], semantics=cfg.semantics, ir=cfg.ir_mapping)
+        self.pos = np.zeros((k, 2, 8, 3))
+        self.yaw = np.zeros((k, 2, 8))
+        self.present = np.zeros((k, 2, 8), bool)
+        for i, pair in enumerate(phenos):
+            for r, ph in enumerate(pair):
+                for sensor in ph.sensors:
+                    j = SENSOR_IDS.index(sensor.id)
+                    self.pos[i, r, j] = sensor.position
+                    self.yaw[i, r, j] = math.radians(sensor.yaw_deg)
+                    self.present[i, r, j] = True
+        self.ir_dist = np.full((k, 2, u, 4), np.inf)
+        self.touch = np.zeros((k, 2, u, 4), bool)
+        self.raw = np.zeros((k, 2, u, 9), np.int64)
+        self.cmd = np.zeros((k, 2, u, 2), np.int64)
+        self.done_updates = np.zeros((k, 2), np.int64)
+        # all 2K networks in one batch: pred of contest i at i, prey at K + i
+        ctrl = ControllerBatch([g[0].controller for g in genomes] + [g[1].controller for g in genomes],
+                               semantics=cfg.semantics, ir=cfg.ir_mapping)
+        self.nets, self.semantics, self.ir_mapping = ctrl.nets, ctrl.semantics, ctrl.ir
+        self.k = k
+        self.all_nets = np.arange(2 * k)
+        self.time_physics_s = 0.0  # spent in MuJoCo stepping and ray casting (the benchmark reports them)
+        self.time_rays_s = 0.0
 
 
-def _segment_control(roles: list[_Role], ids: np.ndarray, n0: int, n1: int) -> np.ndarray:
+def _segment_control(rob: _Robots, ids: np.ndarray, n0: int, n1: int) -> np.ndarray:
     """ctrl (len(ids), n1 - n0, 6) for physics steps n0..n1-1: the commands in force at each step."""
     steps = np.arange(n0, n1)
+    c = (steps[None, None, :] - rob.l_act[ids, :, None]) // rob.period[ids, :, None]  # (n, 2, L)
+    s_idx = ids[:, None, None]
+    r_idx = np.arange(2)[None, :, None]
+    codes = rob.cmd[s_idx, r_idx, np.clip(c, 0, None)] - CODES[0]  # (n, 2, L, 2) as 0..4
+    codes[c < 0] = STOP - CODES[0]
+    fwd = rob.fwd[s_idx, r_idx, codes[..., 0], codes[..., 1]]  # (n, 2, L)
+    turn = rob.turn[s_idx, r_idx, codes[..., 0], codes[..., 1]]
     out = np.zeros((len(ids), n1 - n0, 6))
-    for ro in roles:
-        c = (steps[None, :] - ro.l_act[ids, None]) // ro.period[ids, None]  # (n, L)
-        valid = c >= 0
-        cc = np.clip(c, 0, None)
-        codes = np.where(valid[..., None], ro.cmd[ids[:, None], cc], STOP)  # (n, L, 2)
-        idx = codes - CODES[0]
-        vl = np.take_along_axis(ro.speeds[ids, 0][:, None, :].repeat(n1 - n0, 1), idx[..., :1], 2)[..., 0]
-        vr = np.take_along_axis(ro.speeds[ids, 1][:, None, :].repeat(n1 - n0, 1), idx[..., 1:], 2)[..., 0]
-        base = 3 * ro.r
-        out[:, :, base] = (vl + vr) / 2 * CM
-        out[:, :, base + 2] = (vr - vl) / ch.WHEEL_BASE_CM
+    out[:, :, 0::3] = fwd.transpose(0, 2, 1)
+    out[:, :, 2::3] = turn.transpose(0, 2, 1)
     return out
 
 
@@ -164,7 +177,7 @@ class ContestBatch:
         if starts is not None and len(starts) != len(pairs):
             raise ValueError("need one pair of start poses per contest")
         self.cfg, self.envelopes = cfg, envelopes
-        self.genomes = [tuple(p) for p in pairs]
+        self.genomes = [(a, b) for a, b in pairs]
         cache: dict[int, Phenotype] = {}
 
         def ph(g: Genome) -> Phenotype:
@@ -186,8 +199,14 @@ class ContestBatch:
         self.batch.set_models(self.models)
         self.touch_adr = int(m0.sensor_adr[mujoco.mj_name2id(m0, mujoco.mjtObj.mjOBJ_SENSOR, "touch")])
         body = [mujoco.mj_name2id(m0, mujoco.mjtObj.mjOBJ_BODY, f"{role}_parts") for role in ROLES]
-        self.roles = [_Role(r, [p[r] for p in self.phenos], self.setups, [g[r] for g in self.genomes],
-                            envelopes[r], cfg, body[r]) for r in range(2)]
+        self.body_ids = body
+        self.rob = _Robots(self.phenos, self.setups, self.genomes, envelopes, cfg)
+        self.breakage = cfg.breakage
+        if self.breakage != "off":
+            self.slots = slots
+            self.break_adr = int(m0.sensor_adr[mujoco.mj_name2id(m0, mujoco.mjtObj.mjOBJ_SENSOR, "pred_box_hit")])
+            self.broken: list[tuple[list[int], list[int]]] = [([], []) for _ in self.models]
+            self.gone: list[tuple[set[str], set[str]]] = [(set(), set()) for _ in self.models]
         self.geomgroup = np.zeros(6, np.uint8)
         self.geomgroup[RAY_GROUP] = 1
         self.offsets = cone_offsets(cfg)
@@ -205,36 +224,36 @@ class ContestBatch:
     # --- sensing --------------------------------------------------------------------------------
     def _beam_geometry(self) -> None:
         """Per contest, the origin and direction of every ray in its robot's frame (m), in ray order:
-        pred IR1..IR4 x cone rays, pred Brush1..4, then the same for the prey."""
+        IR1..IR4 x cone rays, then Brush1..4, for the predator, then the same for the prey."""
         nr = len(self.offsets)
         k = len(self.models)
-        org, vec = [], []
-        for ro in self.roles:
-            p = ro.pos * CM  # (k, 8, 3)
-            ir_yaw = ro.yaw[:, :4, None] + self.offsets[None, None, :, 0]  # (k, 4, nr)
-            ir_pitch = np.broadcast_to(self.offsets[None, None, :, 1], ir_yaw.shape)
-            ir_v = np.stack([np.cos(ir_pitch) * np.cos(ir_yaw), np.cos(ir_pitch) * np.sin(ir_yaw),
-                             np.sin(ir_pitch)], -1).reshape(k, 4 * nr, 3)
-            br_v = np.stack([np.cos(ro.yaw[:, 4:]), np.sin(ro.yaw[:, 4:]), np.zeros((k, 4))], -1)
-            org.append(np.concatenate([np.repeat(p[:, :4], nr, axis=1), p[:, 4:]], 1))
-            vec.append(np.concatenate([ir_v, br_v], 1))
-        self.ray_org = np.stack(org, 1)  # (k, 2, R, 3)
-        self.ray_vec = np.stack(vec, 1)
+        rob = self.rob
+        p = rob.pos * CM  # (k, 2, 8, 3)
+        ir_yaw = rob.yaw[..., :4, None] + self.offsets[:, 0]  # (k, 2, 4, nr)
+        ir_pitch = np.broadcast_to(self.offsets[:, 1], ir_yaw.shape)
+        ir_v = np.stack([np.cos(ir_pitch) * np.cos(ir_yaw), np.cos(ir_pitch) * np.sin(ir_yaw),
+                         np.sin(ir_pitch)], -1).reshape(k, 2, 4 * nr, 3)
+        br_v = np.stack([np.cos(rob.yaw[..., 4:]), np.sin(rob.yaw[..., 4:]), np.zeros((k, 2, 4))], -1)
+        self.ray_org = np.concatenate([np.repeat(p[:, :, :4], nr, axis=2), p[:, :, 4:]], 2)  # (k, 2, R, 3)
+        self.ray_vec = np.concatenate([ir_v, br_v], 2)
         per = 4 * nr + 4
-        self.ray_exclude = np.repeat(np.array([ro.body_id for ro in self.roles], np.int32), per)[None, :]
-        self.ray_exclude = np.ascontiguousarray(np.broadcast_to(self.ray_exclude, (k, 2 * per)))
+        self.ray_exclude = np.ascontiguousarray(np.broadcast_to(
+            np.repeat(np.array(self.body_ids, np.int32), per)[None, :], (k, 2 * per)))
         self.rays_per_robot = per
 
     def _cast(self, ids: np.ndarray, pnt: np.ndarray, vec: np.ndarray) -> np.ndarray:
         """mj_ray for every ray of contests `ids`: distances (m), -1 for a miss."""
+        t0 = time.perf_counter()
         core = getattr(self.batch, "_b", None)
         if core is None or not hasattr(core, "ray"):  # public API (slower: checks and copies)
-            return self.batch.ray(pnt, vec, geomgroup=self.geomgroup, bodyexclude=self.ray_exclude[ids], ids=ids)[0]
-        ids32 = ids.astype(np.int32)
-        dist = np.empty(pnt.shape[:2])
-        geom = np.empty(pnt.shape[:2], np.int32)
-        self.batch._check(ids32, core.ray(ids32, pnt, vec, self.geomgroup, True,
-                                          np.ascontiguousarray(self.ray_exclude[ids]), dist, geom, None))
+            dist = self.batch.ray(pnt, vec, geomgroup=self.geomgroup, bodyexclude=self.ray_exclude[ids], ids=ids)[0]
+        else:
+            ids32 = ids.astype(np.int32)
+            dist = np.empty(pnt.shape[:2])
+            geom = np.empty(pnt.shape[:2], np.int32)
+            self.batch._check(ids32, core.ray(ids32, pnt, vec, self.geomgroup, True,
+                                              np.ascontiguousarray(self.ray_exclude[ids]), dist, geom, None))
+        self.rob.time_rays_s += time.perf_counter() - t0
         return dist
 
     def _rays(self, ids: np.ndarray, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -277,10 +296,12 @@ class ContestBatch:
         for e in [*self._event_steps(n_phys).tolist(), n_phys]:
             ids = np.flatnonzero(active)
             if e > cur:
-                ctrl = _segment_control(self.roles, ids, cur, e)
+                ctrl = _segment_control(self.rob, ids, cur, e)
                 self.ctrl_log[ids, cur:e] = ctrl
                 qrec, srec = self._rollout(ids, e - cur, ctrl)
                 hist[ids, cur + 1:e + 1] = qrec.reshape(len(ids), e - cur, 2, 3)
+                if self.breakage != "off":
+                    self._break(ids, srec)
                 touch = srec[:, :, self.touch_adr] > 0
                 hit = touch.any(1)
                 if hit.any():
@@ -298,88 +319,158 @@ class ContestBatch:
 
     def _rollout(self, ids: np.ndarray, nstep: int, ctrl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Open-loop physics steps of contests `ids`; qpos and sensordata after each step."""
+        t0 = time.perf_counter()
         core = getattr(self.batch, "_b", None)
         if core is None or not hasattr(core, "rollout"):
             rec = self.batch.rollout(nstep, control=ctrl, record=("qpos", "sensordata"), ids=ids)
-            return rec["qpos"], rec["sensordata"]
-        m = self.models[0]
-        ids32 = ids.astype(np.int32)
-        q = np.empty((len(ids), nstep, m.nq))
-        sd = np.empty((len(ids), nstep, m.nsensordata))
-        self.batch._check(ids32, core.rollout(ids32, nstep, ctrl, int(mujoco.mjtState.mjSTATE_CTRL),
-                                              [("qpos", 0, q), ("sensordata", 0, sd)]))
+            q, sd = rec["qpos"], rec["sensordata"]
+        else:
+            m = self.models[0]
+            ids32 = ids.astype(np.int32)
+            q = np.empty((len(ids), nstep, m.nq))
+            sd = np.empty((len(ids), nstep, m.nsensordata))
+            self.batch._check(ids32, core.rollout(ids32, nstep, ctrl, int(mujoco.mjtState.mjSTATE_CTRL),
+                                                  [("qpos", 0, q), ("sensordata", 0, sd)]))
+        self.rob.time_physics_s += time.perf_counter() - t0
         return q, sd
 
     def _event_steps(self, n_phys: int) -> np.ndarray:
         steps = []
-        for ro in self.roles:
-            for i in range(len(self.models)):
-                c = np.arange(ro.updates[i]) * ro.period[i]
-                steps += [c, np.maximum(c - ro.l_ir[i], 0), np.maximum(c - ro.l_br[i], 0)]
+        rob = self.rob
+        for i in range(len(self.models)):
+            for r in range(2):
+                c = np.arange(rob.updates[i, r]) * rob.period[i, r]
+                steps += [c, np.maximum(c - rob.l_ir[i, r], 0), np.maximum(c - rob.l_br[i, r], 0)]
         ev = np.unique(np.concatenate(steps))
         return ev[(ev > 0) & (ev < n_phys)]
 
     def _fill_before_start(self, hist: np.ndarray) -> None:
         """Updates whose sample time falls at or before the start see the start; then the step-0 update."""
+        rob = self.rob
         ids = np.arange(len(self.models))
         ir, br = self._rays(ids, hist[:, 0])
-        for r, ro in enumerate(self.roles):
-            touch = br[:, r] <= ch.BRUSH_LENGTH_CM
-            for lat, store, val in ((ro.l_ir, ro.ir_dist, ir[:, r]), (ro.l_br, ro.touch, touch)):
-                last = np.minimum(lat // ro.period, ro.updates - 1)
-                for i in ids:
-                    store[i, : last[i] + 1] = val[i]
+        for lat, store, val in ((rob.l_ir, rob.ir_dist, ir), (rob.l_br, rob.touch, br <= ch.BRUSH_LENGTH_CM)):
+            last = np.minimum(lat // rob.period, rob.updates - 1)
+            for i in ids:
+                for r in range(2):
+                    store[i, r, : last[i, r] + 1] = val[i, r]
         self._update(0, ids, hist, max(1, round(self.cfg.hall_window_s / self.cfg.physics_dt_s)))
 
     def _sample(self, e: int, ids: np.ndarray, pose: np.ndarray) -> None:
         """Cast the beams of contests with a sample due at step e; store them for their updates."""
-        dues = []
-        for ro in self.roles:
-            per = ro.period[ids]
-            dues.append(((e + ro.l_ir[ids]) % per == 0, (e + ro.l_br[ids]) % per == 0))
-        any_due = dues[0][0] | dues[0][1] | dues[1][0] | dues[1][1]
+        rob = self.rob
+        per = rob.period[ids]
+        due_ir = (e + rob.l_ir[ids]) % per == 0  # (n, 2)
+        due_br = (e + rob.l_br[ids]) % per == 0
+        any_due = (due_ir | due_br).any(1)
         if not any_due.any():
             return
         sel = ids[any_due]
         ir, br = self._rays(sel, pose[any_due])
-        touch = br <= ch.BRUSH_LENGTH_CM
-        for r, ro in enumerate(self.roles):
-            for due, lat, store, val in ((dues[r][0], ro.l_ir, ro.ir_dist, ir[:, r]),
-                                         (dues[r][1], ro.l_br, ro.touch, touch[:, r])):
-                m = due[any_due]
-                if not m.any():
-                    continue
-                who = sel[m]
-                c = (e + lat[who]) // ro.period[who]
-                ok = c < ro.updates[who]
-                store[who[ok], c[ok]] = val[m][ok]
+        for due, lat, store, val in ((due_ir[any_due], rob.l_ir, rob.ir_dist, ir),
+                                     (due_br[any_due], rob.l_br, rob.touch, br <= ch.BRUSH_LENGTH_CM)):
+            j, r = np.nonzero(due)
+            s = sel[j]
+            c = (e + lat[s, r]) // rob.period[s, r]
+            ok = c < rob.updates[s, r]
+            store[s[ok], r[ok], c[ok]] = val[j[ok], r[ok]]
 
     def _update(self, e: int, ids: np.ndarray, hist: np.ndarray, hall_window: int) -> None:
-        """Controller updates due at step e: noise, Hall, network, command log."""
-        for ro in self.roles:
-            per = ro.period[ids]
-            due = (e % per == 0) & (e // per < ro.updates[ids])
-            if not due.any():
-                continue
-            sel = ids[due]
-            c = e // per[due]
-            dist = ro.ir_dist[sel, c]
-            finite = np.isfinite(dist)
-            lo, hi = response_bounds(ro.env, np.where(finite, dist, 0.0))
-            raw = np.empty((len(sel), 9), np.int64)
-            raw_ir = np.rint(lo + ro.noise_ir[sel, c] * (hi - lo))
-            raw[:, :4] = np.where(finite & (dist <= ro.max_range[sel, None]) & ro.present[sel, :4], raw_ir, 0.0)
-            touch = ro.touch[sel, c] & ro.present[sel, 4:]
-            u = ro.noise_br[sel, c]
-            raw[:, 4:8] = np.where(touch, u >= ro.p_miss[sel], u < ro.p_false[sel])
-            back = max(e - hall_window, 0)
-            d = hist[sel, e, ro.r, :2] - hist[sel, back, ro.r, :2]
-            raw[:, 8] = (d[:, 0] ** 2 + d[:, 1] ** 2) < (self.cfg.hall_threshold_cm * CM) ** 2
-            np.clip(raw[:, :4], 0, 255, out=raw[:, :4])
-            nets = ro.ctrl.nets if len(sel) == len(self.models) else take(ro.ctrl.nets, sel)
-            ro.raw[sel, c] = raw
-            ro.cmd[sel, c] = evaluate(nets, raw, semantics=ro.ctrl.semantics, ir=ro.ctrl.ir)
-            ro.done_updates[sel] = c + 1
+        """Controller updates due at step e: noise, Hall, networks, command log."""
+        rob = self.rob
+        per = rob.period[ids]
+        due = (e % per == 0) & (e // per < rob.updates[ids])
+        j, r = np.nonzero(due)
+        if j.size == 0:
+            return
+        s = ids[j]
+        c = e // rob.period[s, r]
+        dist = rob.ir_dist[s, r, c]  # (m, 4)
+        finite = np.isfinite(dist)
+        d0 = np.where(finite, dist, 0.0)
+        if rob.same_envelope:
+            xs, lows, highs = rob.response[0]
+            lo, hi = np.interp(d0, xs, lows), np.interp(d0, xs, highs)
+        else:
+            lo, hi = np.empty_like(d0), np.empty_like(d0)
+            for role in (0, 1):
+                m = r == role
+                xs, lows, highs = rob.response[role]
+                lo[m], hi[m] = np.interp(d0[m], xs, lows), np.interp(d0[m], xs, highs)
+        raw = np.empty((len(s), 9), np.int64)
+        raw_ir = np.rint(lo + rob.noise_ir[s, r, c] * (hi - lo))
+        raw[:, :4] = np.where(finite & (dist <= rob.max_range[s, r, None]) & rob.present[s, r, :4], raw_ir, 0.0)
+        touch = rob.touch[s, r, c] & rob.present[s, r, 4:]
+        u = rob.noise_br[s, r, c]
+        raw[:, 4:8] = np.where(touch, u >= rob.p_miss[s, r, None], u < rob.p_false[s, r, None])
+        back = max(e - hall_window, 0)
+        d = hist[s, e, r, :2] - hist[s, back, r, :2]
+        raw[:, 8] = (d[:, 0] ** 2 + d[:, 1] ** 2) < (self.cfg.hall_threshold_cm * CM) ** 2
+        np.clip(raw[:, :4], 0, 255, out=raw[:, :4])
+        net_idx = r * rob.k + s
+        nets = rob.nets if len(s) == 2 * rob.k and np.array_equal(net_idx, rob.all_nets) else take(rob.nets, net_idx)
+        rob.raw[s, r, c] = raw
+        rob.cmd[s, r, c] = evaluate(nets, raw, semantics=rob.semantics, ir=rob.ir_mapping)
+        rob.done_updates[s, r] = c + 1
+
+    # --- breakage --------------------------------------------------------------------------------
+    def _break(self, ids: np.ndarray, srec: np.ndarray) -> None:
+        """Bricks (and sensor bases) touched during the segment break off with everything built on them."""
+        n, steps = srec.shape[:2]
+        hits = srec[:, :, self.break_adr:self.break_adr + 2 * self.slots * BREAK_SENSOR_DIM]
+        hits = hits.reshape(n, steps, 2, self.slots, BREAK_SENSOR_DIM)
+        found = hits[..., 0] > 0
+        if self.breakage == "force":
+            found &= np.linalg.norm(hits[..., 1:4], axis=-1) > self.cfg.breakage_force_n
+        touched = found.any(1)  # (n, 2, slots)
+        if not touched.any():
+            return
+        changed = False
+        for j, r, slot in zip(*np.nonzero(touched)):
+            i = int(ids[j])
+            changed |= self._break_part(i, int(r), slot_names(ROLES[r], self.phenos[i][r], self.slots)[slot])
+        if changed:
+            self.batch.set_models(self.models)
+
+    def _break_part(self, i: int, r: int, geom: str) -> bool:
+        """Remove a brick geom's subtree (or one sensor base) from contest i's robot r; True if anything went."""
+        role, ph = ROLES[r], self.phenos[i][r]
+        gone_bricks, gone_sensors = self.gone[i]
+        prefix = f"{role}_brick"
+        if geom.startswith(prefix):
+            root = int(geom[len(prefix):])
+            steps = {root}
+            grew = True
+            while grew:  # duplicates of broken bricks, and everything attached to them
+                grew = False
+                for b in ph.bricks:
+                    if b.step not in steps and (b.duplicate_of in steps or b.parent_step in steps):
+                        steps.add(b.step)
+                        grew = True
+            geoms = [f"{prefix}{b.step}" for b in ph.unique_bricks if b.step in steps]
+            sensors = [sn for sn in ph.sensors if sn.host_step in steps]
+        elif geom.endswith("_base"):
+            sensors = [sn for sn in ph.sensors if f"{role}_{sn.id}_base" == geom]
+            geoms, steps = [], set()
+        else:
+            return False  # the chassis does not break; pads never touch
+        geoms += [f"{role}_{sn.id}_base" for sn in sensors]
+        new = [g for g in geoms if g not in gone_bricks]
+        if not new:
+            return False
+        m = self.models[i]
+        for g in new:
+            gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, g)
+            m.geom_contype[gid] = 0
+            m.geom_conaffinity[gid] = 0
+            m.geom_group[gid] = PAD_GROUP  # beams no longer see it
+            m.geom_rgba[gid, 3] = 0.0
+            gone_bricks.add(g)
+        for sn in sensors:
+            self.rob.present[i, r, SENSOR_IDS.index(sn.id)] = False
+            gone_sensors.add(sn.id)
+        self.broken[i][r].extend(sorted(steps - set(self.broken[i][r])))
+        return True
 
     # --- results --------------------------------------------------------------------------------
     def _result(self, i: int, hist: np.ndarray, end: int, caught: bool) -> ContestResult:
@@ -395,12 +486,14 @@ class ContestBatch:
         catch = float(end * cfg.physics_dt_s) if caught else None
         fit = contest_fitness(t, poses[:, 0, :2], poses[:, 1, :2], catch, form=cfg.fitness_form)
         logs = []
-        for ro in self.roles:
-            n = int(ro.done_updates[i])
-            logs.append(RobotLog(role=ROLES[ro.r], draw=self.setups[i].draws[ro.r],
-                                 update_t_s=np.arange(n) * ro.period[i] * cfg.physics_dt_s,
-                                 raw=ro.raw[i, :n].copy(), commands=ro.cmd[i, :n].copy(),
-                                 ir_distance_cm=ro.ir_dist[i, :n].copy()))
+        rob = self.rob
+        for r in range(2):
+            n = int(rob.done_updates[i, r])
+            logs.append(RobotLog(role=ROLES[r], draw=self.setups[i].draws[r],
+                                 update_t_s=np.arange(n) * rob.period[i, r] * cfg.physics_dt_s,
+                                 raw=rob.raw[i, r, :n].copy(), commands=rob.cmd[i, r, :n].copy(),
+                                 ir_distance_cm=rob.ir_dist[i, r, :n].copy(),
+                                 broken_bricks=tuple(self.broken[i][r]) if self.breakage != "off" else ()))
         steps = int(math.ceil(end / g))
         return ContestResult(seed=self.setups[i].seed, arena=self.setups[i].arena, t_s=t, poses=poses,
                              caught=caught, catch_time_s=catch, steps=steps, fitness=fit,

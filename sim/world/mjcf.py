@@ -203,6 +203,21 @@ def _header(name: str, cfg: ContestConfig, view_w: float, view_h: float, center:
   <statistic center="{_f(center[0])} {_f(center[1])} 0.1" extent="{_f(extent)}"/>"""
 
 
+BREAK_SENSOR_DIM = 4  # contact sensor data "found force": found, then the net force (normal first)
+
+
+def slot_names(role: str, ph: Phenotype, slots: int | None) -> list[str]:
+    """Names of a robot's part geoms in slot order (real parts, then pads)."""
+    names = [g.name for g in robot_geoms(role, ph)]
+    return names + [f"{role}_pad{i}" for i in range((slots or len(names)) - len(names))]
+
+
+def breakage_sensors_xml(role: str, ph: Phenotype, slots: int | None) -> str:
+    """One contact sensor per part slot: whether it touches anything, and the net contact force."""
+    return "\n".join(f'    <contact name="{name}_hit" geom1="{name}" data="found force" reduce="netforce" num="1"/>'
+                     for name in slot_names(role, ph, slots))
+
+
 def view_margin_m(cfg: ContestConfig) -> float:
     """Border around the arena in the top view (m)."""
     return 2 * cfg.wall_thickness_cm * CM + 0.1
@@ -224,6 +239,7 @@ def contest_xml(arena: Arena, pred: Phenotype, prey: Phenotype, cfg: ContestConf
              robot_body_xml("pred", pred, slots, hull), robot_body_xml("prey", prey, slots, hull),
              "  </worldbody>", "  <actuator>", actuators_xml("pred", cfg), actuators_xml("prey", cfg), "  </actuator>",
              "  <sensor>", '    <contact name="touch" subtree1="pred" subtree2="prey" data="found" num="1"/>',
+             *([] if hull else [breakage_sensors_xml("pred", pred, slots), breakage_sensors_xml("prey", prey, slots)]),
              "  </sensor>",
              "</mujoco>"]
     return "\n".join(parts) + "\n"

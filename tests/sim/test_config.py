@@ -26,7 +26,7 @@ def test_toml_contest_table(tmp_path):
 @pytest.mark.parametrize("doc, field", [
     ({"steps": 0}, "steps"), ({"steps": 1.5}, "steps"), ({"semantics": "fixed"}, "semantics"),
     ({"physics_dt_s": 0.3}, "physics_dt_s"), ({"arena_width_cm": [300, 200]}, "arena_width_cm"),
-    ({"ir_cone_rays": 3}, "ir_cone_rays"), ({"breakage": "contact"}, "breakage"), ({"colour": "red"}, "colour"),
+    ({"ir_cone_rays": 3}, "ir_cone_rays"), ({"breakage": "sometimes"}, "breakage"), ({"colour": "red"}, "colour"),
     ({"obstacles": [{"center_cm": [1, 2]}]}, "obstacles[0]"),
 ])
 def test_bad_values_name_file_and_field(doc, field):

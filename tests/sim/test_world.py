@@ -300,3 +300,35 @@ def test_models_compile_and_robot_bodies_do_not_collide_with_themselves() -> Non
     m2 = mujoco.MjModel.from_xml_string(contest_xml(Arena(width_cm=300, height_cm=200), ph, phenotype(PREY),
                                                     ContestConfig()))
     assert m2.nu == 6 and m2.nq == 6
+
+
+# --- breakage -------------------------------------------------------------------------------------------
+def test_contact_breakage_knocks_off_the_bricks_that_hit_the_wall() -> None:
+    start = Pose(x_cm=300.0, y_cm=150.0, yaw_deg=0.0)
+    intact = drive(FASTFORWARD, FASTFORWARD, start, cfg=dataclasses.replace(ARENA, steps=60))
+    cfg = dataclasses.replace(ARENA, steps=60, breakage="contact")
+    broken = drive(FASTFORWARD, FASTFORWARD, start, cfg=cfg)
+    steps = set(broken.robots[0].broken_bricks)
+    ph = phenotype(PRED)
+    assert intact.robots[0].broken_bricks == () and steps
+    front = max(b.box[1][0] for b in ph.bricks)
+    assert any(b.box[1][0] == front for b in ph.bricks if b.step in steps)  # the foremost bricks went
+    for b in ph.bricks:  # whatever was built on a broken brick went with it
+        if b.parent_step in steps:
+            assert b.step in steps
+    assert broken.poses[-1, 0, 0] > intact.poses[-1, 0, 0] + 1.0  # the robot now gets closer to the wall
+    channels = ("IR1", "IR2", "IR3", "IR4", "Brush1", "Brush2", "Brush3", "Brush4")
+    for sn in ph.sensors:  # sensors on broken bricks read nothing from then on
+        if sn.host_step in steps:
+            assert broken.robots[0].raw[-1, channels.index(sn.id)] == 0
+    again = drive(FASTFORWARD, FASTFORWARD, start, cfg=cfg)
+    assert np.array_equal(again.poses, broken.poses) and again.robots[0].broken_bricks == broken.robots[0].broken_bricks
+
+
+def test_force_breakage_needs_enough_force() -> None:
+    start = Pose(x_cm=300.0, y_cm=150.0, yaw_deg=0.0)
+    strong = drive(FASTFORWARD, FASTFORWARD, start,
+                   cfg=dataclasses.replace(ARENA, steps=60, breakage="force", breakage_force_n=1000.0))
+    weak = drive(FASTFORWARD, FASTFORWARD, start,
+                 cfg=dataclasses.replace(ARENA, steps=60, breakage="force", breakage_force_n=1.0))
+    assert strong.robots[0].broken_bricks == () and weak.robots[0].broken_bricks
