@@ -207,6 +207,13 @@ class ContestBatch:
             self.break_adr = int(m0.sensor_adr[mujoco.mj_name2id(m0, mujoco.mjtObj.mjOBJ_SENSOR, "pred_box_hit")])
             self.broken: list[tuple[list[int], list[int]]] = [([], []) for _ in self.models]
             self.gone: list[tuple[set[str], set[str]]] = [(set(), set()) for _ in self.models]
+        # beams of robots further apart than this (m) cannot reach the other robot
+        self.walls_only_when_apart = obstacle_slots == 0
+        self.arena_m = np.array([[s.arena.width_cm * CM, s.arena.height_cm * CM] for s in self.setups])
+        self.wall_height_m = cfg.wall_height_cm * CM
+        reach_cm = np.maximum(self.rob.max_range.max(1), ch.BRUSH_LENGTH_CM)
+        radii = np.array([[robot_radius_cm(p) for p in pair] for pair in self.phenos]).sum(1)
+        self.reach = (reach_cm + radii + 1.0) * CM
         self.geomgroup = np.zeros(6, np.uint8)
         self.geomgroup[RAY_GROUP] = 1
         self.offsets = cone_offsets(cfg)
@@ -234,12 +241,28 @@ class ContestBatch:
         ir_v = np.stack([np.cos(ir_pitch) * np.cos(ir_yaw), np.cos(ir_pitch) * np.sin(ir_yaw),
                          np.sin(ir_pitch)], -1).reshape(k, 2, 4 * nr, 3)
         br_v = np.stack([np.cos(rob.yaw[..., 4:]), np.sin(rob.yaw[..., 4:]), np.zeros((k, 2, 4))], -1)
-        self.ray_org = np.concatenate([np.repeat(p[:, :, :4], nr, axis=2), p[:, :, 4:]], 2)  # (k, 2, R, 3)
-        self.ray_vec = np.concatenate([ir_v, br_v], 2)
+        org = np.concatenate([np.repeat(p[:, :, :4], nr, axis=2), p[:, :, 4:]], 2)  # (k, 2, R, 3)
+        vec = np.concatenate([ir_v, br_v], 2)
+        self.ray_org_c = org[..., 0] + 1j * org[..., 1]  # horizontal parts as complex numbers
+        self.ray_vec_c = vec[..., 0] + 1j * vec[..., 1]
+        self.ray_org_z = org[..., 2].reshape(k, -1)
+        self.ray_vec_z = vec[..., 2].reshape(k, -1)
         per = 4 * nr + 4
         self.ray_exclude = np.ascontiguousarray(np.broadcast_to(
             np.repeat(np.array(self.body_ids, np.int32), per)[None, :], (k, 2 * per)))
         self.rays_per_robot = per
+
+    def _walls(self, ids: np.ndarray, pnt: np.ndarray, vec: np.ndarray) -> np.ndarray:
+        """Distances (m, -1 = miss) from points inside the arena to its walls' inner faces along unit rays."""
+        w, h = self.arena_m[ids, 0, None], self.arena_m[ids, 1, None]
+        x, y, z = pnt[..., 0], pnt[..., 1], pnt[..., 2]
+        dx, dy, dz = vec[..., 0], vec[..., 1], vec[..., 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tx = np.where(dx > 0, (w - x) / dx, np.where(dx < 0, -x / dx, np.inf))
+            ty = np.where(dy > 0, (h - y) / dy, np.where(dy < 0, -y / dy, np.inf))
+        t = np.minimum(tx, ty)
+        zh = z + dz * t
+        return np.where(np.isfinite(t) & (zh >= 0) & (zh <= self.wall_height_m), t, -1.0)
 
     def _cast(self, ids: np.ndarray, pnt: np.ndarray, vec: np.ndarray) -> np.ndarray:
         """mj_ray for every ray of contests `ids`: distances (m), -1 for a miss."""
@@ -262,18 +285,33 @@ class ContestBatch:
         Returns ir (n, 2, 4) and brush (n, 2, 4).
         """
         n, nr, per = len(ids), len(self.offsets), self.rays_per_robot
-        c = np.cos(pose[:, :, 2])[..., None]  # (n, 2, 1)
-        s = np.sin(pose[:, :, 2])[..., None]
-        o, v = self.ray_org[ids], self.ray_vec[ids]
-        pnt = np.empty_like(o)
-        vec = np.empty_like(v)
-        pnt[..., 0] = pose[:, :, 0:1] + c * o[..., 0] - s * o[..., 1]
-        pnt[..., 1] = pose[:, :, 1:2] + s * o[..., 0] + c * o[..., 1]
-        pnt[..., 2] = o[..., 2]
-        vec[..., 0] = c * v[..., 0] - s * v[..., 1]
-        vec[..., 1] = s * v[..., 0] + c * v[..., 1]
-        vec[..., 2] = v[..., 2]
-        dist = self._cast(ids, pnt.reshape(n, 2 * per, 3), vec.reshape(n, 2 * per, 3))
+        turn = np.exp(1j * pose[:, :, 2])[..., None]  # rotations as complex factors, (n, 2, 1)
+        where = (pose[:, :, 0] + 1j * pose[:, :, 1])[..., None] + turn * self.ray_org_c[ids]  # (n, 2, R)
+        heading = turn * self.ray_vec_c[ids]
+        pnt = np.empty((n, 2 * per, 3))
+        vec = np.empty((n, 2 * per, 3))
+        pnt[..., 0] = where.real.reshape(n, -1)
+        pnt[..., 1] = where.imag.reshape(n, -1)
+        pnt[..., 2] = self.ray_org_z[ids]
+        vec[..., 0] = heading.real.reshape(n, -1)
+        vec[..., 1] = heading.imag.reshape(n, -1)
+        vec[..., 2] = self.ray_vec_z[ids]
+        if self.walls_only_when_apart:
+            # Robots further apart than any beam reaches can only see walls: intersect those analytically
+            # (the same planes MuJoCo's ray meets), and cast only the rest.
+            gap = np.hypot(pose[:, 0, 0] - pose[:, 1, 0], pose[:, 0, 1] - pose[:, 1, 1])
+            wx, wy = pnt[..., 0], pnt[..., 1]
+            near = (gap < self.reach[ids]) | ~(
+                (wx > 1e-3).all(1) & (wy > 1e-3).all(1) & (wx < self.arena_m[ids, 0, None] - 1e-3).all(1)
+                & (wy < self.arena_m[ids, 1, None] - 1e-3).all(1))  # a sensor pressed into a wall: MuJoCo decides
+            if near.all():
+                dist = self._cast(ids, pnt, vec)
+            else:
+                dist = self._walls(ids, pnt, vec)
+                if near.any():
+                    dist[near] = self._cast(ids[near], pnt[near], vec[near])
+        else:
+            dist = self._cast(ids, pnt, vec)
         d = np.where(dist < 0, np.inf, dist / CM).reshape(n, 2, per)
         ir = d[:, :, : 4 * nr].reshape(n, 2, 4, nr).min(-1)
         return ir, d[:, :, 4 * nr:]

@@ -38,7 +38,7 @@ class GeomSpec:
 
 
 def _f(v: float) -> str:
-    return f"{v:.6g}"
+    return f"{v:.12g}"
 
 
 def _box_attrs(box: Box, rgba: str, density: float) -> str:
