@@ -1,12 +1,16 @@
 """Contests in MuJoCo, many in lockstep: sensing with latency, noise, controllers, drive, catch.
 
 All contests of a call step together in one `mujoco.batch.Batch` (each on its own model;
-results do not depend on the company a contest keeps). Between events the physics runs as
-open-loop rollouts; at an event the due sensors are ray-cast (MuJoCo `mj_ray` on every
-contest at once) and the due controllers are evaluated as one numpy batch. Events:
-- a sensor sample for controller update c of a robot at physics step c * n - L (its drawn
-  latency L in steps, n its control period in steps; clamped at 0);
-- a controller update at step c * n; its command reaches the wheels at c * n + L_act.
+results do not depend on the company a contest keeps). Between controller updates the
+physics runs as open-loop rollouts recording every physics step's poses. At update c of a
+robot (physics step c * n, n its control period in steps) its readings are those of the
+world at step c * n - L (L its drawn IR or brush latency in steps, clamped at the start):
+- the static world (walls, obstacles) does not move, so beams from the robot's pose then
+  are intersected with it now (walls analytically, obstacles with MuJoCo's `mj_ray`);
+- the other robot is rigid, so each beam is carried into its frame at that step and out of
+  its frame now, and cast against its parts alone (only when the robots are within reach).
+The update's command reaches the wheels at c * n + L_act. Controllers of every due robot
+are evaluated as one numpy batch.
 """
 
 from __future__ import annotations
@@ -38,7 +42,16 @@ from sim.envelope import Envelope, TrialDraw, draw_trial
 from sim.fitness import contest_fitness
 from sim.genome.model import Genome
 from sim.phenotype import Phenotype, phenotype
-from sim.world.mjcf import BREAK_SENSOR_DIM, CM, PAD_GROUP, RAY_GROUP, contest_xml, robot_geoms, slot_names
+from sim.world.mjcf import (
+    BREAK_SENSOR_DIM,
+    CM,
+    PAD_GROUP,
+    PART_GROUP,
+    STATIC_GROUP,
+    contest_xml,
+    robot_geoms,
+    slot_names,
+)
 
 SENSOR_IDS = ("IR1", "IR2", "IR3", "IR4", "Brush1", "Brush2", "Brush3", "Brush4")
 CODES = tuple(sorted(COMMAND_WORDS))  # -2..2
@@ -135,8 +148,7 @@ class _Robots:
                     self.pos[i, r, j] = sensor.position
                     self.yaw[i, r, j] = math.radians(sensor.yaw_deg)
                     self.present[i, r, j] = True
-        self.ir_dist = np.full((k, 2, u, 4), np.inf)
-        self.touch = np.zeros((k, 2, u, 4), bool)
+        self.ir_dist = np.full((k, 2, u, 4), np.inf)  # the beam distance each IR reading came from
         self.raw = np.zeros((k, 2, u, 9), np.int64)
         self.cmd = np.zeros((k, 2, u, 2), np.int64)
         self.done_updates = np.zeros((k, 2), np.int64)
@@ -207,15 +219,17 @@ class ContestBatch:
             self.break_adr = int(m0.sensor_adr[mujoco.mj_name2id(m0, mujoco.mjtObj.mjOBJ_SENSOR, "pred_box_hit")])
             self.broken: list[tuple[list[int], list[int]]] = [([], []) for _ in self.models]
             self.gone: list[tuple[set[str], set[str]]] = [(set(), set()) for _ in self.models]
-        # beams of robots further apart than this (m) cannot reach the other robot
-        self.walls_only_when_apart = obstacle_slots == 0
+        self.obstacles = obstacle_slots > 0
         self.arena_m = np.array([[s.arena.width_cm * CM, s.arena.height_cm * CM] for s in self.setups])
         self.wall_height_m = cfg.wall_height_cm * CM
         reach_cm = np.maximum(self.rob.max_range.max(1), ch.BRUSH_LENGTH_CM)
         radii = np.array([[robot_radius_cm(p) for p in pair] for pair in self.phenos]).sum(1)
-        self.reach = (reach_cm + radii + 1.0) * CM
-        self.geomgroup = np.zeros(6, np.uint8)
-        self.geomgroup[RAY_GROUP] = 1
+        self.reach = (reach_cm + radii + 1.0) * CM  # beams of robots further apart (m) cannot meet the other
+        self.groups = []  # what beams may hit: the static world, the predator's parts, the prey's parts
+        for g in (STATIC_GROUP, PART_GROUP["pred"], PART_GROUP["prey"]):
+            mask = np.zeros(6, np.uint8)
+            mask[g] = 1
+            self.groups.append(mask)
         self.offsets = cone_offsets(cfg)
 
     def place(self, poses: np.ndarray | None = None) -> np.ndarray:
@@ -227,6 +241,16 @@ class ContestBatch:
         self.batch.bind("qpos")[:] = poses.reshape(len(self.models), -1)
         self._beam_geometry()
         return poses
+
+    def sense_at(self, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Place every contest's robots at `poses` ((k, 2, 3) m/rad) and return what each robot's beams
+        meet, without latency: IR (k, 2, 4) and brush (k, 2, 4) distances in cm (inf = nothing)."""
+        k = len(self.models)
+        hist = self.place(poses)[:, None]  # (k, 1, 2, 3): step 0 only
+        s = np.repeat(np.arange(k), 2)
+        r = np.tile(np.arange(2), k)
+        ir, br = self._sense(0, s, r, hist)
+        return ir.reshape(k, 2, 4), br.reshape(k, 2, 4)
 
     # --- sensing --------------------------------------------------------------------------------
     def _beam_geometry(self) -> None:
@@ -245,76 +269,88 @@ class ContestBatch:
         vec = np.concatenate([ir_v, br_v], 2)
         self.ray_org_c = org[..., 0] + 1j * org[..., 1]  # horizontal parts as complex numbers
         self.ray_vec_c = vec[..., 0] + 1j * vec[..., 1]
-        self.ray_org_z = org[..., 2].reshape(k, -1)
-        self.ray_vec_z = vec[..., 2].reshape(k, -1)
-        per = 4 * nr + 4
-        self.ray_exclude = np.ascontiguousarray(np.broadcast_to(
-            np.repeat(np.array(self.body_ids, np.int32), per)[None, :], (k, 2 * per)))
-        self.rays_per_robot = per
+        self.ray_org_z3 = org[..., 2]
+        self.ray_vec_z3 = vec[..., 2]
+        self.rays_per_robot = 4 * nr + 4
 
-    def _walls(self, ids: np.ndarray, pnt: np.ndarray, vec: np.ndarray) -> np.ndarray:
-        """Distances (m, -1 = miss) from points inside the arena to its walls' inner faces along unit rays."""
-        w, h = self.arena_m[ids, 0, None], self.arena_m[ids, 1, None]
-        x, y, z = pnt[..., 0], pnt[..., 1], pnt[..., 2]
-        dx, dy, dz = vec[..., 0], vec[..., 1], vec[..., 2]
+    def _walls(self, s: np.ndarray, w: np.ndarray, z: np.ndarray, h: np.ndarray, hz: np.ndarray) -> np.ndarray:
+        """Distances (m, -1 = miss) along unit rays to the arena walls' inner faces.
+
+        Rays start at w + z (horizontal position as a complex number, height) and head along
+        h + hz; contest s[i] owns row i.
+        """
+        width, height = self.arena_m[s, 0, None], self.arena_m[s, 1, None]
+        x, y, dx, dy = w.real, w.imag, h.real, h.imag
         with np.errstate(divide="ignore", invalid="ignore"):
-            tx = np.where(dx > 0, (w - x) / dx, np.where(dx < 0, -x / dx, np.inf))
-            ty = np.where(dy > 0, (h - y) / dy, np.where(dy < 0, -y / dy, np.inf))
+            tx = np.where(dx > 0, (width - x) / dx, np.where(dx < 0, -x / dx, np.inf))
+            ty = np.where(dy > 0, (height - y) / dy, np.where(dy < 0, -y / dy, np.inf))
         t = np.minimum(tx, ty)
-        zh = z + dz * t
-        return np.where(np.isfinite(t) & (zh >= 0) & (zh <= self.wall_height_m), t, -1.0)
+        zh = z + hz * t
+        inside = (x > 0) & (y > 0) & (x < width) & (y < height)
+        return np.where(inside & np.isfinite(t) & (zh >= 0) & (zh <= self.wall_height_m), t, -1.0)
 
-    def _cast(self, ids: np.ndarray, pnt: np.ndarray, vec: np.ndarray) -> np.ndarray:
-        """mj_ray for every ray of contests `ids`: distances (m), -1 for a miss."""
+    def _cast(self, s: np.ndarray, w: np.ndarray, z: np.ndarray, h: np.ndarray, hz: np.ndarray,
+              group: np.ndarray) -> np.ndarray:
+        """mj_ray for rays (rows of contests s, at most one row per contest) against one geom group."""
         t0 = time.perf_counter()
+        n, r = w.shape
+        pnt = np.empty((n, r, 3))
+        vec = np.empty((n, r, 3))
+        pnt[..., 0], pnt[..., 1], pnt[..., 2] = w.real, w.imag, z
+        vec[..., 0], vec[..., 1], vec[..., 2] = h.real, h.imag, hz
         core = getattr(self.batch, "_b", None)
         if core is None or not hasattr(core, "ray"):  # public API (slower: checks and copies)
-            dist = self.batch.ray(pnt, vec, geomgroup=self.geomgroup, bodyexclude=self.ray_exclude[ids], ids=ids)[0]
+            dist = self.batch.ray(pnt, vec, geomgroup=group, ids=s)[0]
         else:
-            ids32 = ids.astype(np.int32)
-            dist = np.empty(pnt.shape[:2])
-            geom = np.empty(pnt.shape[:2], np.int32)
-            self.batch._check(ids32, core.ray(ids32, pnt, vec, self.geomgroup, True,
-                                              np.ascontiguousarray(self.ray_exclude[ids]), dist, geom, None))
+            ids32 = s.astype(np.int32)
+            dist = np.empty((n, r))
+            geom = np.empty((n, r), np.int32)
+            self.batch._check(ids32, core.ray(ids32, pnt, vec, group, True, np.full((n, r), -1, np.int32),
+                                              dist, geom, None))
         self.rob.time_rays_s += time.perf_counter() - t0
         return dist
 
-    def _rays(self, ids: np.ndarray, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Beam distances (cm; inf = nothing) for both robots of contests `ids` at poses (n, 2, 3) m/rad.
-
-        Returns ir (n, 2, 4) and brush (n, 2, 4).
-        """
-        n, nr, per = len(ids), len(self.offsets), self.rays_per_robot
-        turn = np.exp(1j * pose[:, :, 2])[..., None]  # rotations as complex factors, (n, 2, 1)
-        where = (pose[:, :, 0] + 1j * pose[:, :, 1])[..., None] + turn * self.ray_org_c[ids]  # (n, 2, R)
-        heading = turn * self.ray_vec_c[ids]
-        pnt = np.empty((n, 2 * per, 3))
-        vec = np.empty((n, 2 * per, 3))
-        pnt[..., 0] = where.real.reshape(n, -1)
-        pnt[..., 1] = where.imag.reshape(n, -1)
-        pnt[..., 2] = self.ray_org_z[ids]
-        vec[..., 0] = heading.real.reshape(n, -1)
-        vec[..., 1] = heading.imag.reshape(n, -1)
-        vec[..., 2] = self.ray_vec_z[ids]
-        if self.walls_only_when_apart:
-            # Robots further apart than any beam reaches can only see walls: intersect those analytically
-            # (the same planes MuJoCo's ray meets), and cast only the rest.
-            gap = np.hypot(pose[:, 0, 0] - pose[:, 1, 0], pose[:, 0, 1] - pose[:, 1, 1])
-            wx, wy = pnt[..., 0], pnt[..., 1]
-            near = (gap < self.reach[ids]) | ~(
-                (wx > 1e-3).all(1) & (wy > 1e-3).all(1) & (wx < self.arena_m[ids, 0, None] - 1e-3).all(1)
-                & (wy < self.arena_m[ids, 1, None] - 1e-3).all(1))  # a sensor pressed into a wall: MuJoCo decides
-            if near.all():
-                dist = self._cast(ids, pnt, vec)
-            else:
-                dist = self._walls(ids, pnt, vec)
-                if near.any():
-                    dist[near] = self._cast(ids[near], pnt[near], vec[near])
+    def _sense(self, e: int, s: np.ndarray, r: np.ndarray, hist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Beam distances (cm, inf = nothing) delivered to robots (s[i], r[i]) at step e: IR (m, 4), brush (m, 4)."""
+        rob, nr = self.rob, len(self.offsets)
+        m, n_ir = len(s), 4 * nr
+        tau = np.empty((m, self.rays_per_robot), np.int64)  # the step each ray's reading is from
+        tau[:, :n_ir] = np.maximum(e - rob.l_ir[s, r], 0)[:, None]
+        tau[:, n_ir:] = np.maximum(e - rob.l_br[s, r], 0)[:, None]
+        own = hist[s[:, None], tau, r[:, None]]  # (m, R, 3) the sensing robot's pose then
+        turn = np.exp(1j * own[..., 2])
+        w = own[..., 0] + 1j * own[..., 1] + turn * self.ray_org_c[s, r]
+        h = turn * self.ray_vec_c[s, r]
+        z, hz = self.ray_org_z3[s, r], self.ray_vec_z3[s, r]
+        if self.obstacles:
+            dist = np.full(w.shape, -1.0)
+            for role in (0, 1):  # one row per contest and call
+                rows = np.flatnonzero(r == role)
+                if rows.size:
+                    dist[rows] = self._cast(s[rows], w[rows], z[rows], h[rows], hz[rows], self.groups[0])
         else:
-            dist = self._cast(ids, pnt, vec)
-        d = np.where(dist < 0, np.inf, dist / CM).reshape(n, 2, per)
-        ir = d[:, :, : 4 * nr].reshape(n, 2, 4, nr).min(-1)
-        return ir, d[:, :, 4 * nr:]
+            dist = self._walls(s, w, z, h, hz)
+        dist = np.where(dist < 0, np.inf, dist)
+        # the other robot, where it could be within reach
+        other = hist[s[:, None], tau, 1 - r[:, None]]  # its pose then (m, R, 3)
+        near = (np.abs(own[..., 0] + 1j * own[..., 1] - (other[..., 0] + 1j * other[..., 1]))
+                < self.reach[s, None]).any(1)
+        if near.any():
+            rows = np.flatnonzero(near)
+            now = hist[s[rows], e, 1 - r[rows]]  # (q, 3)
+            o_then = other[rows, :, 0] + 1j * other[rows, :, 1]
+            spin = np.exp(1j * (now[:, None, 2] - other[rows, :, 2]))
+            w2 = (now[:, None, 0] + 1j * now[:, None, 1]) + spin * (w[rows] - o_then)
+            h2 = spin * h[rows]
+            for role in (0, 1):
+                mine = rows[r[rows] == role]
+                if mine.size == 0:
+                    continue
+                sel = np.searchsorted(rows, mine)
+                d2 = self._cast(s[mine], w2[sel], z[mine], h2[sel], hz[mine], self.groups[2 - role])  # its parts
+                dist[mine] = np.minimum(dist[mine], np.where(d2 < 0, np.inf, d2))
+        d = dist / CM
+        return d[:, :n_ir].reshape(m, 4, nr).min(-1), d[:, n_ir:]
 
     # --- main loop ------------------------------------------------------------------------------
     def run(self) -> list[ContestResult]:
@@ -329,7 +365,7 @@ class ContestBatch:
         caught = np.zeros(k, bool)
         active = np.ones(k, bool)
         hall_window = max(1, round(cfg.hall_window_s / cfg.physics_dt_s))
-        self._fill_before_start(hist)
+        self._update(0, np.arange(k), hist, hall_window)
         cur = 0
         for e in [*self._event_steps(n_phys).tolist(), n_phys]:
             ids = np.flatnonzero(active)
@@ -350,7 +386,6 @@ class ContestBatch:
                 cur = e
                 if ids.size == 0 or e == n_phys:
                     break
-            self._sample(e, ids, hist[ids, e])
             self._update(e, ids, hist, hall_window)
         self.end_step = end
         return [self._result(i, hist[i], int(end[i]), bool(caught[i])) for i in range(k)]
@@ -377,41 +412,9 @@ class ContestBatch:
         rob = self.rob
         for i in range(len(self.models)):
             for r in range(2):
-                c = np.arange(rob.updates[i, r]) * rob.period[i, r]
-                steps += [c, np.maximum(c - rob.l_ir[i, r], 0), np.maximum(c - rob.l_br[i, r], 0)]
+                steps.append(np.arange(rob.updates[i, r]) * rob.period[i, r])
         ev = np.unique(np.concatenate(steps))
         return ev[(ev > 0) & (ev < n_phys)]
-
-    def _fill_before_start(self, hist: np.ndarray) -> None:
-        """Updates whose sample time falls at or before the start see the start; then the step-0 update."""
-        rob = self.rob
-        ids = np.arange(len(self.models))
-        ir, br = self._rays(ids, hist[:, 0])
-        for lat, store, val in ((rob.l_ir, rob.ir_dist, ir), (rob.l_br, rob.touch, br <= ch.BRUSH_LENGTH_CM)):
-            last = np.minimum(lat // rob.period, rob.updates - 1)
-            for i in ids:
-                for r in range(2):
-                    store[i, r, : last[i, r] + 1] = val[i, r]
-        self._update(0, ids, hist, max(1, round(self.cfg.hall_window_s / self.cfg.physics_dt_s)))
-
-    def _sample(self, e: int, ids: np.ndarray, pose: np.ndarray) -> None:
-        """Cast the beams of contests with a sample due at step e; store them for their updates."""
-        rob = self.rob
-        per = rob.period[ids]
-        due_ir = (e + rob.l_ir[ids]) % per == 0  # (n, 2)
-        due_br = (e + rob.l_br[ids]) % per == 0
-        any_due = (due_ir | due_br).any(1)
-        if not any_due.any():
-            return
-        sel = ids[any_due]
-        ir, br = self._rays(sel, pose[any_due])
-        for due, lat, store, val in ((due_ir[any_due], rob.l_ir, rob.ir_dist, ir),
-                                     (due_br[any_due], rob.l_br, rob.touch, br <= ch.BRUSH_LENGTH_CM)):
-            j, r = np.nonzero(due)
-            s = sel[j]
-            c = (e + lat[s, r]) // rob.period[s, r]
-            ok = c < rob.updates[s, r]
-            store[s[ok], r[ok], c[ok]] = val[j[ok], r[ok]]
 
     def _update(self, e: int, ids: np.ndarray, hist: np.ndarray, hall_window: int) -> None:
         """Controller updates due at step e: noise, Hall, networks, command log."""
@@ -423,7 +426,8 @@ class ContestBatch:
             return
         s = ids[j]
         c = e // rob.period[s, r]
-        dist = rob.ir_dist[s, r, c]  # (m, 4)
+        dist, brush_cm = self._sense(e, s, r, hist)
+        rob.ir_dist[s, r, c] = dist
         finite = np.isfinite(dist)
         d0 = np.where(finite, dist, 0.0)
         if rob.same_envelope:
@@ -438,7 +442,7 @@ class ContestBatch:
         raw = np.empty((len(s), 9), np.int64)
         raw_ir = np.rint(lo + rob.noise_ir[s, r, c] * (hi - lo))
         raw[:, :4] = np.where(finite & (dist <= rob.max_range[s, r, None]) & rob.present[s, r, :4], raw_ir, 0.0)
-        touch = rob.touch[s, r, c] & rob.present[s, r, 4:]
+        touch = (brush_cm <= ch.BRUSH_LENGTH_CM) & rob.present[s, r, 4:]
         u = rob.noise_br[s, r, c]
         raw[:, 4:8] = np.where(touch, u >= rob.p_miss[s, r, None], u < rob.p_false[s, r, None])
         back = max(e - hall_window, 0)

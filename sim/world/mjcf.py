@@ -19,10 +19,13 @@ from sim.contest import Arena
 from sim.phenotype import Box, Phenotype
 
 CM = 0.01  # metres per cm
-RAY_GROUP = 0  # geoms the IR beams and brush wires see: walls, obstacles, robots
-FLOOR_GROUP = 1
-HULL_GROUP = 3  # collision slabs (invisible to beams)
-PAD_GROUP = 5  # unused geom slots (models of a batch need equal sizes)
+# Geom groups. Beams see the static world (group 0) and the other robot's parts (its group);
+# the floor, collision slabs and pads are invisible to them.
+STATIC_GROUP = 0  # walls and obstacles
+PART_GROUP = {"pred": 1, "prey": 2}  # each robot's parts
+FLOOR_GROUP = 3
+HULL_GROUP = 4  # collision slabs
+PAD_GROUP = 5  # unused geom slots (models of a batch need equal sizes) and broken parts
 ROLE_RGBA = {"pred": ("0.80 0.20 0.15 1", "0.95 0.55 0.45 1"), "prey": ("0.15 0.35 0.80 1", "0.50 0.70 0.95 1")}
 SENSOR_RGBA = {"IR": "0.95 0.85 0.10 1", "Brush": "0.20 0.75 0.30 1"}
 DENSITY = {"box": 700.0, "plane": 500.0, "brick": 550.0, "wheel": 900.0, "other": 500.0}
@@ -41,16 +44,17 @@ def _f(v: float) -> str:
     return f"{v:.12g}"
 
 
-def _box_attrs(box: Box, rgba: str, density: float) -> str:
+def _box_attrs(box: Box, rgba: str, density: float, group: int) -> str:
     (x0, y0, z0), (x1, y1, z1) = box
     pos = " ".join(_f((a + b) / 2 * CM) for a, b in ((x0, x1), (y0, y1), (z0, z1)))
     size = " ".join(_f((b - a) / 2 * CM) for a, b in ((x0, x1), (y0, y1), (z0, z1)))
-    return f'type="box" pos="{pos}" size="{size}" rgba="{rgba}" density="{density:g}" group="{RAY_GROUP}"'
+    return f'type="box" pos="{pos}" size="{size}" rgba="{rgba}" density="{density:g}" group="{group}"'
 
 
 def robot_geoms(role: str, ph: Phenotype) -> list[GeomSpec]:
     """Chassis parts, unique bricks (exact duplicates built once) and sensor bases, robot frame."""
     body_rgba, brick_rgba = ROLE_RGBA.get(role, ROLE_RGBA["pred"])
+    group = PART_GROUP.get(role, PART_GROUP["pred"])
     geoms: list[GeomSpec] = []
     for name, box in ph.chassis_parts:
         (x0, y0, z0), (x1, y1, z1) = box
@@ -58,18 +62,18 @@ def robot_geoms(role: str, ph: Phenotype) -> list[GeomSpec]:
         if name.startswith("wheel"):
             attrs = (f'type="cylinder" pos="{_f(cx)} {_f(cy)} {_f(cz)}" size="{_f(ch.WHEEL_RADIUS_CM * CM)} '
                      f'{_f(ch.WHEEL_WIDTH_CM / 2 * CM)}" zaxis="0 1 0" rgba="0.15 0.15 0.15 1" '
-                     f'density="{DENSITY["wheel"]:g}" group="{RAY_GROUP}"')
+                     f'density="{DENSITY["wheel"]:g}" group="{group}"')
         elif name == "dolly":
             attrs = (f'type="sphere" pos="{_f(cx)} {_f(cy)} {_f(cz)}" size="{_f(ch.DOLLY_RADIUS_CM * CM)}" '
-                     f'rgba="0.3 0.3 0.3 1" density="{DENSITY["other"]:g}" group="{RAY_GROUP}"')
+                     f'rgba="0.3 0.3 0.3 1" density="{DENSITY["other"]:g}" group="{group}"')
         else:
-            attrs = _box_attrs(box, body_rgba, DENSITY.get(name, DENSITY["other"]))
+            attrs = _box_attrs(box, body_rgba, DENSITY.get(name, DENSITY["other"]), group)
         geoms.append(GeomSpec(f"{role}_{name}", attrs))
     for b in ph.unique_bricks:
-        geoms.append(GeomSpec(f"{role}_brick{b.step}", _box_attrs(b.box, brick_rgba, DENSITY["brick"]), b.step))
+        geoms.append(GeomSpec(f"{role}_brick{b.step}", _box_attrs(b.box, brick_rgba, DENSITY["brick"], group), b.step))
     for s in ph.sensors:
-        geoms.append(GeomSpec(f"{role}_{s.id}_base", _box_attrs(s.base_box, SENSOR_RGBA[s.type], DENSITY["brick"]),
-                              s.host_step))
+        attrs = _box_attrs(s.base_box, SENSOR_RGBA[s.type], DENSITY["brick"], group)
+        geoms.append(GeomSpec(f"{role}_{s.id}_base", attrs, s.host_step))
     return geoms
 
 
@@ -123,7 +127,7 @@ def robot_body_xml(role: str, ph: Phenotype, slots: int | None = None, hull: boo
              f'  <site name="{role}_drive" pos="0 0 0" size="0.005" group="4"/>']
     if hull:
         for i, box in enumerate(hull_slabs(ph)):
-            attrs = _box_attrs(box, "1 1 1 0.15", 0.0).replace(f'group="{RAY_GROUP}"', f'group="{HULL_GROUP}"')
+            attrs = _box_attrs(box, "1 1 1 0.15", 0.0, HULL_GROUP)
             lines.append(f'  <geom name="{role}_hull{i}" {attrs}/>')
     # The parts sit in a welded child body: with hull collisions, a body whose geoms never
     # collide costs the collision pipeline almost nothing.
@@ -172,11 +176,11 @@ def arena_xml(arena: Arena, cfg: ContestConfig, obstacle_slots: int | None = Non
              f'{_f(h / 2 + 0.5)} 0.1" material="floor" contype="0" conaffinity="0" group="{FLOOR_GROUP}"/>']
     for name, x, y, sx, sy in walls:
         lines.append(f'<geom name="{name}" type="box" pos="{_f(x)} {_f(y)} {_f(z / 2)}" '
-                     f'size="{_f(sx)} {_f(sy)} {_f(z / 2)}" rgba="0.55 0.5 0.45 1" group="{RAY_GROUP}"/>')
+                     f'size="{_f(sx)} {_f(sy)} {_f(z / 2)}" rgba="0.55 0.5 0.45 1" group="{STATIC_GROUP}"/>')
     for i, ob in enumerate(arena.obstacles):
         lines.append(f'<geom name="obstacle{i}" type="box" pos="{_f(ob.center_cm[0] * CM)} {_f(ob.center_cm[1] * CM)} '
                      f'{_f(z / 2)}" size="{_f(ob.size_cm[0] / 2 * CM)} {_f(ob.size_cm[1] / 2 * CM)} {_f(z / 2)}" '
-                     f'euler="0 0 {ob.yaw_deg:g}" rgba="0.45 0.42 0.40 1" group="{RAY_GROUP}"/>')
+                     f'euler="0 0 {ob.yaw_deg:g}" rgba="0.45 0.42 0.40 1" group="{STATIC_GROUP}"/>')
     for i in range((obstacle_slots or 0) - len(arena.obstacles)):
         lines.append(f'<geom name="obstacle_pad{i}" type="sphere" size="0.001" pos="-1 -1 -1" contype="8" '
                      f'conaffinity="0" rgba="0 0 0 0" group="{PAD_GROUP}"/>')
@@ -249,8 +253,7 @@ def robot_xml(ph: Phenotype, cfg: ContestConfig, role: str = "pred") -> str:
     """A model of one robot on an open floor, for inspection in MuJoCo's viewer."""
     parts = [_header(f"gapbench-{ph.species}", cfg, 0.6, 0.6, (0.0, 0.0)), "  <worldbody>",
              '    <light pos="0 0 3" dir="0 0 -1" directional="true"/>',
-             '    <geom name="floor" type="plane" size="1 1 0.1" material="floor" contype="0" conaffinity="0" '
-             f'group="{FLOOR_GROUP}"/>',
+             '    <geom name="floor" type="plane" size="1 1 0.1" material="floor" contype="0" conaffinity="0"/>',
              robot_body_xml(role, ph), "  </worldbody>", "  <actuator>", actuators_xml(role, cfg),
              "  </actuator>", "</mujoco>"]
     return "\n".join(parts) + "\n"

@@ -13,7 +13,7 @@ from sim.config import ContestConfig
 from sim.contest import ContestResult
 from sim.fitness import contest_fitness
 from sim.phenotype import Phenotype
-from sim.world.mjcf import CM, contest_xml, view_margin_m
+from sim.world.mjcf import CM, FLOOR_GROUP, contest_xml, view_margin_m
 
 IR_COLOUR = (40, 200, 255)  # BGR
 BRUSH_ON, BRUSH_OFF = (60, 200, 60), (150, 150, 150)
@@ -48,6 +48,8 @@ def render_contest(result: ContestResult, phenos: tuple[Phenotype, Phenotype], c
     width = int(round(height * (arena.width_cm * CM + margin) / fovy / 2)) * 2
     width = min(width, 1600)
     renderer = _renderer(model, height, width)
+    scene = mujoco.MjvOption()
+    scene.geomgroup[FLOOR_GROUP] = 1
     scale = height / fovy  # px per metre
     cx, cy = arena.width_cm * CM / 2, arena.height_cm * CM / 2
 
@@ -66,7 +68,7 @@ def render_contest(result: ContestResult, phenos: tuple[Phenotype, Phenotype], c
             pose = result.poses[k]
             data.qpos[:] = [v for p in pose for v in (p[0] * CM, p[1] * CM, math.radians(p[2]))]
             mujoco.mj_forward(model, data)
-            renderer.update_scene(data, camera="top")  # type: ignore[attr-defined]
+            renderer.update_scene(data, camera="top", scene_option=scene)  # type: ignore[attr-defined]
             img = cv2.cvtColor(renderer.render(), cv2.COLOR_RGB2BGR)  # type: ignore[attr-defined]
             for r, (ph, log) in enumerate(zip(phenos, result.robots)):
                 u = int(np.searchsorted(log.update_t_s, t + 1e-9) - 1)

@@ -107,12 +107,11 @@ def _pose_array(start: Pose, other: Pose = OUTSIDE) -> np.ndarray:
                       [other.x_cm / 100, other.y_cm / 100, math.radians(other.yaw_deg)]]])
 
 
-def _batch(start: Pose, rays: int = 1, prey_start: Pose = OUTSIDE) -> ContestBatch:
-    """A world with both robots placed (beams are cast in the world's current state)."""
+def _batch(start: Pose, rays: int = 1) -> ContestBatch:
+    """A world to place robots in and read their beams."""
     cfg = dataclasses.replace(ARENA, ir_cone_rays=rays)
     env = perfect_preset()
     b = ContestBatch([(PRED, PREY)], cfg, (env, env), [0], starts=[(start, FAR)])
-    b.place(_pose_array(start, prey_start))
     return b
 
 
@@ -133,8 +132,7 @@ def _wall_distance(x: float, y: float, yaw_deg: float, w: float = 400.0, h: floa
 @pytest.mark.parametrize("yaw", [0.0, 37.0, 90.0, 180.0, -120.0])
 def test_ir_reads_the_distance_to_the_wall(yaw: float) -> None:
     start = Pose(x_cm=150.0, y_cm=120.0, yaw_deg=yaw)
-    b = _batch(start)
-    ir, _ = b._rays(np.array([0]), _pose_array(start))
+    ir, _ = _batch(start).sense_at(_pose_array(start))
     ph = phenotype(PRED)
     for j, sid in enumerate(("IR1", "IR2", "IR3", "IR4")):
         s = ph.sensor(sid)
@@ -147,8 +145,8 @@ def test_ir_reads_the_distance_to_the_wall(yaw: float) -> None:
 
 def test_cone_sees_no_further_than_its_axis_and_sees_a_low_robot() -> None:
     start = Pose(x_cm=150.0, y_cm=120.0, yaw_deg=20.0)
-    axis, _ = _batch(start, 1)._rays(np.array([0]), _pose_array(start))
-    cone, _ = _batch(start, 5)._rays(np.array([0]), _pose_array(start))
+    axis, _ = _batch(start, 1).sense_at(_pose_array(start))
+    cone, _ = _batch(start, 5).sense_at(_pose_array(start))
     assert np.all(cone <= axis + 1e-9)
 
 
@@ -161,8 +159,7 @@ def test_ir_sees_the_other_robot_in_front() -> None:
     sx = start.x_cm + c * s.position[0] - si * s.position[1]
     sy = start.y_cm + si * s.position[0] + c * s.position[1]
     prey = Pose(x_cm=sx + 60.0, y_cm=sy, yaw_deg=90.0)  # prey centred 60 cm ahead on the beam
-    b = _batch(start, 5, prey_start=prey)
-    ir, _ = b._rays(np.array([0]), _pose_array(start, prey))
+    ir, _ = _batch(start, 5).sense_at(_pose_array(start, prey))
     assert 40.0 < ir[0, 0, 0] < 60.0  # its near side, well before the east wall (~290 cm)
 
 
@@ -175,8 +172,7 @@ def test_brush_touches_within_its_20_cm_wire(gap: float, touching: bool) -> None
     x_local = c * s.position[0] - si * s.position[1]
     y_local = si * s.position[0] + c * s.position[1]
     start = Pose(x_cm=400.0 - gap - x_local, y_cm=150.0 - y_local, yaw_deg=yaw)
-    b = _batch(start)
-    _, br = b._rays(np.array([0]), _pose_array(start))
+    _, br = _batch(start).sense_at(_pose_array(start))
     assert bool(br[0, 0, 0] <= 20.0) is touching
 
 
@@ -332,3 +328,23 @@ def test_force_breakage_needs_enough_force() -> None:
     weak = drive(FASTFORWARD, FASTFORWARD, start,
                  cfg=dataclasses.replace(ARENA, steps=60, breakage="force", breakage_force_n=1.0))
     assert strong.robots[0].broken_bricks == () and weak.robots[0].broken_bricks
+
+
+def test_latency_applies_to_the_other_robot_seen_in_the_beam() -> None:
+    ph = phenotype(PRED)
+    s = ph.sensor("IR1")
+    yaw = -s.yaw_deg  # IR1 looks along +x
+    start = Pose(x_cm=80.0, y_cm=150.0, yaw_deg=yaw)
+    c, si = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
+    sy = start.y_cm + si * s.position[0] + c * s.position[1]
+    prey = Pose(x_cm=150.0, y_cm=sy, yaw_deg=0.0)  # on the beam, driving away along it
+    cfg = dataclasses.replace(ARENA, steps=30)
+
+    def run(latency: float):
+        env = _with_latency(ir=latency)
+        return run_contests([(constant(PRED, STOP, STOP), constant(PREY, FASTFORWARD, FASTFORWARD))], cfg,
+                            (env, env), [0], starts=[(start, prey)])[0].robots[0].ir_distance_cm[:, 0]
+
+    now, late = run(0.0), run(0.3)
+    assert now[-1] - now[0] > 30.0  # the beam follows the prey as it leaves
+    assert np.allclose(late[3:], now[:-3], atol=1e-9)
