@@ -42,6 +42,7 @@ from sim.envelope import Envelope, TrialDraw, draw_trial
 from sim.fitness import contest_fitness
 from sim.genome.model import Genome
 from sim.phenotype import Phenotype, phenotype
+from sim.world import kernels
 from sim.world.mjcf import (
     BREAK_SENSOR_DIM,
     CM,
@@ -112,10 +113,13 @@ class _Robots:
         dt = cfg.physics_dt_s
         draws = [[s.draws[r] for r in range(2)] for s in setups]
         self.envelopes = envelopes
-        self.same_envelope = envelopes[0] is envelopes[1] or envelopes[0] == envelopes[1]
         # IR response rows per robot role: distance, low, high
-        self.response = [tuple(np.array([getattr(row, f) for row in env.ir_response]) for f in
-                               ("distance_cm", "low", "high")) for env in envelopes]
+        rows = max(len(env.ir_response) for env in envelopes)
+        self.resp_x, self.resp_lo, self.resp_hi = (np.zeros((2, rows)) for _ in range(3))
+        self.resp_n = np.array([len(env.ir_response) for env in envelopes], np.int64)
+        for ri, env in enumerate(envelopes):
+            for q, row in enumerate(env.ir_response):
+                self.resp_x[ri, q], self.resp_lo[ri, q], self.resp_hi[ri, q] = row.distance_cm, row.low, row.high
         self.period = np.array([[max(1, round(d.control_period_s / dt)) for d in row] for row in draws])
         lat = np.array([[d.latency_steps(dt) for d in row] for row in draws])  # (k, 2, 3)
         self.l_act, self.l_ir, self.l_br = lat[..., 0], lat[..., 1], lat[..., 2]
@@ -164,17 +168,8 @@ class _Robots:
 
 def _segment_control(rob: _Robots, ids: np.ndarray, n0: int, n1: int) -> np.ndarray:
     """ctrl (len(ids), n1 - n0, 6) for physics steps n0..n1-1: the commands in force at each step."""
-    steps = np.arange(n0, n1)
-    c = (steps[None, None, :] - rob.l_act[ids, :, None]) // rob.period[ids, :, None]  # (n, 2, L)
-    s_idx = ids[:, None, None]
-    r_idx = np.arange(2)[None, :, None]
-    codes = rob.cmd[s_idx, r_idx, np.clip(c, 0, None)] - CODES[0]  # (n, 2, L, 2) as 0..4
-    codes[c < 0] = STOP - CODES[0]
-    fwd = rob.fwd[s_idx, r_idx, codes[..., 0], codes[..., 1]]  # (n, 2, L)
-    turn = rob.turn[s_idx, r_idx, codes[..., 0], codes[..., 1]]
-    out = np.zeros((len(ids), n1 - n0, 6))
-    out[:, :, 0::3] = fwd.transpose(0, 2, 1)
-    out[:, :, 2::3] = turn.transpose(0, 2, 1)
+    out = np.empty((len(ids), n1 - n0, 6))
+    kernels.drive_setpoints(ids, n0, n1, rob.l_act, rob.period, rob.cmd, rob.fwd, rob.turn, CODES[0], STOP, out)
     return out
 
 
@@ -246,11 +241,13 @@ class ContestBatch:
         """Place every contest's robots at `poses` ((k, 2, 3) m/rad) and return what each robot's beams
         meet, without latency: IR (k, 2, 4) and brush (k, 2, 4) distances in cm (inf = nothing)."""
         k = len(self.models)
-        hist = self.place(poses)[:, None]  # (k, 1, 2, 3): step 0 only
+        hist = np.ascontiguousarray(self.place(poses)[:, None])  # (k, 1, 2, 3): step 0 only
         s = np.repeat(np.arange(k), 2)
         r = np.tile(np.arange(2), k)
-        ir, br = self._sense(0, s, r, hist)
-        return ir.reshape(k, 2, 4), br.reshape(k, 2, 4)
+        d = self._sense(0, s, r, hist)
+        nr = len(self.offsets)
+        ir = d[:, : 4 * nr].reshape(k, 2, 4, nr).min(-1)
+        return ir, d[:, 4 * nr:].reshape(k, 2, 4)
 
     # --- sensing --------------------------------------------------------------------------------
     def _beam_geometry(self) -> None:
@@ -267,37 +264,14 @@ class ContestBatch:
         br_v = np.stack([np.cos(rob.yaw[..., 4:]), np.sin(rob.yaw[..., 4:]), np.zeros((k, 2, 4))], -1)
         org = np.concatenate([np.repeat(p[:, :, :4], nr, axis=2), p[:, :, 4:]], 2)  # (k, 2, R, 3)
         vec = np.concatenate([ir_v, br_v], 2)
-        self.ray_org_c = org[..., 0] + 1j * org[..., 1]  # horizontal parts as complex numbers
-        self.ray_vec_c = vec[..., 0] + 1j * vec[..., 1]
-        self.ray_org_z3 = org[..., 2]
-        self.ray_vec_z3 = vec[..., 2]
+        self.ray_org = np.ascontiguousarray(org)
+        self.ray_vec = np.ascontiguousarray(vec)
         self.rays_per_robot = 4 * nr + 4
 
-    def _walls(self, s: np.ndarray, w: np.ndarray, z: np.ndarray, h: np.ndarray, hz: np.ndarray) -> np.ndarray:
-        """Distances (m, -1 = miss) along unit rays to the arena walls' inner faces.
-
-        Rays start at w + z (horizontal position as a complex number, height) and head along
-        h + hz; contest s[i] owns row i.
-        """
-        width, height = self.arena_m[s, 0, None], self.arena_m[s, 1, None]
-        x, y, dx, dy = w.real, w.imag, h.real, h.imag
-        with np.errstate(divide="ignore", invalid="ignore"):
-            tx = np.where(dx > 0, (width - x) / dx, np.where(dx < 0, -x / dx, np.inf))
-            ty = np.where(dy > 0, (height - y) / dy, np.where(dy < 0, -y / dy, np.inf))
-        t = np.minimum(tx, ty)
-        zh = z + hz * t
-        inside = (x > 0) & (y > 0) & (x < width) & (y < height)
-        return np.where(inside & np.isfinite(t) & (zh >= 0) & (zh <= self.wall_height_m), t, -1.0)
-
-    def _cast(self, s: np.ndarray, w: np.ndarray, z: np.ndarray, h: np.ndarray, hz: np.ndarray,
-              group: np.ndarray) -> np.ndarray:
-        """mj_ray for rays (rows of contests s, at most one row per contest) against one geom group."""
+    def _cast(self, s: np.ndarray, pnt: np.ndarray, vec: np.ndarray, group: np.ndarray) -> np.ndarray:
+        """mj_ray for rays (n, R, 3) of contests s (one row per contest) against one geom group; m, -1 = miss."""
         t0 = time.perf_counter()
-        n, r = w.shape
-        pnt = np.empty((n, r, 3))
-        vec = np.empty((n, r, 3))
-        pnt[..., 0], pnt[..., 1], pnt[..., 2] = w.real, w.imag, z
-        vec[..., 0], vec[..., 1], vec[..., 2] = h.real, h.imag, hz
+        n, r = pnt.shape[:2]
         core = getattr(self.batch, "_b", None)
         if core is None or not hasattr(core, "ray"):  # public API (slower: checks and copies)
             dist = self.batch.ray(pnt, vec, geomgroup=group, ids=s)[0]
@@ -305,52 +279,33 @@ class ContestBatch:
             ids32 = s.astype(np.int32)
             dist = np.empty((n, r))
             geom = np.empty((n, r), np.int32)
-            self.batch._check(ids32, core.ray(ids32, pnt, vec, group, True, np.full((n, r), -1, np.int32),
-                                              dist, geom, None))
+            self.batch._check(ids32, core.ray(ids32, np.ascontiguousarray(pnt), np.ascontiguousarray(vec), group,
+                                              True, np.full((n, r), -1, np.int32), dist, geom, None))
         self.rob.time_rays_s += time.perf_counter() - t0
         return dist
 
-    def _sense(self, e: int, s: np.ndarray, r: np.ndarray, hist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Beam distances (cm, inf = nothing) delivered to robots (s[i], r[i]) at step e: IR (m, 4), brush (m, 4)."""
-        rob, nr = self.rob, len(self.offsets)
-        m, n_ir = len(s), 4 * nr
-        tau = np.empty((m, self.rays_per_robot), np.int64)  # the step each ray's reading is from
-        tau[:, :n_ir] = np.maximum(e - rob.l_ir[s, r], 0)[:, None]
-        tau[:, n_ir:] = np.maximum(e - rob.l_br[s, r], 0)[:, None]
-        own = hist[s[:, None], tau, r[:, None]]  # (m, R, 3) the sensing robot's pose then
-        turn = np.exp(1j * own[..., 2])
-        w = own[..., 0] + 1j * own[..., 1] + turn * self.ray_org_c[s, r]
-        h = turn * self.ray_vec_c[s, r]
-        z, hz = self.ray_org_z3[s, r], self.ray_vec_z3[s, r]
-        if self.obstacles:
-            dist = np.full(w.shape, -1.0)
+    def _sense(self, e: int, s: np.ndarray, r: np.ndarray, hist: np.ndarray) -> np.ndarray:
+        """Beam distances (cm, inf = nothing) for robots (s[i], r[i]) at their update at step e, (m, R)."""
+        rob = self.rob
+        m, nrays = len(s), self.rays_per_robot
+        p_world, v_world, p_other, v_other = (np.empty((m, nrays, 3)) for _ in range(4))
+        d_walls = np.empty((m, nrays))
+        near = np.empty(m, np.bool_)
+        kernels.beams(e, s, r, hist, rob.l_ir, rob.l_br, self.ray_org, self.ray_vec, 4 * len(self.offsets),
+                      self.arena_m, self.wall_height_m, self.reach, p_world, v_world, d_walls, p_other, v_other, near)
+        if self.obstacles:  # walls and obstacles, from MuJoCo
             for role in (0, 1):  # one row per contest and call
                 rows = np.flatnonzero(r == role)
                 if rows.size:
-                    dist[rows] = self._cast(s[rows], w[rows], z[rows], h[rows], hz[rows], self.groups[0])
-        else:
-            dist = self._walls(s, w, z, h, hz)
-        dist = np.where(dist < 0, np.inf, dist)
-        # the other robot, where it could be within reach
-        other = hist[s[:, None], tau, 1 - r[:, None]]  # its pose then (m, R, 3)
-        near = (np.abs(own[..., 0] + 1j * own[..., 1] - (other[..., 0] + 1j * other[..., 1]))
-                < self.reach[s, None]).any(1)
-        if near.any():
-            rows = np.flatnonzero(near)
-            now = hist[s[rows], e, 1 - r[rows]]  # (q, 3)
-            o_then = other[rows, :, 0] + 1j * other[rows, :, 1]
-            spin = np.exp(1j * (now[:, None, 2] - other[rows, :, 2]))
-            w2 = (now[:, None, 0] + 1j * now[:, None, 1]) + spin * (w[rows] - o_then)
-            h2 = spin * h[rows]
+                    d_walls[rows] = self._cast(s[rows], p_world[rows], v_world[rows], self.groups[0])
+        dist = np.where(d_walls < 0, np.inf, d_walls)
+        if near.any():  # the other robot, cast in its present place
             for role in (0, 1):
-                mine = rows[r[rows] == role]
-                if mine.size == 0:
-                    continue
-                sel = np.searchsorted(rows, mine)
-                d2 = self._cast(s[mine], w2[sel], z[mine], h2[sel], hz[mine], self.groups[2 - role])  # its parts
-                dist[mine] = np.minimum(dist[mine], np.where(d2 < 0, np.inf, d2))
-        d = dist / CM
-        return d[:, :n_ir].reshape(m, 4, nr).min(-1), d[:, n_ir:]
+                rows = np.flatnonzero(near & (r == role))
+                if rows.size:
+                    d2 = self._cast(s[rows], p_other[rows], v_other[rows], self.groups[2 - role])  # its parts
+                    dist[rows] = np.minimum(dist[rows], np.where(d2 < 0, np.inf, d2))
+        return dist / CM
 
     # --- main loop ------------------------------------------------------------------------------
     def run(self) -> list[ContestResult]:
@@ -426,29 +381,13 @@ class ContestBatch:
             return
         s = ids[j]
         c = e // rob.period[s, r]
-        dist, brush_cm = self._sense(e, s, r, hist)
-        rob.ir_dist[s, r, c] = dist
-        finite = np.isfinite(dist)
-        d0 = np.where(finite, dist, 0.0)
-        if rob.same_envelope:
-            xs, lows, highs = rob.response[0]
-            lo, hi = np.interp(d0, xs, lows), np.interp(d0, xs, highs)
-        else:
-            lo, hi = np.empty_like(d0), np.empty_like(d0)
-            for role in (0, 1):
-                m = r == role
-                xs, lows, highs = rob.response[role]
-                lo[m], hi[m] = np.interp(d0[m], xs, lows), np.interp(d0[m], xs, highs)
+        dist = self._sense(e, s, r, hist)
         raw = np.empty((len(s), 9), np.int64)
-        raw_ir = np.rint(lo + rob.noise_ir[s, r, c] * (hi - lo))
-        raw[:, :4] = np.where(finite & (dist <= rob.max_range[s, r, None]) & rob.present[s, r, :4], raw_ir, 0.0)
-        touch = (brush_cm <= ch.BRUSH_LENGTH_CM) & rob.present[s, r, 4:]
-        u = rob.noise_br[s, r, c]
-        raw[:, 4:8] = np.where(touch, u >= rob.p_miss[s, r, None], u < rob.p_false[s, r, None])
-        back = max(e - hall_window, 0)
-        d = hist[s, e, r, :2] - hist[s, back, r, :2]
-        raw[:, 8] = (d[:, 0] ** 2 + d[:, 1] ** 2) < (self.cfg.hall_threshold_cm * CM) ** 2
-        np.clip(raw[:, :4], 0, 255, out=raw[:, :4])
+        ir_cm = np.empty((len(s), 4))
+        kernels.readings(e, s, r, c, dist, len(self.offsets), ch.BRUSH_LENGTH_CM, rob.noise_ir, rob.noise_br,
+                         rob.resp_x, rob.resp_lo, rob.resp_hi, rob.resp_n, rob.max_range, rob.present, rob.p_miss,
+                         rob.p_false, hist, hall_window, self.cfg.hall_threshold_cm * CM, raw, ir_cm)
+        rob.ir_dist[s, r, c] = ir_cm
         net_idx = r * rob.k + s
         nets = rob.nets if len(s) == 2 * rob.k and np.array_equal(net_idx, rob.all_nets) else take(rob.nets, net_idx)
         rob.raw[s, r, c] = raw

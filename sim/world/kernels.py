@@ -1,0 +1,126 @@
+"""Compiled (numba) inner loops of the contest engine: beam geometry, readings, drive set-points.
+
+Each function does, for every robot due at an event, the arithmetic that would otherwise
+cost dozens of small numpy calls; MuJoCo calls and the controllers stay outside. Compiled
+on first use and cached next to this file.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def beams(e, s, r, hist, l_ir, l_br, org, vec, n_ir, arena, wall_h, reach,
+          p_world, v_world, d_walls, p_other, v_other, near):  # pragma: no cover - compiled
+    """Rays of robots (s[i], r[i]) for their update at physics step e.
+
+    Each ray starts from the robot's pose at the step its reading is from (e minus the IR or
+    brush latency, at least 0). Fills, per robot i and ray j (metres, world frame):
+    p_world/v_world: the ray; d_walls: distance to the arena walls' inner faces (-1: none);
+    near[i]: the other robot was within reach; p_other/v_other: the ray carried through the
+    other robot's frame at that step into its frame at step e (for casting against it now).
+    """
+    m = s.shape[0]
+    nrays = org.shape[2]
+    for i in range(m):
+        si, ri = s[i], r[i]
+        near[i] = False
+        for j in range(nrays):
+            tau = e - (l_ir[si, ri] if j < n_ir else l_br[si, ri])
+            if tau < 0:
+                tau = 0
+            x, y, th = hist[si, tau, ri, 0], hist[si, tau, ri, 1], hist[si, tau, ri, 2]
+            c, sn = math.cos(th), math.sin(th)
+            ox, oy, oz = org[si, ri, j, 0], org[si, ri, j, 1], org[si, ri, j, 2]
+            vx, vy, vz = vec[si, ri, j, 0], vec[si, ri, j, 1], vec[si, ri, j, 2]
+            px, py = x + c * ox - sn * oy, y + sn * ox + c * oy
+            dx, dy = c * vx - sn * vy, sn * vx + c * vy
+            p_world[i, j, 0], p_world[i, j, 1], p_world[i, j, 2] = px, py, oz
+            v_world[i, j, 0], v_world[i, j, 1], v_world[i, j, 2] = dx, dy, vz
+            w, h = arena[si, 0], arena[si, 1]
+            t = np.inf
+            if dx > 0:
+                t = min(t, (w - px) / dx)
+            elif dx < 0:
+                t = min(t, -px / dx)
+            if dy > 0:
+                t = min(t, (h - py) / dy)
+            elif dy < 0:
+                t = min(t, -py / dy)
+            zh = oz + vz * t
+            inside = px > 0 and py > 0 and px < w and py < h
+            d_walls[i, j] = t if (inside and t < np.inf and zh >= 0 and zh <= wall_h) else -1.0
+            # the other robot: then and now
+            qx, qy, qth = hist[si, tau, 1 - ri, 0], hist[si, tau, 1 - ri, 1], hist[si, tau, 1 - ri, 2]
+            if math.hypot(x - qx, y - qy) < reach[si]:
+                near[i] = True
+            nx, ny, nth = hist[si, e, 1 - ri, 0], hist[si, e, 1 - ri, 1], hist[si, e, 1 - ri, 2]
+            cc, ss = math.cos(nth - qth), math.sin(nth - qth)
+            rx, ry = px - qx, py - qy
+            p_other[i, j, 0], p_other[i, j, 1], p_other[i, j, 2] = nx + cc * rx - ss * ry, ny + ss * rx + cc * ry, oz
+            v_other[i, j, 0], v_other[i, j, 1], v_other[i, j, 2] = cc * dx - ss * dy, ss * dx + cc * dy, vz
+
+
+@njit(cache=True)
+def readings(e, s, r, c, dist, nr, brush_len, noise_ir, noise_br, resp_x, resp_lo, resp_hi, resp_n,
+             max_range, present, p_miss, p_false, hist, hall_window, hall_thr, raw, ir_cm):  # pragma: no cover
+    """Raw channel values (0..255 IR, 0/1 brushes and Hall) for robots (s[i], r[i]) at update c[i].
+
+    dist (m, R): beam distances in cm (inf = nothing), IR cone rays first (4 x nr), then the
+    4 brushes. IR: the nearest of a beam's rays; uniform between the envelope response's low
+    and high at that distance (linear between rows, flat beyond them), rounded half to even,
+    0 beyond the drawn range. Brush: a touch within brush_len is missed with p_miss, a false
+    touch appears with p_false. Hall: 1 when the robot moved less than hall_thr (m) over the
+    last hall_window physics steps. Writes raw (m, 9) and ir_cm (m, 4).
+    """
+    m = s.shape[0]
+    for i in range(m):
+        si, ri, ci = s[i], r[i], c[i]
+        n = resp_n[ri]
+        for k in range(4):
+            d = np.inf
+            for q in range(nr):
+                d = min(d, dist[i, k * nr + q])
+            ir_cm[i, k] = d
+            value = 0.0
+            if d < np.inf and d <= max_range[si, ri] and present[si, ri, k]:
+                lo = np.interp(d, resp_x[ri, :n], resp_lo[ri, :n])
+                hi = np.interp(d, resp_x[ri, :n], resp_hi[ri, :n])
+                value = np.rint(lo + noise_ir[si, ri, ci, k] * (hi - lo))
+                value = min(max(value, 0.0), 255.0)
+            raw[i, k] = int(value)
+        for k in range(4):
+            touching = dist[i, 4 * nr + k] <= brush_len and present[si, ri, 4 + k]
+            u = noise_br[si, ri, ci, k]
+            raw[i, 4 + k] = 1 if ((touching and u >= p_miss[si, ri]) or (not touching and u < p_false[si, ri])) else 0
+        back = max(e - hall_window, 0)
+        mx = hist[si, e, ri, 0] - hist[si, back, ri, 0]
+        my = hist[si, e, ri, 1] - hist[si, back, ri, 1]
+        raw[i, 8] = 1 if mx * mx + my * my < hall_thr * hall_thr else 0
+
+
+@njit(cache=True)
+def drive_setpoints(ids, n0, n1, l_act, period, cmd, fwd, turn, code0, stop, out):  # pragma: no cover
+    """Drive set-points (forward m/s, 0, yaw rad/s per robot) of contests ids for steps n0..n1-1.
+
+    The command in force at step n is the one chosen at update (n - l_act) // period (stop
+    before the first one arrives). out: (len(ids), n1 - n0, 6).
+    """
+    for a in range(ids.shape[0]):
+        si = ids[a]
+        for t in range(n1 - n0):
+            n = n0 + t
+            for ri in range(2):
+                k = n - l_act[si, ri]
+                if k < 0:
+                    cl, cr = stop - code0, stop - code0
+                else:
+                    u = k // period[si, ri]
+                    cl, cr = cmd[si, ri, u, 0] - code0, cmd[si, ri, u, 1] - code0
+                out[a, t, 3 * ri] = fwd[si, ri, cl, cr]
+                out[a, t, 3 * ri + 1] = 0.0
+                out[a, t, 3 * ri + 2] = turn[si, ri, cl, cr]
