@@ -26,7 +26,7 @@ def run_demo(*, out: Path, seed: int, quick: bool) -> int:
     t0 = time.monotonic()
     summary: dict[str, object] = {"seed": seed, "stages": []}
     from bench.demo_cpl import cpl_stage
-    stages = "random genomes -> validate -> mirror -> build guide -> compile CPL -> dry run"
+    stages = "random genomes -> validate -> mirror -> build guide -> compile CPL -> dry run -> contest"
     _say(f"the virtual bench is not built yet: running the stages that exist ({stages})")
     rng = np.random.default_rng(seed)
     genomes = {}
@@ -41,8 +41,41 @@ def run_demo(*, out: Path, seed: int, quick: bool) -> int:
              f"in {out / f'guide-{species}'}")
         genomes[species] = g
     summary["cpl"] = cpl_stage(genomes, out, _say)
-    summary["stages"] = ["random", "validate", "mirror", "guide", "compile", "dry-run"]
+    summary["contest"] = _contest_stage(genomes, out, seed, quick)
+    summary["stages"] = ["random", "validate", "mirror", "guide", "compile", "dry-run", "contest"]
     summary["elapsed_s"] = round(time.monotonic() - t0, 2)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     _say(f"done in {summary['elapsed_s']} s; summary in {out / 'summary.json'}")
     return 0
+
+
+def _contest_stage(genomes: dict, out: Path, seed: int, quick: bool) -> dict[str, object]:
+    """A simulated contest of the two genomes with the thesis envelope; trajectory and (unless quick) video."""
+    import dataclasses
+
+    from sim.config import ContestConfig
+    from sim.envelope import thesis_preset
+    from sim.phenotype import phenotype
+    from sim.world.engine import run_contest
+
+    cfg = ContestConfig()
+    if quick:
+        cfg = dataclasses.replace(cfg, steps=100)
+    env = thesis_preset()
+    result = run_contest(genomes["predator"], genomes["prey"], cfg, (env, env), seed)
+    result.write_trajectory(str(out / "contest-trajectory.csv"))
+    info = result.summary()
+    outcome = f"caught at {result.catch_time_s:.1f} s" if result.caught else "not caught"
+    _say(f"contest (thesis envelope, seed {seed}): {outcome}, fitness predator {result.fitness.predator:g}, "
+         f"prey {result.fitness.prey:g}; trajectory in {out / 'contest-trajectory.csv'}")
+    if not quick:
+        from sim.world.render import RenderError, render_contest
+
+        try:
+            frames = render_contest(result, (phenotype(genomes["predator"]), phenotype(genomes["prey"])), cfg,
+                                    out / "contest.mp4", stride=2)
+            _say(f"contest replay: {out / 'contest.mp4'} ({frames} frames)")
+            info["video"] = "contest.mp4"
+        except RenderError as exc:
+            _say(f"no replay video: {exc}")
+    return info

@@ -93,14 +93,12 @@ def cmd_mjcf(args: argparse.Namespace) -> int:
     g = read_genome(input_file(args.genome))
     out = output_file(args.out)
     from sim.files import write_atomic
+    from sim.world.mjcf import compiles
 
     text = robot_xml(phenotype(g), ContestConfig(), "pred" if g.species == "predator" else "prey")
-    import mujoco
-
-    try:
-        mujoco.MjModel.from_xml_string(text)
-    except ValueError as exc:  # a model we cannot compile must not be written
-        raise CliError(f"{args.genome}: the generated model does not compile: {exc}") from None
+    problem = compiles(text)
+    if problem:  # a model we cannot compile must not be written
+        raise CliError(f"{args.genome}: the generated model does not compile: {problem}")
     write_atomic(out, text.encode("utf-8"))
     print(f"wrote {out} (open it with: python -m mujoco.viewer --mjcf={out})")
     return 0
@@ -109,13 +107,11 @@ def cmd_mjcf(args: argparse.Namespace) -> int:
 def cmd_view(args: argparse.Namespace) -> int:
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         raise CliError("no display (DISPLAY is not set); use 'gapbench contest ... --video OUT.mp4' instead")
-    import mujoco
-    import mujoco.viewer
     import numpy as np
 
     from sim.contest import draw_arena, draw_start_poses, robot_radius_cm
     from sim.phenotype import phenotype
-    from sim.world.mjcf import contest_xml
+    from sim.world.viewer import view_start
 
     pred, prey = _genome(args.pred, "predator"), _genome(args.prey, "prey")
     cfg = _config(args)
@@ -123,10 +119,7 @@ def cmd_view(args: argparse.Namespace) -> int:
     rng = np.random.default_rng(args.seed)
     arena = draw_arena(cfg, rng)
     start = draw_start_poses(arena, (robot_radius_cm(ph[0]), robot_radius_cm(ph[1])), cfg.start_clearance_cm, rng)
-    model = mujoco.MjModel.from_xml_string(contest_xml(arena, ph[0], ph[1], cfg))
-    data = mujoco.MjData(model)
-    data.qpos[:] = [v for p in start for v in (p.x_cm / 100, p.y_cm / 100, np.radians(p.yaw_deg))]
-    mujoco.viewer.launch(model, data)
+    view_start(arena, ph, start, cfg)
     return 0
 
 

@@ -257,3 +257,14 @@ def robot_xml(ph: Phenotype, cfg: ContestConfig, role: str = "pred") -> str:
              robot_body_xml(role, ph), "  </worldbody>", "  <actuator>", actuators_xml(role, cfg),
              "  </actuator>", "</mujoco>"]
     return "\n".join(parts) + "\n"
+
+
+def compiles(xml: str) -> str | None:
+    """None when MuJoCo compiles the model text, else its error message."""
+    import mujoco
+
+    try:
+        mujoco.MjModel.from_xml_string(xml)
+    except ValueError as exc:
+        return str(exc)
+    return None

@@ -35,8 +35,8 @@ def _renderer(model: object, height: int, width: int) -> object:
 
 
 def render_contest(result: ContestResult, phenos: tuple[Phenotype, Phenotype], cfg: ContestConfig,
-                   out: str | Path, *, height: int = 480, fps: float | None = None) -> int:
-    """Write an MP4 replay of a contest, one frame per control step; returns the frame count."""
+                   out: str | Path, *, height: int = 480, stride: int = 1) -> int:
+    """Write an MP4 replay of a contest, one frame per `stride` control steps (real time); returns the frame count."""
     import cv2
     import mujoco
 
@@ -59,12 +59,14 @@ def render_contest(result: ContestResult, phenos: tuple[Phenotype, Phenotype], c
     out = Path(out)
     tmp = out.with_name(out.name + ".part.mp4")
     fourcc = cv2.VideoWriter_fourcc(*"mp4v")  # type: ignore[attr-defined]
-    writer = cv2.VideoWriter(str(tmp), fourcc, fps or 1.0 / cfg.step_s, (width, height))
+    writer = cv2.VideoWriter(str(tmp), fourcc, 1.0 / (cfg.step_s * stride), (width, height))
     if not writer.isOpened():
         raise RenderError(f"{out}: OpenCV cannot write an MP4 video here")
     frames = 0
     try:
         for k, t in enumerate(result.t_s):
+            if k % stride and k != len(result.t_s) - 1:
+                continue
             pose = result.poses[k]
             data.qpos[:] = [v for p in pose for v in (p[0] * CM, p[1] * CM, math.radians(p[2]))]
             mujoco.mj_forward(model, data)

@@ -15,7 +15,11 @@ def test_demo_runs_and_writes_summary(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "[demo]" in r.stdout
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["stages"][-1] == "dry-run"
+    assert summary["stages"][-2:] == ["dry-run", "contest"]
+    contest = summary["contest"]
+    assert isinstance(contest["caught"], bool) and set(contest["fitness"]) == {"predator", "prey"}
+    rows = (out / "contest-trajectory.csv").read_text().splitlines()
+    assert rows[0] == "t_s,robot,x_cm,y_cm,yaw_deg" and len(rows) == 1 + 2 * (contest["steps"] + 1) or contest["caught"]
     for species in ("predator", "prey"):
         assert (out / f"{species}.cpl").read_text().startswith("; Auto translated controller.")
         assert summary["cpl"][species]["dry_run_agreement"] == 1.0
