@@ -37,7 +37,7 @@ from sim.contest import (
     robot_radius_cm,
     wrap_deg,
 )
-from sim.controller import COMMAND_WORDS, STOP, ControllerBatch, evaluate, take
+from sim.controller import COMMAND_WORDS, IR_THREE_LEVEL_BANDS, MUL, STOP, ControllerBatch
 from sim.envelope import Envelope, TrialDraw, draw_trial
 from sim.fitness import contest_fitness
 from sim.genome.model import Genome
@@ -161,7 +161,6 @@ class _Robots:
                                semantics=cfg.semantics, ir=cfg.ir_mapping)
         self.nets, self.semantics, self.ir_mapping = ctrl.nets, ctrl.semantics, ctrl.ir
         self.k = k
-        self.all_nets = np.arange(2 * k)
         self.time_physics_s = 0.0  # spent in MuJoCo stepping and ray casting (the benchmark reports them)
         self.time_rays_s = 0.0
 
@@ -217,9 +216,12 @@ class ContestBatch:
         self.obstacles = obstacle_slots > 0
         self.arena_m = np.array([[s.arena.width_cm * CM, s.arena.height_cm * CM] for s in self.setups])
         self.wall_height_m = cfg.wall_height_cm * CM
-        reach_cm = np.maximum(self.rob.max_range.max(1), ch.BRUSH_LENGTH_CM)
-        radii = np.array([[robot_radius_cm(p) for p in pair] for pair in self.phenos]).sum(1)
-        self.reach = (reach_cm + radii + 1.0) * CM  # beams of robots further apart (m) cannot meet the other
+        # a beam can meet the other robot only through its bounding circle and within the beam's length
+        self.radius = np.array([[robot_radius_cm(p) + 0.5 for p in pair] for pair in self.phenos]) * CM
+        n_ir = 4 * cfg.ir_cone_rays
+        self.ray_len = np.empty((len(self.models), 2, n_ir + 4))
+        self.ray_len[:, :, :n_ir] = (self.rob.max_range[:, :, None] + 1.0) * CM
+        self.ray_len[:, :, n_ir:] = (ch.BRUSH_LENGTH_CM + 1.0) * CM
         self.groups = []  # what beams may hit: the static world, the predator's parts, the prey's parts
         for g in (STATIC_GROUP, PART_GROUP["pred"], PART_GROUP["prey"]):
             mask = np.zeros(6, np.uint8)
@@ -290,21 +292,31 @@ class ContestBatch:
         m, nrays = len(s), self.rays_per_robot
         p_world, v_world, p_other, v_other = (np.empty((m, nrays, 3)) for _ in range(4))
         d_walls = np.empty((m, nrays))
-        near = np.empty(m, np.bool_)
+        cand = np.empty((m, nrays), np.bool_)
         kernels.beams(e, s, r, hist, rob.l_ir, rob.l_br, self.ray_org, self.ray_vec, 4 * len(self.offsets),
-                      self.arena_m, self.wall_height_m, self.reach, p_world, v_world, d_walls, p_other, v_other, near)
+                      self.arena_m, self.wall_height_m, self.radius, self.ray_len, p_world, v_world, d_walls,
+                      p_other, v_other, cand)
         if self.obstacles:  # walls and obstacles, from MuJoCo
             for role in (0, 1):  # one row per contest and call
                 rows = np.flatnonzero(r == role)
                 if rows.size:
                     d_walls[rows] = self._cast(s[rows], p_world[rows], v_world[rows], self.groups[0])
         dist = np.where(d_walls < 0, np.inf, d_walls)
-        if near.any():  # the other robot, cast in its present place
-            for role in (0, 1):
-                rows = np.flatnonzero(near & (r == role))
-                if rows.size:
-                    d2 = self._cast(s[rows], p_other[rows], v_other[rows], self.groups[2 - role])  # its parts
-                    dist[rows] = np.minimum(dist[rows], np.where(d2 < 0, np.inf, d2))
+        counts = cand.sum(1)
+        for role in (0, 1):  # the other robot, cast in its present place, only along rays that may meet it
+            rows = np.flatnonzero((counts > 0) & (r == role))
+            if rows.size == 0:
+                continue
+            width = int(counts[rows].max())
+            # each row's candidate rays first (stable order), padded with repeats of its first candidate
+            order = np.argsort(~cand[rows], axis=1, kind="stable")[:, :width]
+            pad = np.arange(width)[None, :] >= counts[rows, None]
+            order = np.where(pad, order[:, :1], order)
+            pick = rows[:, None]
+            d2 = self._cast(s[rows], p_other[pick, order], v_other[pick, order], self.groups[2 - role])
+            keep = ~pad & (d2 >= 0)  # pads repeat a real ray: write each ray once
+            ri, rj = np.broadcast_to(pick, order.shape)[keep], order[keep]
+            dist[ri, rj] = np.minimum(dist[ri, rj], d2[keep])
         return dist / CM
 
     # --- main loop ------------------------------------------------------------------------------
@@ -388,10 +400,13 @@ class ContestBatch:
                          rob.resp_x, rob.resp_lo, rob.resp_hi, rob.resp_n, rob.max_range, rob.present, rob.p_miss,
                          rob.p_false, hist, hall_window, self.cfg.hall_threshold_cm * CM, raw, ir_cm)
         rob.ir_dist[s, r, c] = ir_cm
-        net_idx = r * rob.k + s
-        nets = rob.nets if len(s) == 2 * rob.k and np.array_equal(net_idx, rob.all_nets) else take(rob.nets, net_idx)
+        cmd = np.empty((len(s), 2), np.int64)
+        n = rob.nets
+        kernels.networks(raw, r * rob.k + s, n.w_in, n.thr, n.w_out, n.lower, n.upper, n.h_mask,
+                         rob.semantics == "cpl", rob.ir_mapping == "three-level", IR_THREE_LEVEL_BANDS[0],
+                         IR_THREE_LEVEL_BANDS[1], MUL, cmd)
         rob.raw[s, r, c] = raw
-        rob.cmd[s, r, c] = evaluate(nets, raw, semantics=rob.semantics, ir=rob.ir_mapping)
+        rob.cmd[s, r, c] = cmd
         rob.done_updates[s, r] = c + 1
 
     # --- breakage --------------------------------------------------------------------------------

@@ -14,21 +14,22 @@ from numba import njit
 
 
 @njit(cache=True)
-def beams(e, s, r, hist, l_ir, l_br, org, vec, n_ir, arena, wall_h, reach,
-          p_world, v_world, d_walls, p_other, v_other, near):  # pragma: no cover - compiled
+def beams(e, s, r, hist, l_ir, l_br, org, vec, n_ir, arena, wall_h, radius, ray_len,
+          p_world, v_world, d_walls, p_other, v_other, cand):  # pragma: no cover - compiled
     """Rays of robots (s[i], r[i]) for their update at physics step e.
 
     Each ray starts from the robot's pose at the step its reading is from (e minus the IR or
     brush latency, at least 0). Fills, per robot i and ray j (metres, world frame):
     p_world/v_world: the ray; d_walls: distance to the arena walls' inner faces (-1: none);
-    near[i]: the other robot was within reach; p_other/v_other: the ray carried through the
-    other robot's frame at that step into its frame at step e (for casting against it now).
+    cand[i, j]: the ray passes within the other robot's radius (radius[s, other], m) then,
+    ahead of its origin and within ray_len[s, r, j] (m), so it may meet it;
+    p_other/v_other: the ray carried through the other robot's frame at that step into its
+    frame at step e (for casting against it now).
     """
     m = s.shape[0]
     nrays = org.shape[2]
     for i in range(m):
         si, ri = s[i], r[i]
-        near[i] = False
         for j in range(nrays):
             tau = e - (l_ir[si, ri] if j < n_ir else l_br[si, ri])
             if tau < 0:
@@ -56,8 +57,20 @@ def beams(e, s, r, hist, l_ir, l_br, org, vec, n_ir, arena, wall_h, reach,
             d_walls[i, j] = t if (inside and t < np.inf and zh >= 0 and zh <= wall_h) else -1.0
             # the other robot: then and now
             qx, qy, qth = hist[si, tau, 1 - ri, 0], hist[si, tau, 1 - ri, 1], hist[si, tau, 1 - ri, 2]
-            if math.hypot(x - qx, y - qy) < reach[si]:
-                near[i] = True
+            rho = radius[si, 1 - ri]
+            hh = dx * dx + dy * dy  # squared horizontal part of the unit direction
+            ex, ey = qx - px, qy - py
+            if hh < 1e-12:
+                cand[i, j] = ex * ex + ey * ey < rho * rho
+            else:
+                tc = (ex * dx + ey * dy) / hh  # distance along the ray of the closest approach
+                gx, gy = ex - tc * dx, ey - tc * dy
+                g2 = gx * gx + gy * gy
+                if g2 >= rho * rho:
+                    cand[i, j] = False
+                else:
+                    half = math.sqrt((rho * rho - g2) / hh)
+                    cand[i, j] = tc + half >= 0 and tc - half <= ray_len[si, ri, j]
             nx, ny, nth = hist[si, e, 1 - ri, 0], hist[si, e, 1 - ri, 1], hist[si, e, 1 - ri, 2]
             cc, ss = math.cos(nth - qth), math.sin(nth - qth)
             rx, ry = px - qx, py - qy
@@ -124,3 +137,46 @@ def drive_setpoints(ids, n0, n1, l_act, period, cmd, fwd, turn, code0, stop, out
                 out[a, t, 3 * ri] = fwd[si, ri, cl, cr]
                 out[a, t, 3 * ri + 1] = 0.0
                 out[a, t, 3 * ri + 2] = turn[si, ri, cl, cr]
+
+
+@njit(cache=True)
+def networks(raw, net, w_in, thr, w_out, lower, upper, h_mask, integer, three_level, lo_band, hi_band,
+             mul, cmd):  # pragma: no cover - compiled
+    """Motor commands (left, right) of networks net[i] for raw channels raw[i], as sim.controller.evaluate.
+
+    integer: the CPL arithmetic (inputs scaled to 0..mul, hidden sums truncated toward zero when
+    divided by mul; w_in etc. are the quantised int64 arrays); else floats on inputs in [0, 1].
+    Writes cmd (m, 2): -1 slowreverse, 0 stop, 2 fastforward.
+    """
+    m, nc = raw.shape
+    nh = w_in.shape[1]
+    x = np.zeros(nc, w_in.dtype)
+    hidden = np.zeros(nh, w_in.dtype)
+    for i in range(m):
+        b = net[i]
+        for k in range(nc):
+            v = raw[i, k]
+            if k >= 4:
+                x[k] = (mul if integer else 1) if v != 0 else 0
+            elif three_level:
+                if v < lo_band:
+                    x[k] = 0
+                elif v < hi_band:
+                    x[k] = mul // 2 if integer else 0.5
+                else:
+                    x[k] = mul if integer else 1
+            else:
+                x[k] = v * mul // 255 if integer else v / 255.0
+        for j in range(nh):
+            total = x[0] * 0
+            for k in range(nc):
+                total += w_in[b, j, k] * x[k]
+            if integer:
+                q = abs(total) // mul
+                total = q if total >= 0 else -q
+            hidden[j] = 1 if (h_mask[b, j] and total >= thr[b, j]) else 0
+        for o in range(2):
+            s = hidden[0] * 0
+            for j in range(nh):
+                s += w_out[b, o, j] * hidden[j]
+            cmd[i, o] = -1 if s < lower[b, o] else (2 if s > upper[b, o] else 0)
