@@ -228,6 +228,7 @@ class ContestBatch:
             mask[g] = 1
             self.groups.append(mask)
         self.offsets = cone_offsets(cfg)
+        self._buf: list[np.ndarray] | None = None
 
     def place(self, poses: np.ndarray | None = None) -> np.ndarray:
         """Reset every contest to its start poses (or to `poses`, (k, 2, 3) m/rad); returns them."""
@@ -290,34 +291,33 @@ class ContestBatch:
         """Beam distances (cm, inf = nothing) for robots (s[i], r[i]) at their update at step e, (m, R)."""
         rob = self.rob
         m, nrays = len(s), self.rays_per_robot
-        p_world, v_world, p_other, v_other = (np.empty((m, nrays, 3)) for _ in range(4))
-        d_walls = np.empty((m, nrays))
+        if self._buf is None or self._buf[0].shape[0] < m:
+            self._buf = [np.empty((max(m, 2 * len(self.models)), nrays, 3)) for _ in range(4)]
+        p_world, v_world, p_other, v_other = (b[:m] for b in self._buf)
+        dist = np.empty((m, nrays))  # cm
         cand = np.empty((m, nrays), np.bool_)
         kernels.beams(e, s, r, hist, rob.l_ir, rob.l_br, self.ray_org, self.ray_vec, 4 * len(self.offsets),
-                      self.arena_m, self.wall_height_m, self.radius, self.ray_len, p_world, v_world, d_walls,
+                      self.arena_m, self.wall_height_m, self.radius, self.ray_len, 1 / CM, p_world, v_world, dist,
                       p_other, v_other, cand)
         if self.obstacles:  # walls and obstacles, from MuJoCo
             for role in (0, 1):  # one row per contest and call
                 rows = np.flatnonzero(r == role)
                 if rows.size:
-                    d_walls[rows] = self._cast(s[rows], p_world[rows], v_world[rows], self.groups[0])
-        dist = np.where(d_walls < 0, np.inf, d_walls)
+                    d = self._cast(s[rows], p_world[rows], v_world[rows], self.groups[0])
+                    dist[rows] = np.where(d < 0, np.inf, d / CM)
         counts = cand.sum(1)
         for role in (0, 1):  # the other robot, cast in its present place, only along rays that may meet it
             rows = np.flatnonzero((counts > 0) & (r == role))
             if rows.size == 0:
                 continue
             width = int(counts[rows].max())
-            # each row's candidate rays first (stable order), padded with repeats of its first candidate
-            order = np.argsort(~cand[rows], axis=1, kind="stable")[:, :width]
-            pad = np.arange(width)[None, :] >= counts[rows, None]
-            order = np.where(pad, order[:, :1], order)
-            pick = rows[:, None]
-            d2 = self._cast(s[rows], p_other[pick, order], v_other[pick, order], self.groups[2 - role])
-            keep = ~pad & (d2 >= 0)  # pads repeat a real ray: write each ray once
-            ri, rj = np.broadcast_to(pick, order.shape)[keep], order[keep]
-            dist[ri, rj] = np.minimum(dist[ri, rj], d2[keep])
-        return dist / CM
+            pnt, vec = np.empty((rows.size, width, 3)), np.empty((rows.size, width, 3))
+            col, valid = np.empty((rows.size, width), np.int64), np.empty((rows.size, width), np.bool_)
+            kernels.pack(cand, rows, p_other, v_other, pnt, vec, col, valid)
+            d2 = self._cast(s[rows], pnt, vec, self.groups[2 - role])  # its parts
+            kernels.unpack_min(dist, rows, col, valid, d2, 1 / CM)
+        return dist
+
 
     # --- main loop ------------------------------------------------------------------------------
     def run(self) -> list[ContestResult]:
@@ -395,19 +395,16 @@ class ContestBatch:
         c = e // rob.period[s, r]
         dist = self._sense(e, s, r, hist)
         raw = np.empty((len(s), 9), np.int64)
-        ir_cm = np.empty((len(s), 4))
         kernels.readings(e, s, r, c, dist, len(self.offsets), ch.BRUSH_LENGTH_CM, rob.noise_ir, rob.noise_br,
                          rob.resp_x, rob.resp_lo, rob.resp_hi, rob.resp_n, rob.max_range, rob.present, rob.p_miss,
-                         rob.p_false, hist, hall_window, self.cfg.hall_threshold_cm * CM, raw, ir_cm)
-        rob.ir_dist[s, r, c] = ir_cm
+                         rob.p_false, hist, hall_window, self.cfg.hall_threshold_cm * CM, raw, rob.raw, rob.ir_dist,
+                         rob.done_updates)
         cmd = np.empty((len(s), 2), np.int64)
         n = rob.nets
         kernels.networks(raw, r * rob.k + s, n.w_in, n.thr, n.w_out, n.lower, n.upper, n.h_mask,
                          rob.semantics == "cpl", rob.ir_mapping == "three-level", IR_THREE_LEVEL_BANDS[0],
                          IR_THREE_LEVEL_BANDS[1], MUL, cmd)
-        rob.raw[s, r, c] = raw
         rob.cmd[s, r, c] = cmd
-        rob.done_updates[s, r] = c + 1
 
     # --- breakage --------------------------------------------------------------------------------
     def _break(self, ids: np.ndarray, srec: np.ndarray) -> None:

@@ -14,13 +14,14 @@ from numba import njit
 
 
 @njit(cache=True)
-def beams(e, s, r, hist, l_ir, l_br, org, vec, n_ir, arena, wall_h, radius, ray_len,
+def beams(e, s, r, hist, l_ir, l_br, org, vec, n_ir, arena, wall_h, radius, ray_len, scale,
           p_world, v_world, d_walls, p_other, v_other, cand):  # pragma: no cover - compiled
     """Rays of robots (s[i], r[i]) for their update at physics step e.
 
     Each ray starts from the robot's pose at the step its reading is from (e minus the IR or
     brush latency, at least 0). Fills, per robot i and ray j (metres, world frame):
-    p_world/v_world: the ray; d_walls: distance to the arena walls' inner faces (-1: none);
+    p_world/v_world: the ray; d_walls: distance to the arena walls' inner faces times scale
+    (inf: none);
     cand[i, j]: the ray passes within the other robot's radius (radius[s, other], m) then,
     ahead of its origin and within ray_len[s, r, j] (m), so it may meet it;
     p_other/v_other: the ray carried through the other robot's frame at that step into its
@@ -54,7 +55,7 @@ def beams(e, s, r, hist, l_ir, l_br, org, vec, n_ir, arena, wall_h, radius, ray_
                 t = min(t, -py / dy)
             zh = oz + vz * t
             inside = px > 0 and py > 0 and px < w and py < h
-            d_walls[i, j] = t if (inside and t < np.inf and zh >= 0 and zh <= wall_h) else -1.0
+            d_walls[i, j] = t * scale if (inside and t < np.inf and zh >= 0 and zh <= wall_h) else np.inf
             # the other robot: then and now
             qx, qy, qth = hist[si, tau, 1 - ri, 0], hist[si, tau, 1 - ri, 1], hist[si, tau, 1 - ri, 2]
             rho = radius[si, 1 - ri]
@@ -80,7 +81,8 @@ def beams(e, s, r, hist, l_ir, l_br, org, vec, n_ir, arena, wall_h, radius, ray_
 
 @njit(cache=True)
 def readings(e, s, r, c, dist, nr, brush_len, noise_ir, noise_br, resp_x, resp_lo, resp_hi, resp_n,
-             max_range, present, p_miss, p_false, hist, hall_window, hall_thr, raw, ir_cm):  # pragma: no cover
+             max_range, present, p_miss, p_false, hist, hall_window, hall_thr, raw, raw_log, ir_log,
+             done):  # pragma: no cover - compiled
     """Raw channel values (0..255 IR, 0/1 brushes and Hall) for robots (s[i], r[i]) at update c[i].
 
     dist (m, R): beam distances in cm (inf = nothing), IR cone rays first (4 x nr), then the
@@ -88,7 +90,8 @@ def readings(e, s, r, c, dist, nr, brush_len, noise_ir, noise_br, resp_x, resp_l
     and high at that distance (linear between rows, flat beyond them), rounded half to even,
     0 beyond the drawn range. Brush: a touch within brush_len is missed with p_miss, a false
     touch appears with p_false. Hall: 1 when the robot moved less than hall_thr (m) over the
-    last hall_window physics steps. Writes raw (m, 9) and ir_cm (m, 4).
+    last hall_window physics steps. Writes raw (m, 9), and logs raw_log[s, r, c] = raw,
+    ir_log[s, r, c] = the IR beam distances, done[s, r] = c + 1.
     """
     m = s.shape[0]
     for i in range(m):
@@ -98,7 +101,7 @@ def readings(e, s, r, c, dist, nr, brush_len, noise_ir, noise_br, resp_x, resp_l
             d = np.inf
             for q in range(nr):
                 d = min(d, dist[i, k * nr + q])
-            ir_cm[i, k] = d
+            ir_log[si, ri, ci, k] = d
             value = 0.0
             if d < np.inf and d <= max_range[si, ri] and present[si, ri, k]:
                 lo = np.interp(d, resp_x[ri, :n], resp_lo[ri, :n])
@@ -114,6 +117,9 @@ def readings(e, s, r, c, dist, nr, brush_len, noise_ir, noise_br, resp_x, resp_l
         mx = hist[si, e, ri, 0] - hist[si, back, ri, 0]
         my = hist[si, e, ri, 1] - hist[si, back, ri, 1]
         raw[i, 8] = 1 if mx * mx + my * my < hall_thr * hall_thr else 0
+        for k in range(9):
+            raw_log[si, ri, ci, k] = raw[i, k]
+        done[si, ri] = ci + 1
 
 
 @njit(cache=True)
@@ -180,3 +186,37 @@ def networks(raw, net, w_in, thr, w_out, lower, upper, h_mask, integer, three_le
             for j in range(nh):
                 s += w_out[b, o, j] * hidden[j]
             cmd[i, o] = -1 if s < lower[b, o] else (2 if s > upper[b, o] else 0)
+
+
+@njit(cache=True)
+def pack(cand, rows, p, v, pnt, vec, col, valid):  # pragma: no cover - compiled
+    """Gather the candidate rays of rows[q] into pnt/vec (q, width, 3), each row's candidates first,
+    padded with repeats of its first candidate; col holds each entry's ray index, valid marks real ones."""
+    width = pnt.shape[1]
+    for q in range(rows.shape[0]):
+        i = rows[q]
+        n = 0
+        for j in range(cand.shape[1]):
+            if cand[i, j] and n < width:
+                for a in range(3):
+                    pnt[q, n, a] = p[i, j, a]
+                    vec[q, n, a] = v[i, j, a]
+                col[q, n] = j
+                valid[q, n] = True
+                n += 1
+        for k in range(n, width):
+            for a in range(3):
+                pnt[q, k, a] = pnt[q, 0, a]
+                vec[q, k, a] = vec[q, 0, a]
+            col[q, k] = col[q, 0]
+            valid[q, k] = False
+
+
+@njit(cache=True)
+def unpack_min(dist, rows, col, valid, d, scale):  # pragma: no cover - compiled
+    """dist[rows[q], col[q, k]] = min(itself, d[q, k] * scale) for real entries that hit (d >= 0)."""
+    for q in range(rows.shape[0]):
+        for k in range(col.shape[1]):
+            if valid[q, k] and d[q, k] >= 0:
+                i, j = rows[q], col[q, k]
+                dist[i, j] = min(dist[i, j], d[q, k] * scale)
