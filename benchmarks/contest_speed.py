@@ -36,7 +36,7 @@ def main() -> None:
     ap.add_argument("--contests", type=int, default=20)
     ap.add_argument("--envelope", help="envelope file (default: the thesis preset)")
     ap.add_argument("--rays", type=int, default=5, choices=(1, 5, 9), help="rays per IR beam")
-    ap.add_argument("--repeat", type=int, default=3, help="best of N timings")
+    ap.add_argument("--repeat", type=int, default=5, help="best of N timings (the machine is shared)")
     args = ap.parse_args()
     pred = read_genome(DATA / "standard-predator-20.xml")
     prey = read_genome(DATA / "standard-prey-20.xml")
