@@ -59,6 +59,8 @@ def main() -> None:
             best_run, split = t2 - t1, (batch.rob.time_physics_s, batch.rob.time_rays_s)
         # bare: the same models and drive set-points, stepped in C
         t3 = time.perf_counter()
+        drive = batch.drive_log()  # recomputed from the command logs: not part of the bare figure
+        t_log = time.perf_counter() - t3
         for i, m in enumerate(batch.models):
             d = mujoco.MjData(m)
             d.qpos[:] = [v for p in batch.setups[i].start for v in (p.x_cm / 100, p.y_cm / 100, np.radians(p.yaw_deg))]
@@ -66,8 +68,8 @@ def main() -> None:
             mujoco.mj_getState(m, d, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
             n = int(steps[i])
             if n:
-                rollout.rollout(m, d, state[None], batch.ctrl_log[i:i + 1, :n])
-        best_bare = min(best_bare, time.perf_counter() - t3)
+                rollout.rollout(m, d, state[None], np.ascontiguousarray(drive[i:i + 1, :n]))
+        best_bare = min(best_bare, time.perf_counter() - t3 - t_log)
     total_steps = float(np.sum(batch.end_step))
     ms_contest = best_run / total_steps * nominal * 1000
     ms_bare = best_bare / total_steps * nominal * 1000

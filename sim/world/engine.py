@@ -161,6 +161,7 @@ class _Robots:
                                semantics=cfg.semantics, ir=cfg.ir_mapping)
         self.nets, self.semantics, self.ir_mapping = ctrl.nets, ctrl.semantics, ctrl.ir
         self.k = k
+        self.uniform_period = bool((self.period == self.period[0, 0]).all())
         self.time_physics_s = 0.0  # spent in MuJoCo stepping and ray casting (the benchmark reports them)
         self.time_rays_s = 0.0
 
@@ -326,7 +327,6 @@ class ContestBatch:
         k = len(self.models)
         n_phys = cfg.steps * cfg.substeps
         hist = np.zeros((k, n_phys + 1, 2, 3))
-        self.ctrl_log = np.zeros((k, n_phys, self.models[0].nu))  # what the drives were told, per physics step
         hist[:, 0] = self.place()
         end = np.full(k, n_phys)  # last state index of each contest
         caught = np.zeros(k, bool)
@@ -338,9 +338,11 @@ class ContestBatch:
             ids = np.flatnonzero(active)
             if e > cur:
                 ctrl = _segment_control(self.rob, ids, cur, e)
-                self.ctrl_log[ids, cur:e] = ctrl
                 qrec, srec = self._rollout(ids, e - cur, ctrl)
-                hist[ids, cur + 1:e + 1] = qrec.reshape(len(ids), e - cur, 2, 3)
+                if len(ids) == k:  # all running: a slice, not a gather
+                    hist[:, cur + 1:e + 1] = qrec.reshape(k, e - cur, 2, 3)
+                else:
+                    hist[ids, cur + 1:e + 1] = qrec.reshape(len(ids), e - cur, 2, 3)
                 if self.breakage != "off":
                     self._break(ids, srec)
                 touch = srec[:, :, self.touch_adr] > 0
@@ -356,6 +358,11 @@ class ContestBatch:
             self._update(e, ids, hist, hall_window)
         self.end_step = end
         return [self._result(i, hist[i], int(end[i]), bool(caught[i])) for i in range(k)]
+
+    def drive_log(self) -> np.ndarray:
+        """What the drives were told at every physics step of the last run, (k, steps, 6) (from the command logs)."""
+        n_phys = self.cfg.steps * self.cfg.substeps
+        return _segment_control(self.rob, np.arange(len(self.models)), 0, n_phys)
 
     def _rollout(self, ids: np.ndarray, nstep: int, ctrl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Open-loop physics steps of contests `ids`; qpos and sensordata after each step."""
@@ -386,13 +393,21 @@ class ContestBatch:
     def _update(self, e: int, ids: np.ndarray, hist: np.ndarray, hall_window: int) -> None:
         """Controller updates due at step e: noise, Hall, networks, command log."""
         rob = self.rob
-        per = rob.period[ids]
-        due = (e % per == 0) & (e // per < rob.updates[ids])
-        j, r = np.nonzero(due)
-        if j.size == 0:
-            return
-        s = ids[j]
-        c = e // rob.period[s, r]
+        if rob.uniform_period:  # every robot updates at every event: both robots of every running contest
+            p = int(rob.period[0, 0])
+            if e // p >= rob.updates[0, 0]:
+                return
+            s = np.repeat(ids, 2)
+            r = np.tile(np.arange(2), len(ids))
+            c = np.full(len(s), e // p)
+        else:
+            per = rob.period[ids]
+            due = (e % per == 0) & (e // per < rob.updates[ids])
+            j, r = np.nonzero(due)
+            if j.size == 0:
+                return
+            s = ids[j]
+            c = e // rob.period[s, r]
         dist = self._sense(e, s, r, hist)
         raw = np.empty((len(s), 9), np.int64)
         kernels.readings(e, s, r, c, dist, len(self.offsets), ch.BRUSH_LENGTH_CM, rob.noise_ir, rob.noise_br,
