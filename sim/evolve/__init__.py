@@ -1,0 +1,1 @@
+"""Co-evolution of predator and prey: GA, run store, executors (no MuJoCo import here)."""

@@ -1,0 +1,145 @@
+"""Where contests run: in this process, in a local process pool, or on a Ray cluster.
+
+Executors get (predator XML, prey XML, seed) tasks and return outcomes in task order. Each
+worker runs its share as one lockstep batch; a contest's outcome depends only on its task,
+so every executor gives the same results.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import os
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any
+
+from sim.config import ContestConfig
+
+Task = tuple[bytes, bytes, int]
+_WORKER: dict[str, Any] = {}
+
+
+class ExecutorError(RuntimeError):
+    """An executor could not start (e.g. Ray not installed or unreachable)."""
+
+
+def _setup(cfg_doc: dict[str, Any], envelopes_json: tuple[str, str]) -> None:
+    from sim.config import config_from_dict
+    from sim.envelope import parse_envelope
+
+    _WORKER["cfg"] = config_from_dict({"contest": cfg_doc})
+    _WORKER["envs"] = (parse_envelope(envelopes_json[0], "predator envelope"),
+                       parse_envelope(envelopes_json[1], "prey envelope"))
+
+
+def _run_chunk(tasks: Sequence[Task]) -> list:
+    from sim.world.evaluate import evaluate_contests
+
+    return evaluate_contests(tasks, _WORKER["cfg"], _WORKER["envs"])
+
+
+def _chunks(tasks: Sequence[Task], n: int) -> list[list[Task]]:
+    """n contiguous, nearly equal shares (order kept)."""
+    n = max(1, min(n, len(tasks)))
+    size, extra = divmod(len(tasks), n)
+    out, start = [], 0
+    for i in range(n):
+        end = start + size + (1 if i < extra else 0)
+        out.append(list(tasks[start:end]))
+        start = end
+    return out
+
+
+def contest_doc(cfg: ContestConfig) -> dict[str, Any]:
+    """A contest config as the TOML-like table config_from_dict reads."""
+    import dataclasses
+
+    doc = dataclasses.asdict(cfg)
+    doc["arena_width_cm"] = list(cfg.arena_width_cm)
+    doc["arena_height_cm"] = list(cfg.arena_height_cm)
+    doc["obstacles"] = [{"center_cm": list(o.center_cm), "size_cm": list(o.size_cm), "yaw_deg": o.yaw_deg}
+                        for o in cfg.obstacles]
+    return doc
+
+
+class LocalExecutor:
+    """workers = 1: contests run in this process; more: a pool of processes (spawned, sharing nothing)."""
+
+    def __init__(self, cfg: ContestConfig, envelopes_json: tuple[str, str], workers: int | None = None):
+        self.workers = workers or os.cpu_count() or 1
+        self.args = (contest_doc(cfg), envelopes_json)
+        self.pool: ProcessPoolExecutor | None = None
+        if self.workers == 1:
+            _setup(*self.args)
+        else:
+            self.pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"), initializer=_setup,
+                                            initargs=self.args)
+
+    def run(self, tasks: Sequence[Task]) -> list:
+        """Outcomes of the tasks, in order."""
+        if self.pool is None:
+            return _run_chunk(tasks)
+        out: list = []
+        for part in self.pool.map(_run_chunk, _chunks(tasks, self.workers)):
+            out.extend(part)
+        return out
+
+    def close(self) -> None:
+        """Stop the workers."""
+        if self.pool is not None:
+            self.pool.shutdown(cancel_futures=True)
+
+
+class RayExecutor:
+    """Contests as Ray tasks: `pip install 'gapbench[ray]'`; a local instance unless an address is given."""
+
+    def __init__(self, cfg: ContestConfig, envelopes_json: tuple[str, str], workers: int | None = None,
+                 address: str | None = None):
+        try:
+            import ray
+        except ImportError:
+            raise ExecutorError("the Ray executor needs Ray: pip install 'gapbench[ray]'") from None
+        self.ray = ray
+        try:
+            if not ray.is_initialized():
+                ray.init(address=address, include_dashboard=False, log_to_driver=False,
+                         num_cpus=None if address else (workers or os.cpu_count()))
+        except Exception as exc:  # noqa: BLE001 - Ray raises many kinds of connection errors
+            raise ExecutorError(f"cannot start or reach Ray (address {address or 'local'}): {exc}") from None
+        self.workers = workers or int(ray.cluster_resources().get("CPU", 1))
+        args = (contest_doc(cfg), envelopes_json)
+
+        @ray.remote
+        def run_chunk(tasks: list) -> list:  # pragma: no cover - runs in Ray workers
+            if "cfg" not in _WORKER:
+                _setup(*args)
+            return _run_chunk(tasks)
+
+        self.remote = run_chunk
+
+    def run(self, tasks: Sequence[Task]) -> list:
+        """Outcomes of the tasks, in order."""
+        refs = [self.remote.remote(part) for part in _chunks(tasks, self.workers)]
+        out: list = []
+        for part in self.ray.get(refs):
+            out.extend(part)
+        return out
+
+    def close(self) -> None:
+        """Leave the Ray instance to its owner (a local one ends with the process)."""
+
+
+def make_executor(kind: str, cfg: ContestConfig, envelopes_json: tuple[str, str], workers: int | None = None,
+                  address: str | None = None) -> LocalExecutor | RayExecutor:
+    """`local` or `ray`."""
+    if kind == "local":
+        return LocalExecutor(cfg, envelopes_json, workers)
+    if kind == "ray":
+        return RayExecutor(cfg, envelopes_json, workers, address)
+    raise ExecutorError(f"unknown executor {kind!r} (local or ray)")
+
+
+def envelopes_json(envs: tuple[Any, Any]) -> tuple[str, str]:
+    """The two envelopes as JSON text (what workers receive)."""
+    return json.dumps(envs[0].to_json()), json.dumps(envs[1].to_json())
