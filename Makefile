@@ -18,7 +18,11 @@ demo: $(STAMP)
 test: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) -m pytest -q
 
-test-all: $(STAMP)
+$(VENV)/.ray-installed: $(STAMP)
+	$(PY) -m pip install --quiet -e '.[dev,ray]'
+	touch $@
+
+test-all: $(VENV)/.ray-installed
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) -m pytest -q -m ''
 
 lint: $(STAMP)
