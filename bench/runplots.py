@@ -65,8 +65,11 @@ def write_plots(run_dir: Path, out: Path, *, points: int = 20, workers: int | No
     if not tournament:
         return files
     n = len(champions)
-    tasks = [(champions[i][1], champions[j][2], contest_seed(cfg.seed, TOURNAMENT_GEN + i, j))
-             for i in range(n) for j in range(n)]
+    from sim.genome.xmlio import parse_genome
+
+    preds = [parse_genome(c[1]) for c in champions]
+    preys = [parse_genome(c[2]) for c in champions]
+    tasks = [(preds[i], preys[j], contest_seed(cfg.seed, TOURNAMENT_GEN + i, j)) for i in range(n) for j in range(n)]
     ex = LocalExecutor(cfg.contest, envelopes_json(envs), workers)
     try:
         outcomes = ex.run(tasks)

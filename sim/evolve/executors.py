@@ -1,6 +1,6 @@
 """Where contests run: in this process, in a local process pool, or on a Ray cluster.
 
-Executors get (predator XML, prey XML, seed) tasks and return outcomes in task order. Each
+Executors get (predator, prey, seed) tasks (genomes travel pickled) and return outcomes in task order. Each
 worker runs its share as one lockstep batch; a contest's outcome depends only on its task,
 so every executor gives the same results.
 """
@@ -16,7 +16,7 @@ from typing import Any
 
 from sim.config import ContestConfig
 
-Task = tuple[bytes, bytes, int]
+Task = tuple[Any, Any, int]  # (predator Genome, prey Genome, contest seed)
 _WORKER: dict[str, Any] = {}
 
 

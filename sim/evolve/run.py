@@ -58,13 +58,15 @@ def _export_best(run_dir: Path, gen: int, species: str, xml: bytes, tagged: bool
 
 def evolve(cfg: EvolveConfig | None, run_dir: str | Path, envelopes: tuple[Envelope, Envelope] | None = None, *,
            resume: bool = False, generations: int | None = None, executor: str = "local",
-           workers: int | None = None, address: str | None = None, progress: Progress | None = None) -> RunInfo:
+           workers: int | None = None, address: str | None = None, progress: Progress | None = None,
+           initial: dict[str, list[Genome]] | None = None) -> RunInfo:
     """Start a run in run_dir (which must not hold one) or resume the one there.
 
     A resumed run uses its stored configuration and envelopes; `generations` may extend it.
     Every contest's seed derives from (run seed, generation, contest), and the GA's random
     state is committed with each generation, so a resumed run ends bit-identical to an
-    uninterrupted one, whatever the executor or the number of workers.
+    uninterrupted one, whatever the executor or the number of workers. `initial` replaces the
+    random generation 0 of a new run (each species' list must have `population` genomes).
     """
     run_dir = Path(run_dir)
     if resume:
@@ -89,8 +91,13 @@ def evolve(cfg: EvolveConfig | None, run_dir: str | Path, envelopes: tuple[Envel
         run_dir.mkdir(parents=True, exist_ok=True)
         store = RunStore(run_dir, create=True)
         rng = np.random.default_rng(cfg.seed)
-        pop0 = {s: [genome_to_xml(random_genome(rng, s, n_hidden=cfg.hidden, hall=cfg.hall))
-                    for _ in range(cfg.population)] for s in SPECIES}
+        if initial is not None:
+            if any(len(initial.get(s, [])) != cfg.population for s in SPECIES):
+                raise ValueError(f"initial populations need {cfg.population} genomes per species")
+            pop0 = {s: [genome_to_xml(g) for g in initial[s]] for s in SPECIES}
+        else:
+            pop0 = {s: [genome_to_xml(random_genome(rng, s, n_hidden=cfg.hidden, hall=cfg.hall))
+                        for _ in range(cfg.population)] for s in SPECIES}
         store.initialise({"config": cfg.to_dict(), "envelopes": [envelopes[0].to_json(), envelopes[1].to_json()],
                           "seed": cfg.seed}, pop0, rng.bit_generator.state)
         last = -1
@@ -113,7 +120,7 @@ def evolve(cfg: EvolveConfig | None, run_dir: str | Path, envelopes: tuple[Envel
             elite = (hof[-1][0].idx, hof[-1][1].idx) if hof else None
             pairs = pairings(cfg, gen, rng, elite, hof)
 
-            tasks = [(_xml(p.pred, gen, xml_of, store), _xml(p.prey, gen, xml_of, store),
+            tasks = [(_genome(p.pred, gen, pop, store), _genome(p.prey, gen, pop, store),
                       contest_seed(cfg.seed, gen, p.k)) for p in pairs]
             outcomes = ex.run(tasks)
             fit = fitness_of(pairs, [(o[3], o[4]) for o in outcomes], gen, cfg.population)
@@ -143,9 +150,11 @@ def evolve(cfg: EvolveConfig | None, run_dir: str | Path, envelopes: tuple[Envel
     return RunInfo(run_dir, first, total - 1, contests_run, time.monotonic() - t_start)
 
 
-def _xml(ref: Ref, gen: int, current: dict[str, list[bytes]], store: RunStore) -> bytes:
-    """The document of an individual: this generation's from memory, earlier ones from the store."""
-    return current[ref.species][ref.idx] if ref.gen == gen else store.genome_xml(ref.gen, ref.species, ref.idx)
+def _genome(ref: Ref, gen: int, current: dict[str, list[Genome]], store: RunStore) -> Genome:
+    """An individual: this generation's from memory, earlier ones from the store."""
+    if ref.gen == gen:
+        return current[ref.species][ref.idx]
+    return parse_genome(store.genome_xml(ref.gen, ref.species, ref.idx))
 
 
 def _summary(pairs: list[Pairing], outcomes: list, fit: dict[str, np.ndarray], best: dict[str, int],

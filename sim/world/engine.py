@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -104,6 +105,25 @@ def prepare(cfg: ContestConfig, envelopes: tuple[Envelope, Envelope], phenos: tu
     return ContestSetup(seed, arena, start, (draws[0], draws[1]), (n_ir[0], n_ir[1]), (n_br[0], n_br[1]))
 
 
+_BODIES: OrderedDict[tuple, Phenotype] = OrderedDict()
+_BODY_CACHE_SIZE = 256
+
+
+def body_of(genome: Genome) -> Phenotype:
+    """The phenotype, remembered by body (species, format, chassis): offspring whose mutations
+    touched only the network share their parent's geometry."""
+    key = (genome.species, genome.format, genome.chassis)
+    ph = _BODIES.get(key)
+    if ph is None:
+        ph = phenotype(genome)
+        _BODIES[key] = ph
+        if len(_BODIES) > _BODY_CACHE_SIZE:
+            _BODIES.popitem(last=False)
+    else:
+        _BODIES.move_to_end(key)
+    return ph
+
+
 class _Robots:
     """Per-robot arrays over the K contests of a batch, shape (K, 2, ...): index 0 pred, 1 prey."""
 
@@ -185,14 +205,7 @@ class ContestBatch:
             raise ValueError("need one pair of start poses per contest")
         self.cfg, self.envelopes = cfg, envelopes
         self.genomes = [(a, b) for a, b in pairs]
-        cache: dict[int, Phenotype] = {}
-
-        def ph(g: Genome) -> Phenotype:
-            if id(g) not in cache:
-                cache[id(g)] = phenotype(g)
-            return cache[id(g)]
-
-        self.phenos = [(ph(a), ph(b)) for a, b in pairs]
+        self.phenos = [(body_of(a), body_of(b)) for a, b in pairs]
         self.setups = [prepare(cfg, envelopes, p, int(s), None if starts is None else starts[i])
                        for i, (p, s) in enumerate(zip(self.phenos, seeds))]
         hull = cfg.breakage == "off"

@@ -14,6 +14,7 @@ from sim.evolve.config import EvolveConfig, read_evolve_config
 from sim.evolve.executors import LocalExecutor, envelopes_json
 from sim.evolve.run import evolve
 from sim.evolve.store import RunStore
+from sim.genome.xmlio import parse_genome
 
 pytestmark = pytest.mark.slow
 
@@ -35,9 +36,12 @@ def test_evolution_raises_the_predators_catch_rate_against_fixed_prey(tmp_path: 
     env = thesis_preset()
     evolve(cfg, tmp_path / "run", (env, env), workers=2)
     store = RunStore(tmp_path / "run")
-    fixed_prey = [x for _, x, _ in store.population(0, "prey")]
-    first = [x for _, x, _ in store.population(0, "predator")]
-    last = [x for _, x, _ in store.population(cfg.generations, "predator")]
+    def genomes(gen: int, species: str) -> list:
+        return [parse_genome(x) for _, x, _ in store.population(gen, species)]
+
+    fixed_prey = genomes(0, "prey")
+    first = genomes(0, "predator")
+    last = genomes(cfg.generations, "predator")
     ex = LocalExecutor(cfg.contest, envelopes_json((env, env)), 2)
     try:
         rates, fitness = [], []
