@@ -26,7 +26,7 @@ def run_demo(*, out: Path, seed: int, quick: bool) -> int:
     t0 = time.monotonic()
     summary: dict[str, object] = {"seed": seed, "stages": []}
     from bench.demo_cpl import cpl_stage
-    stages = "random genomes -> validate -> mirror -> build guide -> compile CPL -> dry run -> contest"
+    stages = "random genomes -> validate -> mirror -> build guide -> compile CPL -> dry run -> contest -> evolve"
     _say(f"the virtual bench is not built yet: running the stages that exist ({stages})")
     rng = np.random.default_rng(seed)
     genomes = {}
@@ -42,7 +42,8 @@ def run_demo(*, out: Path, seed: int, quick: bool) -> int:
         genomes[species] = g
     summary["cpl"] = cpl_stage(genomes, out, _say)
     summary["contest"] = _contest_stage(genomes, out, seed, quick)
-    summary["stages"] = ["random", "validate", "mirror", "guide", "compile", "dry-run", "contest"]
+    summary["evolve"] = _evolve_stage(out, seed, quick)
+    summary["stages"] = ["random", "validate", "mirror", "guide", "compile", "dry-run", "contest", "evolve"]
     summary["elapsed_s"] = round(time.monotonic() - t0, 2)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     _say(f"done in {summary['elapsed_s']} s; summary in {out / 'summary.json'}")
@@ -79,3 +80,28 @@ def _contest_stage(genomes: dict, out: Path, seed: int, quick: bool) -> dict[str
         except RenderError as exc:
             _say(f"no replay video: {exc}")
     return info
+
+
+def _evolve_stage(out: Path, seed: int, quick: bool) -> dict[str, object]:
+    """A short co-evolution run (thesis experiment 2's GA, small population) into out/run."""
+    import dataclasses
+    import shutil
+
+    from sim.envelope import thesis_preset
+    from sim.evolve.config import read_evolve_config
+    from sim.evolve.run import evolve
+
+    base = read_evolve_config("thesis-exp2")
+    cfg = dataclasses.replace(base, population=6 if quick else 10, generations=3 if quick else 10, seed=seed,
+                              contest=dataclasses.replace(base.contest, steps=100 if quick else 600))
+    run_dir = out / "run"
+    if run_dir.exists():
+        shutil.rmtree(run_dir)
+    env = thesis_preset()
+    last: dict[str, object] = {}
+    info = evolve(cfg, run_dir, (env, env), workers=1, progress=lambda p: last.update(p))
+    _say(f"evolution: {cfg.generations} generations of {cfg.population} + {cfg.population} in "
+         f"{info.seconds:.1f} s; last generation best fitness predator {last['best']['predator']:g}, "  # type: ignore[index]
+         f"prey {last['best']['prey']:g}; run store {run_dir / 'run.sqlite'} "  # type: ignore[index]
+         f"(gapbench runs show {run_dir})")
+    return {"generations": cfg.generations, "population": cfg.population, "run": "run", "contests": info.contests}
