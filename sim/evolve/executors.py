@@ -33,6 +33,15 @@ def _setup(cfg_doc: dict[str, Any], envelopes_json: tuple[str, str]) -> None:
                        parse_envelope(envelopes_json[1], "prey envelope"))
 
 
+def _run_chunk_with(args: tuple[dict[str, Any], tuple[str, str]], tasks: Sequence[Task]) -> list:
+    """Set the worker up for this run's settings (once per worker and run), then run the tasks."""
+    key = json.dumps(args, sort_keys=True)
+    if _WORKER.get("key") != key:
+        _setup(*args)
+        _WORKER["key"] = key
+    return _run_chunk(tasks)
+
+
 def _run_chunk(tasks: Sequence[Task]) -> list:
     from sim.world.evaluate import evaluate_contests
 
@@ -108,19 +117,14 @@ class RayExecutor:
         except Exception as exc:  # noqa: BLE001 - Ray raises many kinds of connection errors
             raise ExecutorError(f"cannot start or reach Ray (address {address or 'local'}): {exc}") from None
         self.workers = workers or int(ray.cluster_resources().get("CPU", 1))
-        args = (contest_doc(cfg), envelopes_json)
-
-        @ray.remote
-        def run_chunk(tasks: list) -> list:  # pragma: no cover - runs in Ray workers
-            if "cfg" not in _WORKER:
-                _setup(*args)
-            return _run_chunk(tasks)
-
-        self.remote = run_chunk
+        self.args = (contest_doc(cfg), envelopes_json)
+        # a module-level function travels by reference, so workers use their own module state
+        self.remote = ray.remote(_run_chunk_with)
 
     def run(self, tasks: Sequence[Task]) -> list:
         """Outcomes of the tasks, in order."""
-        refs = [self.remote.remote(part) for part in _chunks(tasks, self.workers)]
+        args = self.ray.put(self.args)
+        refs = [self.remote.remote(args, part) for part in _chunks(tasks, self.workers)]
         out: list = []
         for part in self.ray.get(refs):
             out.extend(part)
