@@ -243,6 +243,8 @@ class ContestBatch:
             self.groups.append(mask)
         self.offsets = cone_offsets(cfg)
         self._buf: list[np.ndarray] | None = None
+        self._plan: tuple[np.ndarray, ...] | None = None
+        self._due: tuple[int, np.ndarray, np.ndarray] | None = None
 
     def place(self, poses: np.ndarray | None = None) -> np.ndarray:
         """Reset every contest to its start poses (or to `poses`, (k, 2, 3) m/rad); returns them."""
@@ -319,18 +321,25 @@ class ContestBatch:
                 if rows.size:
                     d = self._cast(s[rows], p_world[rows], v_world[rows], self.groups[0])
                     dist[rows] = np.where(d < 0, np.inf, d / CM)
-        counts = cand.sum(1)
-        for role in (0, 1):  # the other robot, cast in its present place, only along rays that may meet it
-            rows = np.flatnonzero((counts > 0) & (r == role))
-            if rows.size == 0:
+        # the other robot, cast in its present place, only along rays that may meet it
+        rows, cols, valid, pnt, vec, info = self._plan_buffers(m, nrays)
+        kernels.plan(cand, r, p_other, v_other, rows, cols, valid, pnt, vec, info)
+        for role in (0, 1):
+            n, w = int(info[role, 0]), int(info[role, 1])
+            if n == 0:
                 continue
-            width = int(counts[rows].max())
-            pnt, vec = np.empty((rows.size, width, 3)), np.empty((rows.size, width, 3))
-            col, valid = np.empty((rows.size, width), np.int64), np.empty((rows.size, width), np.bool_)
-            kernels.pack(cand, rows, p_other, v_other, pnt, vec, col, valid)
-            d2 = self._cast(s[rows], pnt, vec, self.groups[2 - role])  # its parts
-            kernels.unpack_min(dist, rows, col, valid, d2, 1 / CM)
+            d2 = self._cast(s[rows[role, :n]], np.ascontiguousarray(pnt[role, :n, :w]),
+                            np.ascontiguousarray(vec[role, :n, :w]), self.groups[2 - role])  # its parts
+            kernels.unpack_min(dist, rows[role, :n], cols[role, :n, :w], valid[role, :n, :w], d2, 1 / CM)
         return dist
+
+    def _plan_buffers(self, m: int, nrays: int) -> tuple[np.ndarray, ...]:
+        if self._plan is None or self._plan[0].shape[1] < m:
+            size = max(m, 2 * len(self.models))
+            self._plan = (np.empty((2, size), np.int64), np.empty((2, size, nrays), np.int64),
+                          np.empty((2, size, nrays), np.bool_), np.empty((2, size, nrays, 3)),
+                          np.empty((2, size, nrays, 3)), np.empty((2, 2), np.int64))
+        return self._plan
 
 
     # --- main loop ------------------------------------------------------------------------------
@@ -345,6 +354,7 @@ class ContestBatch:
         caught = np.zeros(k, bool)
         active = np.ones(k, bool)
         hall_window = max(1, round(cfg.hall_window_s / cfg.physics_dt_s))
+        self._due = None
         self._update(0, np.arange(k), hist, hall_window)
         cur = 0
         for e in [*self._event_steps(n_phys).tolist(), n_phys]:
@@ -410,8 +420,9 @@ class ContestBatch:
             p = int(rob.period[0, 0])
             if e // p >= rob.updates[0, 0]:
                 return
-            s = np.repeat(ids, 2)
-            r = np.tile(np.arange(2), len(ids))
+            if self._due is None or self._due[0] != len(ids):  # ids only ever shrink
+                self._due = (len(ids), np.repeat(ids, 2), np.tile(np.arange(2), len(ids)))
+            s, r = self._due[1], self._due[2]
             c = np.full(len(s), e // p)
         else:
             per = rob.period[ids]
@@ -422,17 +433,13 @@ class ContestBatch:
             s = ids[j]
             c = e // rob.period[s, r]
         dist = self._sense(e, s, r, hist)
-        raw = np.empty((len(s), 9), np.int64)
-        kernels.readings(e, s, r, c, dist, len(self.offsets), ch.BRUSH_LENGTH_CM, rob.noise_ir, rob.noise_br,
-                         rob.resp_x, rob.resp_lo, rob.resp_hi, rob.resp_n, rob.max_range, rob.present, rob.p_miss,
-                         rob.p_false, hist, hall_window, self.cfg.hall_threshold_cm * CM, raw, rob.raw, rob.ir_dist,
-                         rob.done_updates)
-        cmd = np.empty((len(s), 2), np.int64)
         n = rob.nets
-        kernels.networks(raw, r * rob.k + s, n.w_in, n.thr, n.w_out, n.lower, n.upper, n.h_mask,
-                         rob.semantics == "cpl", rob.ir_mapping == "three-level", IR_THREE_LEVEL_BANDS[0],
-                         IR_THREE_LEVEL_BANDS[1], MUL, cmd)
-        rob.cmd[s, r, c] = cmd
+        kernels.decide(e, s, r, c, dist, len(self.offsets), ch.BRUSH_LENGTH_CM, rob.noise_ir, rob.noise_br,
+                       rob.resp_x, rob.resp_lo, rob.resp_hi, rob.resp_n, rob.max_range, rob.present, rob.p_miss,
+                       rob.p_false, hist, hall_window, self.cfg.hall_threshold_cm * CM, rob.raw, rob.ir_dist,
+                       rob.done_updates, rob.k, n.w_in, n.thr, n.w_out, n.lower, n.upper, n.h_mask,
+                       rob.semantics == "cpl", rob.ir_mapping == "three-level", IR_THREE_LEVEL_BANDS[0],
+                       IR_THREE_LEVEL_BANDS[1], MUL, rob.cmd)
 
     # --- breakage --------------------------------------------------------------------------------
     def _break(self, ids: np.ndarray, srec: np.ndarray) -> None:

@@ -220,3 +220,62 @@ def unpack_min(dist, rows, col, valid, d, scale):  # pragma: no cover - compiled
             if valid[q, k] and d[q, k] >= 0:
                 i, j = rows[q], col[q, k]
                 dist[i, j] = min(dist[i, j], d[q, k] * scale)
+
+
+@njit(cache=True)
+def plan(cand, r, p, v, rows, cols, valid, pnt, vec, info):  # pragma: no cover - compiled
+    """Pack, per sensing role, the rows with candidate rays and their rays for one cast each.
+
+    For role q (0 predator, 1 prey): rows[q, :n] are the row indices, and pnt/vec[q, :n, :w]
+    their candidate rays (each row's first, padded with repeats of its first), cols the ray
+    indices, valid whether an entry is real; info[q] = (n, w).
+    """
+    m, nrays = cand.shape
+    for q in range(2):
+        n, w = 0, 0
+        for i in range(m):
+            if r[i] != q:
+                continue
+            cnt = 0
+            for j in range(nrays):
+                if cand[i, j]:
+                    cnt += 1
+            if cnt:
+                rows[q, n] = i
+                n += 1
+                w = max(w, cnt)
+        info[q, 0], info[q, 1] = n, w
+        for a in range(n):
+            i = rows[q, a]
+            k = 0
+            for j in range(nrays):
+                if cand[i, j]:
+                    for t in range(3):
+                        pnt[q, a, k, t] = p[i, j, t]
+                        vec[q, a, k, t] = v[i, j, t]
+                    cols[q, a, k] = j
+                    valid[q, a, k] = True
+                    k += 1
+            for kk in range(k, w):
+                for t in range(3):
+                    pnt[q, a, kk, t] = pnt[q, a, 0, t]
+                    vec[q, a, kk, t] = vec[q, a, 0, t]
+                cols[q, a, kk] = cols[q, a, 0]
+                valid[q, a, kk] = False
+
+
+@njit(cache=True)
+def decide(e, s, r, c, dist, nr, brush_len, noise_ir, noise_br, resp_x, resp_lo, resp_hi, resp_n, max_range,
+           present, p_miss, p_false, hist, hall_window, hall_thr, raw_log, ir_log, done, k, w_in, thr, w_out, lower,
+           upper, h_mask, integer, three_level, lo_band, hi_band, mul, cmd_log):  # pragma: no cover - compiled
+    """readings() then networks() for the due robots, logging raw readings and commands."""
+    m = s.shape[0]
+    raw = np.empty((m, 9), np.int64)
+    readings(e, s, r, c, dist, nr, brush_len, noise_ir, noise_br, resp_x, resp_lo, resp_hi, resp_n, max_range,
+             present, p_miss, p_false, hist, hall_window, hall_thr, raw, raw_log, ir_log, done)
+    net = r * k + s
+    cmd = np.empty((m, 2), np.int64)
+    networks(raw, net, w_in, thr, w_out, lower, upper, h_mask, integer, three_level, lo_band, hi_band, mul, cmd)
+    for i in range(m):
+        cmd_log[s[i], r[i], c[i], 0] = cmd[i, 0]
+        cmd_log[s[i], r[i], c[i], 1] = cmd[i, 1]
