@@ -397,9 +397,72 @@ def genome_to_element(genome: Genome) -> etree._Element:
 
 
 def genome_to_xml(genome: Genome) -> bytes:
-    """Stable, pretty-printed UTF-8 XML of the document."""
-    return etree.tostring(genome_to_element(genome), pretty_print=True, xml_declaration=True,
-                          encoding="UTF-8")
+    """Stable, pretty-printed UTF-8 XML of the document.
+
+    Written directly as text (the evolver writes thousands per minute); byte for byte what
+    lxml's pretty printer makes of `genome_to_element` (tested).
+    """
+    out: list[str] = ["<?xml version='1.0' encoding='UTF-8'?>\n"]
+    name = "" if genome.name is None else f' name="{_attr(genome.name)}"'
+    out.append(f'<Agent format="{_attr(genome.format)}" species="{_attr(genome.species)}"{name}>\n')
+    if genome.chassis:
+        out.append("  <Chassis>\n")
+        for cc in genome.chassis:
+            half = f' half="{_attr(cc.half)}"' if genome.is_phenotype else ""
+            out.append(f'    <ChassisConnection row="{cc.row}" column="{cc.column}"{half}>\n')
+            _brick_text(cc.brick, "      ", out)
+            out.append("    </ChassisConnection>\n")
+        out.append("  </Chassis>\n")
+    else:
+        out.append("  <Chassis/>\n")
+    ctrl = genome.controller
+    if not ctrl.hidden and not ctrl.outputs:
+        out.append("  <Controller/>\n")
+    else:
+        out.append("  <Controller>\n")
+        for h in ctrl.hidden:
+            _node_text("Hidden", f'name="{_attr(h.name)}" threshold="{_fmt(h.threshold)}"', h.weights, out)
+        for o in ctrl.outputs:
+            _node_text("Output", f'name="{_attr(o.name)}" lowerThreshold="{_fmt(o.lower)}" '
+                       f'upperThreshold="{_fmt(o.upper)}"', o.weights, out)
+        out.append("  </Controller>\n")
+    out.append("</Agent>\n")
+    return "".join(out).encode("utf-8")
+
+
+_ESCAPES = {"&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "\n": "&#10;", "\r": "&#13;", "\t": "&#9;"}
+
+
+def _attr(value: str) -> str:
+    return "".join(_ESCAPES.get(ch, ch) for ch in value) if any(ch in _ESCAPES for ch in value) else value
+
+
+def _node_text(tag: str, attrs: str, weights: tuple[tuple[str, float], ...], out: list[str]) -> None:
+    if not weights:
+        out.append(f"    <{tag} {attrs}/>\n")
+        return
+    out.append(f"    <{tag} {attrs}>\n")
+    for src, w in weights:
+        out.append(f'      <Input from="{_attr(src)}" weight="{_fmt(w)}"/>\n')
+    out.append(f"    </{tag}>\n")
+
+
+def _brick_text(brick: Brick, ind: str, out: list[str]) -> None:
+    out.append(f'{ind}<Brick size="{brick.size}" orientation="{_attr(brick.orientation)}">\n')
+    out.append(f'{ind}  <ParentConnection peg="{brick.parent_peg}"/>\n')
+    for conn in brick.children:
+        out.append(f'{ind}  <BrickConnection peg="{conn.peg}" orientation="{_attr(conn.side)}">\n')
+        _brick_text(conn.brick, ind + "    ", out)
+        out.append(f"{ind}  </BrickConnection>\n")
+    for sc in brick.sensors:
+        sen = sc.sensor
+        out.append(f'{ind}  <SensorConnection peg="{sc.peg}">\n')
+        out.append(f'{ind}    <Sensor type="{_attr(sen.type)}" id="{_attr(sen.id)}" '
+                   f'orientation="{_attr(sen.orientation)}">\n')
+        out.append(f'{ind}      <ParentConnection peg="{sen.base_peg}"/>\n')
+        out.append(f"{ind}    </Sensor>\n")
+        out.append(f"{ind}  </SensorConnection>\n")
+    out.append(f"{ind}</Brick>\n")
 
 
 def write_genome(genome: Genome, path: str | Path) -> None:

@@ -362,19 +362,10 @@ class ContestBatch:
             if e > cur:
                 ctrl = _segment_control(self.rob, ids, cur, e)
                 qrec, srec = self._rollout(ids, e - cur, ctrl)
-                if len(ids) == k:  # all running: a slice, not a gather
-                    hist[:, cur + 1:e + 1] = qrec.reshape(k, e - cur, 2, 3)
-                else:
-                    hist[ids, cur + 1:e + 1] = qrec.reshape(len(ids), e - cur, 2, 3)
                 if self.breakage != "off":
                     self._break(ids, srec)
-                touch = srec[:, :, self.touch_adr] > 0
-                hit = touch.any(1)
-                if hit.any():
-                    end[ids[hit]] = cur + touch[hit].argmax(1)
-                    caught[ids[hit]] = True
-                    active[ids[hit]] = False
-                    ids = ids[~hit]
+                if kernels.absorb(ids, cur, qrec, srec, self.touch_adr, hist, end, caught, active):
+                    ids = np.flatnonzero(active)
                 cur = e
                 if ids.size == 0 or e == n_phys:
                     break

@@ -279,3 +279,23 @@ def decide(e, s, r, c, dist, nr, brush_len, noise_ir, noise_br, resp_x, resp_lo,
     for i in range(m):
         cmd_log[s[i], r[i], c[i], 0] = cmd[i, 0]
         cmd_log[s[i], r[i], c[i], 1] = cmd[i, 1]
+
+
+@njit(cache=True)
+def absorb(ids, cur, q, sd, touch_adr, hist, end, caught, active):  # pragma: no cover - compiled
+    """Store a rollout's poses (q: (n, L, 6), the states after each step) in hist and end the
+    contests whose touch sensor fired (sd: the sensors before each step); returns how many ended."""
+    ended = 0
+    for a in range(ids.shape[0]):
+        k = ids[a]
+        for j in range(q.shape[1]):
+            for t in range(6):
+                hist[k, cur + 1 + j, t // 3, t % 3] = q[a, j, t]
+        for j in range(sd.shape[1]):
+            if sd[a, j, touch_adr] > 0:
+                end[k] = cur + j
+                caught[k] = True
+                active[k] = False
+                ended += 1
+                break
+    return ended

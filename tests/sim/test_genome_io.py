@@ -168,3 +168,27 @@ def test_phenotype_document_requires_all_eight_sensors_and_half():
 def test_unreadable_file_is_one_line(tmp_path):
     with pytest.raises(GenotypeError, match="cannot read file"):
         read_genome(tmp_path / "nope.xml")
+
+
+def test_text_writer_matches_lxml_pretty_printing_byte_for_byte():
+    import dataclasses
+
+    import numpy as np
+    from lxml import etree
+
+    from sim.genome.generate import random_genome
+    from sim.genome.mirror import mirror
+    from sim.genome.operators import MutationConfig, offspring
+    from sim.genome.xmlio import genome_to_element, genome_to_xml
+
+    rng = np.random.default_rng(3)
+    genomes = []
+    for i in range(60):
+        g = random_genome(rng, "predator" if i % 2 else "prey", n_hidden=int(rng.integers(1, 10)), hall=bool(i % 3))
+        for _ in range(int(rng.integers(0, 4))):
+            g = offspring(g, rng, MutationConfig(add_brick_rate=0.5))
+        genomes += [g, mirror(g)]
+    genomes.append(dataclasses.replace(genomes[0], name='a "b" & <c>\n\tx é'))
+    for g in genomes:
+        ref = etree.tostring(genome_to_element(g), pretty_print=True, xml_declaration=True, encoding="UTF-8")
+        assert genome_to_xml(g) == ref
