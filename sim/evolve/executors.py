@@ -18,6 +18,7 @@ from sim.config import ContestConfig
 
 Task = tuple[Any, Any, int]  # (predator Genome, prey Genome, contest seed)
 _WORKER: dict[str, Any] = {}
+CHUNKS_PER_WORKER = 1  # one lockstep batch per worker (2 per worker measured slower: batch overhead)
 
 
 class ExecutorError(RuntimeError):
@@ -90,7 +91,7 @@ class LocalExecutor:
         if self.pool is None:
             return _run_chunk(tasks)
         out: list = []
-        for part in self.pool.map(_run_chunk, _chunks(tasks, self.workers)):
+        for part in self.pool.map(_run_chunk, _chunks(tasks, self.workers * CHUNKS_PER_WORKER)):
             out.extend(part)
         return out
 
