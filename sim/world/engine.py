@@ -51,6 +51,7 @@ from sim.world.mjcf import (
     PART_GROUP,
     STATIC_GROUP,
     contest_xml,
+    part_shapes,
     robot_geoms,
     slot_names,
 )
@@ -211,8 +212,22 @@ class ContestBatch:
         hull = cfg.breakage == "off"
         slots = max(len(robot_geoms(role, p[i])) for p in self.phenos for i, role in enumerate(ROLES))
         obstacle_slots = max(len(s.arena.obstacles) for s in self.setups)
-        self.xml = [contest_xml(s.arena, p[0], p[1], cfg, slots, obstacle_slots, hull)
-                    for s, p in zip(self.setups, self.phenos)]
+        # with hull collisions the physics model carries the parts as mass only and beams meet
+        # them through compiled ray tests (`part_shapes`); breakage needs them as MuJoCo geoms
+        self.split = hull
+        self.xml = [contest_xml(s.arena, p[0], p[1], cfg, slots, obstacle_slots, hull,
+                                "inertial" if self.split else "geoms") for s, p in zip(self.setups, self.phenos)]
+        if self.split:
+            shapes = [[part_shapes(ph) for ph in pair] for pair in self.phenos]
+            nb = max(len(sh[0]) for pair in shapes for sh in pair)
+            self.part_boxes = np.zeros((len(pairs), 2, nb, 6))
+            self.part_nboxes = np.zeros((len(pairs), 2), np.int64)
+            self.part_cyl = np.array([[sh[1] for sh in pair] for pair in shapes])
+            self.part_sph = np.array([[sh[2] for sh in pair] for pair in shapes])
+            for i, pair in enumerate(shapes):
+                for r, sh in enumerate(pair):
+                    self.part_boxes[i, r, :len(sh[0])] = sh[0]
+                    self.part_nboxes[i, r] = len(sh[0])
         self.models = [mujoco.MjModel.from_xml_string(x) for x in self.xml]
         m0 = self.models[0]
         self.batch = Batch(m0, len(self.models), nthread=nthread)
@@ -314,13 +329,19 @@ class ContestBatch:
         cand = np.empty((m, nrays), np.bool_)
         kernels.beams(e, s, r, hist, rob.l_ir, rob.l_br, self.ray_org, self.ray_vec, 4 * len(self.offsets),
                       self.arena_m, self.wall_height_m, self.radius, self.ray_len, 1 / CM, p_world, v_world, dist,
-                      p_other, v_other, cand)
+                      p_other, v_other, cand, self.split)
         if self.obstacles:  # walls and obstacles, from MuJoCo
             for role in (0, 1):  # one row per contest and call
                 rows = np.flatnonzero(r == role)
                 if rows.size:
                     d = self._cast(s[rows], p_world[rows], v_world[rows], self.groups[0])
                     dist[rows] = np.where(d < 0, np.inf, d / CM)
+        if self.split:  # the other robot's parts, in its own frame at the reading's step
+            t0 = time.perf_counter()
+            kernels.cast_parts(cand, s, r, p_other, v_other, self.part_boxes, self.part_nboxes, self.part_cyl,
+                               self.part_sph, dist, 1 / CM)
+            self.rob.time_rays_s += time.perf_counter() - t0
+            return dist
         # the other robot, cast in its present place, only along rays that may meet it
         rows, cols, valid, pnt, vec, info = self._plan_buffers(m, nrays)
         kernels.plan(cand, r, p_other, v_other, rows, cols, valid, pnt, vec, info)

@@ -15,7 +15,7 @@ from numba import njit
 
 @njit(cache=True)
 def beams(e, s, r, hist, l_ir, l_br, org, vec, n_ir, arena, wall_h, radius, ray_len, scale,
-          p_world, v_world, d_walls, p_other, v_other, cand):  # pragma: no cover - compiled
+          p_world, v_world, d_walls, p_other, v_other, cand, local):  # pragma: no cover - compiled
     """Rays of robots (s[i], r[i]) for their update at physics step e.
 
     Each ray starts from the robot's pose at the step its reading is from (e minus the IR or
@@ -25,7 +25,8 @@ def beams(e, s, r, hist, l_ir, l_br, org, vec, n_ir, arena, wall_h, radius, ray_
     cand[i, j]: the ray passes within the other robot's radius (radius[s, other], m) then,
     ahead of its origin and within ray_len[s, r, j] (m), so it may meet it;
     p_other/v_other: the ray carried through the other robot's frame at that step into its
-    frame at step e (for casting against it now).
+    frame at step e (for casting against it now), or with `local` the ray in the other
+    robot's own frame at that step.
     """
     m = s.shape[0]
     nrays = org.shape[2]
@@ -72,7 +73,10 @@ def beams(e, s, r, hist, l_ir, l_br, org, vec, n_ir, arena, wall_h, radius, ray_
                 else:
                     half = math.sqrt((rho * rho - g2) / hh)
                     cand[i, j] = tc + half >= 0 and tc - half <= ray_len[si, ri, j]
-            nx, ny, nth = hist[si, e, 1 - ri, 0], hist[si, e, 1 - ri, 1], hist[si, e, 1 - ri, 2]
+            if local:
+                nx, ny, nth = 0.0, 0.0, 0.0
+            else:
+                nx, ny, nth = hist[si, e, 1 - ri, 0], hist[si, e, 1 - ri, 1], hist[si, e, 1 - ri, 2]
             cc, ss = math.cos(nth - qth), math.sin(nth - qth)
             rx, ry = px - qx, py - qy
             p_other[i, j, 0], p_other[i, j, 1], p_other[i, j, 2] = nx + cc * rx - ss * ry, ny + ss * rx + cc * ry, oz
@@ -299,3 +303,91 @@ def absorb(ids, cur, q, sd, touch_adr, hist, end, caught, active):  # pragma: no
                 ended += 1
                 break
     return ended
+
+
+@njit(cache=True)
+def _ray_box(ox, oy, oz, dx, dy, dz, b):  # pragma: no cover - compiled
+    """Distance along a ray to an axis-aligned box b = (x0, x1, y0, y1, z0, z1), inf if missed;
+    the exit point when the ray starts inside."""
+    t0, t1 = -np.inf, np.inf
+    for o, d, lo, hi in ((ox, dx, b[0], b[1]), (oy, dy, b[2], b[3]), (oz, dz, b[4], b[5])):
+        if abs(d) < 1e-15:
+            if o < lo or o > hi:
+                return np.inf
+        else:
+            a, c = (lo - o) / d, (hi - o) / d
+            if a > c:
+                a, c = c, a
+            t0, t1 = max(t0, a), min(t1, c)
+            if t0 > t1:
+                return np.inf
+    if t1 < 0:
+        return np.inf
+    return t0 if t0 >= 0 else t1
+
+
+@njit(cache=True)
+def _ray_cylinder_y(ox, oy, oz, dx, dy, dz, cx, cy, cz, rad, hl):  # pragma: no cover - compiled
+    """Distance along a ray to a solid cylinder with its axis along y (centre, radius, half length)."""
+    px, py, pz = ox - cx, oy - cy, oz - cz
+    best = np.inf
+    a = dx * dx + dz * dz
+    if a > 1e-15:  # the side
+        b = px * dx + pz * dz
+        c = px * px + pz * pz - rad * rad
+        disc = b * b - a * c
+        if disc >= 0:
+            sq = math.sqrt(disc)
+            for t in ((-b - sq) / a, (-b + sq) / a):
+                if t >= 0 and abs(py + t * dy) <= hl:
+                    best = min(best, t)
+                    break
+    if abs(dy) > 1e-15:  # the caps
+        for cap in (-hl, hl):
+            t = (cap - py) / dy
+            if t >= 0:
+                qx, qz = px + t * dx, pz + t * dz
+                if qx * qx + qz * qz <= rad * rad:
+                    best = min(best, t)
+    return best
+
+
+@njit(cache=True)
+def _ray_sphere(ox, oy, oz, dx, dy, dz, cx, cy, cz, rad):  # pragma: no cover - compiled
+    px, py, pz = ox - cx, oy - cy, oz - cz
+    b = px * dx + py * dy + pz * dz
+    c = px * px + py * py + pz * pz - rad * rad
+    disc = b * b - c
+    if disc < 0:
+        return np.inf
+    sq = math.sqrt(disc)
+    t = -b - sq
+    if t < 0:
+        t = -b + sq
+    return t if t >= 0 else np.inf
+
+
+@njit(cache=True)
+def cast_parts(cand, s, r, p_local, v_local, boxes, nboxes, cyl, sph, dist, scale):  # pragma: no cover - compiled
+    """For candidate rays, the nearest part of the other robot (rays given in its own frame, m):
+    dist[i, j] = min(dist[i, j], distance * scale). boxes (K, 2, B, 6) with nboxes[k, role] in use,
+    cyl (K, 2, C, 5) cylinders along y (centre, radius, half length), sph (K, 2, S, 4) spheres."""
+    m, nrays = cand.shape
+    for i in range(m):
+        k, o = s[i], 1 - r[i]
+        for j in range(nrays):
+            if not cand[i, j]:
+                continue
+            ox, oy, oz = p_local[i, j, 0], p_local[i, j, 1], p_local[i, j, 2]
+            dx, dy, dz = v_local[i, j, 0], v_local[i, j, 1], v_local[i, j, 2]
+            best = np.inf
+            for q in range(nboxes[k, o]):
+                best = min(best, _ray_box(ox, oy, oz, dx, dy, dz, boxes[k, o, q]))
+            for q in range(cyl.shape[2]):
+                c = cyl[k, o, q]
+                best = min(best, _ray_cylinder_y(ox, oy, oz, dx, dy, dz, c[0], c[1], c[2], c[3], c[4]))
+            for q in range(sph.shape[2]):
+                c = sph[k, o, q]
+                best = min(best, _ray_sphere(ox, oy, oz, dx, dy, dz, c[0], c[1], c[2], c[3]))
+            if best < np.inf:
+                dist[i, j] = min(dist[i, j], best * scale)

@@ -13,6 +13,8 @@ import math
 from dataclasses import dataclass
 from xml.sax.saxutils import quoteattr
 
+import numpy as np
+
 from sim import chassis as ch
 from sim.config import ContestConfig
 from sim.contest import Arena
@@ -110,12 +112,86 @@ def hull_slabs(ph: Phenotype, n: int = HULL_SLABS) -> list[Box]:
     return boxes
 
 
-def robot_body_xml(role: str, ph: Phenotype, slots: int | None = None, hull: bool = True) -> str:
+def part_shapes(ph: Phenotype) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The robot's parts as the beams meet them, robot frame, metres: boxes (n, 6) as
+    (x0, x1, y0, y1, z0, z1), the wheels as cylinders along y (2, 5) (centre, radius, half
+    width) and the dolly as a sphere (1, 4) (centre, radius) — the shapes of `robot_geoms`."""
+    boxes, cyl, sph = [], [], []
+    for name, ((x0, y0, z0), (x1, y1, z1)) in ph.chassis_parts:
+        centre = [(x0 + x1) / 2 * CM, (y0 + y1) / 2 * CM, (z0 + z1) / 2 * CM]
+        if name.startswith("wheel"):
+            cyl.append(centre + [ch.WHEEL_RADIUS_CM * CM, ch.WHEEL_WIDTH_CM / 2 * CM])
+        elif name == "dolly":
+            sph.append(centre + [ch.DOLLY_RADIUS_CM * CM])
+        else:
+            boxes.append([x0 * CM, x1 * CM, y0 * CM, y1 * CM, z0 * CM, z1 * CM])
+    for (x0, y0, z0), (x1, y1, z1) in [b.box for b in ph.unique_bricks] + [sn.base_box for sn in ph.sensors]:
+        boxes.append([x0 * CM, x1 * CM, y0 * CM, y1 * CM, z0 * CM, z1 * CM])
+    return np.array(boxes), np.array(cyl), np.array(sph)
+
+
+def _quat_from_matrix(rot: np.ndarray) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) of a rotation matrix."""
+    w = math.sqrt(max(0.0, 1 + rot[0, 0] + rot[1, 1] + rot[2, 2])) / 2
+    x = math.copysign(math.sqrt(max(0.0, 1 + rot[0, 0] - rot[1, 1] - rot[2, 2])) / 2, rot[2, 1] - rot[1, 2])
+    y = math.copysign(math.sqrt(max(0.0, 1 - rot[0, 0] + rot[1, 1] - rot[2, 2])) / 2, rot[0, 2] - rot[2, 0])
+    z = math.copysign(math.sqrt(max(0.0, 1 - rot[0, 0] - rot[1, 1] + rot[2, 2])) / 2, rot[1, 0] - rot[0, 1])
+    q = np.array([w, x, y, z])
+    return q / np.linalg.norm(q)
+
+
+def parts_inertial(ph: Phenotype) -> str:
+    """An <inertial> element: mass, centre of mass and principal inertia of the robot's parts
+    with the densities of its part geoms (what MuJoCo would compute from them)."""
+    items: list[tuple[float, np.ndarray, np.ndarray]] = []  # mass, centre (m), inertia about it
+
+    def box(bx: Box, density: float) -> None:
+        (x0, y0, z0), (x1, y1, z1) = bx
+        a, b, c = (x1 - x0) / 2 * CM, (y1 - y0) / 2 * CM, (z1 - z0) / 2 * CM
+        m = density * 8 * a * b * c
+        centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2, (z0 + z1) / 2]) * CM
+        items.append((m, centre, np.diag([b * b + c * c, a * a + c * c, a * a + b * b]) * m / 3))
+
+    for name, bx in ph.chassis_parts:
+        (x0, y0, z0), (x1, y1, z1) = bx
+        centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2, (z0 + z1) / 2]) * CM
+        if name.startswith("wheel"):
+            rad, hl = ch.WHEEL_RADIUS_CM * CM, ch.WHEEL_WIDTH_CM / 2 * CM
+            m = DENSITY["wheel"] * math.pi * rad * rad * 2 * hl
+            perp = m * (3 * rad * rad + (2 * hl) ** 2) / 12
+            items.append((m, centre, np.diag([perp, m * rad * rad / 2, perp])))
+        elif name == "dolly":
+            rad = ch.DOLLY_RADIUS_CM * CM
+            m = DENSITY["other"] * 4 / 3 * math.pi * rad ** 3
+            items.append((m, centre, np.eye(3) * 0.4 * m * rad * rad))
+        else:
+            box(bx, DENSITY.get(name, DENSITY["other"]))
+    for b in ph.unique_bricks:
+        box(b.box, DENSITY["brick"])
+    for sn in ph.sensors:
+        box(sn.base_box, DENSITY["brick"])
+    mass = sum(m for m, _, _ in items)
+    com = np.sum([m * c for m, c, _ in items], axis=0) / mass
+    tensor = np.zeros((3, 3))
+    for m, c, inertia in items:
+        d = c - com
+        tensor += inertia + m * (d @ d * np.eye(3) - np.outer(d, d))
+    values, vectors = np.linalg.eigh(tensor)
+    if np.linalg.det(vectors) < 0:
+        vectors[:, 0] = -vectors[:, 0]
+    quat = _quat_from_matrix(vectors)
+    return (f'<inertial pos="{" ".join(_f(v) for v in com)}" quat="{" ".join(_f(v) for v in quat)}" '
+            f'mass="{_f(mass)}" diaginertia="{" ".join(_f(v) for v in values)}"/>')
+
+
+def robot_body_xml(role: str, ph: Phenotype, slots: int | None = None, hull: bool = True,
+                   parts: str = "geoms") -> str:
     """The robot's <body>: planar joints, geoms, padding up to `slots` geoms, sensor sites.
 
     With `hull`, the parts only carry mass and meet the beams; collisions use the slabs of
-    `hull_slabs` (the robot's outline).
-    Without, every part collides (needed when bricks break off one by one).
+    `hull_slabs` (the robot's outline). Without, every part collides (needed when bricks
+    break off one by one). parts="inertial" leaves the part geoms out and gives their mass
+    and inertia instead: the engine's physics model, whose beams meet `part_shapes`.
     """
     geoms = robot_geoms(role, ph)
     if slots is not None and slots < len(geoms):
@@ -133,6 +209,9 @@ def robot_body_xml(role: str, ph: Phenotype, slots: int | None = None, hull: boo
     # collide costs the collision pipeline almost nothing.
     lines.append(f'  <body name="{role}_parts">')
     solid = ' contype="0" conaffinity="0"' if hull else ""
+    if parts == "inertial":
+        lines.append("    " + parts_inertial(ph))
+        geoms, slots = [], 0
     for g in geoms:
         lines.append(f'    <geom name="{g.name}" {g.attrs}{solid}/>')
     for i in range((slots or len(geoms)) - len(geoms)):
@@ -228,25 +307,26 @@ def view_margin_m(cfg: ContestConfig) -> float:
 
 
 def contest_xml(arena: Arena, pred: Phenotype, prey: Phenotype, cfg: ContestConfig,
-                slots: int | None = None, obstacle_slots: int | None = None, hull: bool = True) -> str:
+                slots: int | None = None, obstacle_slots: int | None = None, hull: bool = True,
+                parts: str = "geoms") -> str:
     """A contest world: arena, both robots, drives, and the predator-prey touch sensor.
 
     Robots sit at the arena origin in the model; start poses are joint positions (qpos).
     """
     w, h = arena.width_cm * CM, arena.height_cm * CM
     fovy = h + view_margin_m(cfg)
-    parts = [_header("gapbench-contest", cfg, w, h, (w / 2, h / 2)), "  <worldbody>",
+    out = [_header("gapbench-contest", cfg, w, h, (w / 2, h / 2)), "  <worldbody>",
              '    <light pos="0 0 4" dir="0 0 -1" directional="true"/>',
              f'    <camera name="top" pos="{_f(w / 2)} {_f(h / 2)} 4" xyaxes="1 0 0 0 1 0" '
              f'projection="orthographic" fovy="{_f(fovy)}"/>',
              arena_xml(arena, cfg, obstacle_slots),
-             robot_body_xml("pred", pred, slots, hull), robot_body_xml("prey", prey, slots, hull),
+             robot_body_xml("pred", pred, slots, hull, parts), robot_body_xml("prey", prey, slots, hull, parts),
              "  </worldbody>", "  <actuator>", actuators_xml("pred", cfg), actuators_xml("prey", cfg), "  </actuator>",
              "  <sensor>", '    <contact name="touch" subtree1="pred" subtree2="prey" data="found" num="1"/>',
              *([] if hull else [breakage_sensors_xml("pred", pred, slots), breakage_sensors_xml("prey", prey, slots)]),
              "  </sensor>",
              "</mujoco>"]
-    return "\n".join(parts) + "\n"
+    return "\n".join(out) + "\n"
 
 
 def robot_xml(ph: Phenotype, cfg: ContestConfig, role: str = "pred") -> str:

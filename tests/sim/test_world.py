@@ -348,3 +348,44 @@ def test_latency_applies_to_the_other_robot_seen_in_the_beam() -> None:
     now, late = run(0.0), run(0.3)
     assert now[-1] - now[0] > 30.0  # the beam follows the prey as it leaves
     assert np.allclose(late[3:], now[:-3], atol=1e-9)
+
+
+def test_compiled_part_rays_agree_with_mujoco_ray_casting() -> None:
+    """The beams meet the other robot's parts where MuJoCo's mj_ray meets the same geoms."""
+    from sim.contest import Arena
+    from sim.world import kernels
+    from sim.world.mjcf import PART_GROUP, part_shapes
+
+    rng = np.random.default_rng(12)
+    ph = phenotype(PREY)
+    m = mujoco.MjModel.from_xml_string(contest_xml(Arena(width_cm=400, height_cm=300), phenotype(PRED), ph,
+                                                   ContestConfig()))
+    d = mujoco.MjData(m)
+    group = np.zeros(6, np.uint8)
+    group[PART_GROUP["prey"]] = 1
+    boxes, cyl, sph = part_shapes(ph)
+    geomid = np.zeros(1, np.int32)
+    hits = 0
+    for _ in range(400):
+        x, y, yaw = 2.0, 1.5, rng.uniform(-np.pi, np.pi)
+        d.qpos[:] = [0.5, 0.5, 0.0, x, y, yaw]
+        mujoco.mj_kinematics(m, d)
+        ang = rng.uniform(-np.pi, np.pi)
+        origin = np.array([x + 0.45 * np.cos(ang), y + 0.45 * np.sin(ang), rng.uniform(0.0, 0.2)])
+        aim = np.array([x, y, rng.uniform(0.0, 0.16)]) + rng.normal(0, 0.08, 3)
+        vec = (aim - origin) / np.linalg.norm(aim - origin)
+        expect = mujoco.mj_ray(m, d, origin, vec, group, 1, -1, geomid)
+        c, s = np.cos(yaw), np.sin(yaw)
+        rel = origin[:2] - [x, y]
+        local_p = np.array([[[c * rel[0] + s * rel[1], -s * rel[0] + c * rel[1], origin[2]]]])
+        local_v = np.array([[[c * vec[0] + s * vec[1], -s * vec[0] + c * vec[1], vec[2]]]])
+        dist = np.full((1, 1), np.inf)
+        kernels.cast_parts(np.ones((1, 1), np.bool_), np.array([0]), np.array([0]), local_p, local_v,
+                           boxes[None, None].repeat(2, 1), np.array([[len(boxes)] * 2]), cyl[None, None].repeat(2, 1),
+                           sph[None, None].repeat(2, 1), dist, 1.0)
+        if expect < 0:
+            assert np.isinf(dist[0, 0])
+        else:
+            hits += 1
+            assert dist[0, 0] == pytest.approx(expect, abs=1e-9)
+    assert hits > 100  # the comparison covered many hits (and misses)
