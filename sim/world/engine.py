@@ -222,8 +222,8 @@ class ContestBatch:
             nb = max(len(sh[0]) for pair in shapes for sh in pair)
             self.part_boxes = np.zeros((len(pairs), 2, nb, 6))
             self.part_nboxes = np.zeros((len(pairs), 2), np.int64)
-            self.part_cyl = np.array([[sh[1] for sh in pair] for pair in shapes])
-            self.part_sph = np.array([[sh[2] for sh in pair] for pair in shapes])
+            self.part_cyl = np.array([[sh[2] for sh in pair] for pair in shapes])
+            self.part_sph = np.array([[sh[3] for sh in pair] for pair in shapes])
             for i, pair in enumerate(shapes):
                 for r, sh in enumerate(pair):
                     self.part_boxes[i, r, :len(sh[0])] = sh[0]

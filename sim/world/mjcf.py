@@ -112,11 +112,12 @@ def hull_slabs(ph: Phenotype, n: int = HULL_SLABS) -> list[Box]:
     return boxes
 
 
-def part_shapes(ph: Phenotype) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def part_shapes(ph: Phenotype) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The robot's parts as the beams meet them, robot frame, metres: boxes (n, 6) as
-    (x0, x1, y0, y1, z0, z1), the wheels as cylinders along y (2, 5) (centre, radius, half
-    width) and the dolly as a sphere (1, 4) (centre, radius) — the shapes of `robot_geoms`."""
-    boxes, cyl, sph = [], [], []
+    (x0, x1, y0, y1, z0, z1) with their densities (n,), the wheels as cylinders along y
+    (2, 5) (centre, radius, half width) and the dolly as a sphere (1, 4) (centre, radius) —
+    the shapes and densities of `robot_geoms`."""
+    boxes, dens, cyl, sph = [], [], [], []
     for name, ((x0, y0, z0), (x1, y1, z1)) in ph.chassis_parts:
         centre = [(x0 + x1) / 2 * CM, (y0 + y1) / 2 * CM, (z0 + z1) / 2 * CM]
         if name.startswith("wheel"):
@@ -124,10 +125,12 @@ def part_shapes(ph: Phenotype) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         elif name == "dolly":
             sph.append(centre + [ch.DOLLY_RADIUS_CM * CM])
         else:
-            boxes.append([x0 * CM, x1 * CM, y0 * CM, y1 * CM, z0 * CM, z1 * CM])
+            boxes.append([x0, x1, y0, y1, z0, z1])
+            dens.append(DENSITY.get(name, DENSITY["other"]))
     for (x0, y0, z0), (x1, y1, z1) in [b.box for b in ph.unique_bricks] + [sn.base_box for sn in ph.sensors]:
-        boxes.append([x0 * CM, x1 * CM, y0 * CM, y1 * CM, z0 * CM, z1 * CM])
-    return np.array(boxes), np.array(cyl), np.array(sph)
+        boxes.append([x0, x1, y0, y1, z0, z1])
+        dens.append(DENSITY["brick"])
+    return np.array(boxes) * CM, np.array(dens), np.array(cyl), np.array(sph)
 
 
 def _quat_from_matrix(rot: np.ndarray) -> np.ndarray:
@@ -142,46 +145,31 @@ def _quat_from_matrix(rot: np.ndarray) -> np.ndarray:
 
 def parts_inertial(ph: Phenotype) -> str:
     """An <inertial> element: mass, centre of mass and principal inertia of the robot's parts
-    with the densities of its part geoms (what MuJoCo would compute from them)."""
-    items: list[tuple[float, np.ndarray, np.ndarray]] = []  # mass, centre (m), inertia about it
-
-    def box(bx: Box, density: float) -> None:
-        (x0, y0, z0), (x1, y1, z1) = bx
-        a, b, c = (x1 - x0) / 2 * CM, (y1 - y0) / 2 * CM, (z1 - z0) / 2 * CM
-        m = density * 8 * a * b * c
-        centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2, (z0 + z1) / 2]) * CM
-        items.append((m, centre, np.diag([b * b + c * c, a * a + c * c, a * a + b * b]) * m / 3))
-
-    for name, bx in ph.chassis_parts:
-        (x0, y0, z0), (x1, y1, z1) = bx
-        centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2, (z0 + z1) / 2]) * CM
-        if name.startswith("wheel"):
-            rad, hl = ch.WHEEL_RADIUS_CM * CM, ch.WHEEL_WIDTH_CM / 2 * CM
-            m = DENSITY["wheel"] * math.pi * rad * rad * 2 * hl
-            perp = m * (3 * rad * rad + (2 * hl) ** 2) / 12
-            items.append((m, centre, np.diag([perp, m * rad * rad / 2, perp])))
-        elif name == "dolly":
-            rad = ch.DOLLY_RADIUS_CM * CM
-            m = DENSITY["other"] * 4 / 3 * math.pi * rad ** 3
-            items.append((m, centre, np.eye(3) * 0.4 * m * rad * rad))
-        else:
-            box(bx, DENSITY.get(name, DENSITY["other"]))
-    for b in ph.unique_bricks:
-        box(b.box, DENSITY["brick"])
-    for sn in ph.sensors:
-        box(sn.base_box, DENSITY["brick"])
-    mass = sum(m for m, _, _ in items)
-    com = np.sum([m * c for m, c, _ in items], axis=0) / mass
-    tensor = np.zeros((3, 3))
-    for m, c, inertia in items:
-        d = c - com
-        tensor += inertia + m * (d @ d * np.eye(3) - np.outer(d, d))
+    with the densities of its part geoms (what MuJoCo computes from them)."""
+    boxes, dens, cyl, sph = part_shapes(ph)
+    size = boxes[:, 1::2] - boxes[:, 0::2]  # (n, 3) full edge lengths
+    centre = (boxes[:, 1::2] + boxes[:, 0::2]) / 2
+    mass = dens * size.prod(1)
+    sq = size ** 2
+    diag = np.stack([sq[:, 1] + sq[:, 2], sq[:, 0] + sq[:, 2], sq[:, 0] + sq[:, 1]], 1) * (mass / 12)[:, None]
+    wm = DENSITY["wheel"] * math.pi * cyl[:, 3] ** 2 * 2 * cyl[:, 4]
+    perp = wm * (3 * cyl[:, 3] ** 2 + (2 * cyl[:, 4]) ** 2) / 12
+    sm = DENSITY["other"] * 4 / 3 * math.pi * sph[:, 3] ** 3
+    masses = np.concatenate([mass, wm, sm])
+    centres = np.concatenate([centre, cyl[:, :3], sph[:, :3]])
+    diags = np.concatenate([diag, np.stack([perp, wm * cyl[:, 3] ** 2 / 2, perp], 1),
+                            np.repeat((0.4 * sm * sph[:, 3] ** 2)[:, None], 3, 1)])
+    total = masses.sum()
+    com = masses @ centres / total
+    d = centres - com
+    tensor = np.diag(diags.sum(0)) + (masses[:, None, None] * (np.einsum("ij,ij->i", d, d)[:, None, None] * np.eye(3)
+                                                               - np.einsum("ij,ik->ijk", d, d))).sum(0)
     values, vectors = np.linalg.eigh(tensor)
     if np.linalg.det(vectors) < 0:
         vectors[:, 0] = -vectors[:, 0]
     quat = _quat_from_matrix(vectors)
     return (f'<inertial pos="{" ".join(_f(v) for v in com)}" quat="{" ".join(_f(v) for v in quat)}" '
-            f'mass="{_f(mass)}" diaginertia="{" ".join(_f(v) for v in values)}"/>')
+            f'mass="{_f(total)}" diaginertia="{" ".join(_f(v) for v in values)}"/>')
 
 
 def robot_body_xml(role: str, ph: Phenotype, slots: int | None = None, hull: bool = True,

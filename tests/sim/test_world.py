@@ -363,7 +363,7 @@ def test_compiled_part_rays_agree_with_mujoco_ray_casting() -> None:
     d = mujoco.MjData(m)
     group = np.zeros(6, np.uint8)
     group[PART_GROUP["prey"]] = 1
-    boxes, cyl, sph = part_shapes(ph)
+    boxes, _, cyl, sph = part_shapes(ph)
     geomid = np.zeros(1, np.int32)
     hits = 0
     for _ in range(400):
@@ -389,3 +389,17 @@ def test_compiled_part_rays_agree_with_mujoco_ray_casting() -> None:
             hits += 1
             assert dist[0, 0] == pytest.approx(expect, abs=1e-9)
     assert hits > 100  # the comparison covered many hits (and misses)
+
+
+def test_parts_inertial_is_what_mujoco_computes_from_the_part_geoms() -> None:
+    from sim.world.mjcf import parts_inertial
+
+    ph = phenotype(PRED)
+    full = mujoco.MjModel.from_xml_string(robot_xml(ph, ContestConfig()))
+    b = mujoco.mj_name2id(full, mujoco.mjtObj.mjOBJ_BODY, "pred_parts")
+    doc = parts_inertial(ph)
+    vals = {k: np.array([float(v) for v in doc.split(f'{k}="')[1].split('"')[0].split()])
+            for k in ("pos", "mass", "diaginertia")}
+    assert vals["mass"][0] == pytest.approx(full.body_mass[b], rel=1e-9)
+    assert np.allclose(vals["pos"], full.body_ipos[b], atol=1e-9)
+    assert np.allclose(np.sort(vals["diaginertia"]), np.sort(full.body_inertia[b]), rtol=1e-7)
