@@ -145,10 +145,13 @@ def brick_cells(size: int, orientation: str, half: str, peg: int, cell: Cell) ->
 
 
 def cells_box(cells: tuple[Cell, ...], level: int) -> Box:
-    """Axis-aligned box of cells on a level."""
-    xs, ys = zip(*(cell_center_xy(r, c) for r, c in cells))
+    """Axis-aligned box of cells on a level (x falls with the row, y with the column)."""
+    rows = [r for r, _ in cells]
+    cols = [c for _, c in cells]
+    x0, y0 = cell_center_xy(max(rows), max(cols))
+    x1, y1 = cell_center_xy(min(rows), min(cols))
     z0, z1 = level_z_range(level)
-    return ((min(xs) - 0.5, min(ys) - 0.5, z0), (max(xs) + 0.5, max(ys) + 0.5, z1))
+    return ((x0 - 0.5, y0 - 0.5, z0), (x1 + 0.5, y1 + 0.5, z1))
 
 
 def sensor_yaw_deg(host_orientation: str, sensor_orientation: str, half: str) -> float:
@@ -181,7 +184,15 @@ CHASSIS_PARTS = _chassis_parts()
 
 def convex_hull(points: list[tuple[float, float]]) -> tuple[tuple[float, float], ...]:
     """Counter-clockwise convex hull (Andrew's monotone chain)."""
-    pts = sorted(set(points))
+    # only the lowest and highest point of each x can be hull vertices
+    low: dict[float, float] = {}
+    high: dict[float, float] = {}
+    for x, y in points:
+        if x not in low or y < low[x]:
+            low[x] = y
+        if x not in high or y > high[x]:
+            high[x] = y
+    pts = sorted({(x, y) for x, y in low.items()} | {(x, y) for x, y in high.items()})
     if len(pts) <= 2:
         return tuple(pts)
 
