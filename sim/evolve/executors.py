@@ -18,7 +18,7 @@ from sim.config import ContestConfig
 
 Task = tuple[Any, Any, int]  # (predator Genome, prey Genome, contest seed)
 _WORKER: dict[str, Any] = {}
-CHUNKS_PER_WORKER = 1  # one lockstep batch per worker (2 per worker measured slower: batch overhead)
+CHUNKS_PER_WORKER = 1  # one lockstep batch per worker (2 or 3 per worker measured no faster)
 
 
 class ExecutorError(RuntimeError):
