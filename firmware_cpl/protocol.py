@@ -74,10 +74,13 @@ _SUFFIX = re.compile(rb"^(.*) \*([0-9A-F]{4})$", re.S)
 
 
 def unframe(line: bytes) -> str:
-    """The text of a framed line (terminator and an optional `\\r` removed), CRC checked."""
+    """The text of a framed line as read from the port (ending in a newline; a carriage
+    return before it is ignored), CRC checked."""
     if len(line) > MAX_LINE:
         raise FrameError(f"line of {len(line)} bytes exceeds {MAX_LINE}")
-    body = line[:-1] if line.endswith(b"\n") else line
+    if not line.endswith(b"\n"):
+        raise FrameError("line does not end with a newline")
+    body = line[:-1]
     if body.endswith(b"\r"):
         body = body[:-1]
     m = _SUFFIX.match(body)
@@ -198,7 +201,8 @@ def parse_request(text: str) -> Request:
     if head in _SIMPLE:
         if args:
             raise ProtocolError(f"{head} takes no arguments")
-        return _SIMPLE[head]()
+        simple: Request = _SIMPLE[head]()  # type: ignore[assignment]
+        return simple
     if head == "BEGIN" and len(args) == 2:
         return Begin(_int(args[0], "BEGIN size"), _hex32(args[1], "BEGIN crc32"))
     if head == "DATA" and len(args) == 2:
