@@ -1,0 +1,201 @@
+"""The board emulator's wire: a `Board` served on a pseudo-terminal or a TCP port, with faults.
+
+Runs as its own process (`gapbench board serve`); hosts talk to it through pyserial exactly
+as to a real board (`/dev/pts/N` or `socket://host:port`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import random
+import selectors
+import socket
+import sys
+import time
+import tty
+from dataclasses import dataclass
+
+from firmware_cpl.board import Board
+from firmware_cpl.errors import BoardError
+
+
+@dataclass(frozen=True)
+class Faults:
+    """Faults injected on the wire (both directions) and in the board.
+
+    Attributes:
+        corrupt: probability that any byte is replaced by a random other byte.
+        drop: probability that a whole line is lost.
+        latency_s: delay added to every line the board sends.
+        disconnect_after: close the connection after this many bytes received (TCP; a pty
+            stops answering until the host reopens it); None: never.
+        reset: probability per DATA line that the board resets (power loss mid-upload).
+    """
+
+    corrupt: float = 0.0
+    drop: float = 0.0
+    latency_s: float = 0.0
+    disconnect_after: int | None = None
+    reset: float = 0.0
+
+
+def parse_faults(spec: str | None) -> Faults:
+    """`corrupt=0.01,drop=0.05,latency=0.02,disconnect=4000,reset=0.01` (any subset)."""
+    if not spec:
+        return Faults()
+    names = {"corrupt": "corrupt", "drop": "drop", "latency": "latency_s", "disconnect": "disconnect_after",
+             "reset": "reset"}
+    kwargs: dict[str, float | int] = {}
+    for item in spec.split(","):
+        key, _, value = item.partition("=")
+        if key not in names:
+            raise BoardError(f"--faults: unknown fault {key!r} (known: {', '.join(names)})")
+        try:
+            v = float(value)
+        except ValueError:
+            raise BoardError(f"--faults: {key} = {value!r} is not a number") from None
+        if key in ("corrupt", "drop", "reset") and not 0 <= v <= 1:
+            raise BoardError(f"--faults: {key} = {value} must be a probability in [0, 1]")
+        if v < 0:
+            raise BoardError(f"--faults: {key} = {value} must be >= 0")
+        kwargs[names[key]] = int(v) if key == "disconnect" else v
+    return Faults(**kwargs)  # type: ignore[arg-type]
+
+
+class Wire:
+    """Applies faults to lines in and out of the board."""
+
+    def __init__(self, faults: Faults, seed: int):
+        self.f = faults
+        self.rng = random.Random(seed)
+        self.received = 0
+
+    def mangle(self, line: bytes) -> bytes | None:
+        if self.f.drop and self.rng.random() < self.f.drop:
+            return None
+        if self.f.corrupt:
+            b = bytearray(line)
+            for i in range(len(b)):
+                if self.rng.random() < self.f.corrupt:
+                    b[i] = (b[i] + self.rng.randrange(1, 256)) % 256
+            line = bytes(b)
+        return line
+
+
+class Server:
+    """The serving loop for one transport: lines in -> board -> lines out, plus the board's clock."""
+
+    def __init__(self, board: Board, faults: Faults, seed: int = 0):
+        self.board = board
+        self.wire = Wire(faults, seed)
+        self.pending: list[tuple[float, bytes]] = []  # (due time, bytes) to send
+        self.inbuf = b""
+
+    def feed(self, data: bytes) -> None:
+        """Bytes from the host."""
+        self.wire.received += len(data)
+        self.inbuf += data
+        while b"\n" in self.inbuf:
+            line, self.inbuf = self.inbuf.split(b"\n", 1)
+            if len(line) > 4096:
+                continue
+            got = self.wire.mangle(line + b"\n")
+            if got is None:
+                continue
+            if self.wire.f.reset and got.startswith(b"DATA") and self.wire.rng.random() < self.wire.f.reset:
+                self.board.reset()  # power loss: the upload is gone, the stored program stays
+                continue
+            for out in self.board.receive(got):
+                self._send(out)
+
+    def _send(self, line: bytes) -> None:
+        mangled = self.wire.mangle(line)
+        if mangled is not None:
+            self.pending.append((time.monotonic() + self.wire.f.latency_s, mangled))
+
+    def due(self) -> bytes:
+        """Bytes to write now (after polling the board)."""
+        for line in self.board.poll():
+            self._send(line)
+        now = time.monotonic()
+        ready = [b for t, b in self.pending if t <= now]
+        self.pending = [(t, b) for t, b in self.pending if t > now]
+        return b"".join(ready)
+
+    def timeout(self) -> float:
+        """How long the loop may sleep."""
+        t = 0.05
+        wake = self.board.next_wakeup_ms()
+        if wake is not None:
+            t = min(t, max(0.0, (wake - self.board.now_ms()) / 1000))
+        if self.pending:
+            t = min(t, max(0.0, min(p[0] for p in self.pending) - time.monotonic()))
+        return t
+
+    def disconnected(self) -> bool:
+        return self.wire.f.disconnect_after is not None and self.wire.received >= self.wire.f.disconnect_after
+
+
+def serve_pty(board: Board, faults: Faults, seed: int = 0, announce=print) -> None:  # noqa: ANN001
+    """Serve on a new pseudo-terminal until killed; announces the slave's path."""
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    announce(os.ttyname(slave))
+    sys.stdout.flush()
+    server = Server(board, faults, seed)
+    sel = selectors.DefaultSelector()
+    sel.register(master, selectors.EVENT_READ)
+    cut = False
+    while True:
+        for _key, _ in sel.select(server.timeout()):
+            try:
+                data = os.read(master, 4096)
+            except OSError:  # no host has the slave open
+                data = b""
+                time.sleep(0.01)
+            if data and not cut:
+                server.feed(data)
+                if server.disconnected():
+                    cut = True  # stop answering, as if the cable were pulled
+        out = server.due()
+        if out and not cut:
+            with contextlib.suppress(OSError):
+                os.write(master, out)
+
+
+def serve_tcp(board: Board, host: str, port: int, faults: Faults, seed: int = 0, announce=print) -> None:  # noqa: ANN001
+    """Serve on a TCP port (one host at a time) until killed; announces `socket://host:port`."""
+    srv = socket.create_server((host, port))
+    announce(f"socket://{host}:{srv.getsockname()[1]}")
+    sys.stdout.flush()
+    while True:
+        conn, _ = srv.accept()
+        conn.setblocking(False)
+        server = Server(board, faults, seed)
+        sel = selectors.DefaultSelector()
+        sel.register(conn, selectors.EVENT_READ)
+        alive = True
+        while alive:
+            for _key, _ in sel.select(server.timeout()):
+                try:
+                    data = conn.recv(4096)
+                except BlockingIOError:
+                    continue
+                except OSError:
+                    data = b""
+                if not data:
+                    alive = False
+                    break
+                server.feed(data)
+                if server.disconnected():
+                    alive = False
+                    break
+            out = server.due()
+            if out and alive:
+                try:
+                    conn.sendall(out)
+                except OSError:
+                    alive = False
+        sel.close()
+        conn.close()
