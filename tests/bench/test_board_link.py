@@ -1,0 +1,131 @@
+"""The board link over real serial I/O: the emulator runs as its own process on a pty or TCP port."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import time
+
+import pytest
+
+from firmware_cpl import protocol as p
+from firmware_cpl.host import BoardLink, UploadError
+
+from ..conftest import appendix_b_path, gapbench_cmd
+
+MOVE = """; drive: left wheel fast forward, right wheel slow reverse, forever
+(team Move (config {stdcpl.cnf} (fact (int (MUL 100)))) (cp main () (env (local (int (x 0))))
+  (while true (send motor2 fastforward) (send motor1 slowreverse) (send main 10))))
+"""
+
+
+def serve(*args: str):
+    """Start `gapbench board serve ARGS` and return (process, port URL)."""
+    proc = subprocess.Popen(gapbench_cmd() + ["board", "serve", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    url = proc.stdout.readline().strip()
+    assert url, proc.stderr.read()
+    return proc, url
+
+
+@pytest.fixture(params=["pty", "tcp"])
+def board(request):
+    proc, url = serve("--pty") if request.param == "pty" else serve("--tcp", "127.0.0.1:0")
+    yield url
+    proc.kill()
+    proc.wait()
+
+
+def run(*args):
+    return subprocess.run(gapbench_cmd() + list(args), capture_output=True, text=True, timeout=120)
+
+
+def test_upload_is_confirmed_and_a_bad_program_leaves_the_old_one(board, tmp_path):
+    prog = appendix_b_path().read_bytes()
+    with BoardLink(board, timeout=1.0) as link:
+        res = link.upload(prog)
+        assert res.crc32 == p.crc32(prog)
+        assert link.info()[1] == p.crc32(prog)
+        with pytest.raises(UploadError, match=r"refused the program: \d+:\d+"):
+            link.upload(MOVE.replace("motor1", "motor9").encode())
+        assert link.info()[1] == p.crc32(prog)  # the stored program is untouched
+    bad = tmp_path / "bad.cpl"
+    bad.write_text("(def main ()\n  (loop (send main 1)\n")
+    r = run("upload", board, str(bad))
+    assert r.returncode == 1 and "refused the program: " in r.stderr and r.stderr.count("\n") == 1
+
+
+def test_a_running_program_drives_the_motors_and_telemetry_shows_it(board, tmp_path):
+    prog = tmp_path / "move.cpl"
+    prog.write_text(MOVE)
+    assert run("upload", board, str(prog)).returncode == 0
+    assert run("run", board).returncode == 0
+    out = tmp_path / "telemetry.csv"
+    r = run("board", "monitor", board, "--duration", "1.0", "--period-ms", "50", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    rows = list(csv.DictReader(out.open()))
+    assert len(rows) >= 10 and [int(x["seq"]) for x in rows] == list(range(int(rows[0]["seq"]),
+                                                                          int(rows[0]["seq"]) + len(rows)))
+    assert {(x["motor_left"], x["motor_right"]) for x in rows[2:]} == {("fastforward", "slowreverse")}
+    assert list(rows[0]) == ["t", "robot", "board_ms", "seq", "ir1", "ir2", "ir3", "ir4", "b1", "b2", "b3", "b4",
+                             "hall", "motor_left", "motor_right"]
+    assert run("stop", board).returncode == 0
+
+
+def test_the_watchdog_stops_the_motors_when_the_host_goes_silent(board, tmp_path):
+    seen = []
+    with BoardLink(board, on_line=seen.append) as link:
+        link.upload(MOVE.encode())
+        link.ok(p.Watchdog(0.3), "WATCHDOG")
+        link.ok(p.Run(), "RUN")
+        assert link.info()[0] == "running"
+        time.sleep(0.6)  # silence
+        assert link.info()[0] == "idle"
+
+
+def test_scripted_sensors_reach_the_program(tmp_path):
+    script = tmp_path / "s.csv"
+    script.write_text("t_ms,ir1,ir2,ir3,ir4,b1,b2,b3,b4,hall\n0,10,20,30,40,1,0,0,1,0\n")
+    proc, url = serve("--pty", "--sensors", str(script))
+    try:
+        seen: list = []
+        with BoardLink(url, on_line=seen.append) as link:
+            link.ok(p.Telemetry(20), "TELEMETRY")
+            deadline = time.monotonic() + 1
+            while time.monotonic() < deadline and not seen:
+                line = link.read_line(time.monotonic() + 0.2)
+                if line is not None:
+                    seen.append(line)
+        assert seen and seen[0].ir == (10, 20, 30, 40) and seen[0].brush == (1, 0, 0, 1)
+    finally:
+        proc.kill()
+        proc.wait()
+
+
+@pytest.mark.parametrize("faults", ["corrupt=0.002", "drop=0.05", "latency=0.05", "reset=0.05"])
+def test_faulty_lines_never_give_a_false_success(faults):
+    proc, url = serve("--pty", "--faults", faults, "--seed", "3")
+    prog = appendix_b_path().read_bytes()
+    try:
+        ok = 0
+        for i in range(4):
+            text = prog + f"; upload {i}\n".encode()
+            with BoardLink(url, timeout=0.3, retries=8) as link:
+                try:
+                    res = link.upload(text)
+                except (UploadError, p.ProtocolError, OSError) as exc:  # a failure must leave a known program
+                    _ = exc
+                    continue
+                ok += 1
+                assert res.crc32 == p.crc32(text)
+        assert ok >= 2
+    finally:
+        proc.kill()
+        proc.wait()
+
+
+def test_bad_ports_and_arguments_are_one_line_errors(tmp_path):
+    r = run("upload", str(tmp_path / "no-such-port"), str(appendix_b_path()))
+    assert r.returncode == 1 and "cannot open port" in r.stderr and r.stderr.count("\n") == 1
+    r = run("board", "serve", "--faults", "melt=1")
+    assert r.returncode == 1 and "unknown fault" in r.stderr
