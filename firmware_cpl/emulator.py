@@ -86,18 +86,30 @@ class Wire:
 class Server:
     """The serving loop for one transport: lines in -> board -> lines out, plus the board's clock."""
 
-    def __init__(self, board: Board, faults: Faults, seed: int = 0):
+    def __init__(self, board: Board, faults: Faults, seed: int = 0, baud: int | None = None):
         self.board = board
         self.wire = Wire(faults, seed)
         self.pending: list[tuple[float, bytes]] = []  # (due time, bytes) to send
         self.inbuf = b""
+        # a serial line carries about baud / 10 bytes per second (8N1) each way; pace both
+        self.byte_s = 10.0 / baud if baud else 0.0
+        self.in_free = self.out_free = 0.0  # when each direction of the line is free again
+        self.arrivals: list[tuple[float, bytes]] = []  # host lines and when they have fully arrived
 
     def feed(self, data: bytes) -> None:
         """Bytes from the host."""
         self.wire.received += len(data)
         self.inbuf += data
+        now = time.monotonic()
         while b"\n" in self.inbuf:
             line, self.inbuf = self.inbuf.split(b"\n", 1)
+            self.in_free = max(self.in_free, now) + (len(line) + 1) * self.byte_s
+            self.arrivals.append((self.in_free, line))
+        self._process(now)
+
+    def _process(self, now: float) -> None:
+        while self.arrivals and self.arrivals[0][0] <= now:
+            _, line = self.arrivals.pop(0)
             if len(line) > 4096:
                 continue
             got = self.wire.mangle(line + b"\n")
@@ -112,10 +124,13 @@ class Server:
     def _send(self, line: bytes) -> None:
         mangled = self.wire.mangle(line)
         if mangled is not None:
-            self.pending.append((time.monotonic() + self.wire.f.latency_s, mangled))
+            start = max(self.out_free, time.monotonic() + self.wire.f.latency_s)
+            self.out_free = start + len(mangled) * self.byte_s
+            self.pending.append((self.out_free, mangled))
 
     def due(self) -> bytes:
         """Bytes to write now (after polling the board)."""
+        self._process(time.monotonic())
         for line in self.board.poll():
             self._send(line)
         now = time.monotonic()
@@ -131,19 +146,22 @@ class Server:
             t = min(t, max(0.0, (wake - self.board.now_ms()) / 1000))
         if self.pending:
             t = min(t, max(0.0, min(p[0] for p in self.pending) - time.monotonic()))
+        if self.arrivals:
+            t = min(t, max(0.0, self.arrivals[0][0] - time.monotonic()))
         return t
 
     def disconnected(self) -> bool:
         return self.wire.f.disconnect_after is not None and self.wire.received >= self.wire.f.disconnect_after
 
 
-def serve_pty(board: Board, faults: Faults, seed: int = 0, announce=print) -> None:  # noqa: ANN001
-    """Serve on a new pseudo-terminal until killed; announces the slave's path."""
+def serve_pty(board: Board, faults: Faults, seed: int = 0, announce=print, baud: int | None = None) -> None:  # noqa: ANN001
+    """Serve on a new pseudo-terminal until killed; announces the slave's path. `baud` paces the
+    line like a real serial link (a pty itself has no speed)."""
     master, slave = os.openpty()
     tty.setraw(slave)
     announce(os.ttyname(slave))
     sys.stdout.flush()
-    server = Server(board, faults, seed)
+    server = Server(board, faults, seed, baud)
     sel = selectors.DefaultSelector()
     sel.register(master, selectors.EVENT_READ)
     cut = False
@@ -164,7 +182,8 @@ def serve_pty(board: Board, faults: Faults, seed: int = 0, announce=print) -> No
                 os.write(master, out)
 
 
-def serve_tcp(board: Board, host: str, port: int, faults: Faults, seed: int = 0, announce=print) -> None:  # noqa: ANN001
+def serve_tcp(board: Board, host: str, port: int, faults: Faults, seed: int = 0, announce=print,  # noqa: ANN001
+              baud: int | None = None) -> None:
     """Serve on a TCP port (one host at a time) until killed; announces `socket://host:port`."""
     srv = socket.create_server((host, port))
     announce(f"socket://{host}:{srv.getsockname()[1]}")
@@ -172,7 +191,7 @@ def serve_tcp(board: Board, host: str, port: int, faults: Faults, seed: int = 0,
     while True:
         conn, _ = srv.accept()
         conn.setblocking(False)
-        server = Server(board, faults, seed)
+        server = Server(board, faults, seed, baud)
         sel = selectors.DefaultSelector()
         sel.register(conn, selectors.EVENT_READ)
         alive = True

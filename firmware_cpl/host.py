@@ -76,7 +76,7 @@ class BoardLink:
                 continue
         return None
 
-    def request(self, req: p.Request, expect: str) -> p.Ok | p.Err:
+    def request(self, req: p.Request, expect: str, retries: int | None = None) -> p.Ok | p.Err:
         """Send a request and return its answer (`OK <expect>` or an `ERR` other than CRC).
 
         Re-sends after a timeout or an `ERR CRC` (the board saw a corrupted line), at most
@@ -86,7 +86,8 @@ class BoardLink:
             LinkError: no usable answer after all retries.
         """
         line = p.format_request(req)
-        for attempt in range(self.retries + 1):
+        retries = self.retries if retries is None else retries
+        for attempt in range(retries + 1):
             if attempt:
                 self.retried += 1
             try:
@@ -109,7 +110,7 @@ class BoardLink:
                     continue  # a late answer to an earlier attempt
                 return ans
         raise LinkError(f"{self.url}: no answer to {p.request_text(req).split(' ')[0]} after "
-                        f"{self.retries + 1} attempts ({self.timeout:g} s each)")
+                        f"{retries + 1} attempts ({self.timeout:g} s each)")
 
     def ok(self, req: p.Request, expect: str) -> p.Ok:
         """`request`, refusing an ERR answer."""
@@ -150,13 +151,28 @@ class BoardLink:
         state, _, _ = self.info()
         if state == "running":
             self.ok(p.Stop(), "STOP")
+        size = p.MAX_DATA  # shrinks while lines get damaged (shorter lines survive noise better), grows back
         for _round in range(self.retries + 1):
             self.ok(p.Begin(len(program), crc), "BEGIN")
             offset = 0
             restart = False
+            good = 0
+            failures = 0
             while offset < len(program):
-                chunk = program[offset:offset + p.MAX_DATA]
-                ans = self.request(p.Data(offset, chunk), "DATA")
+                chunk = program[offset:offset + size]
+                try:  # one attempt at a time: a damaged line is sent again shorter
+                    ans = self.request(p.Data(offset, chunk), "DATA", retries=0)
+                except LinkError:
+                    failures += 1
+                    self.retried += 1
+                    if failures > self.retries:
+                        raise
+                    size, good = max(16, size // 2), 0
+                    continue
+                failures = 0
+                good += 1
+                if good >= 8 and size < p.MAX_DATA:
+                    size, good = min(p.MAX_DATA, size * 2), 0
                 if isinstance(ans, p.Err):
                     if ans.code == "OFFSET":
                         offset = int(ans.detail)  # the board tells where it is

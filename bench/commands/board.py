@@ -25,9 +25,9 @@ def cmd_serve(args: argparse.Namespace) -> int:
                 port_no = int(port)
             except ValueError:
                 raise CliError(f"--tcp {args.tcp}: expected HOST:PORT") from None
-            serve_tcp(board, host or "127.0.0.1", port_no, faults, args.seed)
+            serve_tcp(board, host or "127.0.0.1", port_no, faults, args.seed, baud=args.baud)
         else:
-            serve_pty(board, faults, args.seed)
+            serve_pty(board, faults, args.seed, baud=args.baud)
     except OSError as exc:
         raise CliError(f"cannot serve: {exc.strerror or exc}") from None
     return 0
@@ -141,6 +141,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--faults", metavar="SPEC",
                    help="e.g. corrupt=0.01,drop=0.05,latency=0.02,disconnect=4000,reset=0.01")
     p.add_argument("--seed", type=int_in(0), default=0, help="seed of the fault draws")
+    p.add_argument("--baud", type=positive_int, help="pace the line like a serial link at this speed (8N1)")
     p.set_defaults(func=cmd_serve, cmd_label="board serve")
     p = bsub.add_parser("monitor", help="live telemetry; --out writes telemetry.csv columns")
     _port_options(p)
