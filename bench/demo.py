@@ -26,7 +26,8 @@ def run_demo(*, out: Path, seed: int, quick: bool) -> int:
     t0 = time.monotonic()
     summary: dict[str, object] = {"seed": seed, "stages": []}
     from bench.demo_cpl import cpl_stage
-    stages = "random genomes -> validate -> mirror -> build guide -> compile CPL -> dry run -> contest -> evolve"
+    stages = ("random genomes -> validate -> mirror -> build guide -> compile CPL -> dry run -> contest -> evolve"
+              " -> board upload")
     _say(f"the virtual bench is not built yet: running the stages that exist ({stages})")
     rng = np.random.default_rng(seed)
     genomes = {}
@@ -43,7 +44,8 @@ def run_demo(*, out: Path, seed: int, quick: bool) -> int:
     summary["cpl"] = cpl_stage(genomes, out, _say)
     summary["contest"] = _contest_stage(genomes, out, seed, quick)
     summary["evolve"] = _evolve_stage(out, seed, quick)
-    summary["stages"] = ["random", "validate", "mirror", "guide", "compile", "dry-run", "contest", "evolve"]
+    summary["board"] = _board_stage(out)
+    summary["stages"] = ["random", "validate", "mirror", "guide", "compile", "dry-run", "contest", "evolve", "board"]
     summary["elapsed_s"] = round(time.monotonic() - t0, 2)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     _say(f"done in {summary['elapsed_s']} s; summary in {out / 'summary.json'}")
@@ -105,3 +107,36 @@ def _evolve_stage(out: Path, seed: int, quick: bool) -> dict[str, object]:
          f"prey {last['best']['prey']:g}; run store {run_dir / 'run.sqlite'} "  # type: ignore[index]
          f"(gapbench runs show {run_dir})")
     return {"generations": cfg.generations, "population": cfg.population, "run": "run", "contests": info.contests}
+
+
+def _board_stage(out: Path) -> dict[str, object]:
+    """Upload the predator's program to a board emulator (its own process, on a pty), run it, read telemetry."""
+    import subprocess
+    import sys
+
+    from firmware_cpl import protocol as p
+    from firmware_cpl.host import BoardLink
+
+    proc = subprocess.Popen([sys.executable, "-m", "bench.cli", "board", "serve", "--pty"], stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL, text=True)
+    try:
+        url = proc.stdout.readline().strip()  # type: ignore[union-attr]
+        lines: list[p.BoardLine] = []
+        with BoardLink(url, on_line=lines.append) as link:
+            res = link.upload((out / "predator.cpl").read_bytes())
+            link.ok(p.Run(), "RUN")
+            link.ok(p.Telemetry(100), "TELEMETRY")
+            t_end = time.monotonic() + 1.0
+            while time.monotonic() < t_end:
+                line = link.read_line(t_end)
+                if line is not None:
+                    lines.append(line)
+            link.ok(p.Stop(), "STOP")
+        tel = [x for x in lines if isinstance(x, p.TelemetryLine)]
+        _say(f"board: uploaded predator.cpl to an emulator on {url} (CRC-32 {res.crc32:08X} confirmed in "
+             f"{res.seconds:.2f} s), ran it 1 s: {len(tel)} telemetry lines, motors "
+             f"{tel[-1].motor_left}/{tel[-1].motor_right}" if tel else "board: no telemetry")
+        return {"port": url, "crc32": f"{res.crc32:08X}", "telemetry_lines": len(tel)}
+    finally:
+        proc.kill()
+        proc.wait()

@@ -15,7 +15,8 @@ def test_demo_runs_and_writes_summary(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "[demo]" in r.stdout
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["stages"][-3:] == ["dry-run", "contest", "evolve"]
+    assert summary["stages"][-4:] == ["dry-run", "contest", "evolve", "board"]
+    assert summary["board"]["telemetry_lines"] >= 5
     assert summary["evolve"]["contests"] == summary["evolve"]["generations"] * summary["evolve"]["population"]
     assert (out / "run" / "run.sqlite").exists()
     contest = summary["contest"]
