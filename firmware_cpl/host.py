@@ -5,6 +5,7 @@ Ports are opened with `serial.serial_for_url`: `/dev/ttyUSB0`, a pty path, `sock
 
 from __future__ import annotations
 
+import re
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -13,6 +14,8 @@ import serial
 
 from firmware_cpl import protocol as p
 from firmware_cpl.errors import BoardError
+
+_TARGET = re.compile(rb"; target: (\d+)-bit integers, board tick (\d+) ms")
 
 
 class UploadError(BoardError):
@@ -147,6 +150,13 @@ class BoardLink:
         info = self.hello()
         if len(program) > info.max_program_bytes:
             raise UploadError(f"program of {len(program)} bytes exceeds the board's {info.max_program_bytes}")
+        target = _TARGET.search(program[:2000])
+        if target:  # the compiler's header names the board it bounded the arithmetic and timing for
+            bits, tick = int(target.group(1)), int(target.group(2))
+            if bits > info.int_bits or tick != info.tick_ms:
+                raise UploadError(f"the program was compiled for {bits}-bit integers and {tick} ms ticks; the board "
+                                  f"has {info.int_bits}-bit integers and {info.tick_ms} ms ticks (compile again "
+                                  f"with --int-bits {info.int_bits} --tick-ms {info.tick_ms})")
         crc = p.crc32(program)
         state, _, _ = self.info()
         if state == "running":

@@ -129,3 +129,19 @@ def test_bad_ports_and_arguments_are_one_line_errors(tmp_path):
     assert r.returncode == 1 and "cannot open port" in r.stderr and r.stderr.count("\n") == 1
     r = run("board", "serve", "--faults", "melt=1")
     assert r.returncode == 1 and "unknown fault" in r.stderr
+
+
+def test_a_program_compiled_for_another_board_is_refused_before_upload(tmp_path):
+    from tests.conftest import DATA
+
+    proc, url = serve("--pty", "--int-bits", "16")
+    try:
+        prog = tmp_path / "p.cpl"
+        assert run("compile", str(DATA / "standard-predator-20.xml"), "--out", str(prog)).returncode == 0
+        r = run("upload", url, str(prog))
+        assert r.returncode == 1 and "compiled for 32-bit integers" in r.stderr and "--int-bits 16" in r.stderr
+        with BoardLink(url) as link:
+            assert link.info()[1] is None  # nothing was sent
+    finally:
+        proc.kill()
+        proc.wait()
