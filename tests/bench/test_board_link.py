@@ -145,3 +145,43 @@ def test_a_program_compiled_for_another_board_is_refused_before_upload(tmp_path)
     finally:
         proc.kill()
         proc.wait()
+
+
+def test_a_network_program_drives_the_motors_as_the_interpreter_says(tmp_path):
+    from firmware_cpl.devices import StaticDevices
+    from firmware_cpl.interpreter import Machine
+    from tests.conftest import DATA
+
+    prog = tmp_path / "p.cpl"
+    assert run("compile", str(DATA / "standard-predator-20.xml"), "--out", str(prog)).returncode == 0
+    text = prog.read_text()
+    outcomes = set()
+    # readings for which the standard predator's network gives three different motor pairs
+    for readings in ([217, 163, 130, 69, 0, 0, 0, 0, 0], [20, 76, 123, 108, 0, 0, 0, 0, 0],
+                     [110, 223, 247, 36, 1, 1, 0, 0, 0]):
+        ir, brush, hall = tuple(readings[:4]), tuple(readings[4:8]), readings[8]
+        dev = StaticDevices(ir, brush, hall)
+        Machine(text, dev).run_until_pause()
+        expect = dev.motors  # (left, right) after one loop iteration
+        outcomes.add(expect)
+        script = tmp_path / "s.csv"
+        script.write_text("t_ms,ir1,ir2,ir3,ir4,b1,b2,b3,b4,hall\n0," + ",".join(map(str, readings)) + "\n")
+        proc, url = serve("--pty", "--sensors", str(script))
+        try:
+            seen: list = []
+            with BoardLink(url, on_line=seen.append) as link:
+                link.upload(prog.read_bytes())
+                link.ok(p.Run(), "RUN")
+                link.ok(p.Telemetry(20), "TELEMETRY")
+                deadline = time.monotonic() + 1.0
+                while time.monotonic() < deadline:
+                    line = link.read_line(deadline)
+                    if line is not None:
+                        seen.append(line)
+            tel = [x for x in seen if isinstance(x, p.TelemetryLine)]
+            assert len(tel) > 5 and {(t.motor_left, t.motor_right) for t in tel[2:]} == {expect}
+            assert tel[-1].ir == ir
+        finally:
+            proc.kill()
+            proc.wait()
+    assert len(outcomes) == 3
