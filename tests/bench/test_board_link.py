@@ -185,3 +185,37 @@ def test_a_network_program_drives_the_motors_as_the_interpreter_says(tmp_path):
             proc.kill()
             proc.wait()
     assert len(outcomes) == 3
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("faults", ["corrupt=0.001", "corrupt=0.003", "drop=0.05", "drop=0.15", "latency=0.1",
+                                    "reset=0.02", "reset=0.1", "disconnect=2500"])
+def test_fault_matrix_many_uploads(faults):
+    """Every reported success is the board's stored program; every failure leaves the old or the new one."""
+    proc, url = serve("--pty", "--faults", faults, "--seed", "11")
+    base = appendix_b_path().read_bytes()
+    previous = None
+    try:
+        for i in range(10):
+            text = base + f"; upload {i}\n".encode()
+            t0 = time.monotonic()
+            try:
+                with BoardLink(url, timeout=0.3, retries=8) as link:
+                    link.upload(text)
+                ok = True
+            except (UploadError, p.ProtocolError, OSError, Exception):  # noqa: BLE001 - any failure
+                ok = False
+            assert time.monotonic() - t0 < 120  # nothing hangs
+            if faults.startswith("disconnect"):
+                continue  # the board no longer answers: nothing to check
+            with BoardLink(url, timeout=0.3, retries=40) as check:
+                stored = check.info()[1]
+            if ok:
+                assert stored == p.crc32(text)
+                previous = stored
+            else:
+                assert stored in (previous, p.crc32(text))
+                previous = stored
+    finally:
+        proc.kill()
+        proc.wait()
