@@ -14,13 +14,13 @@ import re
 import zlib
 from dataclasses import dataclass
 
+from firmware_cpl.devices import MOTOR_WORDS
 from firmware_cpl.errors import BoardError
 
 PROTOCOL = "gapbench.board/1"
 MAX_LINE = 512  # bytes, including the terminator
 MAX_DATA = 192  # decoded bytes per DATA chunk
 STATES = ("idle", "upload", "running")
-MOTOR_WORDS = ("fastreverse", "slowreverse", "stop", "slowforward", "fastforward")
 
 
 class ProtocolError(BoardError):

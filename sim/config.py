@@ -88,6 +88,15 @@ class ContestConfig:
     def __post_init__(self) -> None:
         check_config(self, "<config>")
 
+    def to_dict(self) -> dict[str, Any]:
+        """The config as the TOML-like table `config_from_dict` reads (lists, not tuples)."""
+        doc = dataclasses.asdict(self)
+        doc["arena_width_cm"] = list(self.arena_width_cm)
+        doc["arena_height_cm"] = list(self.arena_height_cm)
+        doc["obstacles"] = [{"center_cm": list(o.center_cm), "size_cm": list(o.size_cm), "yaw_deg": o.yaw_deg}
+                            for o in self.obstacles]
+        return doc
+
     @property
     def substeps(self) -> int:
         """Physics steps per control step."""
@@ -140,6 +149,15 @@ def check_config(cfg: ContestConfig, source: str) -> None:
             raise _fail(source, f"obstacles[{i}].size_cm", list(ob.size_cm), "sizes must be > 0")
 
 
+def typed_value(source: str, name: str, value: Any, default: Any) -> Any:
+    """A table value checked against the type of its field's default (an int is accepted for a float)."""
+    if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    if type(value) is not type(default):
+        raise _fail(source, name, value, f"must be of type {type(default).__name__}")
+    return value
+
+
 def _pair(source: str, name: str, value: Any) -> tuple[float, float]:
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         return (float(value), float(value))
@@ -174,12 +192,7 @@ def config_from_dict(doc: dict[str, Any], source: str = "<config>") -> ContestCo
                     raise _fail(source, f"obstacles[{i}]", o, f"needs center_cm and size_cm ({exc})") from None
             kwargs[key] = tuple(obs)
         else:
-            default = known[key].default
-            if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
-                value = float(value)
-            if type(value) is not type(default):
-                raise _fail(source, key, value, f"must be of type {type(default).__name__}")
-            kwargs[key] = value
+            kwargs[key] = typed_value(source, key, value, known[key].default)
     try:
         cfg = ContestConfig(**kwargs)
     except ConfigError as exc:

@@ -162,8 +162,3 @@ def commands_for(controller: Controller, raw: np.ndarray, *, semantics: str = "c
         nets.w_in, nets.thr, nets.w_out, nets.lower, nets.upper, nets.h_mask)))
     return evaluate(tiled, raw, semantics=semantics, ir=ir)
 
-
-def take(nets: NetworkArrays, index: np.ndarray) -> NetworkArrays:
-    """The networks at `index` (fancy indexing along the batch axis)."""
-    return NetworkArrays(nets.w_in[index], nets.thr[index], nets.w_out[index], nets.lower[index],
-                         nets.upper[index], nets.h_mask[index])

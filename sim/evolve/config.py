@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from sim.config import ConfigError, ContestConfig, config_from_dict
+from sim.config import ConfigError, ContestConfig, config_from_dict, typed_value
 from sim.genome.operators import SENSOR_RULES, MutationConfig
 
 if sys.version_info >= (3, 11):
@@ -66,9 +66,7 @@ class EvolveConfig:
         """JSON-ready data (stored with the run)."""
         doc = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in ("mutation", "contest")}
         doc["mutation"] = dataclasses.asdict(self.mutation)
-        contest = dataclasses.asdict(self.contest)
-        contest["obstacles"] = [dataclasses.asdict(o) for o in self.contest.obstacles]
-        doc["contest"] = contest
+        doc["contest"] = self.contest.to_dict()
         return doc
 
 
@@ -102,6 +100,17 @@ def _check(cfg: EvolveConfig, source: str) -> None:
         raise _fail(source, "evolve.hall", cfg.hall, "must be true or false")
 
 
+def _fields(table: dict[str, Any], cls: type, prefix: str, source: str, skip: tuple[str, ...] = ()) -> dict[str, Any]:
+    """Keyword arguments for dataclass `cls` from a table; unknown fields and wrong types refused."""
+    known = {f.name: f for f in dataclasses.fields(cls) if f.name not in skip}
+    out: dict[str, Any] = {}
+    for key, value in table.items():
+        if key not in known:
+            raise _fail(source, f"{prefix}.{key}", value, f"unknown field (known: {', '.join(sorted(known))})")
+        out[key] = typed_value(source, f"{prefix}.{key}", value, known[key].default)
+    return out
+
+
 def evolve_config_from_dict(doc: dict[str, Any], source: str = "<config>") -> EvolveConfig:
     """Build from a parsed TOML document; unknown tables and fields are refused."""
     for key in doc:
@@ -111,28 +120,8 @@ def evolve_config_from_dict(doc: dict[str, Any], source: str = "<config>") -> Ev
     mu = doc.get("mutation", {})
     if not isinstance(ev, dict) or not isinstance(mu, dict):
         raise _fail(source, "evolve" if not isinstance(ev, dict) else "mutation", ev, "must be a table")
-    known = {f.name: f for f in dataclasses.fields(EvolveConfig) if f.name not in ("mutation", "contest")}
-    kwargs: dict[str, Any] = {}
-    for key, value in ev.items():
-        if key not in known:
-            raise _fail(source, f"evolve.{key}", value, f"unknown field (known: {', '.join(sorted(known))})")
-        default = known[key].default
-        if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
-        if type(value) is not type(default):
-            raise _fail(source, f"evolve.{key}", value, f"must be of type {type(default).__name__}")
-        kwargs[key] = value
-    mknown = {f.name: f for f in dataclasses.fields(MutationConfig)}
-    mkw: dict[str, Any] = {}
-    for key, value in mu.items():
-        if key not in mknown:
-            raise _fail(source, f"mutation.{key}", value, f"unknown field (known: {', '.join(sorted(mknown))})")
-        default = mknown[key].default
-        if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
-        if type(value) is not type(default):
-            raise _fail(source, f"mutation.{key}", value, f"must be of type {type(default).__name__}")
-        mkw[key] = value
+    kwargs = _fields(ev, EvolveConfig, "evolve", source, skip=("mutation", "contest"))
+    mkw = _fields(mu, MutationConfig, "mutation", source)
     if "sensor_rule" in mkw and mkw["sensor_rule"] not in SENSOR_RULES:
         raise _fail(source, "mutation.sensor_rule", mkw["sensor_rule"], f"must be one of {', '.join(SENSOR_RULES)}")
     try:

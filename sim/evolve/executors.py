@@ -61,24 +61,12 @@ def _chunks(tasks: Sequence[Task], n: int) -> list[list[Task]]:
     return out
 
 
-def contest_doc(cfg: ContestConfig) -> dict[str, Any]:
-    """A contest config as the TOML-like table config_from_dict reads."""
-    import dataclasses
-
-    doc = dataclasses.asdict(cfg)
-    doc["arena_width_cm"] = list(cfg.arena_width_cm)
-    doc["arena_height_cm"] = list(cfg.arena_height_cm)
-    doc["obstacles"] = [{"center_cm": list(o.center_cm), "size_cm": list(o.size_cm), "yaw_deg": o.yaw_deg}
-                        for o in cfg.obstacles]
-    return doc
-
-
 class LocalExecutor:
     """workers = 1: contests run in this process; more: a pool of processes (spawned, sharing nothing)."""
 
     def __init__(self, cfg: ContestConfig, envelopes_json: tuple[str, str], workers: int | None = None):
         self.workers = workers or os.cpu_count() or 1
-        self.args = (contest_doc(cfg), envelopes_json)
+        self.args = (cfg.to_dict(), envelopes_json)
         self.pool: ProcessPoolExecutor | None = None
         if self.workers == 1:
             _setup(*self.args)
@@ -118,7 +106,7 @@ class RayExecutor:
         except Exception as exc:  # noqa: BLE001 - Ray raises many kinds of connection errors
             raise ExecutorError(f"cannot start or reach Ray (address {address or 'local'}): {exc}") from None
         self.workers = workers or int(ray.cluster_resources().get("CPU", 1))
-        self.args = (contest_doc(cfg), envelopes_json)
+        self.args = (cfg.to_dict(), envelopes_json)
         # a module-level function travels by reference, so workers use their own module state
         self.remote = ray.remote(_run_chunk_with)
 

@@ -193,30 +193,6 @@ def networks(raw, net, w_in, thr, w_out, lower, upper, h_mask, integer, three_le
 
 
 @njit(cache=True)
-def pack(cand, rows, p, v, pnt, vec, col, valid):  # pragma: no cover - compiled
-    """Gather the candidate rays of rows[q] into pnt/vec (q, width, 3), each row's candidates first,
-    padded with repeats of its first candidate; col holds each entry's ray index, valid marks real ones."""
-    width = pnt.shape[1]
-    for q in range(rows.shape[0]):
-        i = rows[q]
-        n = 0
-        for j in range(cand.shape[1]):
-            if cand[i, j] and n < width:
-                for a in range(3):
-                    pnt[q, n, a] = p[i, j, a]
-                    vec[q, n, a] = v[i, j, a]
-                col[q, n] = j
-                valid[q, n] = True
-                n += 1
-        for k in range(n, width):
-            for a in range(3):
-                pnt[q, k, a] = pnt[q, 0, a]
-                vec[q, k, a] = vec[q, 0, a]
-            col[q, k] = col[q, 0]
-            valid[q, k] = False
-
-
-@njit(cache=True)
 def unpack_min(dist, rows, col, valid, d, scale):  # pragma: no cover - compiled
     """dist[rows[q], col[q, k]] = min(itself, d[q, k] * scale) for real entries that hit (d >= 0)."""
     for q in range(rows.shape[0]):
