@@ -1,0 +1,1 @@
+"""Calibration: recordings in, a fitted noise envelope out (ArUco tracking, Kalman smoothing, fits)."""

@@ -1,0 +1,201 @@
+"""Smoothing tracked poses: a unicycle UKF (filterpy) with outlier gating and an RTS smoother.
+
+State x, y (cm), yaw (rad), speed v (cm/s, signed along the heading), turn rate w (rad/s);
+speed and turn rate are random walks driven by white acceleration noise. Measurements are
+marker poses (x, y, yaw) at frame times; the prediction is unscented (the motion is
+nonlinear), the update exact (the measurement is linear).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter, unscented_transform
+
+GATE_CHI2 = 16.27  # chi-square, 3 dof, 99.9 %
+RESET_AFTER = 15   # consecutive gated measurements after which the filter is re-initialised there
+
+
+def _wrap(a: float | np.ndarray) -> float | np.ndarray:
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+def fx(x: np.ndarray, dt: float) -> np.ndarray:
+    """Unicycle motion over dt with the heading at mid-step."""
+    th = x[2] + x[4] * dt / 2
+    return np.array([x[0] + x[3] * math.cos(th) * dt, x[1] + x[3] * math.sin(th) * dt, x[2] + x[4] * dt, x[3], x[4]])
+
+
+def hx(x: np.ndarray) -> np.ndarray:
+    return x[:3]
+
+
+def residual_x(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    y = a - b
+    y[2] = _wrap(y[2])
+    return y
+
+
+def residual_z(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    y = a - b
+    y[2] = _wrap(y[2])
+    return y
+
+
+def _circular_mean(col: np.ndarray, w: np.ndarray) -> float:
+    return math.atan2(float(np.dot(w, np.sin(col))), float(np.dot(w, np.cos(col))))
+
+
+def x_mean(sigmas: np.ndarray, w: np.ndarray) -> np.ndarray:
+    m = np.dot(w, sigmas)
+    m[2] = _circular_mean(sigmas[:, 2], w)
+    return m
+
+
+def z_mean(sigmas: np.ndarray, w: np.ndarray) -> np.ndarray:
+    m = np.dot(w, sigmas)
+    m[2] = _circular_mean(sigmas[:, 2], w)
+    return m
+
+
+@dataclass(frozen=True, kw_only=True)
+class FilterConfig:
+    """Noise levels: measurement sd (cm, rad), acceleration sd (cm/s^2, rad/s^2)."""
+
+    pos_sd_cm: float = 0.2
+    yaw_sd_rad: float = 0.01
+    accel_sd: float = 150.0
+    turn_accel_sd: float = 15.0
+    gate_chi2: float = GATE_CHI2
+
+
+def process_noise(dt: float, cfg: FilterConfig) -> np.ndarray:
+    """Discrete white-acceleration noise for (v, w) coupled into x, y, yaw (diagonal approximation)."""
+    qa, qw = cfg.accel_sd ** 2, cfg.turn_accel_sd ** 2
+    Q = np.zeros((5, 5))
+    Q[0, 0] = Q[1, 1] = qa * dt ** 3 / 3 + 1e-4 * dt
+    Q[2, 2] = qw * dt ** 3 / 3 + 1e-6 * dt
+    Q[3, 3] = qa * dt
+    Q[4, 4] = qw * dt
+    return Q
+
+
+@dataclass
+class Smoothed:
+    """Filter output at the measurement times: states (n, 5), covariances (n, 5, 5), which frames'
+    measurements were used, and how many were gated out."""
+
+    t: np.ndarray
+    x: np.ndarray
+    P: np.ndarray
+    used: np.ndarray
+    gated: int
+
+    def at(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """States (m, 5) and standard deviations (m, 5) interpolated at times t (NaN outside)."""
+        t = np.asarray(t, dtype=float)
+        out = np.full((len(t), 5), np.nan)
+        sd = np.full((len(t), 5), np.nan)
+        if len(self.t) == 0:
+            return out, sd
+        inside = (t >= self.t[0]) & (t <= self.t[-1])
+        yaw = np.unwrap(self.x[:, 2])
+        for j in range(5):
+            col = yaw if j == 2 else self.x[:, j]
+            out[inside, j] = np.interp(t[inside], self.t, col)
+            sd[inside, j] = np.interp(t[inside], self.t, np.sqrt(np.maximum(self.P[:, j, j], 0)))
+        out[:, 2] = _wrap(out[:, 2])
+        return out, sd
+
+
+def smooth(t: np.ndarray, z: np.ndarray, cfg: FilterConfig | None = None) -> Smoothed:
+    """Filter and RTS-smooth poses z (n, 3; NaN rows = no detection) at times t (n,).
+
+    A measurement whose Mahalanobis distance to the prediction exceeds the gate is not used
+    (a misdetection); after RESET_AFTER gated ones in a row the filter restarts at the next.
+    """
+    cfg = cfg or FilterConfig()
+    n = len(t)
+    X = np.zeros((n, 5))
+    P = np.zeros((n, 5, 5))
+    used = np.zeros(n, bool)
+    if n == 0:
+        return Smoothed(t, X, P, used, 0)
+    points = MerweScaledSigmaPoints(5, alpha=1.0, beta=0.0, kappa=0.0, subtract=residual_x)
+    ukf = UnscentedKalmanFilter(dim_x=5, dim_z=3, dt=1 / 30, hx=hx, fx=fx, points=points, x_mean_fn=x_mean,
+                                z_mean_fn=z_mean, residual_x=residual_x, residual_z=residual_z)
+    R = np.diag([cfg.pos_sd_cm ** 2, cfg.pos_sd_cm ** 2, cfg.yaw_sd_rad ** 2])
+    ukf.R = R
+    started = False
+    gated = streak = 0
+    p0 = np.diag([cfg.pos_sd_cm ** 2, cfg.pos_sd_cm ** 2, cfg.yaw_sd_rad ** 2, 40.0 ** 2, 4.0 ** 2])
+    for k in range(n):
+        has = bool(np.isfinite(z[k]).all())
+        if not started:
+            if has:
+                ukf.x = np.array([z[k, 0], z[k, 1], z[k, 2], 0.0, 0.0])
+                ukf.P = p0.copy()
+                started, used[k] = True, True
+            X[k], P[k] = ukf.x, ukf.P
+            continue
+        dt = float(t[k] - t[k - 1])
+        ukf.Q = process_noise(dt, cfg)
+        ukf.predict(dt=dt)
+        if has:
+            y = residual_z(z[k].copy(), ukf.x[:3].copy())
+            S = ukf.P[:3, :3] + R
+            d2 = float(y @ np.linalg.solve(S, y))
+            if d2 <= cfg.gate_chi2:
+                _update(ukf, y, S, R)
+                used[k] = True
+                streak = 0
+            else:
+                gated += 1
+                streak += 1
+                if streak >= RESET_AFTER:
+                    ukf.x = np.array([z[k, 0], z[k, 1], z[k, 2], 0.0, 0.0])
+                    ukf.P = p0.copy()
+                    used[k] = True
+                    streak = 0
+        ukf.P = (ukf.P + ukf.P.T) / 2
+        X[k], P[k] = ukf.x, ukf.P
+    first = int(np.argmax(used)) if used.any() else n
+    Xs, Ps = _rts(ukf, t, X, P, cfg, first)
+    return Smoothed(t, Xs, Ps, used, gated)
+
+
+_H = np.eye(3, 5)
+
+
+def _update(ukf: UnscentedKalmanFilter, y: np.ndarray, S: np.ndarray, R: np.ndarray) -> None:
+    """Measurement update. The measurement (x, y, yaw) is linear in the state, so the exact
+    Kalman update is used, in Joseph form to keep the covariance positive definite."""
+    K = np.linalg.solve(S, _H @ ukf.P).T
+    ukf.x = ukf.x + K @ y
+    ukf.x[2] = _wrap(ukf.x[2])
+    A = np.eye(5) - K @ _H
+    ukf.P = A @ ukf.P @ A.T + K @ R @ K.T
+
+
+def _rts(ukf: UnscentedKalmanFilter, t: np.ndarray, X: np.ndarray, P: np.ndarray, cfg: FilterConfig,
+         first: int) -> tuple[np.ndarray, np.ndarray]:
+    """Unscented RTS smoother with the process noise of each step's own dt (from `first` on)."""
+    xs, ps = X.copy(), P.copy()
+    ns = ukf._num_sigmas
+    sig_f = np.zeros((ns, 5))
+    for k in range(len(t) - 2, first - 1, -1):
+        dt = float(t[k + 1] - t[k])
+        sig = ukf.points_fn.sigma_points(X[k], P[k])
+        for i in range(ns):
+            sig_f[i] = fx(sig[i], dt)
+        xb, Pb = unscented_transform(sig_f, ukf.Wm, ukf.Wc, process_noise(dt, cfg), x_mean, residual_x)
+        Pxb = np.zeros((5, 5))
+        for i in range(ns):
+            Pxb += ukf.Wc[i] * np.outer(residual_x(sig[i].copy(), X[k]), residual_x(sig_f[i].copy(), xb))
+        K = Pxb @ np.linalg.inv(Pb)
+        xs[k] = X[k] + K @ residual_x(xs[k + 1].copy(), xb)
+        xs[k, 2] = _wrap(xs[k, 2])
+        ps[k] = P[k] + K @ (ps[k + 1] - Pb) @ K.T
+    return xs, ps
