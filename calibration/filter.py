@@ -1,9 +1,15 @@
-"""Smoothing tracked poses: a unicycle UKF (filterpy) with outlier gating and an RTS smoother.
+"""Smoothing tracked poses with filterpy: a Kalman filter with outlier gating and an RTS smoother.
 
-State x, y (cm), yaw (rad), speed v (cm/s, signed along the heading), turn rate w (rad/s);
-speed and turn rate are random walks driven by white acceleration noise. Measurements are
-marker poses (x, y, yaw) at frame times; the prediction is unscented (the motion is
-nonlinear), the update exact (the measurement is linear).
+Two motion models, both giving x, y (cm), yaw (rad), speed v (cm/s, signed along the heading)
+and turn rate w (rad/s) with uncertainties:
+
+- "cv" (default): constant velocity on x and y and constant turn rate on the (unwrapped)
+  heading, each driven by white acceleration noise; linear, so filterpy's KalmanFilter and
+  its RTS smoother run it exactly and cheaply. Speed is the velocity along the heading.
+- "unicycle": the differential-drive kinematics in an unscented filter (state x, y, yaw, v,
+  w); the motion constraint tightens the estimates at several times the cost.
+
+Measurements are marker poses (x, y, yaw) at frame times.
 """
 
 from __future__ import annotations
@@ -12,7 +18,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter, unscented_transform
+from filterpy.kalman import KalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter, unscented_transform
 
 GATE_CHI2 = 16.27  # chi-square, 3 dof, 99.9 %
 RESET_AFTER = 15   # consecutive gated measurements after which the filter is re-initialised there
@@ -69,6 +75,7 @@ class FilterConfig:
     accel_sd: float = 150.0
     turn_accel_sd: float = 15.0
     gate_chi2: float = GATE_CHI2
+    model: str = "cv"
 
 
 def process_noise(dt: float, cfg: FilterConfig) -> np.ndarray:
@@ -110,6 +117,9 @@ class Smoothed:
         return out, sd
 
 
+MODELS = ("cv", "unicycle")
+
+
 def smooth(t: np.ndarray, z: np.ndarray, cfg: FilterConfig | None = None) -> Smoothed:
     """Filter and RTS-smooth poses z (n, 3; NaN rows = no detection) at times t (n,).
 
@@ -117,6 +127,10 @@ def smooth(t: np.ndarray, z: np.ndarray, cfg: FilterConfig | None = None) -> Smo
     (a misdetection); after RESET_AFTER gated ones in a row the filter restarts at the next.
     """
     cfg = cfg or FilterConfig()
+    if cfg.model == "cv":
+        return _smooth_cv(t, z, cfg)
+    if cfg.model != "unicycle":
+        raise ValueError(f"unknown motion model {cfg.model!r} (expected one of {', '.join(MODELS)})")
     n = len(t)
     X = np.zeros((n, 5))
     P = np.zeros((n, 5, 5))
@@ -199,3 +213,97 @@ def _rts(ukf: UnscentedKalmanFilter, t: np.ndarray, X: np.ndarray, P: np.ndarray
         xs[k, 2] = _wrap(xs[k, 2])
         ps[k] = P[k] + K @ (ps[k + 1] - Pb) @ K.T
     return xs, ps
+
+
+# --- the constant-velocity model ------------------------------------------------------------------
+_H6 = np.zeros((3, 6))
+_H6[0, 0] = _H6[1, 2] = _H6[2, 4] = 1.0
+
+
+def _cv_FQ(dt: float, cfg: FilterConfig, cache: dict[float, tuple[np.ndarray, np.ndarray]] | None = None
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """Transition and process noise over dt (cached per 0.1 ms of dt: frame intervals repeat)."""
+    if cache is not None:
+        key = round(dt, 4)
+        if key not in cache:
+            cache[key] = _cv_FQ(key, cfg)
+        return cache[key]
+    F = np.eye(6)
+    F[0, 1] = F[2, 3] = F[4, 5] = dt
+    block = np.array([[dt ** 3 / 3, dt ** 2 / 2], [dt ** 2 / 2, dt]])
+    Q = np.zeros((6, 6))
+    for i, q in ((0, cfg.accel_sd ** 2), (2, cfg.accel_sd ** 2), (4, cfg.turn_accel_sd ** 2)):
+        Q[i:i + 2, i:i + 2] = q * block
+    return F, Q
+
+
+def _smooth_cv(t: np.ndarray, z: np.ndarray, cfg: FilterConfig) -> Smoothed:
+    n = len(t)
+    used = np.zeros(n, bool)
+    X6 = np.zeros((n, 6))
+    P6 = np.zeros((n, 6, 6))
+    Fs = np.zeros((n, 6, 6))
+    Qs = np.zeros((n, 6, 6))
+    kf = KalmanFilter(dim_x=6, dim_z=3)
+    kf.H = _H6
+    kf.R = np.diag([cfg.pos_sd_cm ** 2, cfg.pos_sd_cm ** 2, cfg.yaw_sd_rad ** 2])
+    p0 = np.diag([cfg.pos_sd_cm ** 2, 40.0 ** 2, cfg.pos_sd_cm ** 2, 40.0 ** 2, cfg.yaw_sd_rad ** 2, 4.0 ** 2])
+    started = False
+    gated = streak = 0
+    cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+    finite = np.isfinite(z).all(axis=1)
+    for k in range(n):
+        zk = z[k]
+        has = bool(finite[k])
+        if k > 0:
+            F, Q = _cv_FQ(float(t[k] - t[k - 1]), cfg, cache)
+        else:
+            F, Q = np.eye(6), np.zeros((6, 6))
+        Fs[k], Qs[k] = F, Q
+        if not started:
+            if has:
+                kf.x = np.array([zk[0], 0.0, zk[1], 0.0, zk[2], 0.0])
+                kf.P = p0.copy()
+                started, used[k] = True, True
+            X6[k], P6[k] = kf.x, kf.P
+            continue
+        kf.predict(F=F, Q=Q)
+        if has:
+            # the heading state is continuous (unwrapped): bring the measurement next to it
+            meas = np.array([zk[0], zk[1], kf.x[4] + _wrap(zk[2] - kf.x[4])])
+            P = kf.P
+            y = meas - kf.x[0:6:2]
+            S = P[0:6:2, 0:6:2] + kf.R
+            d2 = float(y @ np.linalg.solve(S, y))
+            if d2 <= cfg.gate_chi2:
+                kf.update(meas)
+                used[k] = True
+                streak = 0
+            else:
+                gated += 1
+                streak += 1
+                if streak >= RESET_AFTER:
+                    kf.x = np.array([zk[0], 0.0, zk[1], 0.0, meas[2], 0.0])
+                    kf.P = p0.copy()
+                    used[k] = True
+                    streak = 0
+        X6[k], P6[k] = kf.x, kf.P
+    first = int(np.argmax(used)) if used.any() else n
+    if first < n - 1:
+        # filterpy's smoother takes Fs[k + 1] as the step k -> k + 1: exactly how they are stored
+        xs, ps, _, _ = kf.rts_smoother(X6[first:], P6[first:], Fs=Fs[first:], Qs=Qs[first:])
+        X6[first:], P6[first:] = xs, ps
+    return Smoothed(t, *_to_pose_state(X6, P6), used, gated)
+
+
+def _to_pose_state(X6: np.ndarray, P6: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(x, vx, y, vy, yaw, w) -> (x, y, yaw, v, w) with v along the heading; covariance by the
+    Jacobian of that map."""
+    th = X6[:, 4]
+    c, s = np.cos(th), np.sin(th)
+    vx, vy = X6[:, 1], X6[:, 3]
+    X = np.stack([X6[:, 0], X6[:, 2], _wrap(th), vx * c + vy * s, X6[:, 5]], axis=1)
+    J = np.zeros((len(X6), 5, 6))
+    J[:, 0, 0] = J[:, 1, 2] = J[:, 2, 4] = J[:, 4, 5] = 1.0
+    J[:, 3, 1], J[:, 3, 3], J[:, 3, 4] = c, s, -vx * s + vy * c
+    return X, J @ P6 @ np.transpose(J, (0, 2, 1))

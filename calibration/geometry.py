@@ -89,11 +89,14 @@ def static_segments(rec: Recording) -> np.ndarray:
 
 
 def raycast(org: np.ndarray, d: np.ndarray, seg: np.ndarray) -> np.ndarray:
-    """Distance along unit rays (n, 2) from origins (n, 2) to the nearest segment (m, 4); inf if none."""
-    if len(seg) == 0:
+    """Distance along unit rays (n, 2) from origins (n, 2) to the nearest segment; inf if none.
+
+    `seg` is (m, 4) shared by every ray, or (n, m, 4) one set per ray (x0, y0, x1, y1).
+    """
+    if seg.shape[-2] == 0:
         return np.full(len(org), np.inf)
-    a = seg[None, :, 0:2]
-    e = seg[None, :, 2:4] - a
+    a = seg[..., 0:2] if seg.ndim == 3 else seg[None, :, 0:2]
+    e = (seg[..., 2:4] if seg.ndim == 3 else seg[None, :, 2:4]) - a
     o = org[:, None, :]
     dd = d[:, None, :]
     den = dd[..., 0] * e[..., 1] - dd[..., 1] * e[..., 0]
@@ -105,15 +108,16 @@ def raycast(org: np.ndarray, d: np.ndarray, seg: np.ndarray) -> np.ndarray:
     return np.where(ok, t, np.inf).min(axis=1)
 
 
-def segments_cross(p: np.ndarray, q: np.ndarray, seg: np.ndarray) -> np.ndarray:
-    """Whether each segment p[i]-q[i] (n, 2) crosses any segment of seg (m, 4)."""
-    n = len(p)
-    if len(seg) == 0 or n == 0:
-        return np.zeros(n, bool)
-    d = q - p
-    length = np.linalg.norm(d, axis=1)
-    u = d / np.maximum(length, 1e-12)[:, None]
-    return raycast(p, u, seg) <= length
+def footprints_at(spec_fp: tuple[tuple[float, float], ...], poses: np.ndarray) -> np.ndarray:
+    """A footprint polygon placed at each pose (n, 3) -> its segments (n, k, 4); NaN poses give
+    segments far away (nothing is hit)."""
+    fp = np.asarray(spec_fp, dtype=float)
+    p = np.where(np.isfinite(poses), poses, np.array([1e9, 1e9, 0.0]))
+    c, s = np.cos(p[:, 2])[:, None], np.sin(p[:, 2])[:, None]
+    wx = p[:, 0:1] + c * fp[None, :, 0] - s * fp[None, :, 1]
+    wy = p[:, 1:2] + s * fp[None, :, 0] + c * fp[None, :, 1]
+    pts = np.stack([wx, wy], axis=-1)
+    return np.concatenate([pts, np.roll(pts, -1, axis=1)], axis=-1)
 
 
 def point_in_polygon(pt: np.ndarray, poly: np.ndarray) -> np.ndarray:
@@ -139,44 +143,37 @@ def sensor_rays(sensor: SensorMount, poses: np.ndarray, half_angle_deg: float) -
     return org, np.stack([np.cos(ang), np.sin(ang)], axis=-1)
 
 
+def _others(rec: Recording, robot: str, poses: dict[str, np.ndarray], k: int) -> np.ndarray | None:
+    """The other robots' footprint segments per row, repeated for k rays: (n * k, m, 4)."""
+    segs = [footprints_at(spec.footprint_cm, poses[o]) for o, spec in rec.robots.items()
+            if o != robot and o in poses]
+    if not segs:
+        return None
+    seg = np.concatenate(segs, axis=1)
+    return np.repeat(seg, k, axis=0)
+
+
 def beam_distances(rec: Recording, robot: str, sensor: SensorMount, poses: dict[str, np.ndarray],
                    half_angle_deg: float = IR_CONE_HALF_ANGLE_DEG) -> np.ndarray:
     """IR beam distance (cm, inf = nothing) at each row of `poses[robot]` (n, 3): the nearest of
     the cone's rays to a wall, an obstacle or another robot's footprint (posed at the same rows)."""
     own = poses[robot]
-    static = static_segments(rec)
     org, d = sensor_rays(sensor, own, half_angle_deg)
     n, k, _ = org.shape
-    out = raycast(org.reshape(-1, 2), d.reshape(-1, 2), static).reshape(n, k)
-    for other, spec in rec.robots.items():
-        if other == robot or other not in poses:
-            continue
-        fp = np.asarray(spec.footprint_cm)
-        for i in range(n):
-            if not np.isfinite(poses[other][i]).all():
-                continue
-            seg = polygon_segments(to_world(poses[other][i], fp))
-            out[i] = np.minimum(out[i], raycast(org[i], d[i], seg))
-    return out.min(axis=1)
+    o, dd = org.reshape(-1, 2), d.reshape(-1, 2)
+    out = raycast(o, dd, static_segments(rec))
+    others = _others(rec, robot, poses, k)
+    if others is not None:
+        out = np.minimum(out, raycast(o, dd, others))
+    return out.reshape(n, k).min(axis=1)
 
 
 def brush_touching(rec: Recording, robot: str, sensor: SensorMount, poses: dict[str, np.ndarray]) -> np.ndarray:
-    """Whether the brush wire crosses a wall, an obstacle or another robot's footprint at each row."""
-    own = poses[robot]
-    org, d = sensor_rays(sensor, own, 0.0)
-    p = org[:, 0, :]
-    q = p + sensor.length_cm * d[:, 0, :]
-    w, h = rec.arena_cm
-    out = segments_cross(p, q, static_segments(rec))
-    out |= (q[:, 0] <= 0) | (q[:, 0] >= w) | (q[:, 1] <= 0) | (q[:, 1] >= h)
-    for other, spec in rec.robots.items():
-        if other == robot or other not in poses:
-            continue
-        fp = np.asarray(spec.footprint_cm)
-        for i in range(len(p)):
-            if not np.isfinite(poses[other][i]).all():
-                continue
-            poly = to_world(poses[other][i], fp)
-            out[i] |= bool(segments_cross(p[i:i + 1], q[i:i + 1], polygon_segments(poly))[0])
-            out[i] |= bool(point_in_polygon(q[i:i + 1], poly)[0])
-    return out
+    """Whether the brush wire reaches a wall, an obstacle or another robot's footprint at each row."""
+    org, d = sensor_rays(sensor, poses[robot], 0.0)
+    p, u = org[:, 0, :], d[:, 0, :]
+    reach = raycast(p, u, static_segments(rec))
+    others = _others(rec, robot, poses, 1)
+    if others is not None:
+        reach = np.minimum(reach, raycast(p, u, others))
+    return reach <= sensor.length_cm

@@ -447,12 +447,13 @@ def write_synthetic(scene: SynthScene, out: str | Path,
     frames: list[tuple[int, float]] = []
     n = int(scene.length_s * c.fps)
     hidden_left = {r.spec.name: 0 for r in scene.robots}
+    cam_latency = c.latency_s + float(scene.reality.unmodelled.get("camera_latency_s", 0.0))
     k = 0
     for i in range(n):
         if rng.random() < c.p_skip:
             continue
         ts = i / c.fps + rng.uniform(-c.jitter_s, c.jitter_s)
-        world_t = max(0.0, ts - c.latency_s)
+        world_t = max(0.0, ts - cam_latency)
         at = {nm: _interp_poses(t, p, np.array([world_t]))[0] for nm, p in poses.items()}
         hidden, ghosts = set(), {}
         for r in scene.robots:

@@ -27,17 +27,23 @@ TRACK_COLUMNS = ("robot", "frame", "t", "detected", "used", "x_cm", "y_cm", "yaw
 @dataclass(frozen=True, kw_only=True)
 class TrackConfig:
     """Detection schedule: a full-frame pass every `full_every` frames (and whenever a robot was
-    lost), floor-marker sightings kept from at most `camera_frames` full passes, the search window
-    `window` times the marker's size in pixels around the prediction."""
+    lost, at most every `lost_retry` frames), floor-marker sightings from the first `camera_frames`
+    full passes, and a search window reaching `window` marker sides (plus the predicted motion)
+    from the predicted centre (0.71 sides reach the corners of a marker at any rotation)."""
 
-    full_every: int = 30
-    camera_frames: int = 40
-    window: float = 1.6
+    full_every: int = 300
+    camera_frames: int = 8
+    lost_retry: int = 5
+    window: float = 0.8
     filter: FilterConfig = field(default_factory=FilterConfig)
 
 
-def _detector(dictionary: str) -> cv2.aruco.ArucoDetector:
+def _detector(dictionary: str, threshold_window: int | None = None) -> cv2.aruco.ArucoDetector:
+    """The ArUco detector; `threshold_window` fixes a single adaptive-threshold window (px) instead
+    of the default scan of three (three times cheaper; used in the small search windows)."""
     params = cv2.aruco.DetectorParameters()
+    if threshold_window is not None:
+        params.adaptiveThreshWinSizeMin = params.adaptiveThreshWinSizeMax = threshold_window
     params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
     # sub-pixel corners over a window of one marker module (measured best on synthetic markers of
     # 18-40 px: 0.1-0.2 px corner error, 0.25-0.4 deg orientation sd)
@@ -64,34 +70,93 @@ class _Predictor:
     """Constant-velocity prediction of a marker's pixel centre from its last two sightings."""
 
     def __init__(self) -> None:
-        self.hist: list[tuple[int, np.ndarray, float]] = []
+        self.k0 = self.k1 = -1
+        self.c0 = self.c1 = (0.0, 0.0)
+        self.side = 0.0
 
     def add(self, k: int, corners: np.ndarray) -> None:
-        side = float(np.mean(np.linalg.norm(corners - np.roll(corners, 1, axis=0), axis=1)))
-        self.hist = (self.hist + [(k, corners.mean(axis=0), side)])[-2:]
+        self.k0, self.c0 = self.k1, self.c1
+        cx, cy = corners.sum(axis=0) / 4
+        self.k1, self.c1 = k, (float(cx), float(cy))
+        d = corners[2] - corners[0]  # the diagonal: side * sqrt(2)
+        self.side = float(np.hypot(d[0], d[1])) / 1.4142
 
-    def window(self, k: int, scale: float) -> tuple[np.ndarray, float] | None:
-        if not self.hist:
+    def window(self, k: int, scale: float) -> tuple[tuple[float, float], float] | None:
+        """(predicted centre, half-size) of the search window in frame k, None when lost."""
+        if self.k1 < 0 or k - self.k1 > 10:
             return None
-        k1, c1, s1 = self.hist[-1]
-        if k - k1 > 10:
+        vx = vy = 0.0
+        if self.k0 >= 0:
+            n = max(self.k1 - self.k0, 1)
+            vx, vy = (self.c1[0] - self.c0[0]) / n, (self.c1[1] - self.c0[1]) / n
+        gap = k - self.k1
+        motion = (abs(vx) + abs(vy)) * gap
+        return (self.c1[0] + vx * gap, self.c1[1] + vy * gap), scale * self.side + 1.5 * motion + 3.0
+
+
+# Planar YUV pixel formats whose raw frame (CAP_PROP_CONVERT_RGB off) starts with the luma plane.
+_PLANAR_YUV = {"I420", "IYUV", "YV12", "J420", "Y42B", "I422", "J422", "444P", "Y444", "NV12", "NV21"}
+
+
+def _fourcc(value: float) -> str:
+    v = int(value)
+    return "".join(chr((v >> (8 * i)) & 255) for i in range(4)) if v > 0 else ""
+
+
+class GrayFrames:
+    """Grey frames of a video, as cheaply as the codec allows.
+
+    Planar YUV video (mp4v, H.264, MJPEG, ...) is read without the colour conversion and its
+    luma plane used as the grey image (ArUco works on grey anyway; this skips the YUV->BGR
+    conversion that `VideoCapture.read` does); anything else is read as BGR and converted.
+    """
+
+    def __init__(self, path: str | Path):
+        self.path = str(path)
+        cap = cv2.VideoCapture(self.path)
+        if not cap.isOpened():
+            raise RecordingError(f"{path}: OpenCV cannot open the video (camera.video)")
+        self.total = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+        w, h = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
+        self.luma = False
+        self._pending: np.ndarray | None = None
+        if _fourcc(cap.get(cv2.CAP_PROP_CODEC_PIXEL_FORMAT)) in _PLANAR_YUV and cap.set(cv2.CAP_PROP_CONVERT_RGB, 0):
+            # OpenCV warns (once per capture) that it hands the raw planes over as 8UC1: that is
+            # what is wanted here, so the first read runs with warnings off
+            level = cv2.utils.logging.getLogLevel()
+            cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
+            try:
+                ok, first = cap.read()
+            finally:
+                cv2.utils.logging.setLogLevel(level)
+            if ok and first.ndim == 2 and first.shape == (h, w):
+                self.luma, self._pending = True, first
+            else:
+                cap.release()
+                cap = cv2.VideoCapture(self.path)
+        self.cap = cap
+
+    def read(self) -> np.ndarray | None:
+        """The next frame, grey (H, W) uint8, or None at the end."""
+        if self._pending is not None:
+            img, self._pending = self._pending, None
+            return img
+        ok, img = self.cap.read()
+        if not ok:
             return None
-        vel = np.zeros(2)
-        if len(self.hist) == 2:
-            k0, c0, _ = self.hist[0]
-            vel = (c1 - c0) / max(k1 - k0, 1)
-        gap = k - k1
-        return c1 + vel * gap, scale * s1 + float(np.linalg.norm(vel)) * gap + 4.0
+        return img if self.luma else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+
+    def close(self) -> None:
+        self.cap.release()
 
 
 def detect_video(rec: Recording, cfg: TrackConfig, progress: Callable[[int, int], None] | None = None) -> Detections:
     """Run the detector over every timestamped frame of the recording's video."""
-    cap = cv2.VideoCapture(str(rec.video))
-    if not cap.isOpened():
-        raise RecordingError(f"{rec.video}: OpenCV cannot open the video (camera.video)")
-    total = int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) or len(rec.frame_index)
+    frames = GrayFrames(rec.video)
+    total = frames.total or len(rec.frame_index)
     times = rec.frame_times()
     det = _detector(rec.dictionary)
+    fast = _detector(rec.dictionary, 7)
     ids = {r.marker_id: name for name, r in rec.robots.items()}
     arena_ids = {m.id for m in rec.arena_markers}
     out = Detections(corners={n: [] for n in rec.robots})
@@ -99,8 +164,8 @@ def detect_video(rec: Recording, cfg: TrackConfig, progress: Callable[[int, int]
     last_full = -10 ** 9
     k = -1
     while True:
-        ok, img = cap.read()
-        if not ok:
+        img = frames.read()
+        if img is None:
             break
         k += 1
         out.decoded += 1
@@ -111,11 +176,12 @@ def detect_video(rec: Recording, cfg: TrackConfig, progress: Callable[[int, int]
             continue
         found: dict[str, list[np.ndarray]] = {n: [] for n in rec.robots}
         windows = {n: pred[n].window(k, cfg.window) for n in rec.robots}
-        if k - last_full >= cfg.full_every or any(w is None for w in windows.values()):
+        lost = any(w is None for w in windows.values())
+        if (len(out.sightings) < cfg.camera_frames or k - last_full >= cfg.full_every
+                or (lost and k - last_full >= cfg.lost_retry)):
             last_full = k
             out.full_passes += 1
-            gray = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
-            corners, mids, _ = det.detectMarkers(gray)
+            corners, mids, _ = det.detectMarkers(img)
             sight = {}
             for c, i in zip(corners, [] if mids is None else mids.ravel(), strict=True):
                 if int(i) in ids:
@@ -127,18 +193,22 @@ def detect_video(rec: Recording, cfg: TrackConfig, progress: Callable[[int, int]
         else:
             h, w = img.shape[:2]
             for name, win in windows.items():
-                assert win is not None
+                if win is None:
+                    continue
                 (cx, cy), r = win
                 x0, y0 = max(int(cx - r), 0), max(int(cy - r), 0)
                 x1, y1 = min(int(cx + r) + 1, w), min(int(cy + r) + 1, h)
                 if x1 - x0 < 8 or y1 - y0 < 8:
                     continue
                 out.window_passes += 1
-                gray = cv2.cvtColor(img[y0:y1, x0:x1], cv2.COLOR_BGR2GRAY)
-                corners, mids, _ = det.detectMarkers(gray)
-                for c, i in zip(corners, [] if mids is None else mids.ravel(), strict=True):
-                    if ids.get(int(i)) == name:
-                        found[name].append(c.reshape(4, 2).astype(float) + [x0, y0])
+                gray = img[y0:y1, x0:x1]
+                for d in (fast, det):  # the full threshold scan only when the fast one misses
+                    corners, mids, _ = d.detectMarkers(gray)
+                    for c, i in zip(corners, [] if mids is None else mids.ravel(), strict=True):
+                        if ids.get(int(i)) == name:
+                            found[name].append(c.reshape(4, 2).astype(float) + [x0, y0])
+                    if found[name]:
+                        break
         out.frames.append(k)
         out.t.append(times[k])
         for name in rec.robots:
@@ -147,12 +217,12 @@ def detect_video(rec: Recording, cfg: TrackConfig, progress: Callable[[int, int]
             if cands:
                 win = windows[name]
                 if win is not None and len(cands) > 1:
-                    choice = min(cands, key=lambda c: float(np.linalg.norm(c.mean(axis=0) - win[0])))
+                    choice = min(cands, key=lambda c: float(np.hypot(*(c.mean(axis=0) - win[0]))))
                 else:
                     choice = cands[0]
                 pred[name].add(k, choice)
             out.corners[name].append(choice)
-    cap.release()
+    frames.close()
     if progress:
         progress(total, total)
     return out

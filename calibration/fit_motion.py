@@ -1,0 +1,199 @@
+"""Fitting the drive: wheel ground speed per command from steady segments, and the actuation latency."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from calibration.recording import Recording, Telemetry
+from calibration.track import Tracks
+from sim.envelope import COMMANDS
+
+LATENCY_GRID_S = np.round(np.arange(0.0, 0.6001, 0.005), 4)
+SETTLE_S = 0.25      # after the latency, let the wheels settle before a segment counts as steady
+END_GUARD_S = 0.05   # and stop using it this long before the next command
+MIN_STEADY_S = 0.3
+
+
+@dataclass
+class RobotRun:
+    """One robot in one recording: its telemetry and tracks, with the board clock mapped to the host's."""
+
+    rec: Recording
+    robot: str
+    tel: Telemetry
+    tracks: Tracks
+    offset_s: float = 0.0  # host clock - board clock
+    label: str = ""
+
+    @property
+    def sample_t(self) -> np.ndarray:
+        """Host time at which each telemetry line was sampled on the board."""
+        return self.tel.board_ms / 1000.0 + self.offset_s
+
+    @property
+    def wheel_base(self) -> float:
+        return self.rec.robots[self.robot].wheel_base_cm
+
+
+def make_run(rec: Recording, robot: str, tracks: Tracks) -> RobotRun:
+    """Pair a robot's telemetry with its tracks; the board->host offset is the lower envelope of
+    (arrival - board time): lines arrive after they are sampled, never before."""
+    tel = rec.telemetry[robot]
+    off = float(np.min(tel.t - tel.board_ms / 1000.0)) if len(tel.t) else 0.0
+    return RobotRun(rec, robot, tel, tracks, off, f"{rec.path.name}:{robot}")
+
+
+@dataclass
+class Segment:
+    """A run of one command pair: host times of its start and end, command indices, blocked flag."""
+
+    start: float
+    end: float
+    left: int
+    right: int
+    rows: slice  # its telemetry lines
+
+
+def blocked(run: RobotRun, seg: Segment, a: float, b: float) -> bool:
+    """Whether the Hall sensor reported the robot stuck between host times a and b of a segment
+    that commands motion (pushing against a wall: the speed is not the wheels')."""
+    if seg.left == COMMANDS.index("stop") and seg.right == COMMANDS.index("stop"):
+        return False
+    st = run.sample_t[seg.rows]
+    return bool(run.tel.hall[seg.rows][(st >= a) & (st <= b)].any())
+
+
+def segments(run: RobotRun) -> list[Segment]:
+    """Command segments from telemetry; a change is placed midway between the last line with the old
+    command and the first with the new one (the lines' board times, so serial jitter does not count)."""
+    tel = run.tel
+    st = run.sample_t
+    if len(st) == 0:
+        return []
+    pair = tel.motor_left * len(COMMANDS) + tel.motor_right
+    change = np.flatnonzero(np.diff(pair) != 0) + 1
+    bounds = np.concatenate([[st[0]], (st[change - 1] + st[change]) / 2, [st[-1]]])
+    starts = np.concatenate([[0], change])
+    ends = np.concatenate([change, [len(st)]])
+    out = []
+    for i, (a, b) in enumerate(zip(starts, ends, strict=True)):
+        out.append(Segment(float(bounds[i]), float(bounds[i + 1]), int(tel.motor_left[a]), int(tel.motor_right[a]),
+                           slice(int(a), int(b))))
+    return out
+
+
+def wheel_speeds(v: np.ndarray, w: np.ndarray, base: float) -> tuple[np.ndarray, np.ndarray]:
+    """Left and right wheel ground speeds from speed (cm/s) and turn rate (rad/s)."""
+    return v - w * base / 2, v + w * base / 2
+
+
+@dataclass
+class MotorSample:
+    """One steady segment's measured wheel speeds."""
+
+    run: str
+    start: float
+    left_cmd: int
+    right_cmd: int
+    left: float
+    right: float
+    n: int
+
+
+@dataclass
+class MotorFit:
+    samples: list[MotorSample] = field(default_factory=list)
+    skipped_blocked: int = 0
+    skipped_short: int = 0
+
+    def per_command(self) -> dict[str, dict[str, list[float]]]:
+        out: dict[str, dict[str, list[float]]] = {"left": {c: [] for c in COMMANDS}, "right": {c: [] for c in COMMANDS}}
+        for s in self.samples:
+            out["left"][COMMANDS[s.left_cmd]].append(s.left)
+            out["right"][COMMANDS[s.right_cmd]].append(s.right)
+        return out
+
+
+def fit_motor_speeds(runs: list[RobotRun], latency_s: float) -> MotorFit:
+    """Mean smoothed wheel speeds over the steady part of every segment."""
+    fit = MotorFit()
+    for run in runs:
+        sm = run.tracks.smoothed[run.robot]
+        for seg in segments(run)[1:]:  # the first segment has no known start
+            a, b = seg.start + latency_s + SETTLE_S, seg.end - END_GUARD_S
+            if b - a < MIN_STEADY_S:
+                fit.skipped_short += 1
+                continue
+            if blocked(run, seg, a, b):
+                fit.skipped_blocked += 1
+                continue
+            m = (sm.t >= a) & (sm.t <= b)
+            if m.sum() < 5:
+                fit.skipped_short += 1
+                continue
+            left, right = wheel_speeds(sm.x[m, 3], sm.x[m, 4], run.wheel_base)
+            fit.samples.append(MotorSample(run.label, seg.start, seg.left, seg.right, float(left.mean()),
+                                           float(right.mean()), int(m.sum())))
+    return fit
+
+
+def commanded(run: RobotRun, speeds: dict[str, dict[str, float]], t: np.ndarray,
+              latency_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Left and right wheel speeds the commands ask for at host times t, delayed by latency_s."""
+    segs = segments(run)
+    starts = np.array([s.start for s in segs])
+    idx = np.clip(np.searchsorted(starts, t - latency_s, side="right") - 1, 0, len(segs) - 1)
+    lut_l = np.array([speeds["left"][COMMANDS[s.left]] for s in segs])
+    lut_r = np.array([speeds["right"][COMMANDS[s.right]] for s in segs])
+    return lut_l[idx], lut_r[idx]
+
+
+@dataclass
+class LatencyFit:
+    grid: np.ndarray
+    objective: np.ndarray  # mean squared wheel-speed error over the windows after changes
+    estimate: float
+    per_change: list[float]
+
+
+def _refine(grid: np.ndarray, obj: np.ndarray) -> float:
+    """The minimum of a sampled curve, refined by a parabola through its neighbours."""
+    i = int(np.argmin(obj))
+    if 0 < i < len(grid) - 1:
+        y0, y1, y2 = obj[i - 1], obj[i], obj[i + 1]
+        den = y0 - 2 * y1 + y2
+        if den > 0:
+            step = grid[1] - grid[0]
+            return float(grid[i] + 0.5 * step * (y0 - y2) / den)
+    return float(grid[i])
+
+
+def fit_actuation_latency(runs: list[RobotRun], speeds: dict[str, dict[str, float]],
+                          window_s: float = 0.8) -> LatencyFit | None:
+    """The delay that best explains the tracked wheel speeds after each command change."""
+    grid = LATENCY_GRID_S
+    total = np.zeros(len(grid))
+    count = 0
+    per_change: list[float] = []
+    for run in runs:
+        sm = run.tracks.smoothed[run.robot]
+        tl, tr = wheel_speeds(sm.x[:, 3], sm.x[:, 4], run.wheel_base)
+        for seg in segments(run)[1:]:
+            m = (sm.t >= seg.start - 0.1) & (sm.t <= min(seg.start + window_s, seg.end + grid[-1]))
+            if m.sum() < 5:
+                continue
+            errs = np.empty(len(grid))
+            for j, lat in enumerate(grid):
+                cl, cr = commanded(run, speeds, sm.t[m], lat)
+                errs[j] = float(np.mean((tl[m] - cl) ** 2 + (tr[m] - cr) ** 2))
+            if np.ptp(errs) < 1.0:  # a change the wheels do not show (e.g. same speeds): no information
+                continue
+            total += errs
+            count += 1
+            per_change.append(_refine(grid, errs))
+    if count == 0:
+        return None
+    obj = total / count
+    return LatencyFit(grid, obj, _refine(grid, obj), per_change)

@@ -1,0 +1,203 @@
+"""Fitting the sensors: IR latency, response and range against ray-cast beam distances, brush errors
+and latency against contact geometry, all from the smoothed poses at the telemetry times."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from calibration.fit_motion import RobotRun, _refine
+from calibration.geometry import IR_CONE_HALF_ANGLE_DEG, beam_distances, brush_touching
+
+IR_LATENCY_GRID_S = np.round(np.arange(0.0, 0.6001, 0.01), 4)
+BRUSH_LATENCY_GRID_S = np.round(np.arange(0.0, 0.4001, 0.01), 4)
+FAR_CM = 400.0  # nothing hit within the arena: a distance beyond any range
+
+
+def _poses_at(run: RobotRun, t: np.ndarray) -> dict[str, np.ndarray] | None:
+    """Every robot's smoothed pose (x, y, yaw) at host times t (NaN outside its track)."""
+    out = {}
+    for name in run.rec.robots:
+        x, _ = run.tracks.at(name, t)
+        out[name] = x[:, :3]
+    return out
+
+
+@dataclass
+class IrChannel:
+    """One IR sensor's telemetry samples: host sample times and raw readings."""
+
+    run: str
+    sensor: str
+    t: np.ndarray
+    raw: np.ndarray
+    distance: np.ndarray = field(default_factory=lambda: np.zeros(0))  # at the fitted latency
+
+
+def ir_channels(runs: list[RobotRun]) -> list[tuple[RobotRun, object, IrChannel]]:
+    out = []
+    for run in runs:
+        sm = run.tracks.smoothed[run.robot]
+        if len(sm.t) == 0:
+            continue
+        st = run.sample_t
+        keep = (st >= sm.t[0] + IR_LATENCY_GRID_S[-1]) & (st <= sm.t[-1])
+        for s in run.rec.robots[run.robot].sensors_of("ir"):
+            out.append((run, s, IrChannel(run.label, s.id, st[keep], run.tel.ir[keep, s.channel])))
+    return out
+
+
+def _distances(run: RobotRun, sensor: object, t: np.ndarray, half_angle: float) -> np.ndarray:
+    poses = _poses_at(run, t)
+    d = beam_distances(run.rec, run.robot, sensor, poses, half_angle)  # type: ignore[arg-type]
+    return np.where(np.isfinite(d), d, FAR_CM)
+
+
+def roughness(distance: np.ndarray, raw: np.ndarray) -> float:
+    """How badly readings follow a function of distance: the mean squared difference between
+    readings adjacent in distance order (small when the latency aligns them)."""
+    if len(raw) < 3:
+        return math.inf
+    order = np.argsort(distance, kind="stable")
+    r = raw[order].astype(float)
+    return float(np.mean(np.diff(r) ** 2))
+
+
+@dataclass
+class IrFit:
+    latency_grid: np.ndarray
+    latency_objective: np.ndarray
+    latency_s: float
+    per_sensor_latency: list[float]
+    refresh_s: float
+    max_range_cm: float
+    per_sensor_range: list[float]
+    response: list[tuple[float, float, float, float, int]]  # distance, estimate, low, high, n
+    channels: list[IrChannel]
+    samples: int
+
+
+def _max_range(distance: np.ndarray, raw: np.ndarray) -> float:
+    """The distance threshold that best separates non-zero readings (inside) from zeros (beyond)."""
+    order = np.argsort(distance)
+    d, seen = distance[order], raw[order] > 0
+    # errors if the threshold sits after position i: zeros before + non-zeros after
+    zeros_before = np.cumsum(~seen)
+    nonzero_after = seen[::-1].cumsum()[::-1]
+    nonzero_after = np.concatenate([nonzero_after[1:], [0]])
+    err = zeros_before + nonzero_after
+    i = int(np.argmin(err))
+    nxt = d[i + 1] if i + 1 < len(d) else d[i]
+    return float((d[i] + nxt) / 2)
+
+
+def _refresh(channels: list[IrChannel]) -> float:
+    """The sensor's refresh period: the median time between changes of a non-zero reading."""
+    gaps = []
+    for ch in channels:
+        if len(ch.t) < 3:
+            continue
+        changed = np.flatnonzero((np.diff(ch.raw) != 0) & (ch.raw[1:] > 0) & (ch.raw[:-1] > 0)) + 1
+        if len(changed) > 2:
+            gaps.append(np.diff(ch.t[changed]))
+    if not gaps:
+        return 0.0
+    return float(np.median(np.concatenate(gaps)))
+
+
+def fit_ir(runs: list[RobotRun], bin_cm: float = 5.0, half_angle: float = IR_CONE_HALF_ANGLE_DEG) -> IrFit | None:
+    """Latency (by alignment), refresh, maximum range and the response table."""
+    chans = ir_channels(runs)
+    chans = [c for c in chans if len(c[2].t) >= 20 and (c[2].raw > 0).sum() >= 10]
+    if not chans:
+        return None
+    grid = IR_LATENCY_GRID_S
+    total = np.zeros(len(grid))
+    per_sensor = []
+    for run, sensor, ch in chans:
+        obj = np.array([roughness(_distances(run, sensor, ch.t - lat, half_angle), ch.raw) for lat in grid])
+        per_sensor.append(_refine(grid, obj))
+        total += obj * len(ch.t)
+    n = sum(len(c[2].t) for c in chans)
+    obj = total / n
+    lat = _refine(grid, obj)
+    for run, sensor, ch in chans:
+        ch.distance = _distances(run, sensor, ch.t - lat, half_angle)
+    d = np.concatenate([c[2].distance for c in chans])
+    raw = np.concatenate([c[2].raw for c in chans])
+    rng = _max_range(d, raw)
+    per_range = [_max_range(c[2].distance, c[2].raw) for c in chans if (c[2].raw == 0).any()]
+    rows = []
+    edges = np.arange(0.0, rng + bin_cm, bin_cm)
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        m = (d >= a) & (d < min(b, rng)) & (raw > 0)
+        if m.sum() < 5:
+            continue
+        v, dm = raw[m].astype(float), d[m]
+        # the band around a local line (readings fall with distance inside a bin too)
+        slope, icpt = np.polyfit(dm, v, 1) if np.ptp(dm) > 0.5 else (0.0, float(np.mean(v)))
+        at = float(np.median(dm))
+        res = v - (slope * dm + icpt)
+        est = slope * at + icpt
+        rows.append((at, float(np.clip(est, 0, 255)), float(np.clip(est + np.percentile(res, 1), 0, 255)),
+                     float(np.clip(est + np.percentile(res, 99), 0, 255)), int(m.sum())))
+    return IrFit(grid, obj, lat, per_sensor, _refresh([c[2] for c in chans]), rng, per_range, rows,
+                 [c[2] for c in chans], n)
+
+
+@dataclass
+class BrushFit:
+    latency_grid: np.ndarray
+    mismatch: np.ndarray
+    latency_s: float
+    p_miss: tuple[float, int, int]   # estimate, misses, touching samples
+    p_false: tuple[float, int, int]  # estimate, false contacts, free samples
+    samples: int
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion k / n."""
+    if n == 0:
+        return 0.0, 1.0
+    p = k / n
+    den = 1 + z * z / n
+    mid = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return max(0.0, mid - half), min(1.0, mid + half)
+
+
+def fit_brush(runs: list[RobotRun], min_touching: int = 10) -> BrushFit | None:
+    """Latency minimising disagreements between switch readings and contact geometry; then p_miss
+    and p_false at that latency."""
+    data = []
+    for run in runs:
+        sm = run.tracks.smoothed[run.robot]
+        if len(sm.t) == 0:
+            continue
+        st = run.sample_t
+        keep = (st >= sm.t[0] + BRUSH_LATENCY_GRID_S[-1]) & (st <= sm.t[-1])
+        for s in run.rec.robots[run.robot].sensors_of("brush"):
+            data.append((run, s, st[keep], run.tel.brush[keep, s.channel].astype(bool)))
+    if not data:
+        return None
+    grid = BRUSH_LATENCY_GRID_S
+    touches = []
+    for run, s, t, _ in data:
+        touches.append(np.stack([brush_touching(run.rec, run.robot, s, _poses_at(run, t - lat)) for lat in grid]))
+    mism = np.zeros(len(grid))
+    for (_, _, _, r), tt in zip(data, touches, strict=True):
+        mism += (tt != r[None, :]).sum(axis=1)
+    if sum(int(tt.max(axis=0).sum()) for tt in touches) < min_touching:
+        return None
+    lat = _refine(grid, mism.astype(float))
+    j = int(np.argmin(np.abs(grid - lat)))
+    touch = np.concatenate([tt[j] for tt in touches])
+    reading = np.concatenate([d[3] for d in data])
+    misses, n_touch = int((touch & ~reading).sum()), int(touch.sum())
+    falses, n_free = int((~touch & reading).sum()), int((~touch).sum())
+    if n_touch < min_touching:
+        return None
+    return BrushFit(grid, mism, lat, (misses / n_touch, misses, n_touch),
+                    (falses / max(n_free, 1), falses, n_free), int(len(touch)))

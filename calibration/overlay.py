@@ -1,0 +1,106 @@
+"""Drawing what the tracker saw on the video: detections, the smoothed pose, the sensor beams."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from calibration.errors import RecordingError
+from calibration.geometry import IR_CONE_HALF_ANGLE_DEG, beam_distances, sensor_rays, to_world
+from calibration.recording import Recording
+from calibration.track import Tracks
+
+COLOURS = [(0, 200, 255), (255, 120, 0), (0, 220, 0), (200, 0, 200)]
+BEAM_DRAW_CM = 100.0  # IR beams are drawn up to what they hit, at most this far
+DRAW_Z_CM = 10.0
+
+
+def _line(img: np.ndarray, tracks: Tracks, pts: np.ndarray, colour: tuple[int, int, int], closed: bool = False,
+          thick: int = 1) -> None:
+    px = tracks.camera.project(np.concatenate([pts, np.full((len(pts), 1), DRAW_Z_CM)], axis=1))
+    cv2.polylines(img, [np.round(px * 8).astype(np.int32)], closed, colour, thick, cv2.LINE_AA, shift=3)
+
+
+def draw(img: np.ndarray, rec: Recording, tracks: Tracks, i: int) -> np.ndarray:
+    """Annotate frame row i of the tracks (in place; returned for convenience)."""
+    t = tracks.t[i]
+    poses = {n: s.x[i:i + 1, :3] for n, s in tracks.smoothed.items()}
+    for k, (name, spec) in enumerate(rec.robots.items()):
+        colour = COLOURS[k % len(COLOURS)]
+        z = tracks.measured[name][i]
+        pose = tracks.smoothed[name].x[i]
+        if np.isfinite(z).all():  # the detection: a small cross at the measured position
+            px = tracks.camera.project(np.array([[z[0], z[1], 0.0]]))[0]
+            cv2.drawMarker(img, (int(px[0]), int(px[1])), (255, 255, 255), cv2.MARKER_TILTED_CROSS, 10, 1)
+        _line(img, tracks, to_world(pose, np.asarray(spec.footprint_cm)), colour, closed=True, thick=2)
+        _line(img, tracks, to_world(pose, np.array([[0.0, 0.0], [12.0, 0.0]])), colour, thick=2)
+        for s in spec.sensors:
+            if s.type == "ir":
+                d = beam_distances(rec, name, s, poses)[0]
+                org, dirs = sensor_rays(s, pose[None, :3], IR_CONE_HALF_ANGLE_DEG)
+                reach = min(float(d), BEAM_DRAW_CM) if math.isfinite(d) else BEAM_DRAW_CM
+                for j in range(dirs.shape[1]):
+                    _line(img, tracks, np.stack([org[0, j], org[0, j] + reach * dirs[0, j]]), (0, 0, 255))
+            else:
+                org, dirs = sensor_rays(s, pose[None, :3], 0.0)
+                _line(img, tracks, np.stack([org[0, 0], org[0, 0] + s.length_cm * dirs[0, 0]]), (255, 255, 0), thick=2)
+        label = f"{name} v={pose[3]:5.1f} cm/s w={math.degrees(pose[4]):6.1f} deg/s"
+        cv2.putText(img, label, (10, 24 + 22 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.6, colour, 2, cv2.LINE_AA)
+    cv2.putText(img, f"t={t - tracks.t[0]:7.2f} s", (img.shape[1] - 170, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.6,
+                (255, 255, 255), 2, cv2.LINE_AA)
+    return img
+
+
+def write_overlay(rec: Recording, tracks: Tracks, out: str | Path,
+                  progress: Callable[[int, int], None] | None = None) -> None:
+    """Re-read the video and write it annotated (frames without a timestamp are left out)."""
+    cap = cv2.VideoCapture(str(rec.video))
+    if not cap.isOpened():
+        raise RecordingError(f"{rec.video}: OpenCV cannot open the video (camera.video)")
+    fps = cap.get(cv2.CAP_PROP_FPS) or 30.0
+    w, h = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
+    p = Path(out)
+    tmp = p.with_name("." + p.name + ".tmp" + p.suffix)
+    writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
+    if not writer.isOpened():
+        raise RecordingError(f"{p}: OpenCV cannot write a video here")
+    row = {int(k): i for i, k in enumerate(tracks.frames)}
+    k = -1
+    try:
+        while True:
+            ok, img = cap.read()
+            if not ok:
+                break
+            k += 1
+            if k in row:
+                writer.write(draw(img, rec, tracks, row[k]))
+            if progress and k % 10 == 0:
+                progress(k, len(tracks.frames))
+    finally:
+        writer.release()
+        cap.release()
+    tmp.replace(p)
+    if progress:
+        progress(len(tracks.frames), len(tracks.frames))
+
+
+def stills(rec: Recording, tracks: Tracks, count: int = 3) -> list[np.ndarray]:
+    """A few annotated frames spread over the recording."""
+    cap = cv2.VideoCapture(str(rec.video))
+    picks = set(np.linspace(0, len(tracks.frames) - 1, count + 2)[1:-1].astype(int).tolist())
+    want = {int(tracks.frames[i]): i for i in picks}
+    out = []
+    k = -1
+    while want:
+        ok, img = cap.read()
+        if not ok:
+            break
+        k += 1
+        if k in want:
+            out.append(draw(img, rec, tracks, want.pop(k)))
+    cap.release()
+    return out

@@ -1,0 +1,230 @@
+"""The calibration report: every fit with its data and residuals, the latency objective curves,
+overlay stills, and the envelope as a table (HTML page + PNG figures)."""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from calibration.calibrate import Calibration
+from calibration.fit_motion import commanded, wheel_speeds
+from calibration.overlay import stills
+from sim.envelope import COMMANDS, WHEELS, Envelope, Interval, response_bounds
+from sim.files import write_atomic
+
+
+def _plt():  # type: ignore[no-untyped-def]
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def envelope_rows(env: Envelope) -> list[tuple[str, Interval]]:
+    rows = [("control_period_s", env.control_period_s)]
+    rows += [(f"motor_speed_cm_s.{w}.{c}", env.motor_speed_cm_s[w][c]) for w in WHEELS for c in COMMANDS]
+    rows += [("actuation_latency_s", env.actuation_latency_s), ("ir.latency_s", env.ir_latency_s),
+             ("ir.max_range_cm", env.ir_max_range_cm), ("brush.latency_s", env.brush_latency_s),
+             ("brush.p_miss", env.brush_p_miss), ("brush.p_false", env.brush_p_false)]
+    return rows
+
+
+def _from_prior(name: str, notes: list[str]) -> bool:
+    head = name.split(".")[0]
+    return any(n.startswith(name) or (n.split(":")[0] == head and "prior" in n) for n in notes)
+
+
+def plot_motor(cal: Calibration, path: Path) -> None:
+    plt = _plt()
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7))
+    per = cal.motor.per_command()
+    for j, w in enumerate(WHEELS):
+        ax, res = axes[0, j], axes[1, j]
+        for i, c in enumerate(COMMANDS):
+            iv = cal.envelope.motor_speed_cm_s[w][c]
+            vals = per[w][c]
+            ax.add_patch(plt.Rectangle((i - 0.3, iv.low), 0.6, iv.high - iv.low, alpha=0.2, color="C0"))
+            ax.plot([i - 0.3, i + 0.3], [iv.estimate] * 2, color="C0")
+            if vals:
+                jitter = np.linspace(-0.15, 0.15, len(vals))
+                ax.scatter(i + jitter, vals, s=10, color="C1", zorder=3)
+                res.scatter(i + jitter, np.array(vals) - iv.estimate, s=10, color="C1")
+        for a in (ax, res):
+            a.set_xticks(range(len(COMMANDS)))
+            a.set_xticklabels(COMMANDS, fontsize=8)
+        ax.set_title(f"{w} wheel: steady-segment speeds (dots) and envelope (band)")
+        ax.set_ylabel("ground speed, cm/s")
+        res.axhline(0, color="k", lw=0.5)
+        res.set_ylabel("residual, cm/s")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def plot_latency(cal: Calibration, path: Path) -> None:
+    plt = _plt()
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
+    curves = [("actuation", cal.actuation and (cal.actuation.grid, cal.actuation.objective), cal.envelope.actuation_latency_s,
+               "mean sq. wheel speed error, (cm/s)^2"),
+              ("IR", cal.ir and (cal.ir.latency_grid, cal.ir.latency_objective), cal.envelope.ir_latency_s,
+               "roughness of readings vs distance"),
+              ("brush", cal.brush and (cal.brush.latency_grid, cal.brush.mismatch), cal.envelope.brush_latency_s,
+               "readings disagreeing with contact")]
+    for ax, (name, curve, iv, ylabel) in zip(axes, curves, strict=True):
+        ax.axvspan(iv.low, iv.high, alpha=0.2, color="C0")
+        ax.axvline(iv.estimate, color="C0")
+        if curve:
+            ax.plot(curve[0], curve[1], color="C1")
+        else:
+            ax.text(0.5, 0.5, "not fitted (prior)", transform=ax.transAxes, ha="center")
+        ax.set_title(f"{name} latency: {iv.estimate * 1000:.0f} ms")
+        ax.set_xlabel("latency, s")
+        ax.set_ylabel(ylabel, fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def plot_ir(cal: Calibration, path: Path) -> None:
+    plt = _plt()
+    fig, (ax, res) = plt.subplots(1, 2, figsize=(12, 4.2))
+    env = cal.envelope
+    if cal.ir is not None:
+        d = np.concatenate([c.distance for c in cal.ir.channels])
+        raw = np.concatenate([c.raw for c in cal.ir.channels]).astype(float)
+        near = d < 2.5 * env.ir_max_range_cm.high
+        ax.scatter(d[near], raw[near], s=3, alpha=0.3, color="C1", label="readings at the fitted latency")
+        lo, hi = response_bounds(env, d[near])
+        inside = d[near] <= env.ir_max_range_cm.estimate
+        mid = (lo + hi) / 2
+        res.scatter(d[near][inside], raw[near][inside] - mid[inside], s=3, alpha=0.3, color="C1")
+        res.axhline(0, color="k", lw=0.5)
+        res.set_xlabel("beam distance, cm")
+        res.set_ylabel("reading - band centre")
+        res.set_title("residuals inside the range")
+    xs = np.linspace(0, env.ir_max_range_cm.estimate, 200)
+    lo, hi = response_bounds(env, xs)
+    ax.fill_between(xs, lo, hi, alpha=0.25, color="C0", label="response band (envelope)")
+    ax.plot([r.distance_cm for r in env.ir_response], [r.estimate for r in env.ir_response], "o-", color="C0")
+    ax.axvspan(env.ir_max_range_cm.low, env.ir_max_range_cm.high, alpha=0.1, color="C2")
+    ax.axvline(env.ir_max_range_cm.estimate, color="C2", label="max range")
+    ax.set_xlabel("beam distance, cm")
+    ax.set_ylabel("raw reading")
+    ax.legend(fontsize=8)
+    ax.set_title("IR response")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def plot_tracks(cal: Calibration, path: Path) -> None:
+    plt = _plt()
+    n = len(cal.recordings)
+    fig, axes = plt.subplots(2, n, figsize=(5 * n, 7), squeeze=False)
+    for j, (rec, tr) in enumerate(zip(cal.recordings, cal.tracks, strict=True)):
+        ax = axes[0, j]
+        w, h = rec.arena_cm
+        ax.plot([0, w, w, 0, 0], [0, 0, h, h, 0], color="k")
+        for name, s in tr.smoothed.items():
+            ax.plot(s.x[:, 0], s.x[:, 1], lw=1, label=name)
+        ax.set_aspect("equal")
+        ax.set_title(f"{rec.path.name}: smoothed paths", fontsize=9)
+        ax.legend(fontsize=7)
+        sp = axes[1, j]
+        for run in cal.runs:
+            if run.rec is not rec:
+                continue
+            sm = tr.smoothed[run.robot]
+            left, right = wheel_speeds(sm.x[:, 3], sm.x[:, 4], run.wheel_base)
+            speeds = {wh: {c: cal.envelope.motor_speed_cm_s[wh][c].estimate for c in COMMANDS} for wh in WHEELS}
+            cl, _ = commanded(run, speeds, sm.t, cal.envelope.actuation_latency_s.estimate)
+            sp.plot(sm.t - sm.t[0], left, lw=0.8, label=f"{run.robot} left (tracked)")
+            sp.plot(sm.t - sm.t[0], cl, lw=0.8, ls="--", label=f"{run.robot} left (commands + latency)")
+        sp.set_xlabel("time, s")
+        sp.set_ylabel("cm/s")
+        sp.legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
+def plot_table(env: Envelope, notes: list[str], path: Path) -> None:
+    plt = _plt()
+    rows = envelope_rows(env)
+    fig, ax = plt.subplots(figsize=(8, 0.28 * len(rows) + 0.8))
+    ax.axis("off")
+    cells = [[n, f"{iv.estimate:.4g}", f"{iv.low:.4g}", f"{iv.high:.4g}", "prior" if _from_prior(n, notes) else "fitted"]
+             for n, iv in rows]
+    tab = ax.table(cellText=cells, colLabels=["aspect", "estimate", "low", "high", "source"], loc="center")
+    tab.auto_set_font_size(False)
+    tab.set_fontsize(8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def write_report(cal: Calibration, out: str | Path) -> Path:
+    """Write report.html and its figures into directory `out`; returns the page's path."""
+    root = Path(out)
+    root.mkdir(parents=True, exist_ok=True)
+    plot_motor(cal, root / "motor.png")
+    plot_latency(cal, root / "latency.png")
+    plot_ir(cal, root / "ir.png")
+    plot_tracks(cal, root / "tracks.png")
+    plot_table(cal.envelope, cal.notes, root / "envelope.png")
+    still_names = []
+    for rec, tr in zip(cal.recordings, cal.tracks, strict=True):
+        for k, img in enumerate(stills(rec, tr, 2)):
+            name = f"still-{rec.path.name}-{k}.jpg"
+            cv2.imwrite(str(root / name), img)
+            still_names.append(name)
+    env = cal.envelope
+    rows = "".join(
+        f"<tr><td>{html.escape(n)}</td><td>{iv.estimate:.4g}</td><td>{iv.low:.4g}</td><td>{iv.high:.4g}</td>"
+        f"<td>{'prior' if _from_prior(n, cal.notes) else 'fitted'}</td></tr>" for n, iv in envelope_rows(env))
+    resp = "".join(f"<tr><td>{r.distance_cm:.1f}</td><td>{r.estimate:.0f}</td><td>{r.low:.0f}</td><td>{r.high:.0f}</td></tr>"
+                   for r in env.ir_response)
+    notes = "".join(f"<li>{html.escape(n)}</li>" for n in cal.notes)
+    track_rows = ""
+    for rec, tr in zip(cal.recordings, cal.tracks, strict=True):
+        for name, st in tr.stats["robots"].items():
+            track_rows += (f"<tr><td>{html.escape(rec.path.name)}</td><td>{html.escape(name)}</td><td>{st['frames']}</td>"
+                           f"<td>{st['detected']}</td><td>{st['gated']}</td><td>{tr.camera_report['rms_px']:.3f}</td>"
+                           f"<td>{rec.issues['lost_telemetry_lines']}</td></tr>")
+    figs = "".join(f'<figure><img src="{f}" alt="{f}"><figcaption>{c}</figcaption></figure>' for f, c in (
+        ("motor.png", "Wheel speed per command: steady segments and the fitted interval; residuals below."),
+        ("latency.png", "Latency objectives: the chosen estimate (line) and interval (band)."),
+        ("ir.png", "IR readings against ray-cast beam distance at the fitted latency, with the response band."),
+        ("tracks.png", "Smoothed paths, and tracked vs predicted left-wheel speed."),
+        ("envelope.png", "The envelope as a table.")))
+    figs += "".join(f'<figure><img src="{s}" alt="{s}"><figcaption>Overlay: {html.escape(s)}</figcaption></figure>'
+                    for s in still_names)
+    page = f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>gapbench calibration report</title>
+<style>body{{font-family:sans-serif;margin:2em;max-width:1200px}}table{{border-collapse:collapse;margin:1em 0}}
+td,th{{border:1px solid #bbb;padding:2px 8px;text-align:right}}td:first-child{{text-align:left}}
+figure{{margin:1em 0}}img{{max-width:100%}}</style></head><body>
+<h1>Calibration report</h1>
+<p>Recordings: {html.escape(', '.join(str(r.path) for r in cal.recordings))}; margin {env.fit.get('margin') if env.fit else ''};
+samples {html.escape(json.dumps(env.fit.get('samples') if env.fit else {}))}.</p>
+<h2>Envelope</h2><table><tr><th>aspect</th><th>estimate</th><th>low</th><th>high</th><th>source</th></tr>{rows}</table>
+<h3>IR response</h3><table><tr><th>distance cm</th><th>estimate</th><th>low</th><th>high</th></tr>{resp}</table>
+<h2>Notes</h2><ul>{notes}</ul>
+<h2>Tracking</h2><table><tr><th>recording</th><th>robot</th><th>frames</th><th>detected</th><th>gated</th>
+<th>camera RMS px</th><th>lost telemetry lines</th></tr>{track_rows}</table>
+<h2>Fits</h2>{figs}
+</body></html>
+"""
+    page_path = root / "report.html"
+    write_atomic(page_path, page.encode())
+    return page_path
+
+
+__all__ = ["write_report", "envelope_rows", "math"]
