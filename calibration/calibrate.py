@@ -40,8 +40,9 @@ class Calibration:
     notes: list[str] = field(default_factory=list)
 
 
-def _widen(lo: float, est: float, hi: float, margin: float, floor: float | None = None,
-           ceil: float | None = None) -> Interval:
+def _widen(
+    lo: float, est: float, hi: float, margin: float, floor: float | None = None, ceil: float | None = None
+) -> Interval:
     pad = margin * abs(est)
     lo, hi = min(lo, est) - pad, max(hi, est) + pad
     if floor is not None:
@@ -62,9 +63,16 @@ def _inliers(vals: list[float], k: float = 4.0, floor: float = 0.5) -> list[floa
     return [float(v) for v in a if abs(v - med) <= k * sd]
 
 
-def calibrate(paths: list[str], *, prior: Envelope | None = None, margin: float = 0.05, robot: str | None = None,
-              track_cfg: TrackConfig | None = None, progress: Callable[[str, int, int], None] | None = None,
-              tracks: list[Tracks] | None = None) -> Calibration:
+def calibrate(
+    paths: list[str],
+    *,
+    prior: Envelope | None = None,
+    margin: float = 0.05,
+    robot: str | None = None,
+    track_cfg: TrackConfig | None = None,
+    progress: Callable[[str, int, int], None] | None = None,
+    tracks: list[Tracks] | None = None,
+) -> Calibration:
     """Fit an envelope from recording directories.
 
     Args:
@@ -81,8 +89,9 @@ def calibrate(paths: list[str], *, prior: Envelope | None = None, margin: float 
     if robot is not None:
         for r in recs:
             if robot not in r.robots:
-                raise RecordingError(f"{r.path / 'recording.json'}: field robots = {sorted(r.robots)}: "
-                                     f"no robot named {robot!r}")
+                raise RecordingError(
+                    f"{r.path / 'recording.json'}: field robots = {sorted(r.robots)}: no robot named {robot!r}"
+                )
     all_tracks = []
     for i, rec in enumerate(recs):
         if tracks is not None:
@@ -90,33 +99,47 @@ def calibrate(paths: list[str], *, prior: Envelope | None = None, margin: float 
             continue
         cb = (lambda k, n, name=rec.path.name: progress(name, k, n)) if progress else None
         all_tracks.append(track_recording(rec, track_cfg, cb))
-    runs = [make_run(rec, name, tr) for rec, tr in zip(recs, all_tracks, strict=True) for name in rec.robots
-            if (robot is None or name == robot) and len(rec.telemetry[name].t) > 0]
+    runs = [
+        make_run(rec, name, tr)
+        for rec, tr in zip(recs, all_tracks, strict=True)
+        for name in rec.robots
+        if (robot is None or name == robot) and len(rec.telemetry[name].t) > 0
+    ]
     notes: list[str] = []
     env = prior
 
     # motors: first pass with a generous latency, then the latency, then the final pass
     motor = fit_motor_speeds(runs, INITIAL_LATENCY_S)
     first = motor.per_command()
-    speed_est = {w: {c: (float(np.median(first[w][c])) if first[w][c] else prior.motor_speed_cm_s[w][c].estimate)
-                     for c in COMMANDS} for w in WHEELS}
+    speed_est = {
+        w: {
+            c: (float(np.median(first[w][c])) if first[w][c] else prior.motor_speed_cm_s[w][c].estimate)
+            for c in COMMANDS
+        }
+        for w in WHEELS
+    }
     actuation = fit_actuation_latency(runs, speed_est)
     if actuation is not None:
         motor = fit_motor_speeds(runs, max(actuation.estimate, 0.0))
-        p10, p90 = (np.percentile(actuation.per_change, [10, 90]) if actuation.per_change
-                    else (actuation.estimate, actuation.estimate))
+        p10, p90 = (
+            np.percentile(actuation.per_change, [10, 90])
+            if actuation.per_change
+            else (actuation.estimate, actuation.estimate)
+        )
         env = replace(env, actuation_latency_s=_widen(p10, actuation.estimate, p90, margin, floor=0.0))
     else:
         notes.append("actuation_latency_s: no command change with visible speed change; from the prior")
     per = motor.per_command()
-    speeds = {}
+    speeds: dict[str, dict[str, Interval]] = {}
     for w in WHEELS:
         speeds[w] = {}
         for c in COMMANDS:
             vals = _inliers(per[w][c])
             if len(vals) < len(per[w][c]):
-                notes.append(f"motor_speed_cm_s.{w}.{c}: {len(per[w][c]) - len(vals)} of {len(per[w][c])} segments "
-                             "rejected as outliers (e.g. pushing a wall)")
+                notes.append(
+                    f"motor_speed_cm_s.{w}.{c}: {len(per[w][c]) - len(vals)} of {len(per[w][c])} segments "
+                    "rejected as outliers (e.g. pushing a wall)"
+                )
             if vals:
                 speeds[w][c] = _widen(min(vals), float(np.median(vals)), max(vals), margin)
             else:
@@ -134,16 +157,26 @@ def calibrate(paths: list[str], *, prior: Envelope | None = None, margin: float 
             lo, hi = min(lo, min(ir.per_sensor_latency)), max(hi, max(ir.per_sensor_latency))
         rng_lo = min(ir.per_sensor_range, default=ir.max_range_cm)
         rng_hi = max(ir.per_sensor_range, default=ir.max_range_cm)
-        rows = tuple(ResponseRow(round(d, 2), *(lambda iv: (iv.estimate, iv.low, iv.high))(
-            _widen(lo_, est, hi_, margin, 0.0, 255.0))) for d, est, lo_, hi_, _ in ir.response)
+        rows = tuple(
+            ResponseRow(
+                round(d, 2), *(lambda iv: (iv.estimate, iv.low, iv.high))(_widen(lo_, est, hi_, margin, 0.0, 255.0))
+            )
+            for d, est, lo_, hi_, _ in ir.response
+        )
         if not rows:
             rows = prior.ir_response
             notes.append("ir.response: no in-range readings; from the prior")
-        env = replace(env, ir_latency_s=_widen(lo, ir.latency_s, hi, margin, floor=0.0),
-                      ir_max_range_cm=_widen(rng_lo, ir.max_range_cm, rng_hi, margin, floor=0.0), ir_response=rows)
+        env = replace(
+            env,
+            ir_latency_s=_widen(lo, ir.latency_s, hi, margin, floor=0.0),
+            ir_max_range_cm=_widen(rng_lo, ir.max_range_cm, rng_hi, margin, floor=0.0),
+            ir_response=rows,
+        )
         if ir.refresh_s <= 1.5 * tel_period:
-            notes.append(f"ir refresh not resolved (telemetry every {tel_period * 1000:.0f} ms): "
-                         "latency interval from the per-sensor spread only")
+            notes.append(
+                f"ir refresh not resolved (telemetry every {tel_period * 1000:.0f} ms): "
+                "latency interval from the per-sensor spread only"
+            )
     else:
         notes.append("ir: no IR sensor with enough in-range readings; latency, range and response from the prior")
 
@@ -152,10 +185,14 @@ def calibrate(paths: list[str], *, prior: Envelope | None = None, margin: float 
         tel_period = float(np.median(np.concatenate([np.diff(r.sample_t) for r in runs if len(r.sample_t) > 1])))
         m_lo, m_hi = wilson(brush.p_miss[1], brush.p_miss[2])
         f_lo, f_hi = wilson(brush.p_false[1], brush.p_false[2])
-        env = replace(env, brush_latency_s=_widen(brush.latency_s - tel_period / 2, brush.latency_s,
-                                                  brush.latency_s + tel_period / 2, margin, floor=0.0),
-                      brush_p_miss=_widen(m_lo, brush.p_miss[0], m_hi, 0.0, 0.0, 1.0),
-                      brush_p_false=_widen(f_lo, brush.p_false[0], f_hi, 0.0, 0.0, 1.0))
+        env = replace(
+            env,
+            brush_latency_s=_widen(
+                brush.latency_s - tel_period / 2, brush.latency_s, brush.latency_s + tel_period / 2, margin, floor=0.0
+            ),
+            brush_p_miss=_widen(m_lo, brush.p_miss[0], m_hi, 0.0, 0.0, 1.0),
+            brush_p_false=_widen(f_lo, brush.p_false[0], f_hi, 0.0, 0.0, 1.0),
+        )
     else:
         notes.append("brush: fewer than 10 touching samples; latency, p_miss and p_false from the prior")
     notes.append("control_period_s: not fitted (a property of the program); from the prior")
@@ -163,13 +200,18 @@ def calibrate(paths: list[str], *, prior: Envelope | None = None, margin: float 
         "recordings": [str(r.path) for r in recs],
         "samples": {"motor": len(motor.samples), "ir": ir.samples if ir else 0, "brush": brush.samples if brush else 0},
         "notes": notes,
-        "prior": "thesis preset" if prior.fit and "legacy preset" in " ".join(prior.fit.get("notes", []))
+        "prior": "thesis preset"
+        if prior.fit and "legacy preset" in " ".join(prior.fit.get("notes", []))
         else "user prior",
         "margin": margin,
-        "tracking": {r.path.name: {"camera_rms_px": t.camera_report["rms_px"], **t.stats,
-                                   "recording_issues": r.issues} for r, t in zip(recs, all_tracks, strict=True)},
+        "tracking": {
+            r.path.name: {"camera_rms_px": t.camera_report["rms_px"], **t.stats, "recording_issues": r.issues}
+            for r, t in zip(recs, all_tracks, strict=True)
+        },
     }
     if ir is not None:
         fit["ir_refresh_s"] = round(ir.refresh_s, 4)
+    if actuation is not None:
+        fit["motor_time_constant_s"] = actuation.time_constant_s
     env = replace(env, robot=robot, unmodelled={}, fit=fit)
     return Calibration(env, recs, all_tracks, runs, motor, actuation, ir, brush, notes)

@@ -33,8 +33,9 @@ class Camera:
 
     def project(self, pts: np.ndarray) -> np.ndarray:
         """Arena points (n, 3) -> pixels (n, 2)."""
-        px, _ = cv2.projectPoints(np.asarray(pts, dtype=np.float64).reshape(-1, 1, 3), self.rvec, self.tvec,
-                                  self.K, self.dist)
+        px, _ = cv2.projectPoints(
+            np.asarray(pts, dtype=np.float64).reshape(-1, 1, 3), self.rvec, self.tvec, self.K, self.dist
+        )
         return px.reshape(-1, 2)
 
     def on_plane(self, px: np.ndarray, z: float) -> np.ndarray:
@@ -73,8 +74,13 @@ def arena_object_points(markers: tuple[ArenaMarker, ...]) -> dict[int, np.ndarra
     return out
 
 
-def estimate_camera(K: np.ndarray, dist: np.ndarray, markers: tuple[ArenaMarker, ...],
-                    sightings: list[dict[int, np.ndarray]], source: str = "recording") -> tuple[Camera, dict[str, Any]]:
+def estimate_camera(
+    K: np.ndarray,
+    dist: np.ndarray,
+    markers: tuple[ArenaMarker, ...],
+    sightings: list[dict[int, np.ndarray]],
+    source: str = "recording",
+) -> tuple[Camera, dict[str, Any]]:
     """The camera pose from floor-marker sightings in many frames (a static camera): an initial
     solvePnP on the frame with most markers, refined (Levenberg-Marquardt) over all sightings.
 
@@ -89,8 +95,11 @@ def estimate_camera(K: np.ndarray, dist: np.ndarray, markers: tuple[ArenaMarker,
     usable = [s for s in usable if s]
     best = max(usable, key=len, default={})
     if len(best) < 2:  # two markers' 8 coplanar corners fix the pose; one is too fragile
-        raise RecordingError(f"{source}: field markers.arena: fewer than 2 floor markers seen in any one frame "
-                             f"(best frame: {len(best)}); cannot place the camera")
+        raise RecordingError(
+            f"{source}: field markers.arena: fewer than 2 floor markers seen in any one frame "
+            f"(best frame: {len(best)}); cannot place the camera"
+        )
+
     def stack(frames: list[dict[int, np.ndarray]]) -> tuple[np.ndarray, np.ndarray, list[int]]:
         o, p, ids = [], [], []
         for s in frames:
@@ -116,8 +125,15 @@ def estimate_camera(K: np.ndarray, dist: np.ndarray, markers: tuple[ArenaMarker,
         err = np.linalg.norm(cam.project(o) - p, axis=1)
     idarr = np.array(ids)
     per = {int(i): round(float(np.sqrt(np.mean(err[idarr == i] ** 2))), 4) for i in sorted(set(ids))}
-    report = {"frames": len(usable), "points": int(len(p)), "outliers": int((~keep).sum()),
-              "rms_px": round(float(np.sqrt(np.mean(err[keep] ** 2))), 4), "max_px": round(float(err.max()), 4),
-              "per_marker_rms_px": per, "center_cm": [round(float(v), 3) for v in cam.center],
-              "markers_seen": sorted(per), "markers_never_seen": sorted(set(obj) - set(per))}
+    report = {
+        "frames": len(usable),
+        "points": int(len(p)),
+        "outliers": int((~keep).sum()),
+        "rms_px": round(float(np.sqrt(np.mean(err[keep] ** 2))), 4),
+        "max_px": round(float(err.max()), 4),
+        "per_marker_rms_px": per,
+        "center_cm": [round(float(v), 3) for v in cam.center],
+        "markers_seen": sorted(per),
+        "markers_never_seen": sorted(set(obj) - set(per)),
+    }
     return cam, report

@@ -21,7 +21,7 @@ import numpy as np
 from filterpy.kalman import KalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter, unscented_transform
 
 GATE_CHI2 = 16.27  # chi-square, 3 dof, 99.9 %
-RESET_AFTER = 15   # consecutive gated measurements after which the filter is re-initialised there
+RESET_AFTER = 15  # consecutive gated measurements after which the filter is re-initialised there
 
 
 def _wrap(a: float | np.ndarray) -> float | np.ndarray:
@@ -80,10 +80,10 @@ class FilterConfig:
 
 def process_noise(dt: float, cfg: FilterConfig) -> np.ndarray:
     """Discrete white-acceleration noise for (v, w) coupled into x, y, yaw (diagonal approximation)."""
-    qa, qw = cfg.accel_sd ** 2, cfg.turn_accel_sd ** 2
+    qa, qw = cfg.accel_sd**2, cfg.turn_accel_sd**2
     Q = np.zeros((5, 5))
-    Q[0, 0] = Q[1, 1] = qa * dt ** 3 / 3 + 1e-4 * dt
-    Q[2, 2] = qw * dt ** 3 / 3 + 1e-6 * dt
+    Q[0, 0] = Q[1, 1] = qa * dt**3 / 3 + 1e-4 * dt
+    Q[2, 2] = qw * dt**3 / 3 + 1e-6 * dt
     Q[3, 3] = qa * dt
     Q[4, 4] = qw * dt
     return Q
@@ -138,13 +138,23 @@ def smooth(t: np.ndarray, z: np.ndarray, cfg: FilterConfig | None = None) -> Smo
     if n == 0:
         return Smoothed(t, X, P, used, 0)
     points = MerweScaledSigmaPoints(5, alpha=1.0, beta=0.0, kappa=0.0, subtract=residual_x)
-    ukf = UnscentedKalmanFilter(dim_x=5, dim_z=3, dt=1 / 30, hx=hx, fx=fx, points=points, x_mean_fn=x_mean,
-                                z_mean_fn=z_mean, residual_x=residual_x, residual_z=residual_z)
-    R = np.diag([cfg.pos_sd_cm ** 2, cfg.pos_sd_cm ** 2, cfg.yaw_sd_rad ** 2])
+    ukf = UnscentedKalmanFilter(
+        dim_x=5,
+        dim_z=3,
+        dt=1 / 30,
+        hx=hx,
+        fx=fx,
+        points=points,
+        x_mean_fn=x_mean,
+        z_mean_fn=z_mean,
+        residual_x=residual_x,
+        residual_z=residual_z,
+    )
+    R = np.diag([cfg.pos_sd_cm**2, cfg.pos_sd_cm**2, cfg.yaw_sd_rad**2])
     ukf.R = R
     started = False
     gated = streak = 0
-    p0 = np.diag([cfg.pos_sd_cm ** 2, cfg.pos_sd_cm ** 2, cfg.yaw_sd_rad ** 2, 40.0 ** 2, 4.0 ** 2])
+    p0 = np.diag([cfg.pos_sd_cm**2, cfg.pos_sd_cm**2, cfg.yaw_sd_rad**2, 40.0**2, 4.0**2])
     for k in range(n):
         has = bool(np.isfinite(z[k]).all())
         if not started:
@@ -177,6 +187,7 @@ def smooth(t: np.ndarray, z: np.ndarray, cfg: FilterConfig | None = None) -> Smo
         X[k], P[k] = ukf.x, ukf.P
     first = int(np.argmax(used)) if used.any() else n
     Xs, Ps = _rts(ukf, t, X, P, cfg, first)
+    Xs[:first] = np.nan
     return Smoothed(t, Xs, Ps, used, gated)
 
 
@@ -193,8 +204,9 @@ def _update(ukf: UnscentedKalmanFilter, y: np.ndarray, S: np.ndarray, R: np.ndar
     ukf.P = A @ ukf.P @ A.T + K @ R @ K.T
 
 
-def _rts(ukf: UnscentedKalmanFilter, t: np.ndarray, X: np.ndarray, P: np.ndarray, cfg: FilterConfig,
-         first: int) -> tuple[np.ndarray, np.ndarray]:
+def _rts(
+    ukf: UnscentedKalmanFilter, t: np.ndarray, X: np.ndarray, P: np.ndarray, cfg: FilterConfig, first: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Unscented RTS smoother with the process noise of each step's own dt (from `first` on)."""
     xs, ps = X.copy(), P.copy()
     ns = ukf._num_sigmas
@@ -220,8 +232,9 @@ _H6 = np.zeros((3, 6))
 _H6[0, 0] = _H6[1, 2] = _H6[2, 4] = 1.0
 
 
-def _cv_FQ(dt: float, cfg: FilterConfig, cache: dict[float, tuple[np.ndarray, np.ndarray]] | None = None
-           ) -> tuple[np.ndarray, np.ndarray]:
+def _cv_FQ(
+    dt: float, cfg: FilterConfig, cache: dict[float, tuple[np.ndarray, np.ndarray]] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Transition and process noise over dt (cached per 0.1 ms of dt: frame intervals repeat)."""
     if cache is not None:
         key = round(dt, 4)
@@ -230,10 +243,10 @@ def _cv_FQ(dt: float, cfg: FilterConfig, cache: dict[float, tuple[np.ndarray, np
         return cache[key]
     F = np.eye(6)
     F[0, 1] = F[2, 3] = F[4, 5] = dt
-    block = np.array([[dt ** 3 / 3, dt ** 2 / 2], [dt ** 2 / 2, dt]])
+    block = np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
     Q = np.zeros((6, 6))
-    for i, q in ((0, cfg.accel_sd ** 2), (2, cfg.accel_sd ** 2), (4, cfg.turn_accel_sd ** 2)):
-        Q[i:i + 2, i:i + 2] = q * block
+    for i, q in ((0, cfg.accel_sd**2), (2, cfg.accel_sd**2), (4, cfg.turn_accel_sd**2)):
+        Q[i : i + 2, i : i + 2] = q * block
     return F, Q
 
 
@@ -245,9 +258,10 @@ def _smooth_cv(t: np.ndarray, z: np.ndarray, cfg: FilterConfig) -> Smoothed:
     Fs = np.zeros((n, 6, 6))
     Qs = np.zeros((n, 6, 6))
     kf = KalmanFilter(dim_x=6, dim_z=3)
+    kf.x = np.zeros(6)
     kf.H = _H6
-    kf.R = np.diag([cfg.pos_sd_cm ** 2, cfg.pos_sd_cm ** 2, cfg.yaw_sd_rad ** 2])
-    p0 = np.diag([cfg.pos_sd_cm ** 2, 40.0 ** 2, cfg.pos_sd_cm ** 2, 40.0 ** 2, cfg.yaw_sd_rad ** 2, 4.0 ** 2])
+    kf.R = np.diag([cfg.pos_sd_cm**2, cfg.pos_sd_cm**2, cfg.yaw_sd_rad**2])
+    p0 = np.diag([cfg.pos_sd_cm**2, 40.0**2, cfg.pos_sd_cm**2, 40.0**2, cfg.yaw_sd_rad**2, 4.0**2])
     started = False
     gated = streak = 0
     cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
@@ -289,6 +303,7 @@ def _smooth_cv(t: np.ndarray, z: np.ndarray, cfg: FilterConfig) -> Smoothed:
                     streak = 0
         X6[k], P6[k] = kf.x, kf.P
     first = int(np.argmax(used)) if used.any() else n
+    X6[:first] = np.nan  # nothing is known before the first detection
     if first < n - 1:
         # filterpy's smoother takes Fs[k + 1] as the step k -> k + 1: exactly how they are stored
         xs, ps, _, _ = kf.rts_smoother(X6[first:], P6[first:], Fs=Fs[first:], Qs=Qs[first:])

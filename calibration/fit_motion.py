@@ -11,8 +11,8 @@ from calibration.track import Tracks
 from sim.envelope import COMMANDS
 
 LATENCY_GRID_S = np.round(np.arange(0.0, 0.6001, 0.005), 4)
-SETTLE_S = 0.25      # after the latency, let the wheels settle before a segment counts as steady
-END_GUARD_S = 0.05   # and stop using it this long before the next command
+SETTLE_S = 0.25  # after the latency, let the wheels settle before a segment counts as steady
+END_GUARD_S = 0.05  # and stop using it this long before the next command
 MIN_STEADY_S = 0.3
 
 
@@ -79,8 +79,15 @@ def segments(run: RobotRun) -> list[Segment]:
     ends = np.concatenate([change, [len(st)]])
     out = []
     for i, (a, b) in enumerate(zip(starts, ends, strict=True)):
-        out.append(Segment(float(bounds[i]), float(bounds[i + 1]), int(tel.motor_left[a]), int(tel.motor_right[a]),
-                           slice(int(a), int(b))))
+        out.append(
+            Segment(
+                float(bounds[i]),
+                float(bounds[i + 1]),
+                int(tel.motor_left[a]),
+                int(tel.motor_right[a]),
+                slice(int(a), int(b)),
+            )
+        )
     return out
 
 
@@ -129,33 +136,52 @@ def fit_motor_speeds(runs: list[RobotRun], latency_s: float) -> MotorFit:
             if blocked(run, seg, a, b):
                 fit.skipped_blocked += 1
                 continue
-            m = (sm.t >= a) & (sm.t <= b)
+            m = (sm.t >= a) & (sm.t <= b) & np.isfinite(sm.x[:, 3])
             if m.sum() < 5:
                 fit.skipped_short += 1
                 continue
             left, right = wheel_speeds(sm.x[m, 3], sm.x[m, 4], run.wheel_base)
-            fit.samples.append(MotorSample(run.label, seg.start, seg.left, seg.right, float(left.mean()),
-                                           float(right.mean()), int(m.sum())))
+            fit.samples.append(
+                MotorSample(
+                    run.label, seg.start, seg.left, seg.right, float(left.mean()), float(right.mean()), int(m.sum())
+                )
+            )
     return fit
 
 
-def commanded(run: RobotRun, speeds: dict[str, dict[str, float]], t: np.ndarray,
-              latency_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Left and right wheel speeds the commands ask for at host times t, delayed by latency_s."""
+TIME_CONSTANT_GRID_S = np.round(np.arange(0.0, 0.2001, 0.01), 4)
+
+
+def commanded(
+    run: RobotRun, speeds: dict[str, dict[str, float]], t: np.ndarray, latency_s: float, tau_s: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Left and right wheel speeds the commands ask for at host times t: each command takes effect
+    `latency_s` after it was issued and is approached with time constant `tau_s` (first order)."""
     segs = segments(run)
     starts = np.array([s.start for s in segs])
     idx = np.clip(np.searchsorted(starts, t - latency_s, side="right") - 1, 0, len(segs) - 1)
     lut_l = np.array([speeds["left"][COMMANDS[s.left]] for s in segs])
     lut_r = np.array([speeds["right"][COMMANDS[s.right]] for s in segs])
-    return lut_l[idx], lut_r[idx]
+    left, right = lut_l[idx], lut_r[idx]
+    if tau_s > 0:
+        prev = np.clip(idx - 1, 0, None)
+        since = np.clip(t - latency_s - starts[idx], 0, None)
+        decay = np.exp(-since / tau_s)
+        left = left + (lut_l[prev] - left) * decay
+        right = right + (lut_r[prev] - right) * decay
+    return left, right
 
 
 @dataclass
 class LatencyFit:
+    """The dead time (latency) and first-order time constant that best explain the tracked wheel
+    speeds after command changes; `objective` is the curve over `grid` at the best time constant."""
+
     grid: np.ndarray
     objective: np.ndarray  # mean squared wheel-speed error over the windows after changes
     estimate: float
     per_change: list[float]
+    time_constant_s: float = 0.0
 
 
 def _refine(grid: np.ndarray, obj: np.ndarray) -> float:
@@ -170,30 +196,52 @@ def _refine(grid: np.ndarray, obj: np.ndarray) -> float:
     return float(grid[i])
 
 
-def fit_actuation_latency(runs: list[RobotRun], speeds: dict[str, dict[str, float]],
-                          window_s: float = 0.8) -> LatencyFit | None:
-    """The delay that best explains the tracked wheel speeds after each command change."""
-    grid = LATENCY_GRID_S
-    total = np.zeros(len(grid))
+def _change_errors(
+    t: np.ndarray, tl: np.ndarray, tr: np.ndarray, start: float, before: tuple[float, float], after: tuple[float, float]
+) -> np.ndarray:
+    """Mean squared wheel-speed error (latency grid x time-constant grid) around one change."""
+    L = LATENCY_GRID_S[:, None, None]
+    tau = TIME_CONSTANT_GRID_S[None, :, None]
+    since = t[None, None, :] - start - L
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        frac = np.where(
+            since <= 0, 0.0, np.where(tau > 0, 1 - np.exp(-np.clip(since, 0, None) / np.maximum(tau, 1e-9)), 1.0)
+        )
+    pl = before[0] + (after[0] - before[0]) * frac
+    pr = before[1] + (after[1] - before[1]) * frac
+    return np.mean((tl[None, None, :] - pl) ** 2 + (tr[None, None, :] - pr) ** 2, axis=2)
+
+
+def fit_actuation_latency(
+    runs: list[RobotRun], speeds: dict[str, dict[str, float]], window_s: float = 0.8
+) -> LatencyFit | None:
+    """Dead time and time constant that best explain the tracked wheel speeds after each command
+    change (each change judged on the frames from just before it until the next one or window_s)."""
+    total = np.zeros((len(LATENCY_GRID_S), len(TIME_CONSTANT_GRID_S)))
     count = 0
     per_change: list[float] = []
     for run in runs:
         sm = run.tracks.smoothed[run.robot]
         tl, tr = wheel_speeds(sm.x[:, 3], sm.x[:, 4], run.wheel_base)
-        for seg in segments(run)[1:]:
-            m = (sm.t >= seg.start - 0.1) & (sm.t <= min(seg.start + window_s, seg.end + grid[-1]))
+        segs = segments(run)
+        for prev, seg in zip(segs[:-1], segs[1:], strict=True):
+            m = (sm.t >= seg.start - 0.1) & (sm.t <= min(seg.start + window_s, seg.end))
+            m &= np.isfinite(tl) & np.isfinite(tr)
             if m.sum() < 5:
                 continue
-            errs = np.empty(len(grid))
-            for j, lat in enumerate(grid):
-                cl, cr = commanded(run, speeds, sm.t[m], lat)
-                errs[j] = float(np.mean((tl[m] - cl) ** 2 + (tr[m] - cr) ** 2))
-            if np.ptp(errs) < 1.0:  # a change the wheels do not show (e.g. same speeds): no information
-                continue
+            before = (speeds["left"][COMMANDS[prev.left]], speeds["right"][COMMANDS[prev.right]])
+            after = (speeds["left"][COMMANDS[seg.left]], speeds["right"][COMMANDS[seg.right]])
+            if abs(before[0] - after[0]) + abs(before[1] - after[1]) < 5.0:
+                continue  # a change the wheels barely show: no information on timing
+            errs = _change_errors(sm.t[m], tl[m], tr[m], seg.start, before, after)
             total += errs
             count += 1
-            per_change.append(_refine(grid, errs))
+            j = int(np.unravel_index(np.argmin(errs), errs.shape)[1])
+            per_change.append(_refine(LATENCY_GRID_S, errs[:, j]))
     if count == 0:
         return None
     obj = total / count
-    return LatencyFit(grid, obj, _refine(grid, obj), per_change)
+    j = int(np.unravel_index(np.argmin(obj), obj.shape)[1])
+    return LatencyFit(
+        LATENCY_GRID_S, obj[:, j], _refine(LATENCY_GRID_S, obj[:, j]), per_change, float(TIME_CONSTANT_GRID_S[j])
+    )

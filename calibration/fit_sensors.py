@@ -10,13 +10,14 @@ import numpy as np
 
 from calibration.fit_motion import RobotRun, _refine
 from calibration.geometry import IR_CONE_HALF_ANGLE_DEG, beam_distances, brush_touching
+from calibration.recording import SensorMount
 
 IR_LATENCY_GRID_S = np.round(np.arange(0.0, 0.6001, 0.01), 4)
 BRUSH_LATENCY_GRID_S = np.round(np.arange(0.0, 0.4001, 0.01), 4)
 FAR_CM = 400.0  # nothing hit within the arena: a distance beyond any range
 
 
-def _poses_at(run: RobotRun, t: np.ndarray) -> dict[str, np.ndarray] | None:
+def _poses_at(run: RobotRun, t: np.ndarray) -> dict[str, np.ndarray]:
     """Every robot's smoothed pose (x, y, yaw) at host times t (NaN outside its track)."""
     out = {}
     for name in run.rec.robots:
@@ -36,22 +37,32 @@ class IrChannel:
     distance: np.ndarray = field(default_factory=lambda: np.zeros(0))  # at the fitted latency
 
 
-def ir_channels(runs: list[RobotRun]) -> list[tuple[RobotRun, object, IrChannel]]:
+def _tracked(run: RobotRun, st: np.ndarray, lead: float) -> np.ndarray:
+    """Samples whose time, and the time `lead` earlier, every robot's track covers."""
+    keep = np.ones(len(st), bool)
+    for name in run.rec.robots:
+        sm = run.tracks.smoothed[name]
+        ok = np.isfinite(sm.x[:, 0])
+        if not ok.any():
+            return np.zeros(len(st), bool)
+        t0, t1 = sm.t[ok][0], sm.t[ok][-1]
+        keep &= (st >= t0 + lead) & (st <= t1)
+    return keep
+
+
+def ir_channels(runs: list[RobotRun]) -> list[tuple[RobotRun, SensorMount, IrChannel]]:
     out = []
     for run in runs:
-        sm = run.tracks.smoothed[run.robot]
-        if len(sm.t) == 0:
-            continue
         st = run.sample_t
-        keep = (st >= sm.t[0] + IR_LATENCY_GRID_S[-1]) & (st <= sm.t[-1])
+        keep = _tracked(run, st, IR_LATENCY_GRID_S[-1])
         for s in run.rec.robots[run.robot].sensors_of("ir"):
             out.append((run, s, IrChannel(run.label, s.id, st[keep], run.tel.ir[keep, s.channel])))
     return out
 
 
-def _distances(run: RobotRun, sensor: object, t: np.ndarray, half_angle: float) -> np.ndarray:
+def _distances(run: RobotRun, sensor: SensorMount, t: np.ndarray, half_angle: float) -> np.ndarray:
     poses = _poses_at(run, t)
-    d = beam_distances(run.rec, run.robot, sensor, poses, half_angle)  # type: ignore[arg-type]
+    d = beam_distances(run.rec, run.robot, sensor, poses, half_angle)
     return np.where(np.isfinite(d), d, FAR_CM)
 
 
@@ -141,10 +152,18 @@ def fit_ir(runs: list[RobotRun], bin_cm: float = 5.0, half_angle: float = IR_CON
         at = float(np.median(dm))
         res = v - (slope * dm + icpt)
         est = slope * at + icpt
-        rows.append((at, float(np.clip(est, 0, 255)), float(np.clip(est + np.percentile(res, 1), 0, 255)),
-                     float(np.clip(est + np.percentile(res, 99), 0, 255)), int(m.sum())))
-    return IrFit(grid, obj, lat, per_sensor, _refresh([c[2] for c in chans]), rng, per_range, rows,
-                 [c[2] for c in chans], n)
+        rows.append(
+            (
+                at,
+                float(np.clip(est, 0, 255)),
+                float(np.clip(est + np.percentile(res, 1), 0, 255)),
+                float(np.clip(est + np.percentile(res, 99), 0, 255)),
+                int(m.sum()),
+            )
+        )
+    return IrFit(
+        grid, obj, lat, per_sensor, _refresh([c[2] for c in chans]), rng, per_range, rows, [c[2] for c in chans], n
+    )
 
 
 @dataclass
@@ -152,7 +171,7 @@ class BrushFit:
     latency_grid: np.ndarray
     mismatch: np.ndarray
     latency_s: float
-    p_miss: tuple[float, int, int]   # estimate, misses, touching samples
+    p_miss: tuple[float, int, int]  # estimate, misses, touching samples
     p_false: tuple[float, int, int]  # estimate, false contacts, free samples
     samples: int
 
@@ -173,11 +192,8 @@ def fit_brush(runs: list[RobotRun], min_touching: int = 10) -> BrushFit | None:
     and p_false at that latency."""
     data = []
     for run in runs:
-        sm = run.tracks.smoothed[run.robot]
-        if len(sm.t) == 0:
-            continue
         st = run.sample_t
-        keep = (st >= sm.t[0] + BRUSH_LATENCY_GRID_S[-1]) & (st <= sm.t[-1])
+        keep = _tracked(run, st, BRUSH_LATENCY_GRID_S[-1])
         for s in run.rec.robots[run.robot].sensors_of("brush"):
             data.append((run, s, st[keep], run.tel.brush[keep, s.channel].astype(bool)))
     if not data:
@@ -199,5 +215,6 @@ def fit_brush(runs: list[RobotRun], min_touching: int = 10) -> BrushFit | None:
     falses, n_free = int((~touch & reading).sum()), int((~touch).sum())
     if n_touch < min_touching:
         return None
-    return BrushFit(grid, mism, lat, (misses / n_touch, misses, n_touch),
-                    (falses / max(n_free, 1), falses, n_free), int(len(touch)))
+    return BrushFit(
+        grid, mism, lat, (misses / n_touch, misses, n_touch), (falses / max(n_free, 1), falses, n_free), int(len(touch))
+    )

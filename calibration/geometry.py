@@ -76,8 +76,10 @@ def polygon_segments(poly: np.ndarray) -> np.ndarray:
 
 def obstacle_polygon(o: Obstacle) -> np.ndarray:
     w, h = o.size_cm[0] / 2, o.size_cm[1] / 2
-    return to_world(np.array([o.center_cm[0], o.center_cm[1], math.radians(o.yaw_deg)]),
-                    np.array([[-w, -h], [w, -h], [w, h], [-w, h]]))
+    return to_world(
+        np.array([o.center_cm[0], o.center_cm[1], math.radians(o.yaw_deg)]),
+        np.array([[-w, -h], [w, -h], [w, h], [-w, h]]),
+    )
 
 
 def static_segments(rec: Recording) -> np.ndarray:
@@ -145,16 +147,20 @@ def sensor_rays(sensor: SensorMount, poses: np.ndarray, half_angle_deg: float) -
 
 def _others(rec: Recording, robot: str, poses: dict[str, np.ndarray], k: int) -> np.ndarray | None:
     """The other robots' footprint segments per row, repeated for k rays: (n * k, m, 4)."""
-    segs = [footprints_at(spec.footprint_cm, poses[o]) for o, spec in rec.robots.items()
-            if o != robot and o in poses]
+    segs = [footprints_at(spec.footprint_cm, poses[o]) for o, spec in rec.robots.items() if o != robot and o in poses]
     if not segs:
         return None
     seg = np.concatenate(segs, axis=1)
     return np.repeat(seg, k, axis=0)
 
 
-def beam_distances(rec: Recording, robot: str, sensor: SensorMount, poses: dict[str, np.ndarray],
-                   half_angle_deg: float = IR_CONE_HALF_ANGLE_DEG) -> np.ndarray:
+def beam_distances(
+    rec: Recording,
+    robot: str,
+    sensor: SensorMount,
+    poses: dict[str, np.ndarray],
+    half_angle_deg: float = IR_CONE_HALF_ANGLE_DEG,
+) -> np.ndarray:
     """IR beam distance (cm, inf = nothing) at each row of `poses[robot]` (n, 3): the nearest of
     the cone's rays to a wall, an obstacle or another robot's footprint (posed at the same rows)."""
     own = poses[robot]

@@ -19,8 +19,9 @@ BEAM_DRAW_CM = 100.0  # IR beams are drawn up to what they hit, at most this far
 DRAW_Z_CM = 10.0
 
 
-def _line(img: np.ndarray, tracks: Tracks, pts: np.ndarray, colour: tuple[int, int, int], closed: bool = False,
-          thick: int = 1) -> None:
+def _line(
+    img: np.ndarray, tracks: Tracks, pts: np.ndarray, colour: tuple[int, int, int], closed: bool = False, thick: int = 1
+) -> None:
     px = tracks.camera.project(np.concatenate([pts, np.full((len(pts), 1), DRAW_Z_CM)], axis=1))
     cv2.polylines(img, [np.round(px * 8).astype(np.int32)], closed, colour, thick, cv2.LINE_AA, shift=3)
 
@@ -28,7 +29,7 @@ def _line(img: np.ndarray, tracks: Tracks, pts: np.ndarray, colour: tuple[int, i
 def draw(img: np.ndarray, rec: Recording, tracks: Tracks, i: int) -> np.ndarray:
     """Annotate frame row i of the tracks (in place; returned for convenience)."""
     t = tracks.t[i]
-    poses = {n: s.x[i:i + 1, :3] for n, s in tracks.smoothed.items()}
+    poses = {n: s.x[i : i + 1, :3] for n, s in tracks.smoothed.items()}
     for k, (name, spec) in enumerate(rec.robots.items()):
         colour = COLOURS[k % len(COLOURS)]
         z = tracks.measured[name][i]
@@ -50,13 +51,22 @@ def draw(img: np.ndarray, rec: Recording, tracks: Tracks, i: int) -> np.ndarray:
                 _line(img, tracks, np.stack([org[0, 0], org[0, 0] + s.length_cm * dirs[0, 0]]), (255, 255, 0), thick=2)
         label = f"{name} v={pose[3]:5.1f} cm/s w={math.degrees(pose[4]):6.1f} deg/s"
         cv2.putText(img, label, (10, 24 + 22 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.6, colour, 2, cv2.LINE_AA)
-    cv2.putText(img, f"t={t - tracks.t[0]:7.2f} s", (img.shape[1] - 170, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.6,
-                (255, 255, 255), 2, cv2.LINE_AA)
+    cv2.putText(
+        img,
+        f"t={t - tracks.t[0]:7.2f} s",
+        (img.shape[1] - 170, 24),
+        cv2.FONT_HERSHEY_SIMPLEX,
+        0.6,
+        (255, 255, 255),
+        2,
+        cv2.LINE_AA,
+    )
     return img
 
 
-def write_overlay(rec: Recording, tracks: Tracks, out: str | Path,
-                  progress: Callable[[int, int], None] | None = None) -> None:
+def write_overlay(
+    rec: Recording, tracks: Tracks, out: str | Path, progress: Callable[[int, int], None] | None = None
+) -> None:
     """Re-read the video and write it annotated (frames without a timestamp are left out)."""
     cap = cv2.VideoCapture(str(rec.video))
     if not cap.isOpened():
@@ -65,7 +75,8 @@ def write_overlay(rec: Recording, tracks: Tracks, out: str | Path,
     w, h = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
     p = Path(out)
     tmp = p.with_name("." + p.name + ".tmp" + p.suffix)
-    writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
+    fourcc = cv2.VideoWriter_fourcc(*"mp4v")  # type: ignore[attr-defined]
+    writer = cv2.VideoWriter(str(tmp), fourcc, fps, (w, h))
     if not writer.isOpened():
         raise RecordingError(f"{p}: OpenCV cannot write a video here")
     row = {int(k): i for i, k in enumerate(tracks.frames)}

@@ -29,15 +29,35 @@ def motor_steps() -> Schedule:
 def ir_approach() -> Schedule:
     """Drive slowly at a wall and back (place the robot about 150 cm from a wall, facing it),
     then spin both ways so every sensor sweeps the walls."""
-    return [(1.0, ST, ST), (6.0, SF, SF), (1.0, ST, ST), (6.0, SR, SR), (1.0, ST, ST),
-            (3.0, SF, SR), (1.0, ST, ST), (3.0, SR, SF), (1.0, ST, ST)]
+    return [
+        (1.0, ST, ST),
+        (6.0, SF, SF),
+        (1.0, ST, ST),
+        (6.0, SR, SR),
+        (1.0, ST, ST),
+        (3.0, SF, SR),
+        (1.0, ST, ST),
+        (3.0, SR, SF),
+        (1.0, ST, ST),
+    ]
 
 
 def bump() -> Schedule:
     """Touch a wall with the brushes and back off, twice, with a turn in between (place the robot
     about 60 cm from a wall, facing it)."""
-    return [(1.0, ST, ST), (4.0, SF, SF), (1.0, ST, ST), (1.5, SR, SR), (1.0, ST, ST), (0.4, SF, SR),
-            (1.0, ST, ST), (3.0, SF, SF), (1.0, ST, ST), (2.5, SR, SR), (1.0, ST, ST)]
+    return [
+        (1.0, ST, ST),
+        (4.0, SF, SF),
+        (1.0, ST, ST),
+        (1.5, SR, SR),
+        (1.0, ST, ST),
+        (0.4, SF, SR),
+        (1.0, ST, ST),
+        (3.0, SF, SF),
+        (1.0, ST, ST),
+        (2.5, SR, SR),
+        (1.0, ST, ST),
+    ]
 
 
 PROTOCOLS = {"motor-steps": motor_steps, "ir-approach": ir_approach, "bump": bump}

@@ -18,8 +18,23 @@ from sim.files import write_atomic
 
 RECORDING_FORMAT = "gapbench.recording/1"
 FRAMES_COLUMNS = ("frame", "t")
-TELEMETRY_COLUMNS = ("t", "robot", "board_ms", "seq", "ir1", "ir2", "ir3", "ir4", "b1", "b2", "b3", "b4", "hall",
-                     "motor_left", "motor_right")
+TELEMETRY_COLUMNS = (
+    "t",
+    "robot",
+    "board_ms",
+    "seq",
+    "ir1",
+    "ir2",
+    "ir3",
+    "ir4",
+    "b1",
+    "b2",
+    "b3",
+    "b4",
+    "hall",
+    "motor_left",
+    "motor_right",
+)
 SENSOR_TYPES = ("ir", "brush")
 
 
@@ -84,8 +99,8 @@ class Telemetry:
     t: np.ndarray
     board_ms: np.ndarray
     seq: np.ndarray
-    ir: np.ndarray          # (n, 4) raw 0..255
-    brush: np.ndarray       # (n, 4) 0/1
+    ir: np.ndarray  # (n, 4) raw 0..255
+    brush: np.ndarray  # (n, 4) 0/1
     hall: np.ndarray
     motor_left: np.ndarray  # command index into sim.envelope.COMMANDS
     motor_right: np.ndarray
@@ -135,8 +150,11 @@ class _Doc:
         shown = value if isinstance(value, str) else json.dumps(value, default=str)
         if len(shown) > 60:
             shown = shown[:57] + "..."
-        return RecordingError(f"{self.source}: field {path} = {shown!r}: {reason}" if isinstance(value, str)
-                              else f"{self.source}: field {path} = {shown}: {reason}")
+        return RecordingError(
+            f"{self.source}: field {path} = {shown!r}: {reason}"
+            if isinstance(value, str)
+            else f"{self.source}: field {path} = {shown}: {reason}"
+        )
 
     def get(self, obj: Any, key: str, path: str, default: Any = ...) -> Any:
         if not isinstance(obj, dict):
@@ -159,8 +177,11 @@ class _Doc:
     def point(self, obj: Any, key: str, path: str, default: Any = ...) -> tuple[float, float]:
         v = self.get(obj, key, path, default)
         p = f"{path}.{key}"
-        if (not isinstance(v, (list, tuple)) or len(v) != 2
-                or not all(isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in v)):
+        if (
+            not isinstance(v, (list, tuple))
+            or len(v) != 2
+            or not all(isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in v)
+        ):
             raise self.fail(p, v, "must be [x, y] in cm")
         return float(v[0]), float(v[1])
 
@@ -214,13 +235,18 @@ def _robot(doc: _Doc, name: str, rd: Any, marker: Any) -> RobotSpec:
     genotype = doc.get(rd, "genotype", p, None)
     if genotype is not None and not isinstance(genotype, str):
         raise doc.fail(f"{p}.genotype", genotype, "must be a relative path")
-    return RobotSpec(name=name, marker_id=doc.integer(marker, "id", mp),
-                     marker_size_cm=doc.number(marker, "size_cm", mp, positive=True),
-                     marker_offset_cm=doc.point(rd, "marker_offset_cm", p, [0, 0]),
-                     marker_yaw_deg=doc.number(rd, "marker_yaw_deg", p, 0.0),
-                     marker_height_cm=doc.number(rd, "marker_height_cm", p),
-                     wheel_base_cm=doc.number(rd, "wheel_base_cm", p, positive=True),
-                     footprint_cm=footprint, sensors=tuple(sensors), genotype=genotype)
+    return RobotSpec(
+        name=name,
+        marker_id=doc.integer(marker, "id", mp),
+        marker_size_cm=doc.number(marker, "size_cm", mp, positive=True),
+        marker_offset_cm=doc.point(rd, "marker_offset_cm", p, [0, 0]),
+        marker_yaw_deg=doc.number(rd, "marker_yaw_deg", p, 0.0),
+        marker_height_cm=doc.number(rd, "marker_height_cm", p),
+        wheel_base_cm=doc.number(rd, "wheel_base_cm", p, positive=True),
+        footprint_cm=footprint,
+        sensors=tuple(sensors),
+        genotype=genotype,
+    )
 
 
 def _csv_rows(path: Path, columns: tuple[str, ...]) -> tuple[list[list[str]], int]:
@@ -274,27 +300,37 @@ def _telemetry(path: Path, names: set[str]) -> tuple[dict[str, Telemetry], int]:
             continue
         robot = r[1].strip()
         if robot not in names:
-            raise RecordingError(f"{path}:{lineno}: field robot = {robot!r}: not a robot of recording.json "
-                                 f"({', '.join(sorted(names))})")
+            raise RecordingError(
+                f"{path}:{lineno}: field robot = {robot!r}: not a robot of recording.json ({', '.join(sorted(names))})"
+            )
         try:
             vals = [float(r[0]), int(r[2]), int(r[3])] + [int(v) for v in r[4:13]]
             vals += [cmd[r[13].strip()], cmd[r[14].strip()]]
         except (ValueError, KeyError):
             bad += 1
             continue
-        if (not math.isfinite(vals[0]) or not all(0 <= v <= 255 for v in vals[3:7])
-                or not all(v in (0, 1) for v in vals[7:12])):
+        if (
+            not math.isfinite(vals[0])
+            or not all(0 <= v <= 255 for v in vals[3:7])
+            or not all(v in (0, 1) for v in vals[7:12])
+        ):
             bad += 1
             continue
         cols[robot].append(vals)
     out = {}
-    for n, vals in cols.items():
-        a = np.array(vals, dtype=float).reshape(-1, 14)
+    for n, rows_of in cols.items():
+        a = np.array(rows_of, dtype=float).reshape(-1, 14)
         a = a[np.argsort(a[:, 0], kind="stable")]
-        out[n] = Telemetry(t=a[:, 0], board_ms=a[:, 1].astype(np.int64), seq=a[:, 2].astype(np.int64),
-                           ir=a[:, 3:7].astype(np.int64), brush=a[:, 7:11].astype(np.int64),
-                           hall=a[:, 11].astype(np.int64), motor_left=a[:, 12].astype(np.int64),
-                           motor_right=a[:, 13].astype(np.int64))
+        out[n] = Telemetry(
+            t=a[:, 0],
+            board_ms=a[:, 1].astype(np.int64),
+            seq=a[:, 2].astype(np.int64),
+            ir=a[:, 3:7].astype(np.int64),
+            brush=a[:, 7:11].astype(np.int64),
+            hall=a[:, 11].astype(np.int64),
+            motor_left=a[:, 12].astype(np.int64),
+            motor_right=a[:, 13].astype(np.int64),
+        )
     return out, bad
 
 
@@ -328,8 +364,10 @@ def read_recording(path: str | Path) -> Recording:
     if not isinstance(protocol, str):
         raise doc.fail("protocol", protocol, "must be a string")
     arena = doc.get(meta, "arena", "")
-    arena_cm = (doc.number(arena, "width_cm", "arena", positive=True),
-                doc.number(arena, "height_cm", "arena", positive=True))
+    arena_cm = (
+        doc.number(arena, "width_cm", "arena", positive=True),
+        doc.number(arena, "height_cm", "arena", positive=True),
+    )
     obstacles = []
     obs = doc.get(arena, "obstacles", "arena", [])
     if not isinstance(obs, list):
@@ -361,15 +399,22 @@ def read_recording(path: str | Path) -> Recording:
     arena_markers = []
     for i, m in enumerate(am):
         mp = f"markers.arena[{i}]"
-        arena_markers.append(ArenaMarker(doc.integer(m, "id", mp), doc.point(m, "center_cm", mp),
-                                         doc.number(m, "size_cm", mp, positive=True),
-                                         doc.number(m, "yaw_deg", mp, 90.0)))
+        arena_markers.append(
+            ArenaMarker(
+                doc.integer(m, "id", mp),
+                doc.point(m, "center_cm", mp),
+                doc.number(m, "size_cm", mp, positive=True),
+                doc.number(m, "yaw_deg", mp, 90.0),
+            )
+        )
     rm = doc.get(markers, "robots", "markers")
     robots_doc = doc.get(meta, "robots", "")
     if not isinstance(rm, dict) or not isinstance(robots_doc, dict) or not robots_doc:
         raise doc.fail("robots", robots_doc, "must be a non-empty object of robots")
     if set(rm) != set(robots_doc):
-        raise doc.fail("markers.robots", sorted(rm), f"robot names disagree with robots ({', '.join(sorted(robots_doc))})")
+        raise doc.fail(
+            "markers.robots", sorted(rm), f"robot names disagree with robots ({', '.join(sorted(robots_doc))})"
+        )
     robots = {n: _robot(doc, n, robots_doc[n], rm[n]) for n in sorted(robots_doc)}
     ids = [m.id for m in arena_markers] + [r.marker_id for r in robots.values()]
     for i in ids:
@@ -382,11 +427,29 @@ def read_recording(path: str | Path) -> Recording:
         raise doc.fail("telemetry", tel_name, "must be a file name")
     fi, ft, bad_frames = _frames(root / frames_name)
     telemetry, bad_tel = _telemetry(root / tel_name, set(robots))
-    issues = {"bad_frame_rows": bad_frames, "bad_telemetry_rows": bad_tel,
-              "lost_telemetry_lines": sum(t.lost for t in telemetry.values())}
-    return Recording(path=root, kind=kind, protocol=protocol, arena_cm=arena_cm, obstacles=tuple(obstacles),
-                     video=video, K=K, dist=dist, dictionary=dictionary, arena_markers=tuple(arena_markers),
-                     robots=robots, frame_index=fi, frame_t=ft, telemetry=telemetry, issues=issues, meta=meta)
+    issues = {
+        "bad_frame_rows": bad_frames,
+        "bad_telemetry_rows": bad_tel,
+        "lost_telemetry_lines": sum(t.lost for t in telemetry.values()),
+    }
+    return Recording(
+        path=root,
+        kind=kind,
+        protocol=protocol,
+        arena_cm=arena_cm,
+        obstacles=tuple(obstacles),
+        video=video,
+        K=K,
+        dist=dist,
+        dictionary=dictionary,
+        arena_markers=tuple(arena_markers),
+        robots=robots,
+        frame_index=fi,
+        frame_t=ft,
+        telemetry=telemetry,
+        issues=issues,
+        meta=meta,
+    )
 
 
 # --- writing ---------------------------------------------------------------------------------------
@@ -395,8 +458,9 @@ def write_frames_csv(path: Path, frames: list[tuple[int, float]]) -> None:
     write_atomic(path, ("\n".join(lines) + "\n").encode())
 
 
-def telemetry_line(t: float, robot: str, board_ms: int, seq: int, ir: list[int], brush: list[int], hall: int,
-                   left: str, right: str) -> str:
+def telemetry_line(
+    t: float, robot: str, board_ms: int, seq: int, ir: list[int], brush: list[int], hall: int, left: str, right: str
+) -> str:
     """One telemetry.csv row (no newline)."""
     vals = [f"{t:.6f}", robot, str(board_ms), str(seq)] + [str(v) for v in ir] + [str(v) for v in brush]
     return ",".join(vals + [str(hall), left, right])

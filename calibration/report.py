@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import html
 import json
-import math
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -18,7 +18,7 @@ from sim.envelope import COMMANDS, WHEELS, Envelope, Interval, response_bounds
 from sim.files import write_atomic
 
 
-def _plt():  # type: ignore[no-untyped-def]
+def _plt() -> Any:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -30,9 +30,14 @@ def _plt():  # type: ignore[no-untyped-def]
 def envelope_rows(env: Envelope) -> list[tuple[str, Interval]]:
     rows = [("control_period_s", env.control_period_s)]
     rows += [(f"motor_speed_cm_s.{w}.{c}", env.motor_speed_cm_s[w][c]) for w in WHEELS for c in COMMANDS]
-    rows += [("actuation_latency_s", env.actuation_latency_s), ("ir.latency_s", env.ir_latency_s),
-             ("ir.max_range_cm", env.ir_max_range_cm), ("brush.latency_s", env.brush_latency_s),
-             ("brush.p_miss", env.brush_p_miss), ("brush.p_false", env.brush_p_false)]
+    rows += [
+        ("actuation_latency_s", env.actuation_latency_s),
+        ("ir.latency_s", env.ir_latency_s),
+        ("ir.max_range_cm", env.ir_max_range_cm),
+        ("brush.latency_s", env.brush_latency_s),
+        ("brush.p_miss", env.brush_p_miss),
+        ("brush.p_false", env.brush_p_false),
+    ]
     return rows
 
 
@@ -71,12 +76,27 @@ def plot_motor(cal: Calibration, path: Path) -> None:
 def plot_latency(cal: Calibration, path: Path) -> None:
     plt = _plt()
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
-    curves = [("actuation", cal.actuation and (cal.actuation.grid, cal.actuation.objective), cal.envelope.actuation_latency_s,
-               "mean sq. wheel speed error, (cm/s)^2"),
-              ("IR", cal.ir and (cal.ir.latency_grid, cal.ir.latency_objective), cal.envelope.ir_latency_s,
-               "roughness of readings vs distance"),
-              ("brush", cal.brush and (cal.brush.latency_grid, cal.brush.mismatch), cal.envelope.brush_latency_s,
-               "readings disagreeing with contact")]
+    curves = [
+        (
+            "actuation",
+            cal.actuation and (cal.actuation.grid, cal.actuation.objective),
+            cal.envelope.actuation_latency_s,
+            "mean sq. wheel speed error, (cm/s)^2",
+        ),
+        (
+            "IR",
+            cal.ir and (cal.ir.latency_grid, cal.ir.latency_objective),
+            cal.envelope.ir_latency_s,
+            "roughness of readings vs distance",
+        ),
+        (
+            "brush",
+            cal.brush and (cal.brush.latency_grid, cal.brush.mismatch),
+            cal.envelope.brush_latency_s,
+            "readings disagreeing with contact",
+        ),
+    ]
+    curve: Any
     for ax, (name, curve, iv, ylabel) in zip(axes, curves, strict=True):
         ax.axvspan(iv.low, iv.high, alpha=0.2, color="C0")
         ax.axvline(iv.estimate, color="C0")
@@ -144,7 +164,8 @@ def plot_tracks(cal: Calibration, path: Path) -> None:
             sm = tr.smoothed[run.robot]
             left, right = wheel_speeds(sm.x[:, 3], sm.x[:, 4], run.wheel_base)
             speeds = {wh: {c: cal.envelope.motor_speed_cm_s[wh][c].estimate for c in COMMANDS} for wh in WHEELS}
-            cl, _ = commanded(run, speeds, sm.t, cal.envelope.actuation_latency_s.estimate)
+            tau = cal.actuation.time_constant_s if cal.actuation else 0.0
+            cl, _ = commanded(run, speeds, sm.t, cal.envelope.actuation_latency_s.estimate, tau)
             sp.plot(sm.t - sm.t[0], left, lw=0.8, label=f"{run.robot} left (tracked)")
             sp.plot(sm.t - sm.t[0], cl, lw=0.8, ls="--", label=f"{run.robot} left (commands + latency)")
         sp.set_xlabel("time, s")
@@ -160,8 +181,10 @@ def plot_table(env: Envelope, notes: list[str], path: Path) -> None:
     rows = envelope_rows(env)
     fig, ax = plt.subplots(figsize=(8, 0.28 * len(rows) + 0.8))
     ax.axis("off")
-    cells = [[n, f"{iv.estimate:.4g}", f"{iv.low:.4g}", f"{iv.high:.4g}", "prior" if _from_prior(n, notes) else "fitted"]
-             for n, iv in rows]
+    cells = [
+        [n, f"{iv.estimate:.4g}", f"{iv.low:.4g}", f"{iv.high:.4g}", "prior" if _from_prior(n, notes) else "fitted"]
+        for n, iv in rows
+    ]
     tab = ax.table(cellText=cells, colLabels=["aspect", "estimate", "low", "high", "source"], loc="center")
     tab.auto_set_font_size(False)
     tab.set_fontsize(8)
@@ -188,32 +211,45 @@ def write_report(cal: Calibration, out: str | Path) -> Path:
     env = cal.envelope
     rows = "".join(
         f"<tr><td>{html.escape(n)}</td><td>{iv.estimate:.4g}</td><td>{iv.low:.4g}</td><td>{iv.high:.4g}</td>"
-        f"<td>{'prior' if _from_prior(n, cal.notes) else 'fitted'}</td></tr>" for n, iv in envelope_rows(env))
-    resp = "".join(f"<tr><td>{r.distance_cm:.1f}</td><td>{r.estimate:.0f}</td><td>{r.low:.0f}</td><td>{r.high:.0f}</td></tr>"
-                   for r in env.ir_response)
+        f"<td>{'prior' if _from_prior(n, cal.notes) else 'fitted'}</td></tr>"
+        for n, iv in envelope_rows(env)
+    )
+    resp = "".join(
+        f"<tr><td>{r.distance_cm:.1f}</td><td>{r.estimate:.0f}</td><td>{r.low:.0f}</td><td>{r.high:.0f}</td></tr>"
+        for r in env.ir_response
+    )
     notes = "".join(f"<li>{html.escape(n)}</li>" for n in cal.notes)
     track_rows = ""
     for rec, tr in zip(cal.recordings, cal.tracks, strict=True):
         for name, st in tr.stats["robots"].items():
-            track_rows += (f"<tr><td>{html.escape(rec.path.name)}</td><td>{html.escape(name)}</td><td>{st['frames']}</td>"
-                           f"<td>{st['detected']}</td><td>{st['gated']}</td><td>{tr.camera_report['rms_px']:.3f}</td>"
-                           f"<td>{rec.issues['lost_telemetry_lines']}</td></tr>")
-    figs = "".join(f'<figure><img src="{f}" alt="{f}"><figcaption>{c}</figcaption></figure>' for f, c in (
-        ("motor.png", "Wheel speed per command: steady segments and the fitted interval; residuals below."),
-        ("latency.png", "Latency objectives: the chosen estimate (line) and interval (band)."),
-        ("ir.png", "IR readings against ray-cast beam distance at the fitted latency, with the response band."),
-        ("tracks.png", "Smoothed paths, and tracked vs predicted left-wheel speed."),
-        ("envelope.png", "The envelope as a table.")))
-    figs += "".join(f'<figure><img src="{s}" alt="{s}"><figcaption>Overlay: {html.escape(s)}</figcaption></figure>'
-                    for s in still_names)
+            track_rows += (
+                f"<tr><td>{html.escape(rec.path.name)}</td><td>{html.escape(name)}</td><td>{st['frames']}</td>"
+                f"<td>{st['detected']}</td><td>{st['gated']}</td><td>{tr.camera_report['rms_px']:.3f}</td>"
+                f"<td>{rec.issues['lost_telemetry_lines']}</td></tr>"
+            )
+    figs = "".join(
+        f'<figure><img src="{f}" alt="{f}"><figcaption>{c}</figcaption></figure>'
+        for f, c in (
+            ("motor.png", "Wheel speed per command: steady segments and the fitted interval; residuals below."),
+            ("latency.png", "Latency objectives: the chosen estimate (line) and interval (band)."),
+            ("ir.png", "IR readings against ray-cast beam distance at the fitted latency, with the response band."),
+            ("tracks.png", "Smoothed paths, and tracked vs predicted left-wheel speed."),
+            ("envelope.png", "The envelope as a table."),
+        )
+    )
+    figs += "".join(
+        f'<figure><img src="{s}" alt="{s}"><figcaption>Overlay: {html.escape(s)}</figcaption></figure>'
+        for s in still_names
+    )
     page = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>gapbench calibration report</title>
 <style>body{{font-family:sans-serif;margin:2em;max-width:1200px}}table{{border-collapse:collapse;margin:1em 0}}
 td,th{{border:1px solid #bbb;padding:2px 8px;text-align:right}}td:first-child{{text-align:left}}
 figure{{margin:1em 0}}img{{max-width:100%}}</style></head><body>
 <h1>Calibration report</h1>
-<p>Recordings: {html.escape(', '.join(str(r.path) for r in cal.recordings))}; margin {env.fit.get('margin') if env.fit else ''};
-samples {html.escape(json.dumps(env.fit.get('samples') if env.fit else {}))}.</p>
+<p>Recordings: {html.escape(", ".join(str(r.path) for r in cal.recordings))};
+margin {env.fit.get("margin") if env.fit else ""};
+samples {html.escape(json.dumps(env.fit.get("samples") if env.fit else {}))}.</p>
 <h2>Envelope</h2><table><tr><th>aspect</th><th>estimate</th><th>low</th><th>high</th><th>source</th></tr>{rows}</table>
 <h3>IR response</h3><table><tr><th>distance cm</th><th>estimate</th><th>low</th><th>high</th></tr>{resp}</table>
 <h2>Notes</h2><ul>{notes}</ul>
@@ -227,4 +263,4 @@ samples {html.escape(json.dumps(env.fit.get('samples') if env.fit else {}))}.</p
     return page_path
 
 
-__all__ = ["write_report", "envelope_rows", "math"]
+__all__ = ["envelope_rows", "write_report"]

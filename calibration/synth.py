@@ -40,7 +40,7 @@ from sim.envelope import COMMANDS, Envelope, response_bounds
 from sim.files import write_atomic
 
 MARKER_MODULES = 6  # a 4x4 marker with its 1-module black border
-QUIET_MODULES = 2   # white margin printed around it
+QUIET_MODULES = 2  # white margin printed around it
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -55,11 +55,11 @@ class SynthCamera:
     tilt_deg: tuple[float, float] = (4.0, -2.5)
     fps: float = 30.0
     jitter_s: float = 0.002
-    p_skip: float = 0.02        # the camera skips a frame (a gap in time)
-    p_row_lost: float = 0.005   # a frame's row is missing from frames.csv
+    p_skip: float = 0.02  # the camera skips a frame (a gap in time)
+    p_row_lost: float = 0.005  # a frame's row is missing from frames.csv
     noise_sd: float = 3.0
     blur_sigma: float = 0.7
-    latency_s: float = 0.0      # the image shows the world this long before its timestamp
+    latency_s: float = 0.0  # the image shows the world this long before its timestamp
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -70,7 +70,7 @@ class SynthRobot:
     schedule: Schedule
     start: tuple[float, float, float]  # x, y (cm), yaw (deg)
     p_occluded: float = 0.01  # per frame: marker hidden (e.g. a hand), in bursts of ~5 frames
-    p_ghost: float = 0.003    # per frame: a copy of the marker appears elsewhere (a misdetection bait)
+    p_ghost: float = 0.003  # per frame: a copy of the marker appears elsewhere (a misdetection bait)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -109,15 +109,35 @@ class SynthScene:
 
 def default_robot(name: str = "pred", marker_id: int = 10) -> RobotSpec:
     """A chassis-sized robot with two IR sensors and two brushes on each side of the front."""
-    footprint = ((9.0, 7.0), (-8.0, 7.0), (-8.0, 1.0), (-17.0, 1.0), (-17.0, -1.0), (-8.0, -1.0), (-8.0, -7.0),
-                 (9.0, -7.0))
-    sensors = (SensorMount("IR1", "ir", (8.0, 3.0), 0.0), SensorMount("IR2", "ir", (6.0, 6.0), 60.0),
-               SensorMount("IR3", "ir", (8.0, -3.0), 0.0), SensorMount("IR4", "ir", (6.0, -6.0), -60.0),
-               SensorMount("Brush1", "brush", (8.0, 5.0), 30.0, 20.0),
-               SensorMount("Brush3", "brush", (8.0, -5.0), -30.0, 20.0))
-    return RobotSpec(name=name, marker_id=marker_id, marker_size_cm=10.0, marker_offset_cm=(-2.0, 0.0),
-                     marker_yaw_deg=0.0, marker_height_cm=12.0, wheel_base_cm=11.0, footprint_cm=footprint,
-                     sensors=sensors)
+    footprint = (
+        (9.0, 7.0),
+        (-8.0, 7.0),
+        (-8.0, 1.0),
+        (-17.0, 1.0),
+        (-17.0, -1.0),
+        (-8.0, -1.0),
+        (-8.0, -7.0),
+        (9.0, -7.0),
+    )
+    sensors = (
+        SensorMount("IR1", "ir", (8.0, 3.0), 0.0),
+        SensorMount("IR2", "ir", (6.0, 6.0), 60.0),
+        SensorMount("IR3", "ir", (8.0, -3.0), 0.0),
+        SensorMount("IR4", "ir", (6.0, -6.0), -60.0),
+        SensorMount("Brush1", "brush", (8.0, 5.0), 30.0, 20.0),
+        SensorMount("Brush3", "brush", (8.0, -5.0), -30.0, 20.0),
+    )
+    return RobotSpec(
+        name=name,
+        marker_id=marker_id,
+        marker_size_cm=10.0,
+        marker_offset_cm=(-2.0, 0.0),
+        marker_yaw_deg=0.0,
+        marker_height_cm=12.0,
+        wheel_base_cm=11.0,
+        footprint_cm=footprint,
+        sensors=sensors,
+    )
 
 
 def arena_markers(arena_cm: tuple[float, float], size_cm: float = 12.0) -> tuple[ArenaMarker, ...]:
@@ -128,8 +148,15 @@ def arena_markers(arena_cm: tuple[float, float], size_cm: float = 12.0) -> tuple
     return tuple(ArenaMarker(i, p, size_cm, 90.0 if i % 2 == 0 else 0.0) for i, p in enumerate(spots))
 
 
-def protocol_scene(reality: Envelope, protocol: str, *, robots: tuple[str, ...] = ("pred",), seed: int = 0,
-                   camera: SynthCamera | None = None, arena_cm: tuple[float, float] = (325.0, 280.0)) -> SynthScene:
+def protocol_scene(
+    reality: Envelope,
+    protocol: str,
+    *,
+    robots: tuple[str, ...] = ("pred",),
+    seed: int = 0,
+    camera: SynthCamera | None = None,
+    arena_cm: tuple[float, float] = (325.0, 280.0),
+) -> SynthScene:
     """A calibration scene: each robot runs `protocol`, placed as the protocol asks."""
     from calibration.protocols import PLACEMENT_CM
 
@@ -141,8 +168,14 @@ def protocol_scene(reality: Envelope, protocol: str, *, robots: tuple[str, ...] 
         y = h * (k + 1) / (len(robots) + 1)
         start = (w / 2 - 20.0 * k, y, 0.0) if gap is None else (w - gap, y, 0.0)
         out.append(SynthRobot(spec=default_robot(name, 10 + k), schedule=schedule, start=start))
-    return SynthScene(reality=reality, robots=tuple(out), arena_cm=arena_cm, protocol=protocol, seed=seed,
-                      camera=camera or SynthCamera())
+    return SynthScene(
+        reality=reality,
+        robots=tuple(out),
+        arena_cm=arena_cm,
+        protocol=protocol,
+        seed=seed,
+        camera=camera or SynthCamera(),
+    )
 
 
 # --- motion ----------------------------------------------------------------------------------------
@@ -198,14 +231,27 @@ def _interp_poses(t: np.ndarray, poses: np.ndarray, at: np.ndarray) -> np.ndarra
 # --- sensing and telemetry ---------------------------------------------------------------------------
 def _as_recording(scene: SynthScene) -> Recording:
     """A bare Recording for the geometry helpers (no files)."""
-    return Recording(path=Path("."), kind=scene.kind, protocol=scene.protocol, arena_cm=scene.arena_cm,
-                     obstacles=scene.obstacles, video=Path("video.mp4"), K=np.eye(3), dist=np.zeros(5),
-                     dictionary=scene.dictionary, arena_markers=(), robots={r.spec.name: r.spec for r in scene.robots},
-                     frame_index=np.zeros(0, np.int64), frame_t=np.zeros(0), telemetry={})
+    return Recording(
+        path=Path("."),
+        kind=scene.kind,
+        protocol=scene.protocol,
+        arena_cm=scene.arena_cm,
+        obstacles=scene.obstacles,
+        video=Path("video.mp4"),
+        K=np.eye(3),
+        dist=np.zeros(5),
+        dictionary=scene.dictionary,
+        arena_markers=(),
+        robots={r.spec.name: r.spec for r in scene.robots},
+        frame_index=np.zeros(0, np.int64),
+        frame_t=np.zeros(0),
+        telemetry={},
+    )
 
 
-def simulate_telemetry(scene: SynthScene, t: np.ndarray, poses: dict[str, np.ndarray],
-                       rng: np.random.Generator) -> list[tuple[float, str]]:
+def simulate_telemetry(
+    scene: SynthScene, t: np.ndarray, poses: dict[str, np.ndarray], rng: np.random.Generator
+) -> list[tuple[float, str]]:
     """(host time, telemetry.csv row) for every line that arrives, in arrival order."""
     env = scene.reality
     link = scene.link
@@ -245,8 +291,8 @@ def simulate_telemetry(scene: SynthScene, t: np.ndarray, poses: dict[str, np.nda
             touch = brush_touching(rec, name, s, at)
             u = rng.random(len(touch))
             brush[:, s.channel] = np.where(touch, u >= env.brush_p_miss.estimate, u < env.brush_p_false.estimate)
-        seq = 0
         for i, ts in enumerate(sample_t):
+            seq = i  # lines are numbered as sent; lost ones leave gaps
             cl, cr = command_at(r.schedule, math.floor(ts / link.tick_s + 1e-9) * link.tick_s)
             # the Hall sensor: 1 when the wheels are commanded to move but the robot stands still
             moving = cl != "stop" or cr != "stop"
@@ -256,9 +302,14 @@ def simulate_telemetry(scene: SynthScene, t: np.ndarray, poses: dict[str, np.nda
             hall = int(moving and ts > act + 1.0 and moved < 1.0)
             if rng.random() >= link.p_lost:
                 host = ts + link.clock_offset_s + rng.uniform(*link.delay_s)
-                rows.append((host, telemetry_line(host, name, int(round(ts * 1000)), seq, ir[i].tolist(),
-                                                  brush[i].tolist(), hall, cl, cr)))
-            seq += 1
+                rows.append(
+                    (
+                        host,
+                        telemetry_line(
+                            host, name, int(round(ts * 1000)), seq, ir[i].tolist(), brush[i].tolist(), hall, cl, cr
+                        ),
+                    )
+                )
     rows.sort(key=lambda x: x[0])
     return rows
 
@@ -305,8 +356,9 @@ def _paste(frame: np.ndarray, tex: np.ndarray, px: np.ndarray, supersample: int 
     H = cv2.getPerspectiveTransform(_texture_corners(tex), dst.astype(np.float32))
     size = ((x1 - x0) * ss, (y1 - y0) * ss)
     big = cv2.warpPerspective(tex, H, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
-    alpha = cv2.warpPerspective(np.full(tex.shape[:2], 255, np.uint8), H, size, flags=cv2.INTER_LINEAR,
-                                borderMode=cv2.BORDER_CONSTANT)
+    alpha = cv2.warpPerspective(
+        np.full(tex.shape[:2], 255, np.uint8), H, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT
+    )
     small = cv2.resize(big, (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA).astype(np.float32)
     a = cv2.resize(alpha, (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA).astype(np.float32)[..., None] / 255
     roi = frame[y0:y1, x0:x1].astype(np.float32)
@@ -324,8 +376,7 @@ def render_background(scene: SynthScene, cam: Camera) -> np.ndarray:
     plan_w, plan_h = int((w + 2 * margin) * ppc), int((h + 2 * margin) * ppc)
     small = rng.normal(0, 1, (plan_h // 40 + 2, plan_w // 40 + 2))
     tone = cv2.resize(small, (plan_w, plan_h), interpolation=cv2.INTER_CUBIC)
-    plan = np.clip(185 + 10 * tone, 0, 255).astype(np.uint8)
-    plan = cv2.cvtColor(plan, cv2.COLOR_GRAY2BGR)
+    plan = cv2.cvtColor(np.clip(185 + 10 * tone, 0, 255).astype(np.uint8), cv2.COLOR_GRAY2BGR)
 
     def to_plan(p: np.ndarray) -> np.ndarray:  # arena cm -> plan pixel (y down)
         p = np.atleast_2d(p)
@@ -345,8 +396,9 @@ def render_background(scene: SynthScene, cam: Camera) -> np.ndarray:
     src = np.array([[0, 0], [w, 0], [w, h], [0, h]], dtype=float)
     dst = cam.project(np.concatenate([src, np.zeros((4, 1))], axis=1)).astype(np.float32)
     H = cv2.getPerspectiveTransform(to_plan(src).astype(np.float32), dst)
-    cv2.warpPerspective(plan, H, (c.width, c.height), dst=img, flags=cv2.INTER_LINEAR,
-                        borderMode=cv2.BORDER_TRANSPARENT)
+    cv2.warpPerspective(
+        plan, H, (c.width, c.height), dst=img, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_TRANSPARENT
+    )
     for m in arena_markers(scene.arena_cm):  # straight into the image, like the robots' markers
         full = m.size_cm * (MARKER_MODULES + 2 * QUIET_MODULES) / MARKER_MODULES
         corners = marker_corners(m.center_cm, full, m.yaw_deg)
@@ -354,8 +406,15 @@ def render_background(scene: SynthScene, cam: Camera) -> np.ndarray:
     return img
 
 
-def render_frame(bg: np.ndarray, scene: SynthScene, cam: Camera, poses: dict[str, np.ndarray],
-                 textures: dict[str, np.ndarray], hidden: set[str], ghosts: dict[str, np.ndarray]) -> np.ndarray:
+def render_frame(
+    bg: np.ndarray,
+    scene: SynthScene,
+    cam: Camera,
+    poses: dict[str, np.ndarray],
+    textures: dict[str, np.ndarray],
+    hidden: set[str],
+    ghosts: dict[str, np.ndarray],
+) -> np.ndarray:
     """One camera image: the background with each robot's body and marker at its pose."""
     frame = bg.copy()
     for r in scene.robots:
@@ -382,26 +441,48 @@ def recording_meta(scene: SynthScene, cam: Camera, video: str = "video.mp4") -> 
     robots = {}
     for r in scene.robots:
         s = r.spec
-        robots[s.name] = {"marker_offset_cm": list(s.marker_offset_cm), "marker_yaw_deg": s.marker_yaw_deg,
-                          "marker_height_cm": s.marker_height_cm, "wheel_base_cm": s.wheel_base_cm,
-                          "footprint_cm": [list(p) for p in s.footprint_cm],
-                          "sensors": [{"id": m.id, "type": m.type, "pos_cm": list(m.pos_cm), "yaw_deg": m.yaw_deg,
-                                       **({"length_cm": m.length_cm} if m.type == "brush" else {})}
-                                      for m in s.sensors]}
+        robots[s.name] = {
+            "marker_offset_cm": list(s.marker_offset_cm),
+            "marker_yaw_deg": s.marker_yaw_deg,
+            "marker_height_cm": s.marker_height_cm,
+            "wheel_base_cm": s.wheel_base_cm,
+            "footprint_cm": [list(p) for p in s.footprint_cm],
+            "sensors": [
+                {
+                    "id": m.id,
+                    "type": m.type,
+                    "pos_cm": list(m.pos_cm),
+                    "yaw_deg": m.yaw_deg,
+                    **({"length_cm": m.length_cm} if m.type == "brush" else {}),
+                }
+                for m in s.sensors
+            ],
+        }
         if s.genotype:
             robots[s.name]["genotype"] = s.genotype
     return {
-        "format": RECORDING_FORMAT, "kind": scene.kind, "protocol": scene.protocol,
-        "arena": {"width_cm": scene.arena_cm[0], "height_cm": scene.arena_cm[1],
-                  "obstacles": [{"center_cm": list(o.center_cm), "size_cm": list(o.size_cm), "yaw_deg": o.yaw_deg}
-                                for o in scene.obstacles]},
+        "format": RECORDING_FORMAT,
+        "kind": scene.kind,
+        "protocol": scene.protocol,
+        "arena": {
+            "width_cm": scene.arena_cm[0],
+            "height_cm": scene.arena_cm[1],
+            "obstacles": [
+                {"center_cm": list(o.center_cm), "size_cm": list(o.size_cm), "yaw_deg": o.yaw_deg}
+                for o in scene.obstacles
+            ],
+        },
         "camera": {"video": video, "frames": "frames.csv", "K": cam.K.tolist(), "dist": [0, 0, 0, 0, 0]},
-        "markers": {"dictionary": scene.dictionary,
-                    "arena": [{"id": m.id, "center_cm": list(m.center_cm), "size_cm": m.size_cm, "yaw_deg": m.yaw_deg}
-                              for m in arena_markers(scene.arena_cm)],
-                    "robots": {r.spec.name: {"id": r.spec.marker_id, "size_cm": r.spec.marker_size_cm}
-                               for r in scene.robots}},
-        "robots": robots, "telemetry": "telemetry.csv",
+        "markers": {
+            "dictionary": scene.dictionary,
+            "arena": [
+                {"id": m.id, "center_cm": list(m.center_cm), "size_cm": m.size_cm, "yaw_deg": m.yaw_deg}
+                for m in arena_markers(scene.arena_cm)
+            ],
+            "robots": {r.spec.name: {"id": r.spec.marker_id, "size_cm": r.spec.marker_size_cm} for r in scene.robots},
+        },
+        "robots": robots,
+        "telemetry": "telemetry.csv",
     }
 
 
@@ -418,8 +499,9 @@ class SynthTruth:
         return _interp_poses(self.t_host, self.poses[robot], np.asarray(t_host))
 
 
-def write_synthetic(scene: SynthScene, out: str | Path,
-                    progress: Callable[[int, int], None] | None = None) -> SynthTruth:
+def write_synthetic(
+    scene: SynthScene, out: str | Path, progress: Callable[[int, int], None] | None = None
+) -> SynthTruth:
     """Write a recording directory for `scene`; returns the truth.
 
     The video is written under a temporary name and renamed last, so an interrupted write never
@@ -431,17 +513,44 @@ def write_synthetic(scene: SynthScene, out: str | Path,
     link = scene.link
     t, poses = simulate_motion(scene)
     rows = simulate_telemetry(scene, t, poses, rng)
-    write_atomic(root / "telemetry.csv",
-                 ("\n".join([",".join(("t", "robot", "board_ms", "seq", "ir1", "ir2", "ir3", "ir4", "b1", "b2",
-                                       "b3", "b4", "hall", "motor_left", "motor_right"))]
-                            + [r for _, r in rows]) + "\n").encode())
+    write_atomic(
+        root / "telemetry.csv",
+        (
+            "\n".join(
+                [
+                    ",".join(
+                        (
+                            "t",
+                            "robot",
+                            "board_ms",
+                            "seq",
+                            "ir1",
+                            "ir2",
+                            "ir3",
+                            "ir4",
+                            "b1",
+                            "b2",
+                            "b3",
+                            "b4",
+                            "hall",
+                            "motor_left",
+                            "motor_right",
+                        )
+                    )
+                ]
+                + [r for _, r in rows]
+            )
+            + "\n"
+        ).encode(),
+    )
     cam = scene_camera(scene)
     c = scene.camera
     bg = render_background(scene, cam)
     textures = {r.spec.name: marker_texture(scene.dictionary, r.spec.marker_id) for r in scene.robots}
     noise = [rng.normal(0, c.noise_sd, bg.shape).astype(np.int16) for _ in range(4)] if c.noise_sd > 0 else []
     tmp = root / ".video.tmp.mp4"
-    writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), c.fps, (c.width, c.height))
+    fourcc = cv2.VideoWriter_fourcc(*"mp4v")  # type: ignore[attr-defined]
+    writer = cv2.VideoWriter(str(tmp), fourcc, c.fps, (c.width, c.height))
     if not writer.isOpened():
         raise RuntimeError("OpenCV cannot write mp4v video here")
     frames: list[tuple[int, float]] = []
@@ -465,7 +574,9 @@ def write_synthetic(scene: SynthScene, out: str | Path,
                 hidden_left[nm] -= 1
             if rng.random() < r.p_ghost:
                 w, h = scene.arena_cm
-                ghosts[nm] = np.array([rng.uniform(30, w - 30), rng.uniform(30, h - 30), rng.uniform(-math.pi, math.pi)])
+                ghosts[nm] = np.array(
+                    [rng.uniform(30, w - 30), rng.uniform(30, h - 30), rng.uniform(-math.pi, math.pi)]
+                )
         img = render_frame(bg, scene, cam, at, textures, hidden, ghosts)
         if c.blur_sigma > 0:
             img = cv2.GaussianBlur(img, (0, 0), c.blur_sigma)
@@ -488,5 +599,15 @@ def with_camera(scene: SynthScene, **changes: Any) -> SynthScene:
     return replace(scene, camera=replace(scene.camera, **changes))
 
 
-__all__ = ["COMMANDS", "SynthCamera", "SynthLink", "SynthRobot", "SynthScene", "SynthTruth", "arena_markers",
-           "default_robot", "protocol_scene", "write_synthetic"]
+__all__ = [
+    "COMMANDS",
+    "SynthCamera",
+    "SynthLink",
+    "SynthRobot",
+    "SynthScene",
+    "SynthTruth",
+    "arena_markers",
+    "default_robot",
+    "protocol_scene",
+    "write_synthetic",
+]

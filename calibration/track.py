@@ -4,8 +4,11 @@ markers, marker corners back-projected onto the marker plane, then the unicycle 
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Callable
+import os
+import sys
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -20,8 +23,23 @@ from calibration.geometry import marker_pose, robot_from_marker
 from calibration.recording import Recording
 from sim.files import write_atomic
 
-TRACK_COLUMNS = ("robot", "frame", "t", "detected", "used", "x_cm", "y_cm", "yaw_deg", "speed_cm_s", "turn_deg_s",
-                 "sd_x_cm", "sd_y_cm", "sd_yaw_deg", "sd_speed_cm_s", "sd_turn_deg_s")
+TRACK_COLUMNS = (
+    "robot",
+    "frame",
+    "t",
+    "detected",
+    "used",
+    "x_cm",
+    "y_cm",
+    "yaw_deg",
+    "speed_cm_s",
+    "turn_deg_s",
+    "sd_x_cm",
+    "sd_y_cm",
+    "sd_yaw_deg",
+    "sd_speed_cm_s",
+    "sd_turn_deg_s",
+)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -103,6 +121,20 @@ def _fourcc(value: float) -> str:
     return "".join(chr((v >> (8 * i)) & 255) for i in range(4)) if v > 0 else ""
 
 
+@contextlib.contextmanager
+def _stderr_silenced() -> Iterator[None]:
+    sys.stderr.flush()
+    saved = os.dup(2)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
+
+
 class GrayFrames:
     """Grey frames of a video, as cheaply as the codec allows.
 
@@ -120,15 +152,13 @@ class GrayFrames:
         w, h = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
         self.luma = False
         self._pending: np.ndarray | None = None
+        self._quiet = 3
         if _fourcc(cap.get(cv2.CAP_PROP_CODEC_PIXEL_FORMAT)) in _PLANAR_YUV and cap.set(cv2.CAP_PROP_CONVERT_RGB, 0):
-            # OpenCV warns (once per capture) that it hands the raw planes over as 8UC1: that is
-            # what is wanted here, so the first read runs with warnings off
-            level = cv2.utils.logging.getLogLevel()
-            cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
-            try:
+            # OpenCV's FFmpeg plugin warns that it hands the raw planes over as 8UC1, which is what
+            # is wanted here; its log level cannot be set at run time, so the first reads run with
+            # the process's stderr briefly pointed at /dev/null
+            with _stderr_silenced():
                 ok, first = cap.read()
-            finally:
-                cv2.utils.logging.setLogLevel(level)
             if ok and first.ndim == 2 and first.shape == (h, w):
                 self.luma, self._pending = True, first
             else:
@@ -141,7 +171,12 @@ class GrayFrames:
         if self._pending is not None:
             img, self._pending = self._pending, None
             return img
-        ok, img = self.cap.read()
+        if self.luma and self._quiet > 0:  # the raw-planes warning comes with the first frames
+            self._quiet -= 1
+            with _stderr_silenced():
+                ok, img = self.cap.read()
+        else:
+            ok, img = self.cap.read()
         if not ok:
             return None
         return img if self.luma else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
@@ -161,7 +196,7 @@ def detect_video(rec: Recording, cfg: TrackConfig, progress: Callable[[int, int]
     arena_ids = {m.id for m in rec.arena_markers}
     out = Detections(corners={n: [] for n in rec.robots})
     pred = {n: _Predictor() for n in rec.robots}
-    last_full = -10 ** 9
+    last_full = -(10**9)
     k = -1
     while True:
         img = frames.read()
@@ -177,8 +212,11 @@ def detect_video(rec: Recording, cfg: TrackConfig, progress: Callable[[int, int]
         found: dict[str, list[np.ndarray]] = {n: [] for n in rec.robots}
         windows = {n: pred[n].window(k, cfg.window) for n in rec.robots}
         lost = any(w is None for w in windows.values())
-        if (len(out.sightings) < cfg.camera_frames or k - last_full >= cfg.full_every
-                or (lost and k - last_full >= cfg.lost_retry)):
+        if (
+            len(out.sightings) < cfg.camera_frames
+            or k - last_full >= cfg.full_every
+            or (lost and k - last_full >= cfg.lost_retry)
+        ):
             last_full = k
             out.full_passes += 1
             corners, mids, _ = det.detectMarkers(img)
@@ -260,8 +298,9 @@ def measure(rec: Recording, cam: Camera, det: Detections) -> dict[str, np.ndarra
     return out
 
 
-def track_recording(rec: Recording, cfg: TrackConfig | None = None,
-                    progress: Callable[[int, int], None] | None = None) -> Tracks:
+def track_recording(
+    rec: Recording, cfg: TrackConfig | None = None, progress: Callable[[int, int], None] | None = None
+) -> Tracks:
     """Detect, place the camera, measure and smooth every robot of the recording."""
     cfg = cfg or TrackConfig()
     det = detect_video(rec, cfg, progress)
@@ -271,19 +310,32 @@ def track_recording(rec: Recording, cfg: TrackConfig | None = None,
     z = measure(rec, cam, det)
     t = np.array(det.t)
     smoothed = {}
-    stats: dict[str, Any] = {"frames_decoded": det.decoded, "frames_untimed": det.untimed,
-                             "frames_missing": int(len(rec.frame_index) - len(det.frames)),
-                             "full_passes": det.full_passes, "window_passes": det.window_passes, "robots": {}}
+    stats: dict[str, Any] = {
+        "frames_decoded": det.decoded,
+        "frames_untimed": det.untimed,
+        "frames_missing": int(len(rec.frame_index) - len(det.frames)),
+        "full_passes": det.full_passes,
+        "window_passes": det.window_passes,
+        "robots": {},
+    }
     for name, spec in rec.robots.items():
         # measurement noise from the camera geometry: ~0.25 px corner noise on the marker plane
         px_cm = cam.cm_per_px(spec.marker_height_cm)
-        fc = FilterConfig(pos_sd_cm=max(0.25 * px_cm, 0.02), yaw_sd_rad=max(0.25 * px_cm / spec.marker_size_cm * 2, 1e-3),
-                          accel_sd=cfg.filter.accel_sd, turn_accel_sd=cfg.filter.turn_accel_sd,
-                          gate_chi2=cfg.filter.gate_chi2)
+        fc = FilterConfig(
+            pos_sd_cm=max(0.25 * px_cm, 0.02),
+            yaw_sd_rad=max(0.25 * px_cm / spec.marker_size_cm * 2, 1e-3),
+            accel_sd=cfg.filter.accel_sd,
+            turn_accel_sd=cfg.filter.turn_accel_sd,
+            gate_chi2=cfg.filter.gate_chi2,
+        )
         s = smooth(t, z[name], fc)
         smoothed[name] = s
-        stats["robots"][name] = {"detected": int(np.isfinite(z[name][:, 0]).sum()), "used": int(s.used.sum()),
-                                 "gated": s.gated, "frames": len(t)}
+        stats["robots"][name] = {
+            "detected": int(np.isfinite(z[name][:, 0]).sum()),
+            "used": int(s.used.sum()),
+            "gated": s.gated,
+            "frames": len(t),
+        }
     return Tracks(cam, report, np.array(det.frames), t, z, smoothed, stats)
 
 
@@ -294,10 +346,27 @@ def tracks_csv(tracks: Tracks) -> str:
         det = np.isfinite(tracks.measured[name][:, 0])
         for i, k in enumerate(tracks.frames):
             x = s.x[i]
-            lines.append(",".join([name, str(int(k)), f"{tracks.t[i]:.6f}", str(int(det[i])), str(int(s.used[i])),
-                                   f"{x[0]:.4f}", f"{x[1]:.4f}", f"{math.degrees(x[2]):.4f}", f"{x[3]:.4f}",
-                                   f"{math.degrees(x[4]):.4f}", f"{sd[i, 0]:.4f}", f"{sd[i, 1]:.4f}",
-                                   f"{math.degrees(sd[i, 2]):.4f}", f"{sd[i, 3]:.4f}", f"{math.degrees(sd[i, 4]):.4f}"]))
+            lines.append(
+                ",".join(
+                    [
+                        name,
+                        str(int(k)),
+                        f"{tracks.t[i]:.6f}",
+                        str(int(det[i])),
+                        str(int(s.used[i])),
+                        f"{x[0]:.4f}",
+                        f"{x[1]:.4f}",
+                        f"{math.degrees(x[2]):.4f}",
+                        f"{x[3]:.4f}",
+                        f"{math.degrees(x[4]):.4f}",
+                        f"{sd[i, 0]:.4f}",
+                        f"{sd[i, 1]:.4f}",
+                        f"{math.degrees(sd[i, 2]):.4f}",
+                        f"{sd[i, 3]:.4f}",
+                        f"{math.degrees(sd[i, 4]):.4f}",
+                    ]
+                )
+            )
     return "\n".join(lines) + "\n"
 
 

@@ -4,12 +4,17 @@ synth-recording (a synthetic recording with known truth)."""
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from bench.commands.common import input_file, nonneg_int, output_file
+from bench.commands.common import input_file, nonneg_int, output_file, positive_float
 from bench.errors import CliError
 from bench.progress import Bar
+
+if TYPE_CHECKING:
+    from sim.envelope import Envelope
 
 
 def _rec_dir(path: str) -> str:
@@ -32,8 +37,13 @@ def cmd_track(args: argparse.Namespace) -> int:
         from calibration.overlay import write_overlay
 
         write_overlay(rec, tracks, overlay, None if args.quiet else Bar("overlay"))
-    summary = {"tracks": str(out), "camera_rms_px": tracks.camera_report["rms_px"],
-               "frames": len(tracks.frames), "robots": tracks.stats["robots"], "issues": rec.issues}
+    summary = {
+        "tracks": str(out),
+        "camera_rms_px": tracks.camera_report["rms_px"],
+        "frames": len(tracks.frames),
+        "robots": tracks.stats["robots"],
+        "issues": rec.issues,
+    }
     print(json.dumps(summary))
     return 0
 
@@ -58,8 +68,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
             bars[name] = Bar(f"track {name}")
         bars[name](k, n)
 
-    cal = calibrate(recs, prior=prior, margin=args.margin, robot=args.robot,
-                    progress=None if args.quiet else progress)
+    cal = calibrate(recs, prior=prior, margin=args.margin, robot=args.robot, progress=None if args.quiet else progress)
     write_envelope(cal.envelope, out)
     if args.report:
         from calibration.report import write_report
@@ -67,10 +76,19 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         page = write_report(cal, args.report)
         print(f"report: {page}")
     env = cal.envelope
-    print(json.dumps({"envelope": str(out), "actuation_latency_s": env.actuation_latency_s.estimate,
-                      "ir_latency_s": env.ir_latency_s.estimate, "ir_max_range_cm": env.ir_max_range_cm.estimate,
-                      "brush_latency_s": env.brush_latency_s.estimate, "samples": env.fit["samples"] if env.fit else {},
-                      "notes": len(cal.notes)}))
+    print(
+        json.dumps(
+            {
+                "envelope": str(out),
+                "actuation_latency_s": env.actuation_latency_s.estimate,
+                "ir_latency_s": env.ir_latency_s.estimate,
+                "ir_max_range_cm": env.ir_max_range_cm.estimate,
+                "brush_latency_s": env.brush_latency_s.estimate,
+                "samples": env.fit["samples"] if env.fit else {},
+                "notes": len(cal.notes),
+            }
+        )
+    )
     return 0
 
 
@@ -95,12 +113,14 @@ def cmd_synth(args: argparse.Namespace) -> int:
         raise CliError(f"--robots: expected distinct comma-separated names, got {args.robots!r}")
     cam = SynthCamera(width=w, height=h, focal_px=700.0 * w / 1280)
     scene = protocol_scene(reality, args.protocol, robots=robots, seed=args.seed, camera=cam)
+    if args.seconds is not None:
+        scene = dataclasses.replace(scene, duration_s=min(args.seconds, scene.length_s))
     write_synthetic(scene, out, None if args.quiet else Bar("render"))
     print(json.dumps({"recording": str(out), "protocol": args.protocol, "seconds": scene.length_s}))
     return 0
 
 
-def _default_reality():  # type: ignore[no-untyped-def]
+def _default_reality() -> Envelope:
     from bench.realities import read_reality
 
     return read_reality("thesis-like")
@@ -109,33 +129,47 @@ def _default_reality():  # type: ignore[no-untyped-def]
 def register(sub: argparse._SubParsersAction) -> None:
     from calibration.protocols import PROTOCOLS
 
-    p = sub.add_parser("track", help="track the robots of a recording's video",
-                       description="ArUco tracking + unicycle Kalman/RTS smoothing of a recording.")
+    p = sub.add_parser(
+        "track",
+        help="track the robots of a recording's video",
+        description="ArUco tracking + unicycle Kalman/RTS smoothing of a recording.",
+    )
     p.add_argument("recording", metavar="REC_DIR")
     p.add_argument("--out", required=True, metavar="TRACKS.csv")
     p.add_argument("--overlay", metavar="OUT.mp4", help="also write the video annotated")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_track)
 
-    p = sub.add_parser("calibrate", help="fit a noise envelope from recordings",
-                       description="Track recordings and fit motor speeds, latencies, IR response/range, brush errors.")
+    p = sub.add_parser(
+        "calibrate",
+        help="fit a noise envelope from recordings",
+        description="Track recordings and fit motor speeds, latencies, IR response/range, brush errors.",
+    )
     p.add_argument("recordings", nargs="+", metavar="REC_DIR")
     p.add_argument("--out", required=True, metavar="ENVELOPE.json")
     p.add_argument("--prior", metavar="FILE", help="envelope for unfitted aspects (default: thesis preset)")
-    p.add_argument("--margin", type=float, default=0.05,
-                   help="widen each fitted interval by this fraction of its estimate (default 0.05)")
+    p.add_argument(
+        "--margin",
+        type=float,
+        default=0.05,
+        help="widen each fitted interval by this fraction of its estimate (default 0.05)",
+    )
     p.add_argument("--robot", help="fit this robot's data only (default: all robots pooled)")
     p.add_argument("--report", metavar="DIR", help="write report.html with its figures here")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_calibrate)
 
-    p = sub.add_parser("synth-recording", help="write a synthetic calibration recording with known truth",
-                       description="Scripted robots filmed by a synthetic overhead camera (for trying the pipeline).")
+    p = sub.add_parser(
+        "synth-recording",
+        help="write a synthetic calibration recording with known truth",
+        description="Scripted robots filmed by a synthetic overhead camera (for trying the pipeline).",
+    )
     p.add_argument("out", metavar="REC_DIR")
     p.add_argument("--protocol", choices=sorted(PROTOCOLS), default="motor-steps")
     p.add_argument("--reality", metavar="FILE", help="reality profile (envelope JSON; default: thesis-like)")
     p.add_argument("--robots", default="pred", help="comma-separated robot names (default pred)")
     p.add_argument("--size", default="1280x720", help="video size WIDTHxHEIGHT")
+    p.add_argument("--seconds", type=positive_float, help="stop after this long (default: the whole protocol)")
     p.add_argument("--seed", type=nonneg_int, default=0)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_synth)
