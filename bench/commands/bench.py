@@ -1,0 +1,202 @@
+"""Bench commands: twin (the virtual bench), trial (run and record robots), score (the reality gap)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from bench.commands.common import input_file, nonneg_int, output_file, positive_float, positive_int
+from bench.errors import CliError
+
+
+def parse_pose(text: str, what: str) -> tuple[float, float, float]:
+    try:
+        x, y, yaw = (float(v) for v in text.split(","))
+    except ValueError:
+        raise CliError(f"{what}: expected x,y,yaw (cm, cm, degrees), got {text!r}") from None
+    return x, y, yaw
+
+
+def _genome_for(name: str, path: str) -> Any:
+    from sim.genome.xmlio import read_genome
+
+    g = read_genome(input_file(path))
+    want = {"pred": "predator", "prey": "prey"}.get(name)
+    if want and g.species != want:
+        raise CliError(f"{path}: species is {g.species}, but robot {name} is the {want}")
+    return g
+
+
+def cmd_twin_up(args: argparse.Namespace) -> int:
+    from bench.realities import read_reality
+    from bench.twin.run import run_until_stopped, start_twin
+    from calibration.synth import SynthCamera
+
+    reality = read_reality(args.reality)
+    genomes: dict[str, Any] = {}
+    for spec in args.robot or ["pred", "prey"]:
+        name, _, path = spec.partition("=")
+        if not name or name in genomes:
+            raise CliError(f"--robot: expected distinct NAME[=GENOME.xml], got {spec!r}")
+        genomes[name] = _genome_for(name, path) if path else None
+    starts = {}
+    for spec in args.start or []:
+        name, _, pose = spec.partition("=")
+        if name not in genomes:
+            raise CliError(f"--start: no robot named {name!r}")
+        starts[name] = parse_pose(pose, "--start")
+    try:
+        w, h = (float(v) for v in args.arena.split(","))
+    except ValueError:
+        raise CliError(f"--arena: expected W,H in cm, got {args.arena!r}") from None
+    lab_out = output_file(args.lab_out) if args.lab_out else None
+    from bench.twin.run import default_starts
+
+    poses = default_starts(list(genomes), (w, h))
+    poses.update(starts)
+
+    def say(line: str) -> None:
+        print(line, flush=True)
+
+    twin = start_twin(reality, genomes, arena_cm=(w, h), starts=poses, camera=SynthCamera(fps=args.fps),
+                      port=args.port, seed=args.seed, announce=say)
+    return run_until_stopped(twin, lab_out, say)
+
+
+def _robot_arg(spec: str) -> tuple[str, str, str | None]:
+    name, eq, rest = spec.partition("=")
+    if not name or not eq or not rest:
+        raise CliError(f"--robot: expected NAME=PORT_URL[:GENOME.xml], got {spec!r}")
+    if rest.endswith(".xml") and ":" in rest:
+        port, _, genome = rest.rpartition(":")
+        return name, port, genome
+    return name, rest, None
+
+
+def cmd_trial(args: argparse.Namespace) -> int:
+    from bench.lab import read_lab
+    from bench.progress import Bar
+    from bench.trial import TrialRobot, run_trial
+
+    lab = read_lab(input_file(args.lab))
+    try:
+        w, h = (float(v) for v in args.arena.split(","))
+    except ValueError:
+        raise CliError(f"--arena: expected W,H in cm, got {args.arena!r}") from None
+    out = Path(args.out)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise CliError(f"{out}: exists and is not an empty directory (--out)")
+    if not out.parent.exists():
+        raise CliError(f"{out}: directory {out.parent} does not exist")
+    robots = []
+    seen = set()
+    for spec in args.robot:
+        name, port, gpath = _robot_arg(spec)
+        if name in seen:
+            raise CliError(f"--robot: {name} given twice")
+        seen.add(name)
+        genome = _genome_for(name, gpath) if gpath else None
+        robots.append(TrialRobot(name, port, genome, Path(gpath) if gpath else None))
+    kind, protocol, duration = "contest", "contest", args.duration
+    if args.script:
+        from calibration.protocols import PROTOCOLS, duration as sched_len
+        from firmware_cpl.schedule import schedule_program
+
+        schedule = PROTOCOLS[args.script]()
+        kind, protocol = "calibration", args.script
+        duration = args.duration if args.duration_given else sched_len(schedule) + 0.5
+        for r in robots:
+            r.program = lambda info, s=schedule: schedule_program(s, tick_ms=info.tick_ms, name=args.script)
+    else:
+        from firmware_cpl.compiler import CompileOptions, compile_genome
+
+        for r in robots:
+            if r.genome is not None:
+                r.program = lambda info, g=r.genome: compile_genome(g, CompileOptions(int_bits=info.int_bits,
+                                                                                      tick_ms=info.tick_ms))
+    bar = None if args.quiet else Bar("trial", unit="s")
+    say = (lambda m: print(m, file=sys.stderr)) if not args.quiet else (lambda m: None)
+    res = run_trial(robots, lab=lab, camera=args.camera, arena_cm=(w, h), duration_s=duration, out=out, kind=kind,
+                    protocol=protocol, say=say)
+    if bar:
+        bar(1, 1)
+    import json
+
+    print(json.dumps({"recording": str(out), "frames": res.frames, "telemetry": res.telemetry,
+                      "complete": res.ok, "notes": res.notes}))
+    if not res.ok:
+        raise CliError(f"{out}: trial ended early: {res.notes[-1] if res.notes else 'unknown error'} "
+                       "(the recording holds what was captured)")
+    return 0
+
+
+def cmd_score(args: argparse.Namespace) -> int:
+    import json
+
+    from bench.score import score_recording
+    from sim.envelope import read_envelope
+
+    env = read_envelope(input_file(args.envelope)) if args.envelope else None
+    if args.report:
+        rp = Path(args.report)
+        if rp.exists() and not rp.is_dir():
+            raise CliError(f"{rp}: exists and is not a directory (--report)")
+    rec = Path(args.recording)
+    if not rec.is_dir():
+        raise CliError(f"{rec}: not a recording directory")
+    s = score_recording(rec, envelope=env, sim_trials=args.sim_trials, seed=args.seed)
+    if args.report:
+        from bench.score_report import write_score_report
+
+        print(f"report: {write_score_report(s, args.report)}", file=sys.stderr)
+    sm = {k: v for k, v in s.summary.items() if k != "divergence_curve_cm"}
+    print(json.dumps(sm))
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from calibration.protocols import PROTOCOLS
+
+    sc = sub.add_parser("score", help="score a contest recording against simulated contests (the reality gap)")
+    sc.add_argument("recording", metavar="REC_DIR")
+    sc.add_argument("--envelope", metavar="FILE", help="envelope for the simulated contests (default: thesis preset)")
+    sc.add_argument("--sim-trials", type=positive_int, default=10)
+    sc.add_argument("--seed", type=nonneg_int, default=0)
+    sc.add_argument("--report", metavar="DIR")
+    sc.set_defaults(func=cmd_score)
+
+    t = sub.add_parser("trial", help="run robots (or the twin) and record camera + telemetry",
+                       description="Upload, start telemetry and camera, run, stop, and write a recording.")
+    t.add_argument("--robot", action="append", required=True, metavar="NAME=PORT_URL[:GENOME.xml]")
+    t.add_argument("--camera", required=True, metavar="SOURCE", help="OpenCV device index, video URL or file")
+    t.add_argument("--arena", default="325,280", metavar="W,H", help="inner arena size in cm")
+    t.add_argument("--duration", type=positive_float, default=None, help="seconds (default 60; a script's length)")
+    t.add_argument("--lab", required=True, metavar="LAB.toml")
+    t.add_argument("--script", choices=sorted(PROTOCOLS), help="run a calibration script instead of the genomes")
+    t.add_argument("--out", required=True, metavar="REC_DIR")
+    t.add_argument("--quiet", action="store_true")
+    t.set_defaults(func=_trial_entry, cmd_label="trial")
+
+    p = sub.add_parser("twin", help="the virtual bench: a reality twin with board emulators and a camera")
+    tsub = p.add_subparsers(dest="twin_command", metavar="SUBCOMMAND")
+    tsub.required = True
+    up = tsub.add_parser("up", help="start the reality twin; prints ports, camera URL and lab.toml; runs until stopped")
+    up.add_argument("--reality", default="thesis-like", help="thesis-like, benign, or a reality profile file")
+    up.add_argument("--robot", action="append", metavar="NAME[=GENOME.xml]",
+                    help="a robot (repeat; default pred and prey with bare chassis)")
+    up.add_argument("--start", action="append", metavar="NAME=x,y,yaw", help="start pose (cm, cm, degrees)")
+    up.add_argument("--arena", default="325,280", metavar="W,H")
+    up.add_argument("--fps", type=positive_float, default=30.0)
+    up.add_argument("--port", type=nonneg_int, default=0, help="HTTP port of the camera (default: any free one)")
+    up.add_argument("--lab-out", metavar="LAB.toml", help="write the lab configuration here")
+    up.add_argument("--seed", type=nonneg_int, default=0)
+    up.set_defaults(func=cmd_twin_up, cmd_label="twin up")
+
+
+def _trial_entry(args: argparse.Namespace) -> int:
+    args.duration_given = args.duration is not None
+    if args.duration is None:
+        args.duration = 60.0
+    return cmd_trial(args)

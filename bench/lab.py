@@ -1,0 +1,168 @@
+"""The lab configuration (`lab.toml`): camera intrinsics, floor markers, robot markers, wheel base.
+
+```toml
+[camera]
+K = [[700.0, 0.0, 639.5], [0.0, 700.0, 359.5], [0.0, 0.0, 1.0]]
+dist = [0, 0, 0, 0, 0]
+
+[markers]
+dictionary = "DICT_4X4_50"
+arena = [{ id = 0, center_cm = [18, 18], size_cm = 12, yaw_deg = 90 }, ...]
+
+[robots.pred]
+marker_id = 10
+marker_size_cm = 10
+marker_offset_cm = [-2, 0]
+marker_yaw_deg = 0
+marker_height_cm = 12
+wheel_base_cm = 11
+```
+Sensor mounting poses and footprints come from the robots' genomes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from bench.errors import CliError
+from calibration.recording import ArenaMarker, RobotSpec, SensorMount
+from sim.chassis import BRUSH_LENGTH_CM, WHEEL_BASE_CM
+from sim.files import write_atomic
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+    import tomli as tomllib  # type: ignore[no-redef]
+
+
+@dataclass(frozen=True, kw_only=True)
+class LabRobot:
+    """What the lab knows of one robot besides its genome."""
+
+    marker_id: int
+    marker_size_cm: float = 10.0
+    marker_offset_cm: tuple[float, float] = (0.0, 0.0)
+    marker_yaw_deg: float = 0.0
+    marker_height_cm: float = 12.0
+    wheel_base_cm: float = WHEEL_BASE_CM
+
+
+@dataclass(frozen=True, kw_only=True)
+class Lab:
+    K: list[list[float]]
+    dist: list[float]
+    dictionary: str
+    arena_markers: tuple[ArenaMarker, ...]
+    robots: dict[str, LabRobot]
+
+
+def _num(source: str, path: str, v: Any, positive: bool = False) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or (positive and v <= 0):
+        raise CliError(f"{source}: field {path} = {v!r}: must be a {'positive ' if positive else ''}number")
+    return float(v)
+
+
+def _pair(source: str, path: str, v: Any) -> tuple[float, float]:
+    if not isinstance(v, list) or len(v) != 2:
+        raise CliError(f"{source}: field {path} = {v!r}: must be [x, y]")
+    return _num(source, path, v[0]), _num(source, path, v[1])
+
+
+def read_lab(path: str | Path) -> Lab:
+    """Read and validate lab.toml (one-line errors naming the file and the field)."""
+    p = Path(path)
+    src = str(p)
+    try:
+        doc = tomllib.loads(p.read_text())
+    except OSError as exc:
+        raise CliError(f"{src}: cannot read: {exc.strerror or exc}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise CliError(f"{src}: not valid TOML: {exc}") from None
+    cam = doc.get("camera")
+    if not isinstance(cam, dict) or "K" not in cam:
+        raise CliError(f"{src}: field camera.K is missing")
+    K = cam["K"]
+    if (not isinstance(K, list) or len(K) != 3 or not all(isinstance(r, list) and len(r) == 3 for r in K)):
+        raise CliError(f"{src}: field camera.K = {K!r}: must be a 3x3 matrix")
+    Kf = [[_num(src, "camera.K", v) for v in row] for row in K]
+    dist = cam.get("dist", [0, 0, 0, 0, 0])
+    if not isinstance(dist, list):
+        raise CliError(f"{src}: field camera.dist = {dist!r}: must be a list")
+    distf = [_num(src, "camera.dist", v) for v in dist]
+    mk = doc.get("markers", {})
+    dictionary = mk.get("dictionary", "DICT_4X4_50") if isinstance(mk, dict) else None
+    if not isinstance(dictionary, str):
+        raise CliError(f"{src}: field markers.dictionary = {dictionary!r}: must be a name")
+    arena = mk.get("arena", []) if isinstance(mk, dict) else []
+    if not isinstance(arena, list) or len(arena) < 4:
+        raise CliError(f"{src}: field markers.arena: needs at least 4 floor markers")
+    markers = []
+    for i, m in enumerate(arena):
+        mp = f"markers.arena[{i}]"
+        if not isinstance(m, dict) or not isinstance(m.get("id"), int):
+            raise CliError(f"{src}: field {mp}.id: must be an integer")
+        markers.append(ArenaMarker(m["id"], _pair(src, f"{mp}.center_cm", m.get("center_cm")),
+                                   _num(src, f"{mp}.size_cm", m.get("size_cm"), True),
+                                   _num(src, f"{mp}.yaw_deg", m.get("yaw_deg", 90.0))))
+    robots = {}
+    rd = doc.get("robots", {})
+    if not isinstance(rd, dict) or not rd:
+        raise CliError(f"{src}: field robots: needs a [robots.NAME] table per robot")
+    for name, r in rd.items():
+        rp = f"robots.{name}"
+        if not isinstance(r, dict) or not isinstance(r.get("marker_id"), int):
+            raise CliError(f"{src}: field {rp}.marker_id: must be an integer")
+        robots[name] = LabRobot(
+            marker_id=r["marker_id"], marker_size_cm=_num(src, f"{rp}.marker_size_cm", r.get("marker_size_cm", 10), True),
+            marker_offset_cm=_pair(src, f"{rp}.marker_offset_cm", r.get("marker_offset_cm", [0, 0])),
+            marker_yaw_deg=_num(src, f"{rp}.marker_yaw_deg", r.get("marker_yaw_deg", 0)),
+            marker_height_cm=_num(src, f"{rp}.marker_height_cm", r.get("marker_height_cm", 12), True),
+            wheel_base_cm=_num(src, f"{rp}.wheel_base_cm", r.get("wheel_base_cm", WHEEL_BASE_CM), True))
+    return Lab(K=Kf, dist=distf, dictionary=dictionary, arena_markers=tuple(markers), robots=robots)
+
+
+def lab_toml(lab: Lab) -> str:
+    """The lab as TOML text."""
+    def num(v: float) -> str:
+        return repr(float(v))
+
+    lines = ["[camera]", "K = [" + ", ".join("[" + ", ".join(num(v) for v in r) + "]" for r in lab.K) + "]",
+             "dist = [" + ", ".join(num(v) for v in lab.dist) + "]", "", "[markers]",
+             f'dictionary = "{lab.dictionary}"', "arena = ["]
+    for m in lab.arena_markers:
+        lines.append(f"  {{ id = {m.id}, center_cm = [{num(m.center_cm[0])}, {num(m.center_cm[1])}], "
+                     f"size_cm = {num(m.size_cm)}, yaw_deg = {num(m.yaw_deg)} }},")
+    lines.append("]")
+    for name, r in lab.robots.items():
+        lines += ["", f"[robots.{name}]", f"marker_id = {r.marker_id}", f"marker_size_cm = {num(r.marker_size_cm)}",
+                  f"marker_offset_cm = [{num(r.marker_offset_cm[0])}, {num(r.marker_offset_cm[1])}]",
+                  f"marker_yaw_deg = {num(r.marker_yaw_deg)}", f"marker_height_cm = {num(r.marker_height_cm)}",
+                  f"wheel_base_cm = {num(r.wheel_base_cm)}"]
+    return "\n".join(lines) + "\n"
+
+
+def write_lab(lab: Lab, path: str | Path) -> None:
+    write_atomic(path, lab_toml(lab).encode())
+
+
+def robot_spec(name: str, lab_robot: LabRobot, genome: Any | None, genotype_name: str | None = None) -> RobotSpec:
+    """A recording's robot description: marker data from the lab, footprint and sensors from the
+    genome's phenotype (the bare chassis outline and no sensors without a genome)."""
+    if genome is not None:
+        from sim.phenotype import phenotype
+
+        ph = phenotype(genome)
+        footprint = tuple((float(x), float(y)) for x, y in ph.footprint)
+        sensors = tuple(SensorMount(s.id, "ir" if s.type == "IR" else "brush",
+                                    (float(s.position[0]), float(s.position[1])), float(s.yaw_deg),
+                                    BRUSH_LENGTH_CM if s.type != "IR" else 0.0) for s in ph.sensors)
+    else:
+        footprint = ((8.0, 6.5), (-8.0, 6.5), (-17.0, 1.0), (-17.0, -1.0), (-8.0, -6.5), (8.0, -6.5))
+        sensors = ()
+    return RobotSpec(name=name, marker_id=lab_robot.marker_id, marker_size_cm=lab_robot.marker_size_cm,
+                     marker_offset_cm=lab_robot.marker_offset_cm, marker_yaw_deg=lab_robot.marker_yaw_deg,
+                     marker_height_cm=lab_robot.marker_height_cm, wheel_base_cm=lab_robot.wheel_base_cm,
+                     footprint_cm=footprint, sensors=sensors, genotype=genotype_name)

@@ -1,0 +1,190 @@
+"""Scoring a contest recording: the real fitness by the simulator's own fitness function, N simulated
+contests of the same genomes from the same start poses, and the reality-gap figures."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bench.errors import CliError
+from calibration.geometry import to_world
+from calibration.recording import Recording, read_recording
+from calibration.track import Tracks, track_recording
+from sim.envelope import Envelope, thesis_preset
+from sim.fitness import FitnessBreakdown, contest_fitness
+
+TOUCH_CM = 1.0       # outlines closer than this count as touching (a catch)
+NEAR_WALL_CM = 15.0  # behaviour descriptor: robot centre this close to a wall
+
+
+def _poly_distance(a: np.ndarray, b: np.ndarray) -> float:
+    """Smallest distance between two closed polygons' outlines (0 when they cross or nest)."""
+    from calibration.geometry import point_in_polygon
+
+    if point_in_polygon(a, b).any() or point_in_polygon(b, a).any():
+        return 0.0
+
+    def pts_to_edges(p: np.ndarray, q: np.ndarray) -> float:
+        e0, e1 = q, np.roll(q, -1, axis=0)
+        d = e1 - e0
+        t = np.clip(((p[:, None, :] - e0[None]) * d[None]).sum(-1) / np.maximum((d * d).sum(-1), 1e-12)[None], 0, 1)
+        proj = e0[None] + t[..., None] * d[None]
+        return float(np.min(np.linalg.norm(p[:, None, :] - proj, axis=-1)))
+
+    return min(pts_to_edges(a, b), pts_to_edges(b, a))
+
+
+@dataclass
+class Descriptors:
+    near_wall: float      # fraction of samples within NEAR_WALL_CM of a wall
+    mean_speed: float     # cm/s
+    mean_turn: float      # |deg/s|
+
+    def to_json(self) -> dict[str, float]:
+        return {"near_wall": round(self.near_wall, 4), "mean_speed_cm_s": round(self.mean_speed, 3),
+                "mean_turn_deg_s": round(self.mean_turn, 3)}
+
+
+def descriptors(t: np.ndarray, xy: np.ndarray, yaw_deg: np.ndarray, arena: tuple[float, float]) -> Descriptors:
+    w, h = arena
+    wall = np.minimum.reduce([xy[:, 0], w - xy[:, 0], xy[:, 1], h - xy[:, 1]])
+    dt = np.diff(t)
+    sp = np.hypot(*np.diff(xy, axis=0).T) / np.maximum(dt, 1e-9) if len(t) > 1 else np.zeros(0)
+    turn = np.abs(np.diff(np.unwrap(np.radians(yaw_deg)))) / np.maximum(dt, 1e-9) if len(t) > 1 else np.zeros(0)
+    return Descriptors(float(np.mean(wall < NEAR_WALL_CM)) if len(wall) else 0.0,
+                       float(np.mean(sp)) if len(sp) else 0.0, float(np.degrees(np.mean(turn))) if len(turn) else 0.0)
+
+
+@dataclass
+class RealContest:
+    t: np.ndarray              # control-step times from the start (s)
+    poses: np.ndarray          # (N, 2, 3) x, y (cm), yaw (deg) of pred, prey
+    catch_time_s: float | None
+    fitness: FitnessBreakdown
+
+
+@dataclass
+class Score:
+    recording: Recording
+    tracks: Tracks
+    envelope: Envelope
+    real: RealContest
+    sims: list[Any]  # sim.contest.ContestResult
+    summary: dict[str, Any] = field(default_factory=dict)
+
+
+def real_contest(rec: Recording, tracks: Tracks, step_s: float, steps: int, form: str) -> RealContest:
+    """The tracked trial on the control-step grid from the programs' start, cut at the first touch."""
+    trial = rec.meta.get("trial", {}) if isinstance(rec.meta.get("trial"), dict) else {}
+    t0 = trial.get("run_t")
+    if not isinstance(t0, (int, float)):
+        t0 = float(rec.frame_t[0]) if len(rec.frame_t) else 0.0
+    stop = trial.get("stop_t")
+    end = min(float(tracks.t[-1]), float(stop) if isinstance(stop, (int, float)) else math.inf)
+    n = int(min(steps, math.floor((end - t0) / step_s + 1e-9))) + 1
+    if n < 2:
+        raise CliError(f"{rec.path}: the recording covers less than one control step after the start")
+    grid = t0 + step_s * np.arange(n)
+    poses = np.zeros((n, 2, 3))
+    for j, name in enumerate(("pred", "prey")):
+        x, _ = tracks.at(name, grid)
+        if not np.isfinite(x[:, :3]).all():
+            good = np.isfinite(x[:, 0])
+            if not good.any():
+                raise CliError(f"{rec.path}: robot {name} was never tracked")
+            for k in range(3):  # hold the nearest tracked value at the ends
+                x[:, k] = np.interp(grid, grid[good], x[good, k])
+        poses[:, j, 0:2] = x[:, 0:2]
+        poses[:, j, 2] = np.degrees(x[:, 2])
+    catch = None
+    fp = {nm: np.asarray(rec.robots[nm].footprint_cm) for nm in ("pred", "prey")}
+    for k in range(n):
+        a = to_world(np.array([poses[k, 0, 0], poses[k, 0, 1], math.radians(poses[k, 0, 2])]), fp["pred"])
+        b = to_world(np.array([poses[k, 1, 0], poses[k, 1, 1], math.radians(poses[k, 1, 2])]), fp["prey"])
+        if _poly_distance(a, b) <= TOUCH_CM:
+            catch = float(k * step_s)
+            n = k + 1
+            break
+    t = step_s * np.arange(n)
+    fit = contest_fitness(t, poses[:n, 0, :2], poses[:n, 1, :2], catch, form=form)
+    return RealContest(t, poses[:n], catch, fit)
+
+
+def score_recording(rec_dir: str | Path, *, envelope: Envelope | None = None, sim_trials: int = 10,
+                    seed: int = 0, tracks: Tracks | None = None) -> Score:
+    """Score a contest recording against `sim_trials` simulated contests with `envelope`."""
+    from sim.config import ContestConfig
+    from sim.contest import Pose
+    from sim.genome.xmlio import read_genome
+    from sim.world.engine import run_contests
+
+    rec = read_recording(rec_dir)
+    for name in ("pred", "prey"):
+        if name not in rec.robots:
+            raise CliError(f"{rec.path / 'recording.json'}: field robots: a contest needs robots pred and prey")
+        if not rec.robots[name].genotype:
+            raise CliError(f"{rec.path / 'recording.json'}: field robots.{name}.genotype is missing "
+                           "(scoring re-simulates the genomes)")
+    genomes = {n: read_genome(rec.path / str(rec.robots[n].genotype)) for n in ("pred", "prey")}
+    env = envelope or thesis_preset()
+    w, h = rec.arena_cm
+    trial = rec.meta.get("trial", {}) if isinstance(rec.meta.get("trial"), dict) else {}
+    duration = float(trial.get("duration_s", 60.0))
+    base = ContestConfig()
+    steps = max(1, int(round(duration / base.step_s)))
+    cfg = replace(base, steps=steps, arena_width_cm=(w, w), arena_height_cm=(h, h), obstacles=())
+    tracks = tracks or track_recording(rec)
+    real = real_contest(rec, tracks, cfg.step_s, steps, cfg.fitness_form)
+    start = tuple(Pose(x_cm=float(real.poses[0, j, 0]), y_cm=float(real.poses[0, j, 1]),
+                       yaw_deg=float(real.poses[0, j, 2])) for j in range(2))
+    sims = run_contests([(genomes["pred"], genomes["prey"])] * sim_trials, cfg, (env, env),
+                        [seed + i for i in range(sim_trials)], starts=[start] * sim_trials)  # type: ignore[list-item]
+    score = Score(rec, tracks, env, real, sims)
+    score.summary = gap_summary(score, (w, h))
+    return score
+
+
+def _ratio(real: float, sim: float) -> float | None:
+    return None if sim == 0 else round(real / sim, 4)
+
+
+def gap_summary(s: Score, arena: tuple[float, float]) -> dict[str, Any]:
+    """The reality-gap figures as JSON-ready data."""
+    real, sims = s.real, s.sims
+    out: dict[str, Any] = {"recording": str(s.recording.path), "sim_trials": len(sims),
+                           "real": {"fitness": {"predator": real.fitness.predator, "prey": real.fitness.prey},
+                                    "caught": real.catch_time_s is not None, "catch_time_s": real.catch_time_s,
+                                    "seconds": float(real.t[-1])}}
+    fp = np.array([c.fitness.predator for c in sims])
+    fq = np.array([c.fitness.prey for c in sims])
+    caught = [c.catch_time_s for c in sims if c.caught]
+    out["sim"] = {"fitness": {"predator": {"mean": float(fp.mean()), "sd": float(fp.std()), "all": fp.tolist()},
+                              "prey": {"mean": float(fq.mean()), "sd": float(fq.std()), "all": fq.tolist()}},
+                  "catch_rate": len(caught) / len(sims), "mean_catch_time_s": float(np.mean(caught)) if caught else None}
+    out["transfer_ratio"] = {"predator": _ratio(real.fitness.predator, float(fp.mean())),
+                             "prey": _ratio(real.fitness.prey, float(fq.mean()))}
+    # divergence: distance between the real and each simulated robot at each time (until either ends)
+    marks = {}
+    curves = {}
+    for j, name in enumerate(("pred", "prey")):
+        per_t = []
+        for k, t in enumerate(real.t):
+            d = [math.hypot(*(c.poses[k, j, :2] - real.poses[k, j, :2])) for c in sims if k < len(c.t_s)]
+            per_t.append(float(np.mean(d)) if d else math.nan)
+        curves[name] = per_t
+        marks[name] = {f"{m}s": (round(per_t[int(m / 0.1)], 3) if int(m / 0.1) < len(per_t) else None)
+                       for m in (5, 10, 30, 60)}
+    out["divergence_cm"] = marks
+    out["divergence_curve_cm"] = {n: [None if math.isnan(v) else round(v, 3) for v in c] for n, c in curves.items()}
+    desc = {}
+    for j, name in enumerate(("pred", "prey")):
+        r = descriptors(real.t, real.poses[:, j, :2], real.poses[:, j, 2], arena)
+        sd = [descriptors(c.t_s, c.poses[:, j, :2], c.poses[:, j, 2], arena) for c in sims]
+        desc[name] = {"real": r.to_json(),
+                      "sim": {k: round(float(np.mean([d.to_json()[k] for d in sd])), 4) for k in r.to_json()}}
+    out["behaviour"] = desc
+    return out

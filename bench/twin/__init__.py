@@ -1,0 +1,1 @@
+"""The virtual bench: a reality twin (plane world + board emulators + synthetic overhead camera)."""

@@ -1,0 +1,146 @@
+"""The twin's overhead camera: the synthetic renderer in real time, served as MJPEG over HTTP.
+
+Endpoints (localhost): `/stream.mjpg` (multipart JPEG, what OpenCV opens like an IP camera),
+`/frame.jpg` (the newest frame), `/state` (JSON: time and every robot's true pose), and
+`/place?pred=x,y,yaw&prey=x,y,yaw` (put robots somewhere, as a person would between trials).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+import time
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from typing import Any
+from urllib.parse import parse_qs, urlparse
+
+import cv2
+import numpy as np
+
+from bench.twin.world import TwinWorld
+from calibration.synth import SynthCamera, SynthRobot, SynthScene, marker_texture, render_background, render_frame, scene_camera
+
+BOUNDARY = "gapbenchframe"
+
+
+class TwinCamera:
+    """Renders the world at `fps` into JPEG frames; `latency_s` = unmodelled camera_latency_s."""
+
+    def __init__(self, world: TwinWorld, camera: SynthCamera, dictionary: str = "DICT_4X4_50", quality: int = 90):
+        self.world = world
+        self.scene = SynthScene(reality=world.env, robots=tuple(SynthRobot(spec=r.spec, schedule=[], start=(0, 0, 0))
+                                                                for r in world.robots.values()),
+                                arena_cm=world.arena_cm, obstacles=world.obstacles, camera=camera, dictionary=dictionary)
+        self.cam = scene_camera(self.scene)
+        self.bg = render_background(self.scene, self.cam)
+        self.textures = {n: marker_texture(dictionary, r.spec.marker_id) for n, r in world.robots.items()}
+        rng = np.random.default_rng(5)
+        self.noise = [np.clip(rng.normal(0, camera.noise_sd, self.bg.shape), 0, 255).astype(np.uint8) for _ in range(4)]
+        self.latency = camera.latency_s + float(world.env.unmodelled.get("camera_latency_s", 0.0))
+        self.quality = quality
+        self.cond = threading.Condition()
+        self.jpeg: bytes = b""
+        self.count = 0
+        self.stop = threading.Event()
+
+    def render(self, t: float) -> np.ndarray:
+        poses = self.world.poses_at(t - self.latency)
+        img = render_frame(self.bg, self.scene, self.cam, poses, self.textures, set(), {})
+        if self.scene.camera.blur_sigma > 0:
+            img = cv2.GaussianBlur(img, (0, 0), self.scene.camera.blur_sigma)
+        return cv2.add(img, self.noise[self.count % len(self.noise)])
+
+    def run(self) -> None:
+        period = 1.0 / self.scene.camera.fps
+        nxt = time.monotonic()
+        while not self.stop.is_set():
+            now = time.monotonic()
+            if now < nxt:
+                time.sleep(nxt - now)
+                continue
+            nxt += period
+            if nxt < now:  # fell behind: drop frames rather than queue them
+                nxt = now + period
+            ok, buf = cv2.imencode(".jpg", self.render(now), [cv2.IMWRITE_JPEG_QUALITY, self.quality])
+            if ok:
+                with self.cond:
+                    self.jpeg = buf.tobytes()
+                    self.count += 1
+                    self.cond.notify_all()
+
+    def next_frame(self, after: int, timeout: float = 2.0) -> tuple[int, bytes]:
+        with self.cond:
+            self.cond.wait_for(lambda: self.count > after or self.stop.is_set(), timeout)
+            return self.count, self.jpeg
+
+
+def _parse_pose(text: str) -> tuple[float, float, float]:
+    x, y, yaw = (float(v) for v in text.split(","))
+    if not all(math.isfinite(v) for v in (x, y, yaw)):
+        raise ValueError(text)
+    return x, y, yaw
+
+
+def make_server(camera: TwinCamera, host: str = "127.0.0.1", port: int = 0, extra: dict[str, bytes] | None = None
+                ) -> ThreadingHTTPServer:
+    """The HTTP server (not started)."""
+    files = extra or {}
+
+    class Handler(BaseHTTPRequestHandler):
+        def log_message(self, *args: Any) -> None:  # quiet
+            return
+
+        def _send(self, code: int, body: bytes, ctype: str) -> None:
+            self.send_response(code)
+            self.send_header("Content-Type", ctype)
+            self.send_header("Content-Length", str(len(body)))
+            self.end_headers()
+            self.wfile.write(body)
+
+        def do_GET(self) -> None:  # noqa: N802 - http.server's name
+            url = urlparse(self.path)
+            if url.path == "/stream.mjpg":
+                self.send_response(200)
+                self.send_header("Content-Type", f"multipart/x-mixed-replace; boundary={BOUNDARY}")
+                self.send_header("Cache-Control", "no-cache")
+                self.end_headers()
+                seen = camera.count
+                try:
+                    while not camera.stop.is_set():
+                        seen, jpeg = camera.next_frame(seen)
+                        if not jpeg:
+                            continue
+                        self.wfile.write(f"--{BOUNDARY}\r\nContent-Type: image/jpeg\r\nContent-Length: {len(jpeg)}"
+                                         "\r\n\r\n".encode() + jpeg + b"\r\n")
+                        self.wfile.flush()
+                except (BrokenPipeError, ConnectionResetError):
+                    return
+            elif url.path == "/frame.jpg":
+                _, jpeg = camera.next_frame(camera.count - 1)
+                self._send(200, jpeg, "image/jpeg")
+            elif url.path == "/state":
+                poses = camera.world.poses()
+                doc = {"t": time.monotonic(), "robots": {n: [float(p[0]), float(p[1]), math.degrees(float(p[2]))]
+                                                         for n, p in poses.items()}}
+                self._send(200, json.dumps(doc).encode(), "application/json")
+            elif url.path == "/place":
+                q = parse_qs(url.query)
+                try:
+                    poses = {n: _parse_pose(v[0]) for n, v in q.items()}
+                    unknown = set(poses) - set(camera.world.robots)
+                    if unknown:
+                        raise ValueError(f"unknown robot {sorted(unknown)[0]}")
+                except ValueError as exc:
+                    self._send(400, f"bad pose: {exc}\n".encode(), "text/plain")
+                    return
+                camera.world.place(poses)
+                self._send(200, b"placed\n", "text/plain")
+            elif url.path.lstrip("/") in files:
+                self._send(200, files[url.path.lstrip("/")], "text/plain")
+            else:
+                self._send(404, b"not found\n", "text/plain")
+
+    server = ThreadingHTTPServer((host, port), Handler)
+    server.daemon_threads = True
+    return server

@@ -1,0 +1,138 @@
+"""`gapbench twin up`: the reality twin with one board emulator per robot on a pseudo-terminal and
+the camera on HTTP; prints the ports, the camera URL and a lab.toml, runs until stopped."""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bench.lab import Lab, LabRobot, lab_toml, robot_spec, write_lab
+from bench.twin.camera import TwinCamera, make_server
+from bench.twin.world import TwinRobot, TwinWorld
+from calibration.synth import SynthCamera, arena_markers, scene_camera
+from firmware_cpl.board import Board
+from firmware_cpl.emulator import Faults, serve_pty
+from sim.envelope import Envelope
+
+WORLD_HZ = 100.0
+DEFAULT_ARENA_CM = (325.0, 280.0)
+
+
+class TwinSensors:
+    """A board's sensor source: the world's latest readings for its robot."""
+
+    def __init__(self, world: TwinWorld, name: str):
+        self.world, self.name = world, name
+
+    def sample(self, board_ms: int) -> tuple[tuple[int, int, int, int], tuple[int, int, int, int], int]:
+        return self.world.readings(self.name)
+
+
+@dataclass
+class Twin:
+    world: TwinWorld
+    camera: TwinCamera
+    boards: dict[str, Board]
+    ports: dict[str, str] = field(default_factory=dict)
+    url: str = ""
+    lab: Lab | None = None
+    stop: threading.Event = field(default_factory=threading.Event)
+    threads: list[threading.Thread] = field(default_factory=list)
+
+    def close(self) -> None:
+        self.stop.set()
+        self.camera.stop.set()
+
+
+def default_starts(names: list[str], arena_cm: tuple[float, float]) -> dict[str, tuple[float, float, float]]:
+    """Robots spread along the arena's middle line, facing each other."""
+    w, h = arena_cm
+    n = len(names)
+    return {nm: (w * (k + 1) / (n + 1), h / 2, 0.0 if k % 2 == 0 else 180.0) for k, nm in enumerate(names)}
+
+
+def start_twin(reality: Envelope, genomes: dict[str, Any | None], *, arena_cm: tuple[float, float] = DEFAULT_ARENA_CM,
+               starts: dict[str, tuple[float, float, float]] | None = None, camera: SynthCamera | None = None,
+               port: int = 0, seed: int = 0, baud: int | None = 115200,
+               announce: Callable[[str], None] | None = None) -> Twin:
+    """Build and start the twin's threads (world, camera, HTTP, one pty server per board)."""
+    names = list(genomes)
+    lab_robots = {n: LabRobot(marker_id=10 + k, marker_offset_cm=(-2.0, 0.0)) for k, n in enumerate(names)}
+    specs = {n: robot_spec(n, lab_robots[n], genomes[n]) for n in names}
+    poses = starts or default_starts(names, arena_cm)
+    robots = [TwinRobot(specs[n], np.array([poses[n][0], poses[n][1], math.radians(poses[n][2])])) for n in names]
+    world = TwinWorld(reality, robots, arena_cm, seed=seed)
+    cam_cfg = camera or SynthCamera()
+    cam = TwinCamera(world, cam_cfg)
+    boards = {}
+    for k, n in enumerate(names):
+        b = Board(board_id=f"twin-{n}", sensors=TwinSensors(world, n))
+        boards[n] = b
+        world.robots[n].motors = (lambda b=b: b.devices.motors)
+    K = scene_camera(cam.scene).K
+    lab = Lab(K=K.tolist(), dist=[0.0] * 5, dictionary="DICT_4X4_50", arena_markers=arena_markers(arena_cm),
+              robots=lab_robots)
+    twin = Twin(world, cam, boards, lab=lab)
+    server = make_server(cam, port=port, extra={"lab.toml": lab_toml(lab).encode()})
+    twin.url = f"http://127.0.0.1:{server.server_address[1]}"
+
+    def world_loop() -> None:
+        period = 1.0 / WORLD_HZ
+        while not twin.stop.is_set():
+            world.step(time.monotonic())
+            time.sleep(period)
+
+    ports: dict[str, str] = {}
+    ready = threading.Event()
+
+    def serve(name: str, board: Board, k: int) -> None:
+        def got(path: str) -> None:
+            ports[name] = path
+            if len(ports) == len(boards):
+                ready.set()
+        serve_pty(board, Faults(), seed + k, announce=got, baud=baud)
+
+    twin.threads = [threading.Thread(target=world_loop, daemon=True, name="twin-world"),
+                    threading.Thread(target=cam.run, daemon=True, name="twin-camera"),
+                    threading.Thread(target=server.serve_forever, daemon=True, name="twin-http")]
+    twin.threads += [threading.Thread(target=serve, args=(n, b, k), daemon=True, name=f"twin-board-{n}")
+                     for k, (n, b) in enumerate(boards.items())]
+    for th in twin.threads:
+        th.start()
+    ready.wait(5.0)
+    twin.ports = dict(ports)
+    if announce:
+        for n in names:
+            announce(json.dumps({"robot": n, "port": twin.ports.get(n)}))
+        announce(json.dumps({"camera": twin.url + "/stream.mjpg", "state": twin.url + "/state",
+                             "place": twin.url + "/place?NAME=x,y,yaw"}))
+    return twin
+
+
+def run_until_stopped(twin: Twin, lab_out: Path | None, announce: Callable[[str], None]) -> int:
+    if lab_out is not None and twin.lab is not None:
+        write_lab(twin.lab, lab_out)
+        announce(json.dumps({"lab": str(lab_out)}))
+    else:
+        announce("# lab.toml for this twin:\n" + (lab_toml(twin.lab) if twin.lab else ""))
+    announce(json.dumps({"status": "running", "stop": "Ctrl-C or SIGTERM"}))
+    done = threading.Event()
+
+    def handler(signum: int, frame: object) -> None:
+        done.set()
+
+    signal.signal(signal.SIGTERM, handler)
+    signal.signal(signal.SIGINT, handler)
+    while not done.wait(0.5):
+        pass
+    twin.close()
+    return 0

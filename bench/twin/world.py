@@ -1,0 +1,196 @@
+"""The twin's world: robots driven live by their boards' motor words, sensed as a reality profile says.
+
+Plane kinematics of a differential drive (the wheels follow each command after the profile's
+actuation dead time, with an optional first-order lag), walls, obstacles and the other robots
+block motion; IR readings are sampled and held every `ir_refresh_s` (unmodelled), delivered
+after the IR latency, drawn inside the response band, 0 beyond the range; brushes touch by
+the wire's geometry, delivered after their latency with misses and false contacts; the Hall
+sensor reads 1 when the robot moved less than 1 cm in the last second (as in the simulator).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from calibration.geometry import beam_distances, brush_touching, obstacle_polygon, point_in_polygon, to_world
+from calibration.recording import Obstacle, Recording, RobotSpec
+from sim.envelope import Envelope, response_bounds
+
+HALL_WINDOW_S = 1.0
+HALL_THRESHOLD_CM = 1.0
+
+
+@dataclass
+class TwinRobot:
+    spec: RobotSpec
+    pose: np.ndarray  # x, y (cm), yaw (rad)
+    motors: Callable[[], tuple[str, str]] | None = None  # the board's (left, right) motor words now
+
+
+class TwinWorld:
+    """Thread-safe: `step(t)` from the world thread, `readings(name)`/`poses()` from anywhere."""
+
+    def __init__(self, reality: Envelope, robots: list[TwinRobot], arena_cm: tuple[float, float],
+                 obstacles: tuple[Obstacle, ...] = (), seed: int = 0):
+        self.env = reality
+        self.robots = {r.spec.name: r for r in robots}
+        self.arena_cm = arena_cm
+        self.obstacles = obstacles
+        self.rng = np.random.default_rng(seed)
+        self.lock = threading.Lock()
+        self.scene = Recording(path=Path("."), kind="contest", protocol="twin", arena_cm=arena_cm, obstacles=obstacles,
+                               video=Path("video.mp4"), K=np.eye(3), dist=np.zeros(5), dictionary="DICT_4X4_50",
+                               arena_markers=(), robots={r.spec.name: r.spec for r in robots},
+                               frame_index=np.zeros(0, np.int64), frame_t=np.zeros(0), telemetry={})
+        self.obst = [obstacle_polygon(o) for o in obstacles]
+        self.refresh = float(reality.unmodelled.get("ir_refresh_s", 0.0))
+        self.tau = float(reality.unmodelled.get("motor_time_constant_s", 0.0))
+        self.t: float | None = None
+        self.cmd_hist: dict[str, deque[tuple[float, str, str]]] = {n: deque(maxlen=4000) for n in self.robots}
+        self.pose_hist: dict[str, deque[tuple[float, np.ndarray]]] = {n: deque(maxlen=4000) for n in self.robots}
+        self.wheel = {n: [0.0, 0.0] for n in self.robots}
+        self.ir_phase = {n: self.rng.uniform(0, max(self.refresh, 1e-3), 4) for n in self.robots}
+        self.ir_samples: dict[str, deque[tuple[float, np.ndarray]]] = {n: deque(maxlen=400) for n in self.robots}
+        self.ir_next = {n: np.zeros(4) for n in self.robots}
+        self.ir_held = {n: np.zeros(4, np.int64) for n in self.robots}
+        self.brush_hist: dict[str, deque[tuple[float, np.ndarray]]] = {n: deque(maxlen=400) for n in self.robots}
+        self.latest = {n: ((0, 0, 0, 0), (0, 0, 0, 0), 0) for n in self.robots}
+
+    # --- placing ------------------------------------------------------------------------------------
+    def place(self, poses: dict[str, tuple[float, float, float]]) -> None:
+        """Put robots at (x, y, yaw_deg) — what a person does between trials."""
+        with self.lock:
+            for n, (x, y, yaw) in poses.items():
+                self.robots[n].pose = np.array([x, y, math.radians(yaw)])
+                self.pose_hist[n].clear()
+                self.wheel[n] = [0.0, 0.0]
+
+    def poses(self) -> dict[str, np.ndarray]:
+        with self.lock:
+            return {n: r.pose.copy() for n, r in self.robots.items()}
+
+    def poses_at(self, t: float) -> dict[str, np.ndarray]:
+        """Poses at an earlier time t (the newest recorded at or before it)."""
+        with self.lock:
+            out = {}
+            for n, hist in self.pose_hist.items():
+                pick = self.robots[n].pose
+                for ht, p in reversed(hist):
+                    if ht <= t:
+                        pick = p
+                        break
+                out[n] = pick.copy()
+            return out
+
+    def readings(self, name: str) -> tuple[tuple[int, int, int, int], tuple[int, int, int, int], int]:
+        return self.latest[name]
+
+    # --- stepping -----------------------------------------------------------------------------------
+    def _blocked(self, name: str, pose: np.ndarray) -> bool:
+        w, h = self.arena_cm
+        pts = to_world(pose, np.asarray(self.robots[name].spec.footprint_cm))
+        if (pts[:, 0] <= 0).any() or (pts[:, 0] >= w).any() or (pts[:, 1] <= 0).any() or (pts[:, 1] >= h).any():
+            return True
+        if any(point_in_polygon(pts, p).any() for p in self.obst):
+            return True
+        for other, r in self.robots.items():
+            if other == name:
+                continue
+            poly = to_world(r.pose, np.asarray(r.spec.footprint_cm))
+            if point_in_polygon(pts, poly).any() or point_in_polygon(poly, pts).any():
+                return True
+        return False
+
+    def _command(self, name: str, t: float) -> tuple[str, str]:
+        lat = self.env.actuation_latency_s.estimate
+        pick = ("stop", "stop")
+        for ht, left, right in reversed(self.cmd_hist[name]):
+            if ht <= t - lat:
+                pick = (left, right)
+                break
+        return pick
+
+    def step(self, t: float) -> None:
+        """Advance the world to time t (s, monotonic clock)."""
+        with self.lock:
+            if self.t is None:
+                self.t = t
+            dt = t - self.t
+            self.t = t
+            for name, r in self.robots.items():
+                words = r.motors() if r.motors is not None else ("stop", "stop")
+                hist = self.cmd_hist[name]
+                if not hist or hist[-1][1:] != tuple(words):
+                    hist.append((t, words[0], words[1]))
+                cl, cr = self._command(name, t)
+                target = (self.env.motor_speed_cm_s["left"][cl].estimate, self.env.motor_speed_cm_s["right"][cr].estimate)
+                wv = self.wheel[name]
+                a = 1.0 if self.tau <= 0 else 1 - math.exp(-dt / self.tau)
+                wv[0] += a * (target[0] - wv[0])
+                wv[1] += a * (target[1] - wv[1])
+                v, om = (wv[0] + wv[1]) / 2, (wv[1] - wv[0]) / r.spec.wheel_base_cm
+                th = r.pose[2] + om * dt / 2
+                nxt = r.pose + np.array([v * math.cos(th) * dt, v * math.sin(th) * dt, om * dt])
+                nxt[2] = (nxt[2] + math.pi) % (2 * math.pi) - math.pi
+                if not self._blocked(name, nxt):
+                    r.pose = nxt
+                self.pose_hist[name].append((t, r.pose.copy()))
+            self._sense(t)
+
+    def _sense(self, t: float) -> None:
+        env = self.env
+        poses = {n: r.pose[None, :] for n, r in self.robots.items()}
+        for name, r in self.robots.items():
+            # IR: each sensor samples the world on its own refresh schedule; a sample shows after the latency
+            due = [s for s in r.spec.sensors_of("ir") if t >= self.ir_next[name][s.channel]]
+            if due:
+                vals = self.ir_held[name].copy()
+                fresh = np.full(4, -1, np.int64)
+                for s in due:
+                    d = float(beam_distances(self.scene, name, s, poses)[0])
+                    if not math.isfinite(d) or d > env.ir_max_range_cm.estimate:
+                        fresh[s.channel] = 0
+                    else:
+                        lo, hi = response_bounds(env, np.array([d]))
+                        fresh[s.channel] = int(np.clip(np.rint(lo[0] + self.rng.random() * (hi[0] - lo[0])), 0, 255))
+                    period = self.refresh if self.refresh > 0 else 0.0
+                    self.ir_next[name][s.channel] = t + period
+                vals = np.where(fresh >= 0, fresh, vals)
+                self.ir_held[name] = vals  # the sensors' held values, newest sample
+                self.ir_samples[name].append((t, vals))
+            ir = self._delayed(self.ir_samples[name], t - env.ir_latency_s.estimate, np.zeros(4, np.int64))
+            touch = np.zeros(4, np.int64)
+            for s in r.spec.sensors_of("brush"):
+                touch[s.channel] = int(brush_touching(self.scene, name, s, poses)[0])
+            self.brush_hist[name].append((t, touch))
+            raw_touch = self._delayed(self.brush_hist[name], t - env.brush_latency_s.estimate, np.zeros(4, np.int64))
+            u = self.rng.random(4)
+            brush = np.where(raw_touch > 0, u >= env.brush_p_miss.estimate, u < env.brush_p_false.estimate).astype(int)
+            for s in range(4):  # unmounted switches read open
+                if not any(m.channel == s for m in r.spec.sensors_of("brush")):
+                    brush[s] = 0
+            old = self.pose_hist[name][0] if self.pose_hist[name] else (t, r.pose)
+            ref = r.pose
+            for ht, p in self.pose_hist[name]:
+                if ht >= t - HALL_WINDOW_S:
+                    ref = p
+                    break
+            hall = int(t - old[0] >= HALL_WINDOW_S and math.hypot(*(r.pose[:2] - ref[:2])) < HALL_THRESHOLD_CM)
+            self.latest[name] = (tuple(int(v) for v in ir), tuple(int(v) for v in brush), hall)  # type: ignore[assignment]
+
+    @staticmethod
+    def _delayed(hist: deque[tuple[float, np.ndarray]], t: float, default: np.ndarray) -> np.ndarray:
+        pick = default
+        for ht, v in hist:
+            if ht <= t:
+                pick = v
+            else:
+                break
+        return pick
