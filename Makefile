@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-all lint bench clean
+.PHONY: demo test test-all lint bench clean browser
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -15,14 +15,21 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(VENV)/bin/gapbench demo
 
-test: $(STAMP)
+# Headless Chromium renders the HTML reports in the tests (Debian's package; skipped where absent).
+browser:
+	-@command -v chromium >/dev/null 2>&1 || command -v chromium-browser >/dev/null 2>&1 || \
+	  (command -v apt-get >/dev/null 2>&1 && [ "$$(id -u)" = 0 ] && \
+	   apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null) || \
+	  echo "no chromium: the report rendering checks will be skipped"
+
+test: $(STAMP) browser
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) -m pytest -q
 
 $(VENV)/.ray-installed: $(STAMP)
 	$(PY) -m pip install --quiet -e '.[dev,ray]'
 	touch $@
 
-test-all: $(VENV)/.ray-installed
+test-all: $(VENV)/.ray-installed browser
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) -m pytest -q -m ''
 
 lint: $(STAMP)

@@ -1,142 +1,251 @@
-"""The demo pipeline: each stage prints what it does and writes into the output directory."""
+"""The main job on the virtual bench: calibrate against a reality twin, evolve with the fitted envelope
+and in a perfect world, run both sets of champions on the bench, score them, report the gap.
+
+Stages (each prints what it does; everything lands in the output directory):
+  genomes -> calibration trials (motor-steps, ir-approach, bump) -> calibrate -> evolve x2
+  (fitted envelope, perfect world) -> champions -> contest trials on the twin -> score -> report
+"""
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import shutil
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from bench.errors import CliError
+
+ARENA_CM = (325.0, 280.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class DemoPlan:
+    """How much of everything: calibration seconds per protocol, GA size, trials."""
+
+    calib_seconds: dict[str, float | None]  # None: the whole protocol
+    population: int
+    generations: int
+    workers: int
+    trials: int
+    trial_seconds: float
+    sim_trials: int
+
+
+QUICK = DemoPlan({"motor-steps": 26.0, "ir-approach": None, "bump": None}, population=10, generations=15, workers=1,
+                 trials=1, trial_seconds=20.0, sim_trials=6)
+FULL = DemoPlan({"motor-steps": None, "ir-approach": None, "bump": None}, population=20, generations=120, workers=2,
+                trials=2, trial_seconds=60.0, sim_trials=10)
+
+# where a person puts the two robots for each calibration protocol (x, y, yaw), see calibration.protocols
+PLACEMENTS = {"motor-steps": {"pred": (110.0, 80.0, 0.0), "prey": (110.0, 200.0, 0.0)},
+              "ir-approach": {"pred": (175.0, 85.0, 0.0), "prey": (175.0, 195.0, 0.0)},
+              "bump": {"pred": (265.0, 85.0, 0.0), "prey": (265.0, 195.0, 0.0)}}
 
 
 def _say(msg: str) -> None:
     print(f"[demo] {msg}", flush=True)
 
 
-def run_demo(*, out: Path, seed: int, quick: bool) -> int:
-    """Run every stage that exists so far; returns the exit status."""
-    from bench.guide import write_guide
-    from sim.genome import mirror, parse_genome, random_genome, write_genome
+def contest_starts(trial: int) -> dict[str, tuple[float, float, float]]:
+    """Start poses of contest trial k (the same for both controller sets)."""
+    w, h = ARENA_CM
+    rng = np.random.default_rng(100 + trial)
+    return {"pred": (w * 0.3 + rng.uniform(-20, 20), h * 0.5 + rng.uniform(-40, 40), float(rng.uniform(-180, 180))),
+            "prey": (w * 0.7 + rng.uniform(-20, 20), h * 0.5 + rng.uniform(-40, 40), float(rng.uniform(-180, 180)))}
 
-    if out.exists() and not out.is_dir():
-        raise CliError(f"{out}: exists and is not a directory")
-    out.mkdir(parents=True, exist_ok=True)
-    t0 = time.monotonic()
-    summary: dict[str, object] = {"seed": seed, "stages": []}
+
+def _genomes(out: Path, seed: int) -> dict[str, Path]:
     from bench.demo_cpl import cpl_stage
-    stages = ("random genomes -> validate -> mirror -> build guide -> compile CPL -> dry run -> contest -> evolve"
-              " -> board upload")
-    _say(f"the virtual bench is not built yet: running the stages that exist ({stages})")
+    from bench.guide import write_guide
+    from sim.genome import parse_genome, random_genome, write_genome
+
     rng = np.random.default_rng(seed)
-    genomes = {}
+    paths, genomes = {}, {}
     for species in ("predator", "prey"):
         g = random_genome(rng, species, name=f"demo-{species}")
         path = out / f"{species}.xml"
         write_genome(g, path)
         parse_genome(path.read_bytes(), str(path))
-        write_genome(mirror(g), out / f"{species}-mirrored.xml")
         files = write_guide(g, out / f"guide-{species}", source=path.name)
-        _say(f"{species}: wrote {path}, validated it, mirrored it, build guide with {len(files)} files "
-             f"in {out / f'guide-{species}'}")
-        genomes[species] = g
-    summary["cpl"] = cpl_stage(genomes, out, _say)
-    summary["contest"] = _contest_stage(genomes, out, seed, quick)
-    summary["evolve"] = _evolve_stage(out, seed, quick)
-    summary["board"] = _board_stage(out)
-    summary["stages"] = ["random", "validate", "mirror", "guide", "compile", "dry-run", "contest", "evolve", "board"]
-    summary["elapsed_s"] = round(time.monotonic() - t0, 2)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
-    _say(f"done in {summary['elapsed_s']} s; summary in {out / 'summary.json'}")
-    return 0
+        _say(f"{species}: random genome {path} (validated), build guide with {len(files)} files")
+        paths[species], genomes[species] = path, g
+    cpl_stage(genomes, out, _say)
+    return paths
 
 
-def _contest_stage(genomes: dict, out: Path, seed: int, quick: bool) -> dict[str, object]:
-    """A simulated contest of the two genomes with the thesis envelope; trajectory and (unless quick) video."""
-    import dataclasses
+def _calibration(out: Path, reality: str, bodies: dict[str, Path], plan: DemoPlan, seed: int) -> list[Path]:
+    from bench.lab import read_lab
+    from bench.trial import TrialRobot, run_trial
+    from bench.twin.client import TwinProcess
+    from calibration.protocols import PROTOCOLS, duration
+    from firmware_cpl.schedule import schedule_program
+    from sim.genome.xmlio import read_genome
 
-    from sim.config import ContestConfig
-    from sim.envelope import thesis_preset
-    from sim.phenotype import phenotype
-    from sim.world.engine import run_contest
-
-    cfg = ContestConfig()
-    if quick:
-        cfg = dataclasses.replace(cfg, steps=100)
-    env = thesis_preset()
-    result = run_contest(genomes["predator"], genomes["prey"], cfg, (env, env), seed)
-    result.write_trajectory(str(out / "contest-trajectory.csv"))
-    info = result.summary()
-    outcome = f"caught at {result.catch_time_s:.1f} s" if result.caught else "not caught"
-    _say(f"contest (thesis envelope, seed {seed}): {outcome}, fitness predator {result.fitness.predator:g}, "
-         f"prey {result.fitness.prey:g}; trajectory in {out / 'contest-trajectory.csv'}")
-    if not quick:
-        from sim.world.render import RenderError, render_contest
-
-        try:
-            frames = render_contest(result, (phenotype(genomes["predator"]), phenotype(genomes["prey"])), cfg,
-                                    out / "contest.mp4", stride=2)
-            _say(f"contest replay: {out / 'contest.mp4'} ({frames} frames)")
-            info["video"] = "contest.mp4"
-        except RenderError as exc:
-            _say(f"no replay video: {exc}")
-    return info
+    recs = []
+    robots = {"pred": bodies["predator"], "prey": bodies["prey"]}
+    with TwinProcess(reality=reality, robots=robots, lab_out=out / "lab-calibration.toml", seed=seed) as twin:
+        _say(f"twin up (reality {reality}): boards on {twin.ports['pred']} and {twin.ports['prey']}, "
+             f"camera {twin.camera}")
+        lab = read_lab(twin.lab)
+        for proto, secs in plan.calib_seconds.items():
+            schedule = PROTOCOLS[proto]()
+            length = duration(schedule) + 0.5 if secs is None else secs
+            twin.place(PLACEMENTS[proto])
+            rec = out / "recordings" / f"calibration-{proto}"
+            if rec.exists():
+                shutil.rmtree(rec)
+            trial_robots = [TrialRobot(n, twin.ports[n], read_genome(p), p,
+                                       lambda info, s=schedule, nm=proto: schedule_program(s, tick_ms=info.tick_ms,
+                                                                                           name=nm))
+                            for n, p in robots.items()]
+            _say(f"calibration trial {proto}: {length:.0f} s on the twin -> {rec}")
+            res = run_trial(trial_robots, lab=lab, camera=twin.camera, arena_cm=ARENA_CM, duration_s=length, out=rec,
+                            kind="calibration", protocol=proto, say=_say)
+            if not res.ok:
+                raise CliError(f"calibration trial {proto} failed: {'; '.join(res.notes)}")
+            recs.append(rec)
+    return recs
 
 
-def _evolve_stage(out: Path, seed: int, quick: bool) -> dict[str, object]:
-    """A short co-evolution run (thesis experiment 2's GA, small population) into out/run."""
-    import dataclasses
-    import shutil
-
-    from sim.envelope import thesis_preset
+def _evolve(out: Path, name: str, envelope: Any, plan: DemoPlan, seed: int) -> Path:
+    from bench.commands.evolve import ProgressBar
     from sim.evolve.config import read_evolve_config
     from sim.evolve.run import evolve
 
     base = read_evolve_config("thesis-exp2")
-    cfg = dataclasses.replace(base, population=6 if quick else 10, generations=3 if quick else 10, seed=seed,
-                              contest=dataclasses.replace(base.contest, steps=100 if quick else 600))
-    run_dir = out / "run"
+    cfg = dataclasses.replace(base, population=plan.population, generations=plan.generations, seed=seed)
+    run_dir = out / "runs" / name
     if run_dir.exists():
         shutil.rmtree(run_dir)
-    env = thesis_preset()
-    last: dict[str, object] = {}
-    info = evolve(cfg, run_dir, (env, env), workers=1, progress=lambda p: last.update(p))
-    _say(f"evolution: {cfg.generations} generations of {cfg.population} + {cfg.population} in "
-         f"{info.seconds:.1f} s; last generation best fitness predator {last['best']['predator']:g}, "  # type: ignore[index]
-         f"prey {last['best']['prey']:g}; run store {run_dir / 'run.sqlite'} "  # type: ignore[index]
-         f"(gapbench runs show {run_dir})")
-    return {"generations": cfg.generations, "population": cfg.population, "run": "run", "contests": info.contests}
+    run_dir.parent.mkdir(parents=True, exist_ok=True)
+    t0 = time.monotonic()
+    info = evolve(cfg, run_dir, (envelope, envelope), workers=plan.workers, progress=ProgressBar())
+    _say(f"evolution '{name}': {plan.generations} generations of {plan.population} + {plan.population} in "
+         f"{time.monotonic() - t0:.0f} s ({info.contests} contests) -> {run_dir}")
+    return run_dir
 
 
-def _board_stage(out: Path) -> dict[str, object]:
-    """Upload the predator's program to a board emulator (its own process, on a pty), run it, read telemetry."""
-    import subprocess
-    import sys
+def _champions(run_dir: Path, out: Path, name: str) -> dict[str, Path]:
+    """The best predator and prey of the run's last generation."""
+    from sim.evolve.store import RunStore
 
-    from firmware_cpl import protocol as p
-    from firmware_cpl.host import BoardLink
-
-    proc = subprocess.Popen([sys.executable, "-m", "bench.cli", "board", "serve", "--pty"], stdout=subprocess.PIPE,
-                            stderr=subprocess.DEVNULL, text=True)
+    store = RunStore(run_dir)
     try:
-        url = proc.stdout.readline().strip()  # type: ignore[union-attr]
-        lines: list[p.BoardLine] = []
-        with BoardLink(url, on_line=lines.append) as link:
-            res = link.upload((out / "predator.cpl").read_bytes())
-            link.ok(p.Run(), "RUN")
-            link.ok(p.Telemetry(100), "TELEMETRY")
-            t_end = time.monotonic() + 1.0
-            while time.monotonic() < t_end:
-                line = link.read_line(t_end)
-                if line is not None:
-                    lines.append(line)
-            link.ok(p.Stop(), "STOP")
-        tel = [x for x in lines if isinstance(x, p.TelemetryLine)]
-        _say(f"board: uploaded predator.cpl to an emulator on {url} (CRC-32 {res.crc32:08X} confirmed in "
-             f"{res.seconds:.2f} s), ran it 1 s: {len(tel)} telemetry lines, motors "
-             f"{tel[-1].motor_left}/{tel[-1].motor_right}" if tel else "board: no telemetry")
-        return {"port": url, "crc32": f"{res.crc32:08X}", "telemetry_lines": len(tel)}
+        rows = store.summaries()
+        g, s, _ = rows[-1]
+        paths = {}
+        for species in ("predator", "prey"):
+            p = out / "champions" / f"{name}-{species}.xml"
+            p.parent.mkdir(parents=True, exist_ok=True)
+            p.write_bytes(store.genome_xml(g, species, s["best_idx"][species]))
+            paths[species] = p
     finally:
-        proc.kill()
-        proc.wait()
+        store.close()
+    return paths
+
+
+def _bench(out: Path, reality: str, name: str, champs: dict[str, Path], envelope: Any, plan: DemoPlan,
+           seed: int) -> dict[str, Any]:
+    """Contest trials of one controller set on the twin, each scored against simulated contests."""
+    from bench.lab import read_lab
+    from bench.score import score_recording
+    from bench.score_report import write_score_report
+    from bench.trial import TrialRobot, run_trial
+    from bench.twin.client import TwinProcess
+    from firmware_cpl.compiler import CompileOptions, compile_genome
+    from sim.genome.xmlio import read_genome
+
+    robots = {"pred": champs["predator"], "prey": champs["prey"]}
+    genomes = {n: read_genome(p) for n, p in robots.items()}
+    scores = []
+    with TwinProcess(reality=reality, robots=robots, lab_out=out / f"lab-{name}.toml", seed=seed) as twin:
+        lab = read_lab(twin.lab)
+        for k in range(plan.trials):
+            twin.place(contest_starts(k))
+            rec = out / "recordings" / f"contest-{name}-{k}"
+            if rec.exists():
+                shutil.rmtree(rec)
+            trial_robots = [TrialRobot(n, twin.ports[n], genomes[n], robots[n],
+                                       lambda info, g=genomes[n]: compile_genome(
+                                           g, CompileOptions(int_bits=info.int_bits, tick_ms=info.tick_ms)))
+                            for n in robots]
+            _say(f"contest trial '{name}' {k + 1}/{plan.trials}: {plan.trial_seconds:.0f} s on the twin -> {rec}")
+            res = run_trial(trial_robots, lab=lab, camera=twin.camera, arena_cm=ARENA_CM,
+                            duration_s=plan.trial_seconds, out=rec, kind="contest", protocol="contest", say=_say)
+            if not res.ok:
+                raise CliError(f"contest trial {name} {k} failed: {'; '.join(res.notes)}")
+            s = score_recording(rec, envelope=envelope, sim_trials=plan.sim_trials, seed=seed + 1000 * k)
+            write_score_report(s, out / "scores" / f"{name}-{k}")
+            sm = s.summary
+            _say(f"  bench fitness predator {sm['real']['fitness']['predator']:.2f} prey "
+                 f"{sm['real']['fitness']['prey']:.2f}; simulated mean predator "
+                 f"{sm['sim']['fitness']['predator']['mean']:.2f} prey {sm['sim']['fitness']['prey']['mean']:.2f}")
+            scores.append(sm)
+    bench = {sp: float(np.mean([s["real"]["fitness"][sp] for s in scores])) for sp in ("predator", "prey")}
+    sim = {sp: float(np.mean([s["sim"]["fitness"][sp]["mean"] for s in scores])) for sp in ("predator", "prey")}
+    ratio = {sp: (round(bench[sp] / sim[sp], 4) if sim[sp] > 0 else None) for sp in ("predator", "prey")}
+    total_b, total_s = sum(bench.values()), sum(sim.values())
+    return {"bench_fitness": bench, "sim_fitness": sim, "transfer_ratio": ratio,
+            "transfer_ratio_total": round(total_b / total_s, 4) if total_s > 0 else None,
+            "trials": [f"scores/{name}-{k}/report.html" for k in range(plan.trials)],
+            "bench_catches": sum(s["real"]["caught"] for s in scores), "sim_catch_rate":
+            float(np.mean([s["sim"]["catch_rate"] for s in scores]))}
+
+
+def key_values(env: Any) -> dict[str, Any]:
+    """The envelope's headline numbers (summary.json)."""
+    return {"actuation_latency_s": env.actuation_latency_s.estimate, "ir_latency_s": env.ir_latency_s.estimate,
+            "ir_latency_interval_s": [env.ir_latency_s.low, env.ir_latency_s.high],
+            "ir_max_range_cm": env.ir_max_range_cm.estimate, "brush_latency_s": env.brush_latency_s.estimate,
+            "brush_p_miss": env.brush_p_miss.estimate, "brush_p_false": env.brush_p_false.estimate,
+            "motor_fastforward_cm_s": {w: env.motor_speed_cm_s[w]["fastforward"].estimate for w in ("left", "right")},
+            "motor_slowreverse_cm_s": {w: env.motor_speed_cm_s[w]["slowreverse"].estimate for w in ("left", "right")}}
+
+
+def run_demo(*, out: Path, seed: int, quick: bool, reality: str = "thesis-like") -> int:
+    """The whole job; returns the exit status."""
+    from bench.demo_report import write_demo_report
+    from bench.realities import read_reality, reality_path
+    from calibration.calibrate import calibrate
+    from calibration.report import write_report
+    from sim.envelope import perfect_preset, write_envelope
+
+    if out.exists() and not out.is_dir():
+        raise CliError(f"{out}: exists and is not a directory")
+    real = read_reality(reality)  # refuses a bad profile before any work
+    reality_file = str(reality_path(reality).resolve())
+    out.mkdir(parents=True, exist_ok=True)
+    plan = QUICK if quick else FULL
+    t0 = time.monotonic()
+    _say(f"virtual bench with reality '{reality}' ({'quick' if quick else 'full'} run) -> {out}")
+    bodies = _genomes(out, seed)
+    recs = _calibration(out, reality_file, bodies, plan, seed)
+    _say("calibrating from the three recordings (tracking, fits)")
+    cal = calibrate([str(r) for r in recs])
+    write_envelope(cal.envelope, out / "envelope.json")
+    write_report(cal, out / "calibration")
+    fitted = cal.envelope
+    _say(f"fitted envelope -> {out / 'envelope.json'} (report {out / 'calibration' / 'report.html'}): actuation "
+         f"latency {fitted.actuation_latency_s.estimate * 1000:.0f} ms, IR latency "
+         f"{fitted.ir_latency_s.estimate * 1000:.0f} ms, IR range {fitted.ir_max_range_cm.estimate:.1f} cm")
+    perfect = perfect_preset()
+    sets = {"fitted": fitted, "perfect": perfect}
+    results = {}
+    for name, env in sets.items():
+        run_dir = _evolve(out, name, env, plan, seed)
+        champs = _champions(run_dir, out, name)
+        results[name] = _bench(out, reality_file, name, champs, env, plan, seed)
+        r = results[name]
+        _say(f"'{name}' controllers: transfer ratio predator {r['transfer_ratio']['predator']}, prey "
+             f"{r['transfer_ratio']['prey']}, total {r['transfer_ratio_total']}")
+    summary = {"reality": reality, "quick": quick, "seed": seed, "plan": dataclasses.asdict(plan),
+               "fitted_envelope": key_values(fitted), "reality_profile": key_values(real),
+               "controllers": results, "elapsed_s": round(time.monotonic() - t0, 1)}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    page = write_demo_report(out, summary, fitted, real)
+    _say(f"done in {summary['elapsed_s']} s: {page} and {out / 'summary.json'}")
+    return 0

@@ -1,29 +1,53 @@
-"""`gapbench demo` runs end to end on what exists and leaves its outputs and summary."""
+"""`gapbench demo --quick`: the main job on the virtual bench, end to end, with its report and summary."""
 
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
+
+import pytest
+
+from calibration.recording import read_recording
+from sim.envelope import read_envelope
 
 from ..conftest import gapbench_cmd
 
 
-def test_demo_runs_and_writes_summary(tmp_path):
+def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
     out = tmp_path / "demo"
     r = subprocess.run(gapbench_cmd() + ["demo", "--out", str(out), "--quick"], capture_output=True,
-                       text=True, timeout=300)
-    assert r.returncode == 0, r.stderr
-    assert "[demo]" in r.stdout
+                       text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "[demo] calibration trial ir-approach" in r.stdout and "gen 15/15" in r.stdout + r.stderr
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["stages"][-4:] == ["dry-run", "contest", "evolve", "board"]
-    assert summary["board"]["telemetry_lines"] >= 5
-    assert summary["evolve"]["contests"] == summary["evolve"]["generations"] * summary["evolve"]["population"]
-    assert (out / "run" / "run.sqlite").exists()
-    contest = summary["contest"]
-    assert isinstance(contest["caught"], bool) and set(contest["fitness"]) == {"predator", "prey"}
-    rows = (out / "contest-trajectory.csv").read_text().splitlines()
-    assert rows[0] == "t_s,robot,x_cm,y_cm,yaw_deg" and len(rows) == 1 + 2 * (contest["steps"] + 1) or contest["caught"]
-    for species in ("predator", "prey"):
-        assert (out / f"{species}.cpl").read_text().startswith("; Auto translated controller.")
-        assert summary["cpl"][species]["dry_run_agreement"] == 1.0
-        assert list((out / f"guide-{species}").glob("level-*.png"))
+    # the fitted envelope is near the thesis-like reality behind the twin (through serial, camera, tracking)
+    fitted, real = summary["fitted_envelope"], summary["reality_profile"]
+    assert abs(fitted["actuation_latency_s"] - real["actuation_latency_s"]) <= 0.04
+    assert abs(fitted["ir_latency_s"] - (real["ir_latency_s"] + 0.05)) <= 0.04  # delay + half the 100 ms refresh
+    assert abs(fitted["ir_max_range_cm"] - real["ir_max_range_cm"]) <= 0.1 * real["ir_max_range_cm"]
+    for w in ("left", "right"):
+        want = real["motor_fastforward_cm_s"][w]
+        assert abs(fitted["motor_fastforward_cm_s"][w] - want) <= 0.05 * want
+    env = read_envelope(out / "envelope.json")
+    assert env.fit and len(env.fit["recordings"]) == 3
+    assert set(summary["controllers"]) == {"fitted", "perfect"}
+    for ctl in summary["controllers"].values():
+        assert set(ctl["transfer_ratio"]) == {"predator", "prey"}
+        for t in ctl["trials"]:
+            assert (out / t).exists()
+    for rec in (out / "recordings").iterdir():
+        read_recording(rec)
+    page = out / "report.html"
+    text = page.read_text()
+    assert "Controllers: simulation vs bench" in text and "calibration/report.html" in text
+    assert (out / "transfer.png").exists() and (out / "calibration" / "report.html").exists()
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:
+        pytest.skip("no headless Chromium here")
+    shot = tmp_path / "shot.png"
+    b = subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu", "--enable-logging=stderr", "--v=0",
+                        "--window-size=1100,1800", f"--screenshot={shot}", page.as_uri()],
+                       capture_output=True, text=True, timeout=120)
+    assert shot.exists() and shot.stat().st_size > 20000
+    assert not [ln for ln in b.stderr.splitlines() if "CONSOLE" in ln or "ERR_FILE_NOT_FOUND" in ln]

@@ -1,0 +1,79 @@
+"""The demo's report: controllers evolved with the fitted envelope vs in a perfect world, in simulation
+and on the bench, and the fitted envelope against the reality profile."""
+
+from __future__ import annotations
+
+import html
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from calibration.report import envelope_rows
+from sim.envelope import Envelope
+from sim.files import write_atomic
+
+
+def _plot(out: Path, summary: dict[str, Any]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ctl = summary["controllers"]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
+    names = list(ctl)
+    for ax, sp in zip(axes, ("predator", "prey"), strict=True):
+        x = np.arange(len(names))
+        ax.bar(x - 0.2, [ctl[n]["sim_fitness"][sp] for n in names], 0.4, label="simulation")
+        ax.bar(x + 0.2, [ctl[n]["bench_fitness"][sp] for n in names], 0.4, label="bench (twin)")
+        ax.set_xticks(x)
+        ax.set_xticklabels([f"{n}\nratio {ctl[n]['transfer_ratio'][sp]}" for n in names])
+        ax.set_title(f"{sp} fitness")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "transfer.png", dpi=80)
+    plt.close(fig)
+
+
+def write_demo_report(out: Path, summary: dict[str, Any], fitted: Envelope, reality: Envelope) -> Path:
+    _plot(out, summary)
+    ctl = summary["controllers"]
+    rows = ""
+    for name, r in ctl.items():
+        for sp in ("predator", "prey"):
+            rows += (f"<tr><td>{name}</td><td>{sp}</td><td>{r['sim_fitness'][sp]:.3f}</td>"
+                     f"<td>{r['bench_fitness'][sp]:.3f}</td><td>{r['transfer_ratio'][sp]}</td></tr>")
+    real_rows = dict(envelope_rows(reality))
+    env_rows = "".join(
+        f"<tr><td>{html.escape(n)}</td><td>{iv.estimate:.4g}</td><td>{iv.low:.4g}</td><td>{iv.high:.4g}</td>"
+        f"<td>{real_rows[n].estimate:.4g}</td></tr>" for n, iv in envelope_rows(fitted))
+    unmod = html.escape(", ".join(f"{k} = {v}" for k, v in reality.unmodelled.items())) or "none"
+    links = "".join(f'<li><a href="{t}">{t}</a></li>' for r in ctl.values() for t in r["trials"])
+    page = f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>gapbench demo report</title>
+<style>body{{font-family:sans-serif;margin:2em;max-width:1100px}}table{{border-collapse:collapse;margin:1em 0}}
+td,th{{border:1px solid #bbb;padding:2px 8px;text-align:right}}td:first-child{{text-align:left}}img{{max-width:100%}}</style>
+</head><body>
+<h1>Reality gap on the virtual bench (reality: {html.escape(summary['reality'])})</h1>
+<p>Calibrated the envelope from three recordings of the twin, evolved one population pair with it and one in a
+perfect world (no noise, no latency), ran each pair's champions on the twin and scored the trials with the
+simulator's fitness. Transfer ratio = bench fitness / simulated fitness (same genomes, same start poses,
+each set's own envelope). {'Quick run: short protocols and evolution, one trial per set.' if summary['quick'] else ''}
+Elapsed {summary['elapsed_s']} s.</p>
+<h2>Controllers: simulation vs bench</h2>
+<table><tr><th>evolved with</th><th>species</th><th>sim fitness</th><th>bench fitness</th><th>transfer ratio</th></tr>
+{rows}</table>
+<img src="transfer.png" alt="fitness in simulation and on the bench">
+<p>Trial reports:</p><ul>{links}</ul>
+<h2>Fitted envelope vs the reality profile</h2>
+<p>Calibration report: <a href="calibration/report.html">calibration/report.html</a>. The reality's unmodelled
+effects (not in the envelope): {unmod}. A sample-and-hold IR sensor's readings are on average half a refresh
+older than its delay, so the fitted IR latency is expected near delay + refresh / 2.</p>
+<table><tr><th>aspect</th><th>fitted estimate</th><th>fitted low</th><th>fitted high</th><th>reality</th></tr>
+{env_rows}</table>
+</body></html>
+"""
+    path = out / "report.html"
+    write_atomic(path, page.encode())
+    return path

@@ -1,0 +1,79 @@
+"""Driving a `gapbench twin up` process from Python: start it, read its ports, place robots, stop it."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import threading
+import time
+import urllib.parse
+import urllib.request
+from pathlib import Path
+from typing import Any
+
+from bench.errors import CliError
+
+
+class TwinProcess:
+    """The twin in its own process (so the board emulators are a separate process from the host)."""
+
+    def __init__(self, *, reality: str, robots: dict[str, Path | None], lab_out: Path, seed: int = 0,
+                 arena_cm: tuple[float, float] = (325.0, 280.0), timeout_s: float = 30.0):
+        cmd = [sys.executable, "-m", "bench.cli", "twin", "up", "--reality", reality, "--lab-out", str(lab_out),
+               "--seed", str(seed), "--arena", f"{arena_cm[0]:g},{arena_cm[1]:g}"]
+        for name, path in robots.items():
+            cmd += ["--robot", f"{name}={path}" if path else name]
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        self.ports: dict[str, str] = {}
+        self.camera = ""
+        self.base = ""
+        self.lab = lab_out
+        deadline = time.monotonic() + timeout_s
+        assert self.proc.stdout is not None
+        while time.monotonic() < deadline:
+            line = self.proc.stdout.readline()
+            if not line:
+                err = self.proc.stderr.read() if self.proc.stderr else ""
+                raise CliError(f"the twin did not start: {err.strip().splitlines()[-1] if err.strip() else 'no output'}")
+            try:
+                doc = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            if "robot" in doc:
+                self.ports[doc["robot"]] = doc["port"]
+            if "camera" in doc:
+                self.camera = doc["camera"]
+                self.base = self.camera.rsplit("/", 1)[0]
+            if doc.get("status") == "running":
+                break
+        else:
+            self.close()
+            raise CliError("the twin did not report running in time")
+        # keep draining its output so it never blocks on a full pipe
+        threading.Thread(target=self.proc.stdout.read, daemon=True).start()
+
+    def place(self, poses: dict[str, tuple[float, float, float]]) -> None:
+        q = urllib.parse.urlencode({n: f"{x:g},{y:g},{yaw:g}" for n, (x, y, yaw) in poses.items()})
+        with urllib.request.urlopen(f"{self.base}/place?{q}", timeout=5) as r:
+            r.read()
+        time.sleep(0.3)  # let the sensors see the new world
+
+    def state(self) -> dict[str, Any]:
+        with urllib.request.urlopen(f"{self.base}/state", timeout=5) as r:
+            return json.loads(r.read())
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+
+    def __enter__(self) -> TwinProcess:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -1,0 +1,142 @@
+"""The virtual bench as a lab uses it: the twin in its own process, trials through real ptys and an MJPEG
+camera, recordings that survive interruptions and errors, scoring and its report in a browser."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import signal
+import subprocess
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+import cv2
+import pytest
+
+from bench.lab import read_lab
+from bench.twin.client import TwinProcess
+from calibration.recording import read_recording
+from tests.conftest import DATA, gapbench_cmd
+
+GENOMES = {"pred": DATA / "standard-predator-20.xml", "prey": DATA / "standard-prey-20.xml"}
+
+
+@pytest.fixture(scope="module")
+def twin(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
+    root = tmp_path_factory.mktemp("twin")
+    with TwinProcess(reality="thesis-like", robots=dict(GENOMES), lab_out=root / "lab.toml") as t:
+        yield t
+
+
+def test_the_twin_serves_boards_a_camera_and_its_state(twin: TwinProcess) -> None:
+    from firmware_cpl.host import BoardLink
+
+    for name in ("pred", "prey"):
+        with BoardLink(twin.ports[name]) as link:
+            assert link.hello().board_id == f"twin-{name}"
+    cap = cv2.VideoCapture(twin.camera)
+    frames = [cap.read() for _ in range(10)]
+    cap.release()
+    assert all(ok for ok, _ in frames) and frames[-1][1].shape == (720, 1280, 3)
+    twin.place({"pred": (80.0, 70.0, 45.0)})
+    state = twin.state()
+    assert state["robots"]["pred"][:2] == pytest.approx([80.0, 70.0], abs=0.5)
+    with pytest.raises(urllib.error.HTTPError):
+        urllib.request.urlopen(f"{twin.base}/place?ghost=1,2,3", timeout=5)
+    lab = read_lab(twin.lab)
+    assert set(lab.robots) == {"pred", "prey"} and len(lab.arena_markers) >= 4
+
+
+def run(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(gapbench_cmd() + list(args), capture_output=True, text=True, timeout=300)
+
+
+def test_a_contest_trial_records_and_scores_with_a_report(twin: TwinProcess, tmp_path: Path) -> None:
+    twin.place({"pred": (100.0, 140.0, 0.0), "prey": (220.0, 150.0, 180.0)})
+    rec = tmp_path / "rec"
+    r = run("trial", "--robot", f"pred={twin.ports['pred']}:{GENOMES['pred']}", "--robot",
+            f"prey={twin.ports['prey']}:{GENOMES['prey']}", "--camera", twin.camera, "--lab", str(twin.lab),
+            "--duration", "8", "--out", str(rec))
+    assert r.returncode == 0, r.stderr
+    assert "uploaded" in r.stderr and "confirmed" in r.stderr
+    doc = json.loads((rec / "recording.json").read_text())
+    assert doc["trial"]["status"] == "complete"
+    recording = read_recording(rec)
+    assert len(recording.frame_t) > 8 * 20
+    assert all(len(t.t) > 8 * 15 for t in recording.telemetry.values())
+    assert recording.robots["pred"].sensors_of("ir") and recording.robots["pred"].genotype == GENOMES["pred"].name
+    # the real fitness is the simulator's fitness of the tracked paths
+    s = run("score", str(rec), "--sim-trials", "4", "--report", str(tmp_path / "rep"))
+    assert s.returncode == 0, s.stderr
+    summary = json.loads(s.stdout.splitlines()[-1])
+    assert summary["sim_trials"] == 4 and set(summary["transfer_ratio"]) == {"predator", "prey"}
+    assert 7.5 <= summary["real"]["seconds"] <= 8.0 or summary["real"]["caught"]
+    truth = twin.state()["robots"]
+    assert truth  # the twin kept running through the trial
+    page = tmp_path / "rep" / "report.html"
+    for img in ("trajectories.png", "fitness.png", "divergence.png"):
+        assert (page.parent / img).stat().st_size > 5000
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:
+        pytest.skip("no headless Chromium here: the report's files were checked, not its rendering")
+    shot = tmp_path / "shot.png"
+    b = subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu", "--enable-logging=stderr", "--v=0",
+                        "--window-size=1100,2200", f"--screenshot={shot}", page.as_uri()],
+                       capture_output=True, text=True, timeout=120)
+    assert shot.exists() and shot.stat().st_size > 20000
+    bad = [ln for ln in b.stderr.splitlines() if "CONSOLE" in ln or "ERR_FILE_NOT_FOUND" in ln or "Uncaught" in ln]
+    assert not bad, bad
+
+
+def test_interrupting_a_trial_leaves_a_readable_recording(twin: TwinProcess, tmp_path: Path) -> None:
+    rec = tmp_path / "rec"
+    proc = subprocess.Popen(gapbench_cmd() + ["trial", "--robot", f"pred={twin.ports['pred']}", "--robot",
+                                              f"prey={twin.ports['prey']}", "--camera", twin.camera, "--lab",
+                                              str(twin.lab), "--script", "motor-steps", "--out", str(rec)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and not (rec / "frames.csv").exists():
+        time.sleep(0.2)
+    time.sleep(3.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    doc = json.loads((rec / "recording.json").read_text())
+    assert doc["trial"]["status"] == "interrupted" and doc["kind"] == "calibration"
+    recording = read_recording(rec)
+    assert len(recording.frame_t) > 10
+    cap = cv2.VideoCapture(str(rec / "video.mp4"))
+    assert cap.read()[0]
+    from firmware_cpl.host import BoardLink
+
+    with BoardLink(twin.ports["pred"]) as link:  # the program was stopped
+        assert link.info()[0] == "idle"
+
+
+def test_a_dead_camera_is_one_line_and_still_a_readable_recording(twin: TwinProcess, tmp_path: Path) -> None:
+    rec = tmp_path / "rec"
+    r = run("trial", "--robot", f"pred={twin.ports['pred']}", "--camera", "http://127.0.0.1:9/none.mjpg",
+            "--lab", str(twin.lab), "--duration", "2", "--out", str(rec))
+    assert r.returncode == 1
+    err = r.stderr.strip().splitlines()[-1]
+    assert "camera http://127.0.0.1:9/none.mjpg" in err and "Traceback" not in r.stderr
+    doc = json.loads((rec / "recording.json").read_text())
+    assert doc["trial"]["status"] == "failed" and doc["trial"]["notes"]
+    read_recording(rec)  # readable, with nothing in it
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["trial", "--robot", "pred", "--camera", "0", "--lab", "LAB", "--out", "x"], "expected NAME=PORT_URL"),
+    (["trial", "--robot", "pred=loop://", "--camera", "0", "--lab", "nolab.toml", "--out", "x"], "nolab.toml: no such file"),
+    (["trial", "--robot", "pred=loop://", "--camera", "0", "--lab", "LAB", "--arena", "3", "--out", "x"], "--arena"),
+    (["score", "nodir"], "nodir: not a recording directory"),
+    (["twin", "up", "--reality", "nosuch.json"], "nosuch.json: cannot read file"),
+    (["twin", "up", "--start", "ghost=1,2,3"], "--start: no robot named 'ghost'"),
+])
+def test_bad_arguments_are_one_line_errors(twin: TwinProcess, tmp_path: Path, args: list[str], needle: str) -> None:
+    args = [str(twin.lab) if a == "LAB" else a for a in args]
+    r = subprocess.run(gapbench_cmd() + args, capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    assert r.returncode != 0
+    assert needle in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
