@@ -35,15 +35,31 @@ class DemoPlan:
     sim_trials: int
 
 
-QUICK = DemoPlan({"motor-steps": 26.0, "ir-approach": None, "bump": None}, population=10, generations=15, workers=1,
-                 trials=1, trial_seconds=20.0, sim_trials=6)
-FULL = DemoPlan({"motor-steps": None, "ir-approach": None, "bump": None}, population=20, generations=120, workers=2,
-                trials=2, trial_seconds=60.0, sim_trials=10)
+QUICK = DemoPlan(
+    {"motor-steps": 26.0, "ir-approach": None, "bump": None},
+    population=10,
+    generations=15,
+    workers=1,
+    trials=1,
+    trial_seconds=20.0,
+    sim_trials=6,
+)
+FULL = DemoPlan(
+    {"motor-steps": None, "ir-approach": None, "bump": None},
+    population=20,
+    generations=120,
+    workers=2,
+    trials=2,
+    trial_seconds=60.0,
+    sim_trials=10,
+)
 
 # where a person puts the two robots for each calibration protocol (x, y, yaw), see calibration.protocols
-PLACEMENTS = {"motor-steps": {"pred": (110.0, 80.0, 0.0), "prey": (110.0, 200.0, 0.0)},
-              "ir-approach": {"pred": (175.0, 85.0, 0.0), "prey": (175.0, 195.0, 0.0)},
-              "bump": {"pred": (265.0, 85.0, 0.0), "prey": (265.0, 195.0, 0.0)}}
+PLACEMENTS = {
+    "motor-steps": {"pred": (110.0, 80.0, 0.0), "prey": (110.0, 200.0, 0.0)},
+    "ir-approach": {"pred": (175.0, 85.0, 0.0), "prey": (175.0, 195.0, 0.0)},
+    "bump": {"pred": (265.0, 85.0, 0.0), "prey": (265.0, 195.0, 0.0)},
+}
 
 
 def _say(msg: str) -> None:
@@ -54,8 +70,10 @@ def contest_starts(trial: int) -> dict[str, tuple[float, float, float]]:
     """Start poses of contest trial k (the same for both controller sets)."""
     w, h = ARENA_CM
     rng = np.random.default_rng(100 + trial)
-    return {"pred": (w * 0.3 + rng.uniform(-20, 20), h * 0.5 + rng.uniform(-40, 40), float(rng.uniform(-180, 180))),
-            "prey": (w * 0.7 + rng.uniform(-20, 20), h * 0.5 + rng.uniform(-40, 40), float(rng.uniform(-180, 180)))}
+    return {
+        "pred": (w * 0.3 + rng.uniform(-20, 20), h * 0.5 + rng.uniform(-40, 40), float(rng.uniform(-180, 180))),
+        "prey": (w * 0.7 + rng.uniform(-20, 20), h * 0.5 + rng.uniform(-40, 40), float(rng.uniform(-180, 180))),
+    }
 
 
 def _genomes(out: Path, seed: int) -> dict[str, Path]:
@@ -79,17 +97,18 @@ def _genomes(out: Path, seed: int) -> dict[str, Path]:
 
 def _calibration(out: Path, reality: str, bodies: dict[str, Path], plan: DemoPlan, seed: int) -> list[Path]:
     from bench.lab import read_lab
-    from bench.trial import TrialRobot, run_trial
+    from bench.trial import TrialRobot, run_trial, script_program
     from bench.twin.client import TwinProcess
     from calibration.protocols import PROTOCOLS, duration
-    from firmware_cpl.schedule import schedule_program
     from sim.genome.xmlio import read_genome
 
     recs = []
     robots = {"pred": bodies["predator"], "prey": bodies["prey"]}
     with TwinProcess(reality=reality, robots=robots, lab_out=out / "lab-calibration.toml", seed=seed) as twin:
-        _say(f"twin up (reality {reality}): boards on {twin.ports['pred']} and {twin.ports['prey']}, "
-             f"camera {twin.camera}")
+        _say(
+            f"twin up (reality {reality}): boards on {twin.ports['pred']} and {twin.ports['prey']}, "
+            f"camera {twin.camera}"
+        )
         lab = read_lab(twin.lab)
         for proto, secs in plan.calib_seconds.items():
             schedule = PROTOCOLS[proto]()
@@ -98,13 +117,28 @@ def _calibration(out: Path, reality: str, bodies: dict[str, Path], plan: DemoPla
             rec = out / "recordings" / f"calibration-{proto}"
             if rec.exists():
                 shutil.rmtree(rec)
-            trial_robots = [TrialRobot(n, twin.ports[n], read_genome(p), p,
-                                       lambda info, s=schedule, nm=proto: schedule_program(s, tick_ms=info.tick_ms,
-                                                                                           name=nm))
-                            for n, p in robots.items()]
+            trial_robots = [
+                TrialRobot(
+                    n,
+                    twin.ports[n],
+                    read_genome(p),
+                    p,
+                    script_program(schedule, proto),
+                )
+                for n, p in robots.items()
+            ]
             _say(f"calibration trial {proto}: {length:.0f} s on the twin -> {rec}")
-            res = run_trial(trial_robots, lab=lab, camera=twin.camera, arena_cm=ARENA_CM, duration_s=length, out=rec,
-                            kind="calibration", protocol=proto, say=_say)
+            res = run_trial(
+                trial_robots,
+                lab=lab,
+                camera=twin.camera,
+                arena_cm=ARENA_CM,
+                duration_s=length,
+                out=rec,
+                kind="calibration",
+                protocol=proto,
+                say=_say,
+            )
             if not res.ok:
                 raise CliError(f"calibration trial {proto} failed: {'; '.join(res.notes)}")
             recs.append(rec)
@@ -124,8 +158,10 @@ def _evolve(out: Path, name: str, envelope: Any, plan: DemoPlan, seed: int) -> P
     run_dir.parent.mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()
     info = evolve(cfg, run_dir, (envelope, envelope), workers=plan.workers, progress=ProgressBar())
-    _say(f"evolution '{name}': {plan.generations} generations of {plan.population} + {plan.population} in "
-         f"{time.monotonic() - t0:.0f} s ({info.contests} contests) -> {run_dir}")
+    _say(
+        f"evolution '{name}': {plan.generations} generations of {plan.population} + {plan.population} in "
+        f"{time.monotonic() - t0:.0f} s ({info.contests} contests) -> {run_dir}"
+    )
     return run_dir
 
 
@@ -148,15 +184,15 @@ def _champions(run_dir: Path, out: Path, name: str) -> dict[str, Path]:
     return paths
 
 
-def _bench(out: Path, reality: str, name: str, champs: dict[str, Path], envelope: Any, plan: DemoPlan,
-           seed: int) -> dict[str, Any]:
+def _bench(
+    out: Path, reality: str, name: str, champs: dict[str, Path], envelope: Any, plan: DemoPlan, seed: int
+) -> dict[str, Any]:
     """Contest trials of one controller set on the twin, each scored against simulated contests."""
     from bench.lab import read_lab
     from bench.score import score_recording
     from bench.score_report import write_score_report
-    from bench.trial import TrialRobot, run_trial
+    from bench.trial import TrialRobot, genome_program, run_trial
     from bench.twin.client import TwinProcess
-    from firmware_cpl.compiler import CompileOptions, compile_genome
     from sim.genome.xmlio import read_genome
 
     robots = {"pred": champs["predator"], "prey": champs["prey"]}
@@ -169,45 +205,72 @@ def _bench(out: Path, reality: str, name: str, champs: dict[str, Path], envelope
             rec = out / "recordings" / f"contest-{name}-{k}"
             if rec.exists():
                 shutil.rmtree(rec)
-            trial_robots = [TrialRobot(n, twin.ports[n], genomes[n], robots[n],
-                                       lambda info, g=genomes[n]: compile_genome(
-                                           g, CompileOptions(int_bits=info.int_bits, tick_ms=info.tick_ms)))
-                            for n in robots]
+            trial_robots = [
+                TrialRobot(
+                    n,
+                    twin.ports[n],
+                    genomes[n],
+                    robots[n],
+                    genome_program(genomes[n]),
+                )
+                for n in robots
+            ]
             _say(f"contest trial '{name}' {k + 1}/{plan.trials}: {plan.trial_seconds:.0f} s on the twin -> {rec}")
-            res = run_trial(trial_robots, lab=lab, camera=twin.camera, arena_cm=ARENA_CM,
-                            duration_s=plan.trial_seconds, out=rec, kind="contest", protocol="contest", say=_say)
+            res = run_trial(
+                trial_robots,
+                lab=lab,
+                camera=twin.camera,
+                arena_cm=ARENA_CM,
+                duration_s=plan.trial_seconds,
+                out=rec,
+                kind="contest",
+                protocol="contest",
+                say=_say,
+            )
             if not res.ok:
                 raise CliError(f"contest trial {name} {k} failed: {'; '.join(res.notes)}")
             s = score_recording(rec, envelope=envelope, sim_trials=plan.sim_trials, seed=seed + 1000 * k)
             write_score_report(s, out / "scores" / f"{name}-{k}")
             sm = s.summary
-            _say(f"  bench fitness predator {sm['real']['fitness']['predator']:.2f} prey "
-                 f"{sm['real']['fitness']['prey']:.2f}; simulated mean predator "
-                 f"{sm['sim']['fitness']['predator']['mean']:.2f} prey {sm['sim']['fitness']['prey']['mean']:.2f}")
+            _say(
+                f"  bench fitness predator {sm['real']['fitness']['predator']:.2f} prey "
+                f"{sm['real']['fitness']['prey']:.2f}; simulated mean predator "
+                f"{sm['sim']['fitness']['predator']['mean']:.2f} prey {sm['sim']['fitness']['prey']['mean']:.2f}"
+            )
             scores.append(sm)
     bench = {sp: float(np.mean([s["real"]["fitness"][sp] for s in scores])) for sp in ("predator", "prey")}
     sim = {sp: float(np.mean([s["sim"]["fitness"][sp]["mean"] for s in scores])) for sp in ("predator", "prey")}
     ratio = {sp: (round(bench[sp] / sim[sp], 4) if sim[sp] > 0 else None) for sp in ("predator", "prey")}
     total_b, total_s = sum(bench.values()), sum(sim.values())
-    return {"bench_fitness": bench, "sim_fitness": sim, "transfer_ratio": ratio,
-            "transfer_ratio_total": round(total_b / total_s, 4) if total_s > 0 else None,
-            "trials": [f"scores/{name}-{k}/report.html" for k in range(plan.trials)],
-            "bench_catches": sum(s["real"]["caught"] for s in scores), "sim_catch_rate":
-            float(np.mean([s["sim"]["catch_rate"] for s in scores]))}
+    return {
+        "bench_fitness": bench,
+        "sim_fitness": sim,
+        "transfer_ratio": ratio,
+        "transfer_ratio_total": round(total_b / total_s, 4) if total_s > 0 else None,
+        "trials": [f"scores/{name}-{k}/report.html" for k in range(plan.trials)],
+        "bench_catches": sum(s["real"]["caught"] for s in scores),
+        "sim_catch_rate": float(np.mean([s["sim"]["catch_rate"] for s in scores])),
+    }
 
 
 def key_values(env: Any) -> dict[str, Any]:
     """The envelope's headline numbers (summary.json)."""
-    return {"actuation_latency_s": env.actuation_latency_s.estimate, "ir_latency_s": env.ir_latency_s.estimate,
-            "ir_latency_interval_s": [env.ir_latency_s.low, env.ir_latency_s.high],
-            "ir_max_range_cm": env.ir_max_range_cm.estimate, "brush_latency_s": env.brush_latency_s.estimate,
-            "brush_p_miss": env.brush_p_miss.estimate, "brush_p_false": env.brush_p_false.estimate,
-            "motor_fastforward_cm_s": {w: env.motor_speed_cm_s[w]["fastforward"].estimate for w in ("left", "right")},
-            "motor_slowreverse_cm_s": {w: env.motor_speed_cm_s[w]["slowreverse"].estimate for w in ("left", "right")}}
+    return {
+        "actuation_latency_s": env.actuation_latency_s.estimate,
+        "ir_latency_s": env.ir_latency_s.estimate,
+        "ir_latency_interval_s": [env.ir_latency_s.low, env.ir_latency_s.high],
+        "ir_max_range_cm": env.ir_max_range_cm.estimate,
+        "brush_latency_s": env.brush_latency_s.estimate,
+        "brush_p_miss": env.brush_p_miss.estimate,
+        "brush_p_false": env.brush_p_false.estimate,
+        "motor_fastforward_cm_s": {w: env.motor_speed_cm_s[w]["fastforward"].estimate for w in ("left", "right")},
+        "motor_slowreverse_cm_s": {w: env.motor_speed_cm_s[w]["slowreverse"].estimate for w in ("left", "right")},
+    }
 
 
-def run_demo(*, out: Path, seed: int, quick: bool, reality: str = "thesis-like") -> int:
-    """The whole job; returns the exit status."""
+def run_demo(*, out: Path, seed: int, quick: bool, reality: str = "thesis-like",
+             overrides: dict[str, Any] | None = None) -> int:
+    """The whole job; returns the exit status. `overrides` changes fields of the plan (e.g. generations)."""
     from bench.demo_report import write_demo_report
     from bench.realities import read_reality, reality_path
     from calibration.calibrate import calibrate
@@ -219,7 +282,8 @@ def run_demo(*, out: Path, seed: int, quick: bool, reality: str = "thesis-like")
     real = read_reality(reality)  # refuses a bad profile before any work
     reality_file = str(reality_path(reality).resolve())
     out.mkdir(parents=True, exist_ok=True)
-    plan = QUICK if quick else FULL
+    changes = {k: v for k, v in (overrides or {}).items() if v is not None}
+    plan = dataclasses.replace(QUICK if quick else FULL, **changes)
     t0 = time.monotonic()
     _say(f"virtual bench with reality '{reality}' ({'quick' if quick else 'full'} run) -> {out}")
     bodies = _genomes(out, seed)
@@ -229,9 +293,11 @@ def run_demo(*, out: Path, seed: int, quick: bool, reality: str = "thesis-like")
     write_envelope(cal.envelope, out / "envelope.json")
     write_report(cal, out / "calibration")
     fitted = cal.envelope
-    _say(f"fitted envelope -> {out / 'envelope.json'} (report {out / 'calibration' / 'report.html'}): actuation "
-         f"latency {fitted.actuation_latency_s.estimate * 1000:.0f} ms, IR latency "
-         f"{fitted.ir_latency_s.estimate * 1000:.0f} ms, IR range {fitted.ir_max_range_cm.estimate:.1f} cm")
+    _say(
+        f"fitted envelope -> {out / 'envelope.json'} (report {out / 'calibration' / 'report.html'}): actuation "
+        f"latency {fitted.actuation_latency_s.estimate * 1000:.0f} ms, IR latency "
+        f"{fitted.ir_latency_s.estimate * 1000:.0f} ms, IR range {fitted.ir_max_range_cm.estimate:.1f} cm"
+    )
     perfect = perfect_preset()
     sets = {"fitted": fitted, "perfect": perfect}
     results = {}
@@ -240,11 +306,20 @@ def run_demo(*, out: Path, seed: int, quick: bool, reality: str = "thesis-like")
         champs = _champions(run_dir, out, name)
         results[name] = _bench(out, reality_file, name, champs, env, plan, seed)
         r = results[name]
-        _say(f"'{name}' controllers: transfer ratio predator {r['transfer_ratio']['predator']}, prey "
-             f"{r['transfer_ratio']['prey']}, total {r['transfer_ratio_total']}")
-    summary = {"reality": reality, "quick": quick, "seed": seed, "plan": dataclasses.asdict(plan),
-               "fitted_envelope": key_values(fitted), "reality_profile": key_values(real),
-               "controllers": results, "elapsed_s": round(time.monotonic() - t0, 1)}
+        _say(
+            f"'{name}' controllers: transfer ratio predator {r['transfer_ratio']['predator']}, prey "
+            f"{r['transfer_ratio']['prey']}, total {r['transfer_ratio_total']}"
+        )
+    summary = {
+        "reality": reality,
+        "quick": quick,
+        "seed": seed,
+        "plan": dataclasses.asdict(plan),
+        "fitted_envelope": key_values(fitted),
+        "reality_profile": key_values(real),
+        "controllers": results,
+        "elapsed_s": round(time.monotonic() - t0, 1),
+    }
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     page = write_demo_report(out, summary, fitted, real)
     _say(f"done in {summary['elapsed_s']} s: {page} and {out / 'summary.json'}")

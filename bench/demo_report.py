@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from calibration.report import envelope_rows
+from calibration.report import REPORT_STYLE, envelope_rows
 from sim.envelope import Envelope
 from sim.files import write_atomic
 
@@ -42,25 +42,28 @@ def write_demo_report(out: Path, summary: dict[str, Any], fitted: Envelope, real
     rows = ""
     for name, r in ctl.items():
         for sp in ("predator", "prey"):
-            rows += (f"<tr><td>{name}</td><td>{sp}</td><td>{r['sim_fitness'][sp]:.3f}</td>"
-                     f"<td>{r['bench_fitness'][sp]:.3f}</td><td>{r['transfer_ratio'][sp]}</td></tr>")
+            rows += (
+                f"<tr><td>{name}</td><td>{sp}</td><td>{r['sim_fitness'][sp]:.3f}</td>"
+                f"<td>{r['bench_fitness'][sp]:.3f}</td><td>{r['transfer_ratio'][sp]}</td></tr>"
+            )
     real_rows = dict(envelope_rows(reality))
     env_rows = "".join(
         f"<tr><td>{html.escape(n)}</td><td>{iv.estimate:.4g}</td><td>{iv.low:.4g}</td><td>{iv.high:.4g}</td>"
-        f"<td>{real_rows[n].estimate:.4g}</td></tr>" for n, iv in envelope_rows(fitted))
+        f"<td>{real_rows[n].estimate:.4g}</td></tr>"
+        for n, iv in envelope_rows(fitted)
+    )
     unmod = html.escape(", ".join(f"{k} = {v}" for k, v in reality.unmodelled.items())) or "none"
     links = "".join(f'<li><a href="{t}">{t}</a></li>' for r in ctl.values() for t in r["trials"])
     page = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>gapbench demo report</title>
-<style>body{{font-family:sans-serif;margin:2em;max-width:1100px}}table{{border-collapse:collapse;margin:1em 0}}
-td,th{{border:1px solid #bbb;padding:2px 8px;text-align:right}}td:first-child{{text-align:left}}img{{max-width:100%}}</style>
+<style>{REPORT_STYLE}</style>
 </head><body>
-<h1>Reality gap on the virtual bench (reality: {html.escape(summary['reality'])})</h1>
+<h1>Reality gap on the virtual bench (reality: {html.escape(summary["reality"])})</h1>
 <p>Calibrated the envelope from three recordings of the twin, evolved one population pair with it and one in a
 perfect world (no noise, no latency), ran each pair's champions on the twin and scored the trials with the
 simulator's fitness. Transfer ratio = bench fitness / simulated fitness (same genomes, same start poses,
-each set's own envelope). {'Quick run: short protocols and evolution, one trial per set.' if summary['quick'] else ''}
-Elapsed {summary['elapsed_s']} s.</p>
+each set's own envelope). {"Quick run: short protocols and evolution, one trial per set." if summary["quick"] else ""}
+Elapsed {summary["elapsed_s"]} s.</p>
 <h2>Controllers: simulation vs bench</h2>
 <table><tr><th>evolved with</th><th>species</th><th>sim fitness</th><th>bench fitness</th><th>transfer ratio</th></tr>
 {rows}</table>

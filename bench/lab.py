@@ -85,7 +85,7 @@ def read_lab(path: str | Path) -> Lab:
     if not isinstance(cam, dict) or "K" not in cam:
         raise CliError(f"{src}: field camera.K is missing")
     K = cam["K"]
-    if (not isinstance(K, list) or len(K) != 3 or not all(isinstance(r, list) and len(r) == 3 for r in K)):
+    if not isinstance(K, list) or len(K) != 3 or not all(isinstance(r, list) and len(r) == 3 for r in K):
         raise CliError(f"{src}: field camera.K = {K!r}: must be a 3x3 matrix")
     Kf = [[_num(src, "camera.K", v) for v in row] for row in K]
     dist = cam.get("dist", [0, 0, 0, 0, 0])
@@ -104,9 +104,14 @@ def read_lab(path: str | Path) -> Lab:
         mp = f"markers.arena[{i}]"
         if not isinstance(m, dict) or not isinstance(m.get("id"), int):
             raise CliError(f"{src}: field {mp}.id: must be an integer")
-        markers.append(ArenaMarker(m["id"], _pair(src, f"{mp}.center_cm", m.get("center_cm")),
-                                   _num(src, f"{mp}.size_cm", m.get("size_cm"), True),
-                                   _num(src, f"{mp}.yaw_deg", m.get("yaw_deg", 90.0))))
+        markers.append(
+            ArenaMarker(
+                m["id"],
+                _pair(src, f"{mp}.center_cm", m.get("center_cm")),
+                _num(src, f"{mp}.size_cm", m.get("size_cm"), True),
+                _num(src, f"{mp}.yaw_deg", m.get("yaw_deg", 90.0)),
+            )
+        )
     robots = {}
     rd = doc.get("robots", {})
     if not isinstance(rd, dict) or not rd:
@@ -116,31 +121,48 @@ def read_lab(path: str | Path) -> Lab:
         if not isinstance(r, dict) or not isinstance(r.get("marker_id"), int):
             raise CliError(f"{src}: field {rp}.marker_id: must be an integer")
         robots[name] = LabRobot(
-            marker_id=r["marker_id"], marker_size_cm=_num(src, f"{rp}.marker_size_cm", r.get("marker_size_cm", 10), True),
+            marker_id=r["marker_id"],
+            marker_size_cm=_num(src, f"{rp}.marker_size_cm", r.get("marker_size_cm", 10), True),
             marker_offset_cm=_pair(src, f"{rp}.marker_offset_cm", r.get("marker_offset_cm", [0, 0])),
             marker_yaw_deg=_num(src, f"{rp}.marker_yaw_deg", r.get("marker_yaw_deg", 0)),
             marker_height_cm=_num(src, f"{rp}.marker_height_cm", r.get("marker_height_cm", 12), True),
-            wheel_base_cm=_num(src, f"{rp}.wheel_base_cm", r.get("wheel_base_cm", WHEEL_BASE_CM), True))
+            wheel_base_cm=_num(src, f"{rp}.wheel_base_cm", r.get("wheel_base_cm", WHEEL_BASE_CM), True),
+        )
     return Lab(K=Kf, dist=distf, dictionary=dictionary, arena_markers=tuple(markers), robots=robots)
 
 
 def lab_toml(lab: Lab) -> str:
     """The lab as TOML text."""
+
     def num(v: float) -> str:
         return repr(float(v))
 
-    lines = ["[camera]", "K = [" + ", ".join("[" + ", ".join(num(v) for v in r) + "]" for r in lab.K) + "]",
-             "dist = [" + ", ".join(num(v) for v in lab.dist) + "]", "", "[markers]",
-             f'dictionary = "{lab.dictionary}"', "arena = ["]
+    lines = [
+        "[camera]",
+        "K = [" + ", ".join("[" + ", ".join(num(v) for v in r) + "]" for r in lab.K) + "]",
+        "dist = [" + ", ".join(num(v) for v in lab.dist) + "]",
+        "",
+        "[markers]",
+        f'dictionary = "{lab.dictionary}"',
+        "arena = [",
+    ]
     for m in lab.arena_markers:
-        lines.append(f"  {{ id = {m.id}, center_cm = [{num(m.center_cm[0])}, {num(m.center_cm[1])}], "
-                     f"size_cm = {num(m.size_cm)}, yaw_deg = {num(m.yaw_deg)} }},")
+        lines.append(
+            f"  {{ id = {m.id}, center_cm = [{num(m.center_cm[0])}, {num(m.center_cm[1])}], "
+            f"size_cm = {num(m.size_cm)}, yaw_deg = {num(m.yaw_deg)} }},"
+        )
     lines.append("]")
     for name, r in lab.robots.items():
-        lines += ["", f"[robots.{name}]", f"marker_id = {r.marker_id}", f"marker_size_cm = {num(r.marker_size_cm)}",
-                  f"marker_offset_cm = [{num(r.marker_offset_cm[0])}, {num(r.marker_offset_cm[1])}]",
-                  f"marker_yaw_deg = {num(r.marker_yaw_deg)}", f"marker_height_cm = {num(r.marker_height_cm)}",
-                  f"wheel_base_cm = {num(r.wheel_base_cm)}"]
+        lines += [
+            "",
+            f"[robots.{name}]",
+            f"marker_id = {r.marker_id}",
+            f"marker_size_cm = {num(r.marker_size_cm)}",
+            f"marker_offset_cm = [{num(r.marker_offset_cm[0])}, {num(r.marker_offset_cm[1])}]",
+            f"marker_yaw_deg = {num(r.marker_yaw_deg)}",
+            f"marker_height_cm = {num(r.marker_height_cm)}",
+            f"wheel_base_cm = {num(r.wheel_base_cm)}",
+        ]
     return "\n".join(lines) + "\n"
 
 
@@ -156,13 +178,28 @@ def robot_spec(name: str, lab_robot: LabRobot, genome: Any | None, genotype_name
 
         ph = phenotype(genome)
         footprint = tuple((float(x), float(y)) for x, y in ph.footprint)
-        sensors = tuple(SensorMount(s.id, "ir" if s.type == "IR" else "brush",
-                                    (float(s.position[0]), float(s.position[1])), float(s.yaw_deg),
-                                    BRUSH_LENGTH_CM if s.type != "IR" else 0.0) for s in ph.sensors)
+        sensors = tuple(
+            SensorMount(
+                s.id,
+                "ir" if s.type == "IR" else "brush",
+                (float(s.position[0]), float(s.position[1])),
+                float(s.yaw_deg),
+                BRUSH_LENGTH_CM if s.type != "IR" else 0.0,
+            )
+            for s in ph.sensors
+        )
     else:
         footprint = ((8.0, 6.5), (-8.0, 6.5), (-17.0, 1.0), (-17.0, -1.0), (-8.0, -6.5), (8.0, -6.5))
         sensors = ()
-    return RobotSpec(name=name, marker_id=lab_robot.marker_id, marker_size_cm=lab_robot.marker_size_cm,
-                     marker_offset_cm=lab_robot.marker_offset_cm, marker_yaw_deg=lab_robot.marker_yaw_deg,
-                     marker_height_cm=lab_robot.marker_height_cm, wheel_base_cm=lab_robot.wheel_base_cm,
-                     footprint_cm=footprint, sensors=sensors, genotype=genotype_name)
+    return RobotSpec(
+        name=name,
+        marker_id=lab_robot.marker_id,
+        marker_size_cm=lab_robot.marker_size_cm,
+        marker_offset_cm=lab_robot.marker_offset_cm,
+        marker_yaw_deg=lab_robot.marker_yaw_deg,
+        marker_height_cm=lab_robot.marker_height_cm,
+        wheel_base_cm=lab_robot.wheel_base_cm,
+        footprint_cm=footprint,
+        sensors=sensors,
+        genotype=genotype_name,
+    )

@@ -17,7 +17,7 @@ from calibration.track import Tracks, track_recording
 from sim.envelope import Envelope, thesis_preset
 from sim.fitness import FitnessBreakdown, contest_fitness
 
-TOUCH_CM = 1.0       # outlines closer than this count as touching (a catch)
+TOUCH_CM = 1.0  # outlines closer than this count as touching (a catch)
 NEAR_WALL_CM = 15.0  # behaviour descriptor: robot centre this close to a wall
 
 
@@ -40,13 +40,16 @@ def _poly_distance(a: np.ndarray, b: np.ndarray) -> float:
 
 @dataclass
 class Descriptors:
-    near_wall: float      # fraction of samples within NEAR_WALL_CM of a wall
-    mean_speed: float     # cm/s
-    mean_turn: float      # |deg/s|
+    near_wall: float  # fraction of samples within NEAR_WALL_CM of a wall
+    mean_speed: float  # cm/s
+    mean_turn: float  # |deg/s|
 
     def to_json(self) -> dict[str, float]:
-        return {"near_wall": round(self.near_wall, 4), "mean_speed_cm_s": round(self.mean_speed, 3),
-                "mean_turn_deg_s": round(self.mean_turn, 3)}
+        return {
+            "near_wall": round(self.near_wall, 4),
+            "mean_speed_cm_s": round(self.mean_speed, 3),
+            "mean_turn_deg_s": round(self.mean_turn, 3),
+        }
 
 
 def descriptors(t: np.ndarray, xy: np.ndarray, yaw_deg: np.ndarray, arena: tuple[float, float]) -> Descriptors:
@@ -55,14 +58,17 @@ def descriptors(t: np.ndarray, xy: np.ndarray, yaw_deg: np.ndarray, arena: tuple
     dt = np.diff(t)
     sp = np.hypot(*np.diff(xy, axis=0).T) / np.maximum(dt, 1e-9) if len(t) > 1 else np.zeros(0)
     turn = np.abs(np.diff(np.unwrap(np.radians(yaw_deg)))) / np.maximum(dt, 1e-9) if len(t) > 1 else np.zeros(0)
-    return Descriptors(float(np.mean(wall < NEAR_WALL_CM)) if len(wall) else 0.0,
-                       float(np.mean(sp)) if len(sp) else 0.0, float(np.degrees(np.mean(turn))) if len(turn) else 0.0)
+    return Descriptors(
+        float(np.mean(wall < NEAR_WALL_CM)) if len(wall) else 0.0,
+        float(np.mean(sp)) if len(sp) else 0.0,
+        float(np.degrees(np.mean(turn))) if len(turn) else 0.0,
+    )
 
 
 @dataclass
 class RealContest:
-    t: np.ndarray              # control-step times from the start (s)
-    poses: np.ndarray          # (N, 2, 3) x, y (cm), yaw (deg) of pred, prey
+    t: np.ndarray  # control-step times from the start (s)
+    poses: np.ndarray  # (N, 2, 3) x, y (cm), yaw (deg) of pred, prey
     catch_time_s: float | None
     fitness: FitnessBreakdown
 
@@ -114,8 +120,14 @@ def real_contest(rec: Recording, tracks: Tracks, step_s: float, steps: int, form
     return RealContest(t, poses[:n], catch, fit)
 
 
-def score_recording(rec_dir: str | Path, *, envelope: Envelope | None = None, sim_trials: int = 10,
-                    seed: int = 0, tracks: Tracks | None = None) -> Score:
+def score_recording(
+    rec_dir: str | Path,
+    *,
+    envelope: Envelope | None = None,
+    sim_trials: int = 10,
+    seed: int = 0,
+    tracks: Tracks | None = None,
+) -> Score:
     """Score a contest recording against `sim_trials` simulated contests with `envelope`."""
     from sim.config import ContestConfig
     from sim.contest import Pose
@@ -127,8 +139,10 @@ def score_recording(rec_dir: str | Path, *, envelope: Envelope | None = None, si
         if name not in rec.robots:
             raise CliError(f"{rec.path / 'recording.json'}: field robots: a contest needs robots pred and prey")
         if not rec.robots[name].genotype:
-            raise CliError(f"{rec.path / 'recording.json'}: field robots.{name}.genotype is missing "
-                           "(scoring re-simulates the genomes)")
+            raise CliError(
+                f"{rec.path / 'recording.json'}: field robots.{name}.genotype is missing "
+                "(scoring re-simulates the genomes)"
+            )
     genomes = {n: read_genome(rec.path / str(rec.robots[n].genotype)) for n in ("pred", "prey")}
     env = envelope or thesis_preset()
     w, h = rec.arena_cm
@@ -139,10 +153,18 @@ def score_recording(rec_dir: str | Path, *, envelope: Envelope | None = None, si
     cfg = replace(base, steps=steps, arena_width_cm=(w, w), arena_height_cm=(h, h), obstacles=())
     tracks = tracks or track_recording(rec)
     real = real_contest(rec, tracks, cfg.step_s, steps, cfg.fitness_form)
-    start = tuple(Pose(x_cm=float(real.poses[0, j, 0]), y_cm=float(real.poses[0, j, 1]),
-                       yaw_deg=float(real.poses[0, j, 2])) for j in range(2))
-    sims = run_contests([(genomes["pred"], genomes["prey"])] * sim_trials, cfg, (env, env),
-                        [seed + i for i in range(sim_trials)], starts=[start] * sim_trials)  # type: ignore[list-item]
+    pose0 = [
+        Pose(x_cm=float(real.poses[0, j, 0]), y_cm=float(real.poses[0, j, 1]), yaw_deg=float(real.poses[0, j, 2]))
+        for j in range(2)
+    ]
+    start = (pose0[0], pose0[1])
+    sims = run_contests(
+        [(genomes["pred"], genomes["prey"])] * sim_trials,
+        cfg,
+        (env, env),
+        [seed + i for i in range(sim_trials)],
+        starts=[start] * sim_trials,
+    )
     score = Score(rec, tracks, env, real, sims)
     score.summary = gap_summary(score, (w, h))
     return score
@@ -155,36 +177,52 @@ def _ratio(real: float, sim: float) -> float | None:
 def gap_summary(s: Score, arena: tuple[float, float]) -> dict[str, Any]:
     """The reality-gap figures as JSON-ready data."""
     real, sims = s.real, s.sims
-    out: dict[str, Any] = {"recording": str(s.recording.path), "sim_trials": len(sims),
-                           "real": {"fitness": {"predator": real.fitness.predator, "prey": real.fitness.prey},
-                                    "caught": real.catch_time_s is not None, "catch_time_s": real.catch_time_s,
-                                    "seconds": float(real.t[-1])}}
+    out: dict[str, Any] = {
+        "recording": str(s.recording.path),
+        "sim_trials": len(sims),
+        "real": {
+            "fitness": {"predator": real.fitness.predator, "prey": real.fitness.prey},
+            "caught": real.catch_time_s is not None,
+            "catch_time_s": real.catch_time_s,
+            "seconds": float(real.t[-1]),
+        },
+    }
     fp = np.array([c.fitness.predator for c in sims])
     fq = np.array([c.fitness.prey for c in sims])
     caught = [c.catch_time_s for c in sims if c.caught]
-    out["sim"] = {"fitness": {"predator": {"mean": float(fp.mean()), "sd": float(fp.std()), "all": fp.tolist()},
-                              "prey": {"mean": float(fq.mean()), "sd": float(fq.std()), "all": fq.tolist()}},
-                  "catch_rate": len(caught) / len(sims), "mean_catch_time_s": float(np.mean(caught)) if caught else None}
-    out["transfer_ratio"] = {"predator": _ratio(real.fitness.predator, float(fp.mean())),
-                             "prey": _ratio(real.fitness.prey, float(fq.mean()))}
+    out["sim"] = {
+        "fitness": {
+            "predator": {"mean": float(fp.mean()), "sd": float(fp.std()), "all": fp.tolist()},
+            "prey": {"mean": float(fq.mean()), "sd": float(fq.std()), "all": fq.tolist()},
+        },
+        "catch_rate": len(caught) / len(sims),
+        "mean_catch_time_s": float(np.mean(caught)) if caught else None,
+    }
+    out["transfer_ratio"] = {
+        "predator": _ratio(real.fitness.predator, float(fp.mean())),
+        "prey": _ratio(real.fitness.prey, float(fq.mean())),
+    }
     # divergence: distance between the real and each simulated robot at each time (until either ends)
     marks = {}
     curves = {}
     for j, name in enumerate(("pred", "prey")):
         per_t = []
-        for k, t in enumerate(real.t):
+        for k in range(len(real.t)):
             d = [math.hypot(*(c.poses[k, j, :2] - real.poses[k, j, :2])) for c in sims if k < len(c.t_s)]
             per_t.append(float(np.mean(d)) if d else math.nan)
         curves[name] = per_t
-        marks[name] = {f"{m}s": (round(per_t[int(m / 0.1)], 3) if int(m / 0.1) < len(per_t) else None)
-                       for m in (5, 10, 30, 60)}
+        marks[name] = {
+            f"{m}s": (round(per_t[int(m / 0.1)], 3) if int(m / 0.1) < len(per_t) else None) for m in (5, 10, 30, 60)
+        }
     out["divergence_cm"] = marks
     out["divergence_curve_cm"] = {n: [None if math.isnan(v) else round(v, 3) for v in c] for n, c in curves.items()}
     desc = {}
     for j, name in enumerate(("pred", "prey")):
         r = descriptors(real.t, real.poses[:, j, :2], real.poses[:, j, 2], arena)
         sd = [descriptors(c.t_s, c.poses[:, j, :2], c.poses[:, j, 2], arena) for c in sims]
-        desc[name] = {"real": r.to_json(),
-                      "sim": {k: round(float(np.mean([d.to_json()[k] for d in sd])), 4) for k in r.to_json()}}
+        desc[name] = {
+            "real": r.to_json(),
+            "sim": {k: round(float(np.mean([d.to_json()[k] for d in sd])), 4) for k in r.to_json()},
+        }
     out["behaviour"] = desc
     return out

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from bench.score import Score
-from calibration.report import envelope_rows
+from calibration.report import REPORT_STYLE, envelope_rows
 from sim.files import write_atomic
 
 
@@ -31,8 +31,14 @@ def plot_fan(s: Score, path: Path) -> None:
     colours = {"pred": "tab:red", "prey": "tab:blue"}
     for j, name in enumerate(("pred", "prey")):
         for k, c in enumerate(s.sims):
-            ax.plot(c.poses[:, j, 0], c.poses[:, j, 1], color=colours[name], alpha=0.25, lw=0.8,
-                    label=f"{name} simulated" if k == 0 else None)
+            ax.plot(
+                c.poses[:, j, 0],
+                c.poses[:, j, 1],
+                color=colours[name],
+                alpha=0.25,
+                lw=0.8,
+                label=f"{name} simulated" if k == 0 else None,
+            )
         ax.plot(s.real.poses[:, j, 0], s.real.poses[:, j, 1], color=colours[name], lw=2.5, label=f"{name} on the bench")
         ax.plot(*s.real.poses[0, j, :2], "o", color=colours[name])
     ax.set_aspect("equal")
@@ -86,23 +92,31 @@ def write_score_report(s: Score, out: str | Path) -> Path:
     rows = "".join(
         f"<tr><td>{sp}</td><td>{sm['real']['fitness'][sp]:.3f}</td><td>{sm['sim']['fitness'][sp]['mean']:.3f}</td>"
         f"<td>{sm['sim']['fitness'][sp]['sd']:.3f}</td><td>{'' if ratio[sp] is None else f'{ratio[sp]:.3f}'}</td></tr>"
-        for sp in ("predator", "prey"))
+        for sp in ("predator", "prey")
+    )
     beh = "".join(
-        f"<tr><td>{n}</td>" + "".join(f"<td>{d['real'][k]:.3g}</td><td>{d['sim'][k]:.3g}</td>" for k in d["real"])
-        + "</tr>" for n, d in sm["behaviour"].items())
-    div = "".join(f"<tr><td>{n}</td>" + "".join(f"<td>{'' if v is None else f'{v:.1f}'}</td>" for v in m.values())
-                  + "</tr>" for n, m in sm["divergence_cm"].items())
-    env = "".join(f"<tr><td>{html.escape(n)}</td><td>{iv.estimate:.4g}</td><td>{iv.low:.4g}</td><td>{iv.high:.4g}</td>"
-                  "</tr>" for n, iv in envelope_rows(s.envelope))
+        f"<tr><td>{n}</td>"
+        + "".join(f"<td>{d['real'][k]:.3g}</td><td>{d['sim'][k]:.3g}</td>" for k in d["real"])
+        + "</tr>"
+        for n, d in sm["behaviour"].items()
+    )
+    div = "".join(
+        f"<tr><td>{n}</td>" + "".join(f"<td>{'' if v is None else f'{v:.1f}'}</td>" for v in m.values()) + "</tr>"
+        for n, m in sm["divergence_cm"].items()
+    )
+    env = "".join(
+        f"<tr><td>{html.escape(n)}</td><td>{iv.estimate:.4g}</td><td>{iv.low:.4g}</td><td>{iv.high:.4g}</td></tr>"
+        for n, iv in envelope_rows(s.envelope)
+    )
     catch = sm["real"]["catch_time_s"]
+    caught_text = f"caught after {catch:.1f} s" if catch is not None else "no catch"
     page = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>gapbench reality-gap report</title>
-<style>body{{font-family:sans-serif;margin:2em;max-width:1100px}}table{{border-collapse:collapse;margin:1em 0}}
-td,th{{border:1px solid #bbb;padding:2px 8px;text-align:right}}td:first-child{{text-align:left}}img{{max-width:100%}}</style>
+<style>{REPORT_STYLE}</style>
 </head><body>
 <h1>Reality gap: {html.escape(s.recording.path.name)}</h1>
-<p>Bench trial: {"caught after " + f"{catch:.1f} s" if catch is not None else "no catch"} in {sm['real']['seconds']:.1f} s.
-Simulated: {sm['sim_trials']} contests from the same start poses, catch rate {sm['sim']['catch_rate']:.2f}.</p>
+<p>Bench trial: {caught_text} in {sm["real"]["seconds"]:.1f} s.
+Simulated: {sm["sim_trials"]} contests from the same start poses, catch rate {sm["sim"]["catch_rate"]:.2f}.</p>
 <h2>Fitness</h2><table><tr><th>species</th><th>bench</th><th>sim mean</th><th>sim sd</th>
 <th>transfer ratio (bench / sim)</th></tr>{rows}</table>
 <img src="fitness.png" alt="fitness distributions">

@@ -60,34 +60,94 @@ class _Shared:
         self.stop.set()
 
 
+def script_program(schedule: list[tuple[float, str, str]], name: str) -> Callable[[Any], str]:
+    """A calibration script compiled for the board that answers HELLO."""
+    from firmware_cpl.schedule import schedule_program
+
+    def make(info: Any) -> str:
+        return schedule_program(schedule, tick_ms=info.tick_ms, name=name)
+
+    return make
+
+
+def genome_program(genome: Any) -> Callable[[Any], str]:
+    """A genome's controller compiled for the board's integer width and tick."""
+    from firmware_cpl.compiler import CompileOptions, compile_genome
+
+    def make(info: Any) -> str:
+        return compile_genome(genome, CompileOptions(int_bits=info.int_bits, tick_ms=info.tick_ms))
+
+    return make
+
+
 def _camera_source(text: str) -> int | str:
     return int(text) if text.isdigit() else text
 
 
-def recording_meta(*, kind: str, protocol: str, arena_cm: tuple[float, float], lab: Lab,
-                   specs: dict[str, RobotSpec], notes: list[str], extra: dict[str, Any]) -> dict[str, Any]:
+def recording_meta(
+    *,
+    kind: str,
+    protocol: str,
+    arena_cm: tuple[float, float],
+    lab: Lab,
+    specs: dict[str, RobotSpec],
+    notes: list[str],
+    extra: dict[str, Any],
+) -> dict[str, Any]:
     robots = {}
     for name, s in specs.items():
-        robots[name] = {"marker_offset_cm": list(s.marker_offset_cm), "marker_yaw_deg": s.marker_yaw_deg,
-                        "marker_height_cm": s.marker_height_cm, "wheel_base_cm": s.wheel_base_cm,
-                        "footprint_cm": [list(p) for p in s.footprint_cm],
-                        "sensors": [{"id": m.id, "type": m.type, "pos_cm": list(m.pos_cm), "yaw_deg": m.yaw_deg,
-                                     **({"length_cm": m.length_cm} if m.type == "brush" else {})} for m in s.sensors]}
+        robots[name] = {
+            "marker_offset_cm": list(s.marker_offset_cm),
+            "marker_yaw_deg": s.marker_yaw_deg,
+            "marker_height_cm": s.marker_height_cm,
+            "wheel_base_cm": s.wheel_base_cm,
+            "footprint_cm": [list(p) for p in s.footprint_cm],
+            "sensors": [
+                {
+                    "id": m.id,
+                    "type": m.type,
+                    "pos_cm": list(m.pos_cm),
+                    "yaw_deg": m.yaw_deg,
+                    **({"length_cm": m.length_cm} if m.type == "brush" else {}),
+                }
+                for m in s.sensors
+            ],
+        }
         if s.genotype:
             robots[name]["genotype"] = s.genotype
-    return {"format": RECORDING_FORMAT, "kind": kind, "protocol": protocol,
-            "arena": {"width_cm": arena_cm[0], "height_cm": arena_cm[1], "obstacles": []},
-            "camera": {"video": "video.mp4", "frames": "frames.csv", "K": lab.K, "dist": lab.dist},
-            "markers": {"dictionary": lab.dictionary,
-                        "arena": [{"id": m.id, "center_cm": list(m.center_cm), "size_cm": m.size_cm,
-                                   "yaw_deg": m.yaw_deg} for m in lab.arena_markers],
-                        "robots": {n: {"id": s.marker_id, "size_cm": s.marker_size_cm} for n, s in specs.items()}},
-            "robots": robots, "telemetry": "telemetry.csv", "trial": {**extra, "notes": notes}}
+    return {
+        "format": RECORDING_FORMAT,
+        "kind": kind,
+        "protocol": protocol,
+        "arena": {"width_cm": arena_cm[0], "height_cm": arena_cm[1], "obstacles": []},
+        "camera": {"video": "video.mp4", "frames": "frames.csv", "K": lab.K, "dist": lab.dist},
+        "markers": {
+            "dictionary": lab.dictionary,
+            "arena": [
+                {"id": m.id, "center_cm": list(m.center_cm), "size_cm": m.size_cm, "yaw_deg": m.yaw_deg}
+                for m in lab.arena_markers
+            ],
+            "robots": {n: {"id": s.marker_id, "size_cm": s.marker_size_cm} for n, s in specs.items()},
+        },
+        "robots": robots,
+        "telemetry": "telemetry.csv",
+        "trial": {**extra, "notes": notes},
+    }
 
 
-def run_trial(robots: list[TrialRobot], *, lab: Lab, camera: str, arena_cm: tuple[float, float], duration_s: float,
-              out: Path, kind: str = "contest", protocol: str = "contest",
-              say: Callable[[str], None] = print, first_frame_timeout_s: float = 15.0) -> TrialResult:
+def run_trial(
+    robots: list[TrialRobot],
+    *,
+    lab: Lab,
+    camera: str,
+    arena_cm: tuple[float, float],
+    duration_s: float,
+    out: Path,
+    kind: str = "contest",
+    protocol: str = "contest",
+    say: Callable[[str], None] = print,
+    first_frame_timeout_s: float = 15.0,
+) -> TrialResult:
     """Run one trial and write its recording into `out` (created; must not exist or be empty)."""
     from firmware_cpl import protocol as p
     from firmware_cpl.host import BoardLink
@@ -96,18 +156,33 @@ def run_trial(robots: list[TrialRobot], *, lab: Lab, camera: str, arena_cm: tupl
         if r.name not in lab.robots:
             raise CliError(f"robot {r.name}: not in the lab configuration (robots: {', '.join(sorted(lab.robots))})")
     out.mkdir(parents=True, exist_ok=True)
-    specs = {r.name: robot_spec(r.name, lab.robots[r.name], r.genome,
-                                r.genome_path.name if r.genome_path else None) for r in robots}
+    specs = {
+        r.name: robot_spec(r.name, lab.robots[r.name], r.genome, r.genome_path.name if r.genome_path else None)
+        for r in robots
+    }
     for r in robots:
         if r.genome_path is not None:
             (out / r.genome_path.name).write_bytes(r.genome_path.read_bytes())
     shared = _Shared()
     notes: list[str] = []
-    extra: dict[str, Any] = {"status": "recording", "duration_s": duration_s,
-                             "ports": {r.name: r.port for r in robots}, "camera_source": camera}
-    write_atomic(out / "recording.json", (json.dumps(recording_meta(kind=kind, protocol=protocol, arena_cm=arena_cm,
-                                                                    lab=lab, specs=specs, notes=notes, extra=extra),
-                                                     indent=2) + "\n").encode())
+    extra: dict[str, Any] = {
+        "status": "recording",
+        "duration_s": duration_s,
+        "ports": {r.name: r.port for r in robots},
+        "camera_source": camera,
+    }
+    write_atomic(
+        out / "recording.json",
+        (
+            json.dumps(
+                recording_meta(
+                    kind=kind, protocol=protocol, arena_cm=arena_cm, lab=lab, specs=specs, notes=notes, extra=extra
+                ),
+                indent=2,
+            )
+            + "\n"
+        ).encode(),
+    )
     tel_fh = (out / "telemetry.csv").open("w", buffering=1)
     tel_fh.write(",".join(TELEMETRY_COLUMNS) + "\n")
     tel_count = {r.name: 0 for r in robots}
@@ -121,8 +196,17 @@ def run_trial(robots: list[TrialRobot], *, lab: Lab, camera: str, arena_cm: tupl
     def on_line(name: str, line: object) -> None:
         t = time.monotonic()
         if isinstance(line, p.TelemetryLine):
-            row = [f"{t:.6f}", name, str(line.board_ms), str(line.seq), *map(str, line.ir), *map(str, line.brush),
-                   str(line.hall), line.motor_left, line.motor_right]
+            row = [
+                f"{t:.6f}",
+                name,
+                str(line.board_ms),
+                str(line.seq),
+                *map(str, line.ir),
+                *map(str, line.brush),
+                str(line.hall),
+                line.motor_left,
+                line.motor_right,
+            ]
             with shared.lock:
                 tel_fh.write(",".join(row) + "\n")
                 tel_count[name] += 1
@@ -136,8 +220,10 @@ def run_trial(robots: list[TrialRobot], *, lab: Lab, camera: str, arena_cm: tupl
             info = link.hello()
             if r.program is not None:
                 res = link.upload(r.program(info).encode())
-                say(f"{r.name}: uploaded {res.nbytes} bytes to {r.port}, CRC-32 {res.crc32:08X} confirmed "
-                    f"({info.board_id})")
+                say(
+                    f"{r.name}: uploaded {res.nbytes} bytes to {r.port}, CRC-32 {res.crc32:08X} confirmed "
+                    f"({info.board_id})"
+                )
             link.ok(p.Telemetry(TELEMETRY_MS), "TELEMETRY")
         except Exception as exc:  # noqa: BLE001 - reported in the recording and the CLI
             shared.fail(f"robot {r.name} on {r.port}: {exc}")
@@ -238,11 +324,25 @@ def run_trial(robots: list[TrialRobot], *, lab: Lab, camera: str, arena_cm: tupl
         tel_fh.close()
         frames_fh.close()
         notes.extend(shared.errors)
-        extra.update(status="interrupted" if interrupted else ("failed" if shared.errors else "complete"),
-                     run_t=started, stop_t=stopped, frames=frame_count[0], telemetry_lines=dict(tel_count))
-        write_atomic(out / "recording.json",
-                     (json.dumps(recording_meta(kind=kind, protocol=protocol, arena_cm=arena_cm, lab=lab, specs=specs,
-                                                notes=notes, extra=extra), indent=2) + "\n").encode())
+        extra.update(
+            status="interrupted" if interrupted else ("failed" if shared.errors else "complete"),
+            run_t=started,
+            stop_t=stopped,
+            frames=frame_count[0],
+            telemetry_lines=dict(tel_count),
+        )
+        write_atomic(
+            out / "recording.json",
+            (
+                json.dumps(
+                    recording_meta(
+                        kind=kind, protocol=protocol, arena_cm=arena_cm, lab=lab, specs=specs, notes=notes, extra=extra
+                    ),
+                    indent=2,
+                )
+                + "\n"
+            ).encode(),
+        )
     if interrupted:
         raise KeyboardInterrupt
     return TrialResult(out, frame_count[0], tel_count, notes, started, stopped, not shared.errors)

@@ -17,6 +17,12 @@ from calibration.overlay import stills
 from sim.envelope import COMMANDS, WHEELS, Envelope, Interval, response_bounds
 from sim.files import write_atomic
 
+REPORT_STYLE = (
+    "body{font-family:sans-serif;margin:2em;max-width:1200px}table{border-collapse:collapse;margin:1em 0}"
+    "td,th{border:1px solid #bbb;padding:2px 8px;text-align:right}td:first-child{text-align:left}"
+    "figure{margin:1em 0}img{max-width:100%}"
+)
+
 
 def _plt() -> Any:
     import matplotlib
@@ -243,9 +249,7 @@ def write_report(cal: Calibration, out: str | Path) -> Path:
     )
     page = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>gapbench calibration report</title>
-<style>body{{font-family:sans-serif;margin:2em;max-width:1200px}}table{{border-collapse:collapse;margin:1em 0}}
-td,th{{border:1px solid #bbb;padding:2px 8px;text-align:right}}td:first-child{{text-align:left}}
-figure{{margin:1em 0}}img{{max-width:100%}}</style></head><body>
+<style>{REPORT_STYLE}</style></head><body>
 <h1>Calibration report</h1>
 <p>Recordings: {html.escape(", ".join(str(r.path) for r in cal.recordings))};
 margin {env.fit.get("margin") if env.fit else ""};
@@ -263,4 +267,4 @@ samples {html.escape(json.dumps(env.fit.get("samples") if env.fit else {}))}.</p
     return page_path
 
 
-__all__ = ["envelope_rows", "write_report"]
+__all__ = ["REPORT_STYLE", "envelope_rows", "write_report"]

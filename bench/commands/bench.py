@@ -60,8 +60,16 @@ def cmd_twin_up(args: argparse.Namespace) -> int:
     def say(line: str) -> None:
         print(line, flush=True)
 
-    twin = start_twin(reality, genomes, arena_cm=(w, h), starts=poses, camera=SynthCamera(fps=args.fps),
-                      port=args.port, seed=args.seed, announce=say)
+    twin = start_twin(
+        reality,
+        genomes,
+        arena_cm=(w, h),
+        starts=poses,
+        camera=SynthCamera(fps=args.fps),
+        port=args.port,
+        seed=args.seed,
+        announce=say,
+    )
     return run_until_stopped(twin, lab_out, say)
 
 
@@ -78,7 +86,7 @@ def _robot_arg(spec: str) -> tuple[str, str, str | None]:
 def cmd_trial(args: argparse.Namespace) -> int:
     from bench.lab import read_lab
     from bench.progress import Bar
-    from bench.trial import TrialRobot, run_trial
+    from bench.trial import TrialRobot, genome_program, run_trial, script_program
 
     lab = read_lab(input_file(args.lab))
     try:
@@ -101,34 +109,51 @@ def cmd_trial(args: argparse.Namespace) -> int:
         robots.append(TrialRobot(name, port, genome, Path(gpath) if gpath else None))
     kind, protocol, duration = "contest", "contest", args.duration
     if args.script:
-        from calibration.protocols import PROTOCOLS, duration as sched_len
-        from firmware_cpl.schedule import schedule_program
+        from calibration.protocols import PROTOCOLS
+        from calibration.protocols import duration as sched_len
 
         schedule = PROTOCOLS[args.script]()
         kind, protocol = "calibration", args.script
         duration = args.duration if args.duration_given else sched_len(schedule) + 0.5
         for r in robots:
-            r.program = lambda info, s=schedule: schedule_program(s, tick_ms=info.tick_ms, name=args.script)
+            r.program = script_program(schedule, args.script)
     else:
-        from firmware_cpl.compiler import CompileOptions, compile_genome
-
         for r in robots:
             if r.genome is not None:
-                r.program = lambda info, g=r.genome: compile_genome(g, CompileOptions(int_bits=info.int_bits,
-                                                                                      tick_ms=info.tick_ms))
+                r.program = genome_program(r.genome)
     bar = None if args.quiet else Bar("trial", unit="s")
     say = (lambda m: print(m, file=sys.stderr)) if not args.quiet else (lambda m: None)
-    res = run_trial(robots, lab=lab, camera=args.camera, arena_cm=(w, h), duration_s=duration, out=out, kind=kind,
-                    protocol=protocol, say=say)
+    res = run_trial(
+        robots,
+        lab=lab,
+        camera=args.camera,
+        arena_cm=(w, h),
+        duration_s=duration,
+        out=out,
+        kind=kind,
+        protocol=protocol,
+        say=say,
+    )
     if bar:
         bar(1, 1)
     import json
 
-    print(json.dumps({"recording": str(out), "frames": res.frames, "telemetry": res.telemetry,
-                      "complete": res.ok, "notes": res.notes}))
+    print(
+        json.dumps(
+            {
+                "recording": str(out),
+                "frames": res.frames,
+                "telemetry": res.telemetry,
+                "complete": res.ok,
+                "notes": res.notes,
+            }
+        )
+    )
     if not res.ok:
-        raise CliError(f"{out}: trial ended early: {res.notes[-1] if res.notes else 'unknown error'} "
-                       "(the recording holds what was captured)")
+        raise CliError(
+            f"{out}: trial ended early: {res.notes[-1] if res.notes else 'unknown error'} "
+            "(the recording holds what was captured)"
+        )
     return 0
 
 
@@ -167,8 +192,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     sc.add_argument("--report", metavar="DIR")
     sc.set_defaults(func=cmd_score)
 
-    t = sub.add_parser("trial", help="run robots (or the twin) and record camera + telemetry",
-                       description="Upload, start telemetry and camera, run, stop, and write a recording.")
+    t = sub.add_parser(
+        "trial",
+        help="run robots (or the twin) and record camera + telemetry",
+        description="Upload, start telemetry and camera, run, stop, and write a recording.",
+    )
     t.add_argument("--robot", action="append", required=True, metavar="NAME=PORT_URL[:GENOME.xml]")
     t.add_argument("--camera", required=True, metavar="SOURCE", help="OpenCV device index, video URL or file")
     t.add_argument("--arena", default="325,280", metavar="W,H", help="inner arena size in cm")
@@ -184,8 +212,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     tsub.required = True
     up = tsub.add_parser("up", help="start the reality twin; prints ports, camera URL and lab.toml; runs until stopped")
     up.add_argument("--reality", default="thesis-like", help="thesis-like, benign, or a reality profile file")
-    up.add_argument("--robot", action="append", metavar="NAME[=GENOME.xml]",
-                    help="a robot (repeat; default pred and prey with bare chassis)")
+    up.add_argument(
+        "--robot",
+        action="append",
+        metavar="NAME[=GENOME.xml]",
+        help="a robot (repeat; default pred and prey with bare chassis)",
+    )
     up.add_argument("--start", action="append", metavar="NAME=x,y,yaw", help="start pose (cm, cm, degrees)")
     up.add_argument("--arena", default="325,280", metavar="W,H")
     up.add_argument("--fps", type=positive_float, default=30.0)

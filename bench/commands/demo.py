@@ -5,13 +5,15 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from bench.commands.common import nonneg_int
+from bench.commands.common import nonneg_int, positive_int
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
     from bench.demo import run_demo
 
-    return run_demo(out=Path(args.out), seed=args.seed, quick=args.quick, reality=args.reality)
+    overrides = {"population": args.population, "generations": args.generations, "trials": args.trials,
+                 "sim_trials": args.sim_trials, "workers": args.workers}
+    return run_demo(out=Path(args.out), seed=args.seed, quick=args.quick, reality=args.reality, overrides=overrides)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -19,6 +21,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default="demo-output", metavar="DIR", help="output directory (default demo-output)")
     p.add_argument("--seed", type=nonneg_int, default=2005)
     p.add_argument("--quick", action="store_true", help="a shorter run (about 3 minutes)")
-    p.add_argument("--reality", default="thesis-like", metavar="NAME|FILE",
-                   help="the twin's reality profile: thesis-like (default), benign or a file")
+    p.add_argument(
+        "--reality",
+        default="thesis-like",
+        metavar="NAME|FILE",
+        help="the twin's reality profile: thesis-like (default), benign or a file",
+    )
+    p.add_argument("--generations", type=positive_int, help="generations per evolution run (full: 120, quick: 15)")
+    p.add_argument("--population", type=positive_int, help="individuals per species (full: 20, quick: 10)")
+    p.add_argument("--trials", type=positive_int, help="contest trials on the bench per controller set (full: 2)")
+    p.add_argument("--sim-trials", type=positive_int, help="simulated contests per bench trial (full: 10)")
+    p.add_argument("--workers", type=positive_int, help="evolution worker processes (full: 2)")
     p.set_defaults(func=cmd_demo)

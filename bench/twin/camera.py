@@ -19,7 +19,15 @@ import cv2
 import numpy as np
 
 from bench.twin.world import TwinWorld
-from calibration.synth import SynthCamera, SynthRobot, SynthScene, marker_texture, render_background, render_frame, scene_camera
+from calibration.synth import (
+    SynthCamera,
+    SynthRobot,
+    SynthScene,
+    marker_texture,
+    render_background,
+    render_frame,
+    scene_camera,
+)
 
 BOUNDARY = "gapbenchframe"
 
@@ -29,9 +37,14 @@ class TwinCamera:
 
     def __init__(self, world: TwinWorld, camera: SynthCamera, dictionary: str = "DICT_4X4_50", quality: int = 90):
         self.world = world
-        self.scene = SynthScene(reality=world.env, robots=tuple(SynthRobot(spec=r.spec, schedule=[], start=(0, 0, 0))
-                                                                for r in world.robots.values()),
-                                arena_cm=world.arena_cm, obstacles=world.obstacles, camera=camera, dictionary=dictionary)
+        self.scene = SynthScene(
+            reality=world.env,
+            robots=tuple(SynthRobot(spec=r.spec, schedule=[], start=(0, 0, 0)) for r in world.robots.values()),
+            arena_cm=world.arena_cm,
+            obstacles=world.obstacles,
+            camera=camera,
+            dictionary=dictionary,
+        )
         self.cam = scene_camera(self.scene)
         self.bg = render_background(self.scene, self.cam)
         self.textures = {n: marker_texture(dictionary, r.spec.marker_id) for n, r in world.robots.items()}
@@ -82,8 +95,9 @@ def _parse_pose(text: str) -> tuple[float, float, float]:
     return x, y, yaw
 
 
-def make_server(camera: TwinCamera, host: str = "127.0.0.1", port: int = 0, extra: dict[str, bytes] | None = None
-                ) -> ThreadingHTTPServer:
+def make_server(
+    camera: TwinCamera, host: str = "127.0.0.1", port: int = 0, extra: dict[str, bytes] | None = None
+) -> ThreadingHTTPServer:
     """The HTTP server (not started)."""
     files = extra or {}
 
@@ -111,8 +125,11 @@ def make_server(camera: TwinCamera, host: str = "127.0.0.1", port: int = 0, extr
                         seen, jpeg = camera.next_frame(seen)
                         if not jpeg:
                             continue
-                        self.wfile.write(f"--{BOUNDARY}\r\nContent-Type: image/jpeg\r\nContent-Length: {len(jpeg)}"
-                                         "\r\n\r\n".encode() + jpeg + b"\r\n")
+                        self.wfile.write(
+                            f"--{BOUNDARY}\r\nContent-Type: image/jpeg\r\nContent-Length: {len(jpeg)}\r\n\r\n".encode()
+                            + jpeg
+                            + b"\r\n"
+                        )
                         self.wfile.flush()
                 except (BrokenPipeError, ConnectionResetError):
                     return
@@ -121,20 +138,22 @@ def make_server(camera: TwinCamera, host: str = "127.0.0.1", port: int = 0, extr
                 self._send(200, jpeg, "image/jpeg")
             elif url.path == "/state":
                 poses = camera.world.poses()
-                doc = {"t": time.monotonic(), "robots": {n: [float(p[0]), float(p[1]), math.degrees(float(p[2]))]
-                                                         for n, p in poses.items()}}
+                doc = {
+                    "t": time.monotonic(),
+                    "robots": {n: [float(p[0]), float(p[1]), math.degrees(float(p[2]))] for n, p in poses.items()},
+                }
                 self._send(200, json.dumps(doc).encode(), "application/json")
             elif url.path == "/place":
                 q = parse_qs(url.query)
                 try:
-                    poses = {n: _parse_pose(v[0]) for n, v in q.items()}
-                    unknown = set(poses) - set(camera.world.robots)
+                    placed = {n: _parse_pose(v[0]) for n, v in q.items()}
+                    unknown = set(placed) - set(camera.world.robots)
                     if unknown:
                         raise ValueError(f"unknown robot {sorted(unknown)[0]}")
                 except ValueError as exc:
                     self._send(400, f"bad pose: {exc}\n".encode(), "text/plain")
                     return
-                camera.world.place(poses)
+                camera.world.place(placed)
                 self._send(200, b"placed\n", "text/plain")
             elif url.path.lstrip("/") in files:
                 self._send(200, files[url.path.lstrip("/")], "text/plain")

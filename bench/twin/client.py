@@ -9,6 +9,7 @@ import threading
 import time
 import urllib.parse
 import urllib.request
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -18,10 +19,31 @@ from bench.errors import CliError
 class TwinProcess:
     """The twin in its own process (so the board emulators are a separate process from the host)."""
 
-    def __init__(self, *, reality: str, robots: dict[str, Path | None], lab_out: Path, seed: int = 0,
-                 arena_cm: tuple[float, float] = (325.0, 280.0), timeout_s: float = 30.0):
-        cmd = [sys.executable, "-m", "bench.cli", "twin", "up", "--reality", reality, "--lab-out", str(lab_out),
-               "--seed", str(seed), "--arena", f"{arena_cm[0]:g},{arena_cm[1]:g}"]
+    def __init__(
+        self,
+        *,
+        reality: str,
+        robots: Mapping[str, Path | None],
+        lab_out: Path,
+        seed: int = 0,
+        arena_cm: tuple[float, float] = (325.0, 280.0),
+        timeout_s: float = 30.0,
+    ):
+        cmd = [
+            sys.executable,
+            "-m",
+            "bench.cli",
+            "twin",
+            "up",
+            "--reality",
+            reality,
+            "--lab-out",
+            str(lab_out),
+            "--seed",
+            str(seed),
+            "--arena",
+            f"{arena_cm[0]:g},{arena_cm[1]:g}",
+        ]
         for name, path in robots.items():
             cmd += ["--robot", f"{name}={path}" if path else name]
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -35,7 +57,9 @@ class TwinProcess:
             line = self.proc.stdout.readline()
             if not line:
                 err = self.proc.stderr.read() if self.proc.stderr else ""
-                raise CliError(f"the twin did not start: {err.strip().splitlines()[-1] if err.strip() else 'no output'}")
+                raise CliError(
+                    f"the twin did not start: {err.strip().splitlines()[-1] if err.strip() else 'no output'}"
+                )
             try:
                 doc = json.loads(line)
             except json.JSONDecodeError:

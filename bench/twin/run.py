@@ -60,10 +60,18 @@ def default_starts(names: list[str], arena_cm: tuple[float, float]) -> dict[str,
     return {nm: (w * (k + 1) / (n + 1), h / 2, 0.0 if k % 2 == 0 else 180.0) for k, nm in enumerate(names)}
 
 
-def start_twin(reality: Envelope, genomes: dict[str, Any | None], *, arena_cm: tuple[float, float] = DEFAULT_ARENA_CM,
-               starts: dict[str, tuple[float, float, float]] | None = None, camera: SynthCamera | None = None,
-               port: int = 0, seed: int = 0, baud: int | None = 115200,
-               announce: Callable[[str], None] | None = None) -> Twin:
+def start_twin(
+    reality: Envelope,
+    genomes: dict[str, Any | None],
+    *,
+    arena_cm: tuple[float, float] = DEFAULT_ARENA_CM,
+    starts: dict[str, tuple[float, float, float]] | None = None,
+    camera: SynthCamera | None = None,
+    port: int = 0,
+    seed: int = 0,
+    baud: int | None = 115200,
+    announce: Callable[[str], None] | None = None,
+) -> Twin:
     """Build and start the twin's threads (world, camera, HTTP, one pty server per board)."""
     names = list(genomes)
     lab_robots = {n: LabRobot(marker_id=10 + k, marker_offset_cm=(-2.0, 0.0)) for k, n in enumerate(names)}
@@ -74,13 +82,14 @@ def start_twin(reality: Envelope, genomes: dict[str, Any | None], *, arena_cm: t
     cam_cfg = camera or SynthCamera()
     cam = TwinCamera(world, cam_cfg)
     boards = {}
-    for k, n in enumerate(names):
+    for n in names:
         b = Board(board_id=f"twin-{n}", sensors=TwinSensors(world, n))
         boards[n] = b
-        world.robots[n].motors = (lambda b=b: b.devices.motors)
+        world.robots[n].motors = lambda b=b: b.devices.motors
     K = scene_camera(cam.scene).K
-    lab = Lab(K=K.tolist(), dist=[0.0] * 5, dictionary="DICT_4X4_50", arena_markers=arena_markers(arena_cm),
-              robots=lab_robots)
+    lab = Lab(
+        K=K.tolist(), dist=[0.0] * 5, dictionary="DICT_4X4_50", arena_markers=arena_markers(arena_cm), robots=lab_robots
+    )
     twin = Twin(world, cam, boards, lab=lab)
     server = make_server(cam, port=port, extra={"lab.toml": lab_toml(lab).encode()})
     twin.url = f"http://127.0.0.1:{server.server_address[1]}"
@@ -99,13 +108,18 @@ def start_twin(reality: Envelope, genomes: dict[str, Any | None], *, arena_cm: t
             ports[name] = path
             if len(ports) == len(boards):
                 ready.set()
+
         serve_pty(board, Faults(), seed + k, announce=got, baud=baud)
 
-    twin.threads = [threading.Thread(target=world_loop, daemon=True, name="twin-world"),
-                    threading.Thread(target=cam.run, daemon=True, name="twin-camera"),
-                    threading.Thread(target=server.serve_forever, daemon=True, name="twin-http")]
-    twin.threads += [threading.Thread(target=serve, args=(n, b, k), daemon=True, name=f"twin-board-{n}")
-                     for k, (n, b) in enumerate(boards.items())]
+    twin.threads = [
+        threading.Thread(target=world_loop, daemon=True, name="twin-world"),
+        threading.Thread(target=cam.run, daemon=True, name="twin-camera"),
+        threading.Thread(target=server.serve_forever, daemon=True, name="twin-http"),
+    ]
+    twin.threads += [
+        threading.Thread(target=serve, args=(n, b, k), daemon=True, name=f"twin-board-{n}")
+        for k, (n, b) in enumerate(boards.items())
+    ]
     for th in twin.threads:
         th.start()
     ready.wait(5.0)
@@ -113,8 +127,15 @@ def start_twin(reality: Envelope, genomes: dict[str, Any | None], *, arena_cm: t
     if announce:
         for n in names:
             announce(json.dumps({"robot": n, "port": twin.ports.get(n)}))
-        announce(json.dumps({"camera": twin.url + "/stream.mjpg", "state": twin.url + "/state",
-                             "place": twin.url + "/place?NAME=x,y,yaw"}))
+        announce(
+            json.dumps(
+                {
+                    "camera": twin.url + "/stream.mjpg",
+                    "state": twin.url + "/state",
+                    "place": twin.url + "/place?NAME=x,y,yaw",
+                }
+            )
+        )
     return twin
 
 

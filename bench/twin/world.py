@@ -37,18 +37,36 @@ class TwinRobot:
 class TwinWorld:
     """Thread-safe: `step(t)` from the world thread, `readings(name)`/`poses()` from anywhere."""
 
-    def __init__(self, reality: Envelope, robots: list[TwinRobot], arena_cm: tuple[float, float],
-                 obstacles: tuple[Obstacle, ...] = (), seed: int = 0):
+    def __init__(
+        self,
+        reality: Envelope,
+        robots: list[TwinRobot],
+        arena_cm: tuple[float, float],
+        obstacles: tuple[Obstacle, ...] = (),
+        seed: int = 0,
+    ):
         self.env = reality
         self.robots = {r.spec.name: r for r in robots}
         self.arena_cm = arena_cm
         self.obstacles = obstacles
         self.rng = np.random.default_rng(seed)
         self.lock = threading.Lock()
-        self.scene = Recording(path=Path("."), kind="contest", protocol="twin", arena_cm=arena_cm, obstacles=obstacles,
-                               video=Path("video.mp4"), K=np.eye(3), dist=np.zeros(5), dictionary="DICT_4X4_50",
-                               arena_markers=(), robots={r.spec.name: r.spec for r in robots},
-                               frame_index=np.zeros(0, np.int64), frame_t=np.zeros(0), telemetry={})
+        self.scene = Recording(
+            path=Path("."),
+            kind="contest",
+            protocol="twin",
+            arena_cm=arena_cm,
+            obstacles=obstacles,
+            video=Path("video.mp4"),
+            K=np.eye(3),
+            dist=np.zeros(5),
+            dictionary="DICT_4X4_50",
+            arena_markers=(),
+            robots={r.spec.name: r.spec for r in robots},
+            frame_index=np.zeros(0, np.int64),
+            frame_t=np.zeros(0),
+            telemetry={},
+        )
         self.obst = [obstacle_polygon(o) for o in obstacles]
         self.refresh = float(reality.unmodelled.get("ir_refresh_s", 0.0))
         self.tau = float(reality.unmodelled.get("motor_time_constant_s", 0.0))
@@ -130,7 +148,10 @@ class TwinWorld:
                 if not hist or hist[-1][1:] != tuple(words):
                     hist.append((t, words[0], words[1]))
                 cl, cr = self._command(name, t)
-                target = (self.env.motor_speed_cm_s["left"][cl].estimate, self.env.motor_speed_cm_s["right"][cr].estimate)
+                target = (
+                    self.env.motor_speed_cm_s["left"][cl].estimate,
+                    self.env.motor_speed_cm_s["right"][cr].estimate,
+                )
                 wv = self.wheel[name]
                 a = 1.0 if self.tau <= 0 else 1 - math.exp(-dt / self.tau)
                 wv[0] += a * (target[0] - wv[0])
@@ -173,9 +194,10 @@ class TwinWorld:
             raw_touch = self._delayed(self.brush_hist[name], t - env.brush_latency_s.estimate, np.zeros(4, np.int64))
             u = self.rng.random(4)
             brush = np.where(raw_touch > 0, u >= env.brush_p_miss.estimate, u < env.brush_p_false.estimate).astype(int)
-            for s in range(4):  # unmounted switches read open
-                if not any(m.channel == s for m in r.spec.sensors_of("brush")):
-                    brush[s] = 0
+            mounted = {m.channel for m in r.spec.sensors_of("brush")}
+            for ch in range(4):  # unmounted switches read open
+                if ch not in mounted:
+                    brush[ch] = 0
             old = self.pose_hist[name][0] if self.pose_hist[name] else (t, r.pose)
             ref = r.pose
             for ht, p in self.pose_hist[name]:

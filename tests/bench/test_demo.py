@@ -16,8 +16,9 @@ from ..conftest import gapbench_cmd
 
 def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
     out = tmp_path / "demo"
-    r = subprocess.run(gapbench_cmd() + ["demo", "--out", str(out), "--quick"], capture_output=True,
-                       text=True, timeout=600)
+    r = subprocess.run(
+        gapbench_cmd() + ["demo", "--out", str(out), "--quick"], capture_output=True, text=True, timeout=600
+    )
     assert r.returncode == 0, r.stderr[-2000:]
     assert "[demo] calibration trial ir-approach" in r.stdout and "gen 15/15" in r.stdout + r.stderr
     summary = json.loads((out / "summary.json").read_text())
@@ -46,8 +47,21 @@ def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
     if browser is None:
         pytest.skip("no headless Chromium here")
     shot = tmp_path / "shot.png"
-    b = subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu", "--enable-logging=stderr", "--v=0",
-                        "--window-size=1100,1800", f"--screenshot={shot}", page.as_uri()],
-                       capture_output=True, text=True, timeout=120)
+    b = subprocess.run(
+        [
+            browser,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--enable-logging=stderr",
+            "--v=0",
+            "--window-size=1100,1800",
+            f"--screenshot={shot}",
+            page.as_uri(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert shot.exists() and shot.stat().st_size > 20000
     assert not [ln for ln in b.stderr.splitlines() if "CONSOLE" in ln or "ERR_FILE_NOT_FOUND" in ln]

@@ -56,9 +56,21 @@ def run(*args: str) -> subprocess.CompletedProcess[str]:
 def test_a_contest_trial_records_and_scores_with_a_report(twin: TwinProcess, tmp_path: Path) -> None:
     twin.place({"pred": (100.0, 140.0, 0.0), "prey": (220.0, 150.0, 180.0)})
     rec = tmp_path / "rec"
-    r = run("trial", "--robot", f"pred={twin.ports['pred']}:{GENOMES['pred']}", "--robot",
-            f"prey={twin.ports['prey']}:{GENOMES['prey']}", "--camera", twin.camera, "--lab", str(twin.lab),
-            "--duration", "8", "--out", str(rec))
+    r = run(
+        "trial",
+        "--robot",
+        f"pred={twin.ports['pred']}:{GENOMES['pred']}",
+        "--robot",
+        f"prey={twin.ports['prey']}:{GENOMES['prey']}",
+        "--camera",
+        twin.camera,
+        "--lab",
+        str(twin.lab),
+        "--duration",
+        "8",
+        "--out",
+        str(rec),
+    )
     assert r.returncode == 0, r.stderr
     assert "uploaded" in r.stderr and "confirmed" in r.stderr
     doc = json.loads((rec / "recording.json").read_text())
@@ -82,9 +94,22 @@ def test_a_contest_trial_records_and_scores_with_a_report(twin: TwinProcess, tmp
     if browser is None:
         pytest.skip("no headless Chromium here: the report's files were checked, not its rendering")
     shot = tmp_path / "shot.png"
-    b = subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu", "--enable-logging=stderr", "--v=0",
-                        "--window-size=1100,2200", f"--screenshot={shot}", page.as_uri()],
-                       capture_output=True, text=True, timeout=120)
+    b = subprocess.run(
+        [
+            browser,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--enable-logging=stderr",
+            "--v=0",
+            "--window-size=1100,2200",
+            f"--screenshot={shot}",
+            page.as_uri(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert shot.exists() and shot.stat().st_size > 20000
     bad = [ln for ln in b.stderr.splitlines() if "CONSOLE" in ln or "ERR_FILE_NOT_FOUND" in ln or "Uncaught" in ln]
     assert not bad, bad
@@ -92,10 +117,27 @@ def test_a_contest_trial_records_and_scores_with_a_report(twin: TwinProcess, tmp
 
 def test_interrupting_a_trial_leaves_a_readable_recording(twin: TwinProcess, tmp_path: Path) -> None:
     rec = tmp_path / "rec"
-    proc = subprocess.Popen(gapbench_cmd() + ["trial", "--robot", f"pred={twin.ports['pred']}", "--robot",
-                                              f"prey={twin.ports['prey']}", "--camera", twin.camera, "--lab",
-                                              str(twin.lab), "--script", "motor-steps", "--out", str(rec)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        gapbench_cmd()
+        + [
+            "trial",
+            "--robot",
+            f"pred={twin.ports['pred']}",
+            "--robot",
+            f"prey={twin.ports['prey']}",
+            "--camera",
+            twin.camera,
+            "--lab",
+            str(twin.lab),
+            "--script",
+            "motor-steps",
+            "--out",
+            str(rec),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.monotonic() + 30
     while time.monotonic() < deadline and not (rec / "frames.csv").exists():
         time.sleep(0.2)
@@ -117,8 +159,19 @@ def test_interrupting_a_trial_leaves_a_readable_recording(twin: TwinProcess, tmp
 
 def test_a_dead_camera_is_one_line_and_still_a_readable_recording(twin: TwinProcess, tmp_path: Path) -> None:
     rec = tmp_path / "rec"
-    r = run("trial", "--robot", f"pred={twin.ports['pred']}", "--camera", "http://127.0.0.1:9/none.mjpg",
-            "--lab", str(twin.lab), "--duration", "2", "--out", str(rec))
+    r = run(
+        "trial",
+        "--robot",
+        f"pred={twin.ports['pred']}",
+        "--camera",
+        "http://127.0.0.1:9/none.mjpg",
+        "--lab",
+        str(twin.lab),
+        "--duration",
+        "2",
+        "--out",
+        str(rec),
+    )
     assert r.returncode == 1
     err = r.stderr.strip().splitlines()[-1]
     assert "camera http://127.0.0.1:9/none.mjpg" in err and "Traceback" not in r.stderr
@@ -127,14 +180,23 @@ def test_a_dead_camera_is_one_line_and_still_a_readable_recording(twin: TwinProc
     read_recording(rec)  # readable, with nothing in it
 
 
-@pytest.mark.parametrize("args,needle", [
-    (["trial", "--robot", "pred", "--camera", "0", "--lab", "LAB", "--out", "x"], "expected NAME=PORT_URL"),
-    (["trial", "--robot", "pred=loop://", "--camera", "0", "--lab", "nolab.toml", "--out", "x"], "nolab.toml: no such file"),
-    (["trial", "--robot", "pred=loop://", "--camera", "0", "--lab", "LAB", "--arena", "3", "--out", "x"], "--arena"),
-    (["score", "nodir"], "nodir: not a recording directory"),
-    (["twin", "up", "--reality", "nosuch.json"], "nosuch.json: cannot read file"),
-    (["twin", "up", "--start", "ghost=1,2,3"], "--start: no robot named 'ghost'"),
-])
+@pytest.mark.parametrize(
+    "args,needle",
+    [
+        (["trial", "--robot", "pred", "--camera", "0", "--lab", "LAB", "--out", "x"], "expected NAME=PORT_URL"),
+        (
+            ["trial", "--robot", "pred=loop://", "--camera", "0", "--lab", "nolab.toml", "--out", "x"],
+            "nolab.toml: no such file",
+        ),
+        (
+            ["trial", "--robot", "pred=loop://", "--camera", "0", "--lab", "LAB", "--arena", "3", "--out", "x"],
+            "--arena",
+        ),
+        (["score", "nodir"], "nodir: not a recording directory"),
+        (["twin", "up", "--reality", "nosuch.json"], "nosuch.json: cannot read file"),
+        (["twin", "up", "--start", "ghost=1,2,3"], "--start: no robot named 'ghost'"),
+    ],
+)
 def test_bad_arguments_are_one_line_errors(twin: TwinProcess, tmp_path: Path, args: list[str], needle: str) -> None:
     args = [str(twin.lab) if a == "LAB" else a for a in args]
     r = subprocess.run(gapbench_cmd() + args, capture_output=True, text=True, timeout=60, cwd=tmp_path)
