@@ -21,7 +21,7 @@ import cv2
 
 from bench.errors import CliError
 from bench.lab import Lab, robot_spec
-from calibration.recording import RECORDING_FORMAT, TELEMETRY_COLUMNS, RobotSpec
+from calibration.recording import RECORDING_FORMAT, TELEMETRY_COLUMNS, RobotSpec, robot_json
 from sim.files import write_atomic
 
 TELEMETRY_MS = 50
@@ -94,27 +94,7 @@ def recording_meta(
     notes: list[str],
     extra: dict[str, Any],
 ) -> dict[str, Any]:
-    robots = {}
-    for name, s in specs.items():
-        robots[name] = {
-            "marker_offset_cm": list(s.marker_offset_cm),
-            "marker_yaw_deg": s.marker_yaw_deg,
-            "marker_height_cm": s.marker_height_cm,
-            "wheel_base_cm": s.wheel_base_cm,
-            "footprint_cm": [list(p) for p in s.footprint_cm],
-            "sensors": [
-                {
-                    "id": m.id,
-                    "type": m.type,
-                    "pos_cm": list(m.pos_cm),
-                    "yaw_deg": m.yaw_deg,
-                    **({"length_cm": m.length_cm} if m.type == "brush" else {}),
-                }
-                for m in s.sensors
-            ],
-        }
-        if s.genotype:
-            robots[name]["genotype"] = s.genotype
+    robots = {name: robot_json(s) for name, s in specs.items()}
     return {
         "format": RECORDING_FORMAT,
         "kind": kind,
@@ -165,24 +145,19 @@ def run_trial(
             (out / r.genome_path.name).write_bytes(r.genome_path.read_bytes())
     shared = _Shared()
     notes: list[str] = []
+
+    def write_meta() -> None:
+        meta = recording_meta(kind=kind, protocol=protocol, arena_cm=arena_cm, lab=lab, specs=specs, notes=notes,
+                              extra=extra)
+        write_atomic(out / "recording.json", (json.dumps(meta, indent=2) + "\n").encode())
+
     extra: dict[str, Any] = {
         "status": "recording",
         "duration_s": duration_s,
         "ports": {r.name: r.port for r in robots},
         "camera_source": camera,
     }
-    write_atomic(
-        out / "recording.json",
-        (
-            json.dumps(
-                recording_meta(
-                    kind=kind, protocol=protocol, arena_cm=arena_cm, lab=lab, specs=specs, notes=notes, extra=extra
-                ),
-                indent=2,
-            )
-            + "\n"
-        ).encode(),
-    )
+    write_meta()
     tel_fh = (out / "telemetry.csv").open("w", buffering=1)
     tel_fh.write(",".join(TELEMETRY_COLUMNS) + "\n")
     tel_count = {r.name: 0 for r in robots}
@@ -331,18 +306,7 @@ def run_trial(
             frames=frame_count[0],
             telemetry_lines=dict(tel_count),
         )
-        write_atomic(
-            out / "recording.json",
-            (
-                json.dumps(
-                    recording_meta(
-                        kind=kind, protocol=protocol, arena_cm=arena_cm, lab=lab, specs=specs, notes=notes, extra=extra
-                    ),
-                    indent=2,
-                )
-                + "\n"
-            ).encode(),
-        )
+        write_meta()
     if interrupted:
         raise KeyboardInterrupt
     return TrialResult(out, frame_count[0], tel_count, notes, started, stopped, not shared.errors)

@@ -466,5 +466,29 @@ def telemetry_line(
     return ",".join(vals + [str(hall), left, right])
 
 
+def robot_json(spec: RobotSpec) -> dict[str, Any]:
+    """A robot's entry of recording.json's `robots`."""
+    doc: dict[str, Any] = {
+        "marker_offset_cm": list(spec.marker_offset_cm),
+        "marker_yaw_deg": spec.marker_yaw_deg,
+        "marker_height_cm": spec.marker_height_cm,
+        "wheel_base_cm": spec.wheel_base_cm,
+        "footprint_cm": [list(p) for p in spec.footprint_cm],
+        "sensors": [
+            {
+                "id": m.id,
+                "type": m.type,
+                "pos_cm": list(m.pos_cm),
+                "yaw_deg": m.yaw_deg,
+                **({"length_cm": m.length_cm} if m.type == "brush" else {}),
+            }
+            for m in spec.sensors
+        ],
+    }
+    if spec.genotype:
+        doc["genotype"] = spec.genotype
+    return doc
+
+
 def write_meta(path: Path, meta: dict[str, Any]) -> None:
     write_atomic(path, (json.dumps(meta, indent=2) + "\n").encode())

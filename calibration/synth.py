@@ -26,12 +26,14 @@ from calibration.geometry import (
 from calibration.protocols import PROTOCOLS, Schedule, command_at, duration
 from calibration.recording import (
     RECORDING_FORMAT,
+    TELEMETRY_COLUMNS,
     ArenaMarker,
     Obstacle,
     Recording,
     RobotSpec,
     SensorMount,
     Telemetry,
+    robot_json,
     telemetry_line,
     write_frames_csv,
     write_meta,
@@ -438,28 +440,7 @@ def render_frame(
 
 def recording_meta(scene: SynthScene, cam: Camera, video: str = "video.mp4") -> dict[str, Any]:
     """recording.json for a scene (the truth's camera intrinsics; dist zero)."""
-    robots = {}
-    for r in scene.robots:
-        s = r.spec
-        robots[s.name] = {
-            "marker_offset_cm": list(s.marker_offset_cm),
-            "marker_yaw_deg": s.marker_yaw_deg,
-            "marker_height_cm": s.marker_height_cm,
-            "wheel_base_cm": s.wheel_base_cm,
-            "footprint_cm": [list(p) for p in s.footprint_cm],
-            "sensors": [
-                {
-                    "id": m.id,
-                    "type": m.type,
-                    "pos_cm": list(m.pos_cm),
-                    "yaw_deg": m.yaw_deg,
-                    **({"length_cm": m.length_cm} if m.type == "brush" else {}),
-                }
-                for m in s.sensors
-            ],
-        }
-        if s.genotype:
-            robots[s.name]["genotype"] = s.genotype
+    robots = {r.spec.name: robot_json(r.spec) for r in scene.robots}
     return {
         "format": RECORDING_FORMAT,
         "kind": scene.kind,
@@ -513,36 +494,8 @@ def write_synthetic(
     link = scene.link
     t, poses = simulate_motion(scene)
     rows = simulate_telemetry(scene, t, poses, rng)
-    write_atomic(
-        root / "telemetry.csv",
-        (
-            "\n".join(
-                [
-                    ",".join(
-                        (
-                            "t",
-                            "robot",
-                            "board_ms",
-                            "seq",
-                            "ir1",
-                            "ir2",
-                            "ir3",
-                            "ir4",
-                            "b1",
-                            "b2",
-                            "b3",
-                            "b4",
-                            "hall",
-                            "motor_left",
-                            "motor_right",
-                        )
-                    )
-                ]
-                + [r for _, r in rows]
-            )
-            + "\n"
-        ).encode(),
-    )
+    lines = [",".join(TELEMETRY_COLUMNS)] + [r for _, r in rows]
+    write_atomic(root / "telemetry.csv", ("\n".join(lines) + "\n").encode())
     cam = scene_camera(scene)
     c = scene.camera
     bg = render_background(scene, cam)

@@ -35,3 +35,21 @@ def gapbench_cmd() -> list[str]:
     """The console script of this environment (run as a real subprocess in CLI tests)."""
     exe = Path(sys.executable).with_name("gapbench")
     return [str(exe)] if exe.exists() else [sys.executable, "-m", "bench.cli"]
+
+
+def render_in_chromium(page: Path, shot: Path, height: int = 2200) -> list[str]:
+    """Screenshot an HTML page in headless Chromium; returns its console / missing-file error lines.
+
+    Skips the calling test where no Chromium is installed (`make test` installs Debian's when it can).
+    """
+    import shutil
+    import subprocess
+
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:
+        pytest.skip("no headless Chromium here: the page's files were checked, not its rendering")
+    b = subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu", "--enable-logging=stderr", "--v=0",
+                        f"--window-size=1100,{height}", f"--screenshot={shot}", page.as_uri()],
+                       capture_output=True, text=True, timeout=120)
+    assert shot.exists() and shot.stat().st_size > 20000, b.stderr[-1000:]
+    return [ln for ln in b.stderr.splitlines() if "CONSOLE" in ln or "ERR_FILE_NOT_FOUND" in ln or "Uncaught" in ln]

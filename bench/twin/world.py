@@ -2,7 +2,8 @@
 
 Plane kinematics of a differential drive (the wheels follow each command after the profile's
 actuation dead time, with an optional first-order lag), walls, obstacles and the other robots
-block motion; IR readings are sampled and held every `ir_refresh_s` (unmodelled), delivered
+block motion; `unmodelled.wheel_slip` (a fraction) makes each wheel lose a random part of its
+speed, redrawn every 0.5 s; IR readings are sampled and held every `ir_refresh_s` (unmodelled), delivered
 after the IR latency, drawn inside the response band, 0 beyond the range; brushes touch by
 the wire's geometry, delivered after their latency with misses and false contacts; the Hall
 sensor reads 1 when the robot moved less than 1 cm in the last second (as in the simulator).
@@ -70,6 +71,9 @@ class TwinWorld:
         self.obst = [obstacle_polygon(o) for o in obstacles]
         self.refresh = float(reality.unmodelled.get("ir_refresh_s", 0.0))
         self.tau = float(reality.unmodelled.get("motor_time_constant_s", 0.0))
+        self.slip = float(reality.unmodelled.get("wheel_slip", 0.0))  # up to this fraction of speed lost
+        self.slip_now = {n: [0.0, 0.0] for n in self.robots}
+        self.slip_next = {n: 0.0 for n in self.robots}
         self.t: float | None = None
         self.cmd_hist: dict[str, deque[tuple[float, str, str]]] = {n: deque(maxlen=4000) for n in self.robots}
         self.pose_hist: dict[str, deque[tuple[float, np.ndarray]]] = {n: deque(maxlen=4000) for n in self.robots}
@@ -140,6 +144,8 @@ class TwinWorld:
         with self.lock:
             if self.t is None:
                 self.t = t
+                for n in self.robots:  # every sensor starts its refresh cycle at its own phase
+                    self.ir_next[n] = t + self.ir_phase[n]
             dt = t - self.t
             self.t = t
             for name, r in self.robots.items():
@@ -148,9 +154,13 @@ class TwinWorld:
                 if not hist or hist[-1][1:] != tuple(words):
                     hist.append((t, words[0], words[1]))
                 cl, cr = self._command(name, t)
+                if self.slip > 0 and t >= self.slip_next[name]:  # slip changes with the floor, every 0.5 s
+                    self.slip_now[name] = [float(v) for v in self.rng.uniform(0, self.slip, 2)]
+                    self.slip_next[name] = t + 0.5
+                sl, sr = self.slip_now[name]
                 target = (
-                    self.env.motor_speed_cm_s["left"][cl].estimate,
-                    self.env.motor_speed_cm_s["right"][cr].estimate,
+                    self.env.motor_speed_cm_s["left"][cl].estimate * (1 - sl),
+                    self.env.motor_speed_cm_s["right"][cr].estimate * (1 - sr),
                 )
                 wv = self.wheel[name]
                 a = 1.0 if self.tau <= 0 else 1 - math.exp(-dt / self.tau)
@@ -181,8 +191,8 @@ class TwinWorld:
                     else:
                         lo, hi = response_bounds(env, np.array([d]))
                         fresh[s.channel] = int(np.clip(np.rint(lo[0] + self.rng.random() * (hi[0] - lo[0])), 0, 255))
-                    period = self.refresh if self.refresh > 0 else 0.0
-                    self.ir_next[name][s.channel] = t + period
+                    nxt = self.ir_next[name][s.channel] + self.refresh  # keep the sensor's own phase
+                    self.ir_next[name][s.channel] = nxt if nxt > t else t + self.refresh
                 vals = np.where(fresh >= 0, fresh, vals)
                 self.ir_held[name] = vals  # the sensors' held values, newest sample
                 self.ir_samples[name].append((t, vals))

@@ -3,15 +3,12 @@
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
-
-import pytest
 
 from calibration.recording import read_recording
 from sim.envelope import read_envelope
 
-from ..conftest import gapbench_cmd
+from ..conftest import gapbench_cmd, render_in_chromium
 
 
 def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
@@ -43,25 +40,4 @@ def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
     text = page.read_text()
     assert "Controllers: simulation vs bench" in text and "calibration/report.html" in text
     assert (out / "transfer.png").exists() and (out / "calibration" / "report.html").exists()
-    browser = shutil.which("chromium") or shutil.which("chromium-browser")
-    if browser is None:
-        pytest.skip("no headless Chromium here")
-    shot = tmp_path / "shot.png"
-    b = subprocess.run(
-        [
-            browser,
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--enable-logging=stderr",
-            "--v=0",
-            "--window-size=1100,1800",
-            f"--screenshot={shot}",
-            page.as_uri(),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert shot.exists() and shot.stat().st_size > 20000
-    assert not [ln for ln in b.stderr.splitlines() if "CONSOLE" in ln or "ERR_FILE_NOT_FOUND" in ln]
+    assert not render_in_chromium(page, tmp_path / "shot.png", 1800)

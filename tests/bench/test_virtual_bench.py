@@ -4,7 +4,6 @@ camera, recordings that survive interruptions and errors, scoring and its report
 from __future__ import annotations
 
 import json
-import shutil
 import signal
 import subprocess
 import time
@@ -18,7 +17,7 @@ import pytest
 from bench.lab import read_lab
 from bench.twin.client import TwinProcess
 from calibration.recording import read_recording
-from tests.conftest import DATA, gapbench_cmd
+from tests.conftest import DATA, gapbench_cmd, render_in_chromium
 
 GENOMES = {"pred": DATA / "standard-predator-20.xml", "prey": DATA / "standard-prey-20.xml"}
 
@@ -90,29 +89,7 @@ def test_a_contest_trial_records_and_scores_with_a_report(twin: TwinProcess, tmp
     page = tmp_path / "rep" / "report.html"
     for img in ("trajectories.png", "fitness.png", "divergence.png"):
         assert (page.parent / img).stat().st_size > 5000
-    browser = shutil.which("chromium") or shutil.which("chromium-browser")
-    if browser is None:
-        pytest.skip("no headless Chromium here: the report's files were checked, not its rendering")
-    shot = tmp_path / "shot.png"
-    b = subprocess.run(
-        [
-            browser,
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--enable-logging=stderr",
-            "--v=0",
-            "--window-size=1100,2200",
-            f"--screenshot={shot}",
-            page.as_uri(),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert shot.exists() and shot.stat().st_size > 20000
-    bad = [ln for ln in b.stderr.splitlines() if "CONSOLE" in ln or "ERR_FILE_NOT_FOUND" in ln or "Uncaught" in ln]
-    assert not bad, bad
+    assert not render_in_chromium(page, tmp_path / "shot.png")
 
 
 def test_interrupting_a_trial_leaves_a_readable_recording(twin: TwinProcess, tmp_path: Path) -> None:
