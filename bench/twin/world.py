@@ -2,7 +2,7 @@
 
 Plane kinematics of a differential drive (the wheels follow each command after the profile's
 actuation dead time, with an optional first-order lag), walls, obstacles and the other robots
-block motion; `unmodelled.wheel_slip` (a fraction) makes each wheel lose a random part of its
+block motion (what is left of a blocked step slides along them); `unmodelled.wheel_slip` (a fraction) makes each wheel lose a random part of its
 speed, redrawn every 0.5 s; IR readings are sampled and held every `ir_refresh_s` (unmodelled), delivered
 after the IR latency, drawn inside the response band, 0 beyond the range; brushes touch by
 the wire's geometry, delivered after their latency with misses and false contacts; the Hall
@@ -130,6 +130,16 @@ class TwinWorld:
                 return True
         return False
 
+    def _move(self, name: str, pose: np.ndarray, nxt: np.ndarray) -> np.ndarray:
+        """The step if it is free; else what contact leaves of it: the part along x or along y of
+        the motion (sliding along a wall or another robot), the turn alone, or nothing."""
+        d = nxt - pose
+        for cand in (nxt, pose + d * [1, 0, 1], pose + d * [0, 1, 1], pose + d * [1, 0, 0], pose + d * [0, 1, 0],
+                     pose + d * [0, 0, 1]):
+            if not self._blocked(name, cand):
+                return cand
+        return pose
+
     def _command(self, name: str, t: float) -> tuple[str, str]:
         lat = self.env.actuation_latency_s.estimate
         pick = ("stop", "stop")
@@ -170,8 +180,7 @@ class TwinWorld:
                 th = r.pose[2] + om * dt / 2
                 nxt = r.pose + np.array([v * math.cos(th) * dt, v * math.sin(th) * dt, om * dt])
                 nxt[2] = (nxt[2] + math.pi) % (2 * math.pi) - math.pi
-                if not self._blocked(name, nxt):
-                    r.pose = nxt
+                r.pose = self._move(name, r.pose, nxt)
                 self.pose_hist[name].append((t, r.pose.copy()))
             self._sense(t)
 

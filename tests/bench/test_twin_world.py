@@ -81,3 +81,14 @@ def test_walls_stop_the_robot_and_slip_slows_it() -> None:
         wd["pred"] = ("slowforward", "slowforward")
         run(ww, 0.0, 3.0)
     assert slow.poses()["pred"][0] - 100 < 0.9 * (fast.poses()["pred"][0] - 100)
+
+
+def test_a_robot_driving_into_a_wall_at_an_angle_slides_along_it() -> None:
+    w, words = world(motor_time_constant_s=0.0)
+    w.place({"pred": (100.0, 200.0, 70.0)})
+    words["pred"] = ("slowforward", "slowforward")
+    run(w, 0.0, 4.0)
+    p0 = w.poses()["pred"].copy()
+    run(w, 4.0, 8.0)
+    p1 = w.poses()["pred"]
+    assert p1[1] < 280.0 and p0[1] > 250.0 and abs(p1[0] - p0[0]) > 5.0  # at the top wall, still moving along it
