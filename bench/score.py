@@ -211,8 +211,10 @@ def gap_summary(s: Score, arena: tuple[float, float]) -> dict[str, Any]:
             d = [math.hypot(*(c.poses[k, j, :2] - real.poses[k, j, :2])) for c in sims if k < len(c.t_s)]
             per_t.append(float(np.mean(d)) if d else math.nan)
         curves[name] = per_t
+        at = {m: int(round(m / 0.1)) for m in (5, 10, 30, 60)}
+        # None where the bench trial or every simulated contest had ended (a catch) by then
         marks[name] = {
-            f"{m}s": (round(per_t[int(m / 0.1)], 3) if int(m / 0.1) < len(per_t) else None) for m in (5, 10, 30, 60)
+            f"{m}s": (round(per_t[k], 3) if k < len(per_t) and math.isfinite(per_t[k]) else None) for m, k in at.items()
         }
     out["divergence_cm"] = marks
     out["divergence_curve_cm"] = {n: [None if math.isnan(v) else round(v, 3) for v in c] for n, c in curves.items()}

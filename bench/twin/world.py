@@ -1,12 +1,13 @@
 """The twin's world: robots driven live by their boards' motor words, sensed as a reality profile says.
 
-Plane kinematics of a differential drive (the wheels follow each command after the profile's
-actuation dead time, with an optional first-order lag), walls, obstacles and the other robots
-block motion (what is left of a blocked step slides along them); `unmodelled.wheel_slip` (a fraction) makes each wheel lose a random part of its
-speed, redrawn every 0.5 s; IR readings are sampled and held every `ir_refresh_s` (unmodelled), delivered
-after the IR latency, drawn inside the response band, 0 beyond the range; brushes touch by
-the wire's geometry, delivered after their latency with misses and false contacts; the Hall
-sensor reads 1 when the robot moved less than 1 cm in the last second (as in the simulator).
+Plane kinematics of a differential drive: the wheels follow each command after the profile's
+actuation dead time, with an optional first-order lag; `unmodelled.wheel_slip` (a fraction)
+makes each wheel lose a random part of its speed, redrawn every 0.5 s. Walls, obstacles and the
+other robots block motion (what is left of a blocked step slides along them). IR readings are
+sampled and held every `unmodelled.ir_refresh_s`, delivered after the IR latency, drawn inside
+the response band, 0 beyond the range; brushes touch by the wire's geometry, delivered after
+their latency with misses and false contacts; the Hall sensor reads 1 when the robot moved less
+than 1 cm in the last second (as in the simulator).
 """
 
 from __future__ import annotations

@@ -41,7 +41,8 @@ def test_wheels_follow_commands_after_the_dead_time_at_the_profiles_speed() -> N
     x0 = w.poses()["pred"][0]
     run(w, 1.0 + real.actuation_latency_s.estimate + 0.05, 2.0 + real.actuation_latency_s.estimate + 0.05)
     p = w.poses()["pred"]
-    v = (real.motor_speed_cm_s["left"]["fastforward"].estimate + real.motor_speed_cm_s["right"]["fastforward"].estimate) / 2
+    ff = real.motor_speed_cm_s
+    v = (ff["left"]["fastforward"].estimate + ff["right"]["fastforward"].estimate) / 2
     assert abs(math.hypot(p[0] - 100, p[1] - 140) - (x0 - 100) - v * 1.05) < 1.0  # ~1 s of driving more
 
 
@@ -66,7 +67,8 @@ def test_ir_readings_are_held_and_delayed() -> None:
     while w.readings("pred")[0][0] != 0:
         w.step(t)
         t += 0.005
-    assert real.ir_latency_s.estimate - 0.01 <= t - t_move <= real.ir_latency_s.estimate + real.unmodelled["ir_refresh_s"] + 0.02
+    delay, refresh = real.ir_latency_s.estimate, real.unmodelled["ir_refresh_s"]
+    assert delay - 0.01 <= t - t_move <= delay + refresh + 0.02
 
 
 def test_walls_stop_the_robot_and_slip_slows_it() -> None:

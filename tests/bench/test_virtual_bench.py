@@ -81,7 +81,9 @@ def test_a_contest_trial_records_and_scores_with_a_report(twin: TwinProcess, tmp
     # the real fitness is the simulator's fitness of the tracked paths
     s = run("score", str(rec), "--sim-trials", "4", "--report", str(tmp_path / "rep"))
     assert s.returncode == 0, s.stderr
-    summary = json.loads(s.stdout.splitlines()[-1])
+    summary = json.loads(s.stdout.splitlines()[-1], parse_constant=lambda c: pytest.fail(f"{c} in score JSON"))
+    score = json.loads((tmp_path / "rep" / "score.json").read_text(), parse_constant=lambda c: pytest.fail(c))
+    assert len(score["divergence_curve_cm"]["pred"]) == round(summary["real"]["seconds"] / 0.1) + 1
     assert summary["sim_trials"] == 4 and set(summary["transfer_ratio"]) == {"predator", "prey"}
     assert 7.5 <= summary["real"]["seconds"] <= 8.0 or summary["real"]["caught"]
     truth = twin.state()["robots"]
