@@ -9,17 +9,13 @@ from typing import Any
 
 import numpy as np
 
-from calibration.report import REPORT_STYLE, envelope_rows
+from calibration.report import REPORT_STYLE, envelope_rows, pyplot
 from sim.envelope import Envelope
 from sim.files import write_atomic
 
 
 def _plot(out: Path, summary: dict[str, Any]) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     ctl = summary["controllers"]
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
     names = list(ctl)

@@ -5,26 +5,16 @@ from __future__ import annotations
 import html
 import json
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from bench.score import Score
-from calibration.report import REPORT_STYLE, envelope_rows
+from calibration.report import REPORT_STYLE, envelope_rows, pyplot
 from sim.files import write_atomic
 
 
-def _plt() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def plot_fan(s: Score, path: Path) -> None:
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 7))
     w, h = s.recording.arena_cm
     ax.plot([0, w, w, 0, 0], [0, 0, h, h, 0], color="k")
@@ -52,7 +42,7 @@ def plot_fan(s: Score, path: Path) -> None:
 
 
 def plot_fitness(s: Score, path: Path) -> None:
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
     for ax, sp, real in zip(axes, ("predator", "prey"), (s.real.fitness.predator, s.real.fitness.prey), strict=True):
         vals = s.summary["sim"]["fitness"][sp]["all"]
@@ -67,7 +57,7 @@ def plot_fitness(s: Score, path: Path) -> None:
 
 
 def plot_divergence(s: Score, path: Path) -> None:
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 3.2))
     for name, curve in s.summary["divergence_curve_cm"].items():
         y = np.array([np.nan if v is None else v for v in curve], dtype=float)

@@ -24,7 +24,8 @@ REPORT_STYLE = (
 )
 
 
-def _plt() -> Any:
+def pyplot() -> Any:
+    """matplotlib.pyplot on the headless Agg backend (imported on first use: it is slow to load)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -53,7 +54,7 @@ def _from_prior(name: str, notes: list[str]) -> bool:
 
 
 def plot_motor(cal: Calibration, path: Path) -> None:
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(2, 2, figsize=(11, 7))
     per = cal.motor.per_command()
     for j, w in enumerate(WHEELS):
@@ -80,7 +81,7 @@ def plot_motor(cal: Calibration, path: Path) -> None:
 
 
 def plot_latency(cal: Calibration, path: Path) -> None:
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
     curves = [
         (
@@ -119,7 +120,7 @@ def plot_latency(cal: Calibration, path: Path) -> None:
 
 
 def plot_ir(cal: Calibration, path: Path) -> None:
-    plt = _plt()
+    plt = pyplot()
     fig, (ax, res) = plt.subplots(1, 2, figsize=(12, 4.2))
     env = cal.envelope
     if cal.ir is not None:
@@ -151,7 +152,7 @@ def plot_ir(cal: Calibration, path: Path) -> None:
 
 
 def plot_tracks(cal: Calibration, path: Path) -> None:
-    plt = _plt()
+    plt = pyplot()
     n = len(cal.recordings)
     fig, axes = plt.subplots(2, n, figsize=(5 * n, 7), squeeze=False)
     for j, (rec, tr) in enumerate(zip(cal.recordings, cal.tracks, strict=True)):
@@ -183,7 +184,7 @@ def plot_tracks(cal: Calibration, path: Path) -> None:
 
 
 def plot_table(env: Envelope, notes: list[str], path: Path) -> None:
-    plt = _plt()
+    plt = pyplot()
     rows = envelope_rows(env)
     fig, ax = plt.subplots(figsize=(8, 0.28 * len(rows) + 0.8))
     ax.axis("off")
@@ -267,4 +268,4 @@ samples {html.escape(json.dumps(env.fit.get("samples") if env.fit else {}))}.</p
     return page_path
 
 
-__all__ = ["REPORT_STYLE", "envelope_rows", "write_report"]
+__all__ = ["REPORT_STYLE", "envelope_rows", "pyplot", "write_report"]
