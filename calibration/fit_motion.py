@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -123,6 +124,23 @@ class MotorFit:
         return out
 
 
+def steady_motion(t: np.ndarray, x: np.ndarray) -> tuple[float, float]:
+    """Speed (cm/s, signed) and turn rate (rad/s) over a steady stretch of smoothed states (n, 5),
+    from where the robot went rather than from the per-frame velocities: the turn rate is the
+    slope of the heading, the speed the arc through the end positions with that turn. Averaging
+    per-frame velocities is biased when frame times jitter against what the frames show."""
+    th = np.unwrap(x[:, 2])
+    w = float(np.polyfit(t, th, 1)[0])
+    span = float(t[-1] - t[0])
+    d = x[-1, :2] - x[0, :2]
+    chord = float(np.hypot(d[0], d[1]))
+    mid = (th[0] + th[-1]) / 2
+    sign = 1.0 if d[0] * math.cos(mid) + d[1] * math.sin(mid) >= 0 else -1.0
+    half = abs(w) * span / 2
+    arc = chord if half < 1e-6 else chord * half / math.sin(min(half, math.pi - 1e-6))
+    return sign * arc / span, w
+
+
 def fit_motor_speeds(runs: list[RobotRun], latency_s: float) -> MotorFit:
     """Mean smoothed wheel speeds over the steady part of every segment."""
     fit = MotorFit()
@@ -140,11 +158,10 @@ def fit_motor_speeds(runs: list[RobotRun], latency_s: float) -> MotorFit:
             if m.sum() < 5:
                 fit.skipped_short += 1
                 continue
-            left, right = wheel_speeds(sm.x[m, 3], sm.x[m, 4], run.wheel_base)
+            v, w = steady_motion(sm.t[m], sm.x[m])
+            left, right = wheel_speeds(np.array(v), np.array(w), run.wheel_base)
             fit.samples.append(
-                MotorSample(
-                    run.label, seg.start, seg.left, seg.right, float(left.mean()), float(right.mean()), int(m.sum())
-                )
+                MotorSample(run.label, seg.start, seg.left, seg.right, float(left), float(right), int(m.sum()))
             )
     return fit
 

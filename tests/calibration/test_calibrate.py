@@ -142,5 +142,5 @@ def test_robot_selection_and_margin_are_checked(small: Path) -> None:
     wide = calibrate([str(small)], robot="pred", margin=0.2, tracks=[track_recording(read_recording(small))])
     assert wide.envelope.robot == "pred"
     ff = wide.envelope.motor_speed_cm_s["left"]["fastforward"]
-    assert ff.high - ff.low >= 0.4 * abs(ff.estimate) - 1e-6
+    assert ff.high - ff.low >= 0.4 * abs(ff.estimate) - 2e-4  # bounds are rounded to 4 decimals
     assert math.isfinite(ff.estimate)
