@@ -18,8 +18,7 @@ from typing import Any
 import numpy as np
 
 from bench.errors import CliError
-
-ARENA_CM = (325.0, 280.0)
+from bench.twin.run import DEFAULT_ARENA_CM as ARENA_CM
 
 
 @dataclasses.dataclass(frozen=True)

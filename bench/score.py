@@ -83,9 +83,15 @@ class Score:
     summary: dict[str, Any] = field(default_factory=dict)
 
 
+def trial_section(rec: Recording) -> dict[str, Any]:
+    """recording.json's `trial` extension (written by `gapbench trial`), or empty."""
+    trial = rec.meta.get("trial")
+    return trial if isinstance(trial, dict) else {}
+
+
 def real_contest(rec: Recording, tracks: Tracks, step_s: float, steps: int, form: str) -> RealContest:
     """The tracked trial on the control-step grid from the programs' start, cut at the first touch."""
-    trial = rec.meta.get("trial", {}) if isinstance(rec.meta.get("trial"), dict) else {}
+    trial = trial_section(rec)
     t0 = trial.get("run_t")
     if not isinstance(t0, (int, float)):
         t0 = float(rec.frame_t[0]) if len(rec.frame_t) else 0.0
@@ -146,7 +152,7 @@ def score_recording(
     genomes = {n: read_genome(rec.path / str(rec.robots[n].genotype)) for n in ("pred", "prey")}
     env = envelope or thesis_preset()
     w, h = rec.arena_cm
-    trial = rec.meta.get("trial", {}) if isinstance(rec.meta.get("trial"), dict) else {}
+    trial = trial_section(rec)
     duration = float(trial.get("duration_s", 60.0))
     base = ContestConfig()
     steps = max(1, int(round(duration / base.step_s)))

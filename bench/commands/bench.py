@@ -7,7 +7,16 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from bench.commands.common import input_file, nonneg_int, output_file, positive_float, positive_int
+from bench.commands.common import (
+    input_file,
+    nonneg_int,
+    output_file,
+    positive_float,
+    positive_int,
+    recording_dir,
+    report_dir,
+    size_pair,
+)
 from bench.errors import CliError
 
 
@@ -47,10 +56,7 @@ def cmd_twin_up(args: argparse.Namespace) -> int:
         if name not in genomes:
             raise CliError(f"--start: no robot named {name!r}")
         starts[name] = parse_pose(pose, "--start")
-    try:
-        w, h = (float(v) for v in args.arena.split(","))
-    except ValueError:
-        raise CliError(f"--arena: expected W,H in cm, got {args.arena!r}") from None
+    w, h = size_pair(args.arena, "--arena")
     lab_out = output_file(args.lab_out) if args.lab_out else None
     from bench.twin.run import default_starts
 
@@ -89,10 +95,7 @@ def cmd_trial(args: argparse.Namespace) -> int:
     from bench.trial import TrialRobot, genome_program, run_trial, script_program
 
     lab = read_lab(input_file(args.lab))
-    try:
-        w, h = (float(v) for v in args.arena.split(","))
-    except ValueError:
-        raise CliError(f"--arena: expected W,H in cm, got {args.arena!r}") from None
+    w, h = size_pair(args.arena, "--arena")
     out = Path(args.out)
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise CliError(f"{out}: exists and is not an empty directory (--out)")
@@ -164,13 +167,8 @@ def cmd_score(args: argparse.Namespace) -> int:
     from sim.envelope import read_envelope
 
     env = read_envelope(input_file(args.envelope)) if args.envelope else None
-    if args.report:
-        rp = Path(args.report)
-        if rp.exists() and not rp.is_dir():
-            raise CliError(f"{rp}: exists and is not a directory (--report)")
-    rec = Path(args.recording)
-    if not rec.is_dir():
-        raise CliError(f"{rec}: not a recording directory")
+    report_dir(args.report)
+    rec = recording_dir(args.recording)
     s = score_recording(rec, envelope=env, sim_trials=args.sim_trials, seed=args.seed)
     if args.report:
         from bench.score_report import write_score_report

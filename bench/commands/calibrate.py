@@ -9,7 +9,7 @@ import json
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from bench.commands.common import input_file, nonneg_int, output_file, positive_float
+from bench.commands.common import input_file, nonneg_int, output_file, positive_float, recording_dir, report_dir
 from bench.errors import CliError
 from bench.progress import Bar
 
@@ -17,18 +17,11 @@ if TYPE_CHECKING:
     from sim.envelope import Envelope
 
 
-def _rec_dir(path: str) -> str:
-    p = Path(path)
-    if not p.is_dir():
-        raise CliError(f"{p}: not a recording directory")
-    return str(p)
-
-
 def cmd_track(args: argparse.Namespace) -> int:
     from calibration.recording import read_recording
     from calibration.track import track_recording, write_tracks
 
-    rec = read_recording(_rec_dir(args.recording))
+    rec = read_recording(recording_dir(args.recording))
     out = output_file(args.out)
     overlay = output_file(args.overlay) if args.overlay else None
     tracks = track_recording(rec, progress=None if args.quiet else Bar("track"))
@@ -52,15 +45,12 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     from calibration.calibrate import calibrate
     from sim.envelope import read_envelope, write_envelope
 
-    recs = [_rec_dir(p) for p in args.recordings]
+    recs = [str(recording_dir(p)) for p in args.recordings]
     out = output_file(args.out)
     if args.margin < 0:
         raise CliError(f"--margin: must be >= 0, got {args.margin}")
     prior = read_envelope(input_file(args.prior)) if args.prior else None
-    if args.report:
-        rp = Path(args.report)
-        if rp.exists() and not rp.is_dir():
-            raise CliError(f"{rp}: exists and is not a directory (--report)")
+    report_dir(args.report)
     bars: dict[str, Bar] = {}
 
     def progress(name: str, k: int, n: int) -> None:

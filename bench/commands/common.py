@@ -50,6 +50,33 @@ def output_file(path: str) -> Path:
     return p
 
 
+def recording_dir(path: str) -> Path:
+    """An existing recording directory (its contents are validated when it is read)."""
+    p = Path(path)
+    if not p.is_dir():
+        raise CliError(f"{p}: not a recording directory")
+    return p
+
+
+def report_dir(path: str | None) -> Path | None:
+    """A directory to write a report into (created later); refuses an existing file."""
+    if path is None:
+        return None
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise CliError(f"{p}: exists and is not a directory (--report)")
+    return p
+
+
+def size_pair(text: str, what: str) -> tuple[float, float]:
+    """`W,H` in cm."""
+    try:
+        w, h = (float(v) for v in text.split(","))
+    except ValueError:
+        raise CliError(f"{what}: expected W,H in cm, got {text!r}") from None
+    return w, h
+
+
 def input_file(path: str) -> Path:
     """An existing, readable file."""
     p = Path(path)
