@@ -1,13 +1,14 @@
 """The twin's world: robots driven live by their boards' motor words, sensed as a reality profile says.
 
-Plane kinematics of a differential drive: the wheels follow each command after the profile's
-actuation dead time, with an optional first-order lag; `unmodelled.wheel_slip` (a fraction)
-makes each wheel lose a random part of its speed, redrawn every 0.5 s. Walls, obstacles and the
-other robots block motion (what is left of a blocked step slides along them). IR readings are
-sampled and held every `unmodelled.ir_refresh_s`, delivered after the IR latency, drawn inside
-the response band, 0 beyond the range; brushes touch by the wire's geometry, delivered after
-their latency with misses and false contacts; the Hall sensor reads 1 when the robot moved less
-than 1 cm in the last second (as in the simulator).
+Motion is the simulator's: a MuJoCo model of the arena and the robots' bodies on the engine's
+drives (`bench.twin.physics`), so walls, obstacles and the other robot block and push as in a
+simulated contest. The wheels follow each command after the profile's actuation dead time,
+with an optional first-order lag on top of the drive servos; `unmodelled.wheel_slip` (a
+fraction) makes each wheel lose a random part of its speed, redrawn every 0.5 s. IR readings
+are sampled and held every `unmodelled.ir_refresh_s`, delivered after the IR latency, drawn
+inside the response band, 0 beyond the range; brushes touch by the wire's geometry, delivered
+after their latency with misses and false contacts; the Hall sensor reads 1 when the robot
+moved less than 1 cm in the last second (as in the simulator).
 """
 
 from __future__ import annotations
@@ -21,9 +22,12 @@ from pathlib import Path
 
 import numpy as np
 
-from calibration.geometry import beam_distances, brush_touching, obstacle_polygon, point_in_polygon, to_world
+from bench.twin.physics import TwinPhysics, bare_chassis
+from calibration.geometry import beam_distances, brush_touching
 from calibration.recording import Obstacle, Recording, RobotSpec
+from sim.config import Obstacle as SimObstacle
 from sim.envelope import Envelope, response_bounds
+from sim.phenotype import Phenotype
 
 HALL_WINDOW_S = 1.0
 HALL_THRESHOLD_CM = 1.0
@@ -34,6 +38,7 @@ class TwinRobot:
     spec: RobotSpec
     pose: np.ndarray  # x, y (cm), yaw (rad)
     motors: Callable[[], tuple[str, str]] | None = None  # the board's (left, right) motor words now
+    body: Phenotype | None = None  # mass and height for the physics (the bare chassis if None); outline from spec
 
 
 class TwinWorld:
@@ -69,7 +74,13 @@ class TwinWorld:
             frame_t=np.zeros(0),
             telemetry={},
         )
-        self.obst = [obstacle_polygon(o) for o in obstacles]
+        self.physics = TwinPhysics(
+            arena_cm,
+            [SimObstacle(center_cm=o.center_cm, size_cm=o.size_cm, yaw_deg=o.yaw_deg) for o in obstacles],
+            [(r.spec.name, r.body or bare_chassis(), tuple(r.spec.footprint_cm)) for r in robots],
+        )
+        for r in robots:
+            self.physics.place(r.spec.name, r.pose)
         self.refresh = float(reality.unmodelled.get("ir_refresh_s", 0.0))
         self.tau = float(reality.unmodelled.get("motor_time_constant_s", 0.0))
         self.slip = float(reality.unmodelled.get("wheel_slip", 0.0))  # up to this fraction of speed lost
@@ -92,6 +103,7 @@ class TwinWorld:
         with self.lock:
             for n, (x, y, yaw) in poses.items():
                 self.robots[n].pose = np.array([x, y, math.radians(yaw)])
+                self.physics.place(n, self.robots[n].pose)
                 self.pose_hist[n].clear()
                 self.wheel[n] = [0.0, 0.0]
 
@@ -116,31 +128,6 @@ class TwinWorld:
         return self.latest[name]
 
     # --- stepping -----------------------------------------------------------------------------------
-    def _blocked(self, name: str, pose: np.ndarray) -> bool:
-        w, h = self.arena_cm
-        pts = to_world(pose, np.asarray(self.robots[name].spec.footprint_cm))
-        if (pts[:, 0] <= 0).any() or (pts[:, 0] >= w).any() or (pts[:, 1] <= 0).any() or (pts[:, 1] >= h).any():
-            return True
-        if any(point_in_polygon(pts, p).any() for p in self.obst):
-            return True
-        for other, r in self.robots.items():
-            if other == name:
-                continue
-            poly = to_world(r.pose, np.asarray(r.spec.footprint_cm))
-            if point_in_polygon(pts, poly).any() or point_in_polygon(poly, pts).any():
-                return True
-        return False
-
-    def _move(self, name: str, pose: np.ndarray, nxt: np.ndarray) -> np.ndarray:
-        """The step if it is free; else what contact leaves of it: the part along x or along y of
-        the motion (sliding along a wall or another robot), the turn alone, or nothing."""
-        d = nxt - pose
-        for cand in (nxt, pose + d * [1, 0, 1], pose + d * [0, 1, 1], pose + d * [1, 0, 0], pose + d * [0, 1, 0],
-                     pose + d * [0, 0, 1]):
-            if not self._blocked(name, cand):
-                return cand
-        return pose
-
     def _command(self, name: str, t: float) -> tuple[str, str]:
         lat = self.env.actuation_latency_s.estimate
         pick = ("stop", "stop")
@@ -159,6 +146,11 @@ class TwinWorld:
                     self.ir_next[n] = t + self.ir_phase[n]
             dt = t - self.t
             self.t = t
+            # the physics runs up to now on the set-points chosen at the last step, then takes new ones
+            self.physics.advance(t)
+            for name, r in self.robots.items():
+                r.pose = self.physics.pose(name, t)
+                self.pose_hist[name].append((t, r.pose.copy()))
             for name, r in self.robots.items():
                 words = r.motors() if r.motors is not None else ("stop", "stop")
                 hist = self.cmd_hist[name]
@@ -177,12 +169,7 @@ class TwinWorld:
                 a = 1.0 if self.tau <= 0 else 1 - math.exp(-dt / self.tau)
                 wv[0] += a * (target[0] - wv[0])
                 wv[1] += a * (target[1] - wv[1])
-                v, om = (wv[0] + wv[1]) / 2, (wv[1] - wv[0]) / r.spec.wheel_base_cm
-                th = r.pose[2] + om * dt / 2
-                nxt = r.pose + np.array([v * math.cos(th) * dt, v * math.sin(th) * dt, om * dt])
-                nxt[2] = (nxt[2] + math.pi) % (2 * math.pi) - math.pi
-                r.pose = self._move(name, r.pose, nxt)
-                self.pose_hist[name].append((t, r.pose.copy()))
+                self.physics.drive(name, (wv[0] + wv[1]) / 2, (wv[1] - wv[0]) / r.spec.wheel_base_cm)
             self._sense(t)
 
     def _sense(self, t: float) -> None:

@@ -10,6 +10,7 @@ other; exact duplicate bricks are built once. The floor does not collide (the ba
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from xml.sax.saxutils import quoteattr
 
@@ -100,10 +101,13 @@ def hull_slabs(ph: Phenotype, n: int = HULL_SLABS) -> list[Box]:
     """The robot's collision solid: n boxes side by side along x, together just covering its
     outline (convex hull), from near the floor to its top. A fixed count keeps every model's
     layout the same."""
-    poly = ph.footprint
+    return outline_slabs(ph.footprint, ph.bbox[1][2], n)
+
+
+def outline_slabs(poly: tuple[tuple[float, float], ...], top: float, n: int = HULL_SLABS) -> list[Box]:
+    """n boxes side by side along x covering a convex outline (robot frame, cm), 0.2 cm to `top`."""
     x0 = min(x for x, _ in poly)
     x1 = max(x for x, _ in poly)
-    top = ph.bbox[1][2]
     edges = [x0 + (x1 - x0) * i / n for i in range(n + 1)]
     boxes: list[Box] = []
     for xa, xb in zip(edges, edges[1:]):
@@ -184,15 +188,9 @@ def robot_body_xml(role: str, ph: Phenotype, slots: int | None = None, hull: boo
     geoms = robot_geoms(role, ph)
     if slots is not None and slots < len(geoms):
         raise ValueError(f"{role}: {len(geoms)} geoms do not fit in {slots} slots")
-    lines = [f'<body name="{role}">',
-             f'  <joint name="{role}_x" type="slide" axis="1 0 0"/>',
-             f'  <joint name="{role}_y" type="slide" axis="0 1 0"/>',
-             f'  <joint name="{role}_yaw" type="hinge" axis="0 0 1"/>',
-             f'  <site name="{role}_drive" pos="0 0 0" size="0.005" group="4"/>']
+    lines = _planar_body_head(role)
     if hull:
-        for i, box in enumerate(hull_slabs(ph)):
-            attrs = _box_attrs(box, "1 1 1 0.15", 0.0, HULL_GROUP)
-            lines.append(f'  <geom name="{role}_hull{i}" {attrs}/>')
+        lines += _hull_lines(role, hull_slabs(ph))
     # The parts sit in a welded child body: with hull collisions, a body whose geoms never
     # collide costs the collision pipeline almost nothing.
     lines.append(f'  <body name="{role}_parts">')
@@ -216,6 +214,37 @@ def robot_body_xml(role: str, ph: Phenotype, slots: int | None = None, hull: boo
     lines.append("  </body>")
     lines.append("</body>")
     return "\n".join(lines)
+
+
+def _planar_body_head(role: str) -> list[str]:
+    """A robot body's opening: planar joints (x, y, yaw) and the drive site."""
+    return [f'<body name="{role}">',
+            f'  <joint name="{role}_x" type="slide" axis="1 0 0"/>',
+            f'  <joint name="{role}_y" type="slide" axis="0 1 0"/>',
+            f'  <joint name="{role}_yaw" type="hinge" axis="0 0 1"/>',
+            f'  <site name="{role}_drive" pos="0 0 0" size="0.005" group="4"/>']
+
+
+def _hull_lines(role: str, slabs: list[Box]) -> list[str]:
+    return [f'  <geom name="{role}_hull{i}" {_box_attrs(box, "1 1 1 0.15", 0.0, HULL_GROUP)}/>'
+            for i, box in enumerate(slabs)]
+
+
+def driven_world_xml(arena: Arena, robots: Sequence[tuple[str, Phenotype, tuple[tuple[float, float], ...]]],
+                     cfg: ContestConfig) -> str:
+    """An arena with any number of named robots on the engine's drives and hull collisions, for
+    stepping live (the reality twin): each robot is (name, body for mass and height, outline
+    in the robot frame, cm). Robots sit at the origin; poses are joint positions."""
+    w, h = arena.width_cm * CM, arena.height_cm * CM
+    out = [_header("gapbench-twin", cfg, w, h, (w / 2, h / 2)), "  <worldbody>",
+           '    <light pos="0 0 4" dir="0 0 -1" directional="true"/>', arena_xml(arena, cfg)]
+    for name, ph, outline in robots:
+        lines = [*_planar_body_head(name), *_hull_lines(name, outline_slabs(outline, ph.bbox[1][2])),
+                 f'  <body name="{name}_parts">', "    " + parts_inertial(ph), "  </body>", "</body>"]
+        out.append("\n".join(lines))
+    out += ["  </worldbody>", "  <actuator>", *(actuators_xml(n, cfg) for n, _, _ in robots), "  </actuator>",
+            "</mujoco>"]
+    return "\n".join(out) + "\n"
 
 
 def actuators_xml(role: str, cfg: ContestConfig) -> str:

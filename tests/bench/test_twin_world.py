@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -34,16 +35,25 @@ def run(w: TwinWorld, t0: float, t1: float, dt: float = 0.005) -> float:
 def test_wheels_follow_commands_after_the_dead_time_at_the_profiles_speed() -> None:
     w, words = world(motor_time_constant_s=0.0)
     real = w.env
+    lat = real.actuation_latency_s.estimate
     run(w, 0.0, 1.0)
     words["pred"] = ("fastforward", "fastforward")
-    run(w, 1.0, 1.0 + real.actuation_latency_s.estimate - 0.01)
+    run(w, 1.0, 1.0 + lat - 0.015)
     assert abs(w.poses()["pred"][0] - 100.0) < 0.05  # not yet moving
-    x0 = w.poses()["pred"][0]
-    run(w, 1.0 + real.actuation_latency_s.estimate + 0.05, 2.0 + real.actuation_latency_s.estimate + 0.05)
-    p = w.poses()["pred"]
+    t = run(w, 1.0 + lat - 0.015, 1.0 + lat + 0.05)
+    assert w.poses()["pred"][0] - 100.0 > 0.3  # moving soon after the dead time
+    run(w, t, 1.5 + lat)  # up to speed
+    path, last = 0.0, w.poses()["pred"]
+    t = 1.5 + lat
+    while t < 2.5 + lat - 1e-9:
+        t += 0.005
+        w.step(t)
+        p = w.poses()["pred"]
+        path += math.hypot(*(p[:2] - last[:2]))
+        last = p
     ff = real.motor_speed_cm_s
     v = (ff["left"]["fastforward"].estimate + ff["right"]["fastforward"].estimate) / 2
-    assert abs(math.hypot(p[0] - 100, p[1] - 140) - (x0 - 100) - v * 1.05) < 1.0  # ~1 s of driving more
+    assert abs(path - v * 1.0) < 0.3  # 1 s of driving at the profile's speed (its mean wheel speed)
 
 
 def test_ir_readings_are_held_and_delayed() -> None:
@@ -85,12 +95,57 @@ def test_walls_stop_the_robot_and_slip_slows_it() -> None:
     assert slow.poses()["pred"][0] - 100 < 0.9 * (fast.poses()["pred"][0] - 100)
 
 
-def test_a_robot_driving_into_a_wall_at_an_angle_slides_along_it() -> None:
+def test_a_robot_at_a_wall_stays_in_the_arena_while_it_pushes() -> None:
     w, words = world(motor_time_constant_s=0.0)
     w.place({"pred": (100.0, 200.0, 70.0)})
     words["pred"] = ("slowforward", "slowforward")
-    run(w, 0.0, 4.0)
-    p0 = w.poses()["pred"].copy()
-    run(w, 4.0, 8.0)
-    p1 = w.poses()["pred"]
-    assert p1[1] < 280.0 and p0[1] > 250.0 and abs(p1[0] - p0[0]) > 5.0  # at the top wall, still moving along it
+    run(w, 0.0, 8.0)
+    p = w.poses()["pred"]
+    assert 250.0 < p[1] < 280.0 - 6.0  # at the top wall, inside it
+
+
+def test_the_twin_drives_its_robots_as_the_simulator_does() -> None:
+    """Both robots of a simulated contest (perfect world), replayed from their command logs on a
+    twin of a perfect reality, follow the simulated paths, contacts included."""
+    from bench.lab import LabRobot, robot_spec
+    from sim.config import ContestConfig
+    from sim.controller import COMMAND_WORDS
+    from sim.envelope import perfect_preset
+    from sim.genome.xmlio import read_genome
+    from sim.phenotype import phenotype
+    from sim.world.engine import run_contests
+
+    data = Path(__file__).resolve().parent.parent / "data"
+    genomes = [read_genome(data / f"standard-{s}-20.xml") for s in ("predator", "prey")]
+    cfg = ContestConfig(steps=300)
+    env = perfect_preset()
+    res = run_contests([(genomes[0], genomes[1])], cfg, (env, env), [12])[0]
+    names = ("pred", "prey")
+    logs = {n: res.robots[k] for k, n in enumerate(names)}
+
+    def words(name: str, t: float) -> tuple[str, str]:
+        log = logs[name]
+        u = int(np.searchsorted(log.update_t_s, t + 1e-9, side="right")) - 1
+        left, right = log.commands[max(u, 0)]
+        return COMMAND_WORDS[int(left)], COMMAND_WORDS[int(right)]
+
+    clock = {"t": 0.0}
+    robots = []
+    for k, n in enumerate(names):
+        spec = robot_spec(n, LabRobot(marker_id=10 + k), genomes[k])
+        robots.append(TwinRobot(spec, res.poses[0, k].copy() * [1, 1, math.pi / 180],
+                                motors=lambda n=n: words(n, clock["t"]), body=phenotype(genomes[k])))
+    twin = TwinWorld(env, robots, (res.arena.width_cm, res.arena.height_cm), seed=0)
+    t_end = float(res.t_s[-1])
+    gaps = []
+    while clock["t"] <= t_end + 1e-9:
+        twin.step(clock["t"])
+        i = int(round(clock["t"] / cfg.step_s))
+        if abs(i * cfg.step_s - clock["t"]) < 1e-9 and i < len(res.t_s):
+            p = twin.poses()
+            gaps.append(max(math.hypot(*(p[n][:2] - res.poses[i, k, :2])) for k, n in enumerate(names)))
+        clock["t"] = round(clock["t"] + 0.005, 6)
+    gaps_a = np.array(gaps)
+    moved = max(float(np.hypot(*(res.poses[-1, k, :2] - res.poses[0, k, :2]))) for k in range(2))
+    assert moved > 50.0  # the robots went somewhere
+    assert res.caught and gaps_a.max() < 1e-6, gaps_a.max()  # the same physics, step for step, up to the catch
