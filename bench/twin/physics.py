@@ -9,6 +9,7 @@ profile's dead time, lag and slip) and steps MuJoCo up to the wall-clock time.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 
@@ -17,8 +18,10 @@ import numpy as np
 
 from sim.config import ContestConfig, Obstacle
 from sim.contest import Arena
+from sim.envelope import Envelope
 from sim.genome.model import Controller, Genome
 from sim.phenotype import Phenotype, phenotype
+from sim.world.engine import ContestBatch
 from sim.world.mjcf import CM, driven_world_xml
 
 
@@ -97,3 +100,35 @@ class TwinPhysics:
             h = t - self.t
             x, y, yaw = x + vx * h, y + vy * h, yaw + w * h
         return np.array([x / CM, y / CM, (yaw + math.pi) % (2 * math.pi) - math.pi])
+
+
+class EngineSensing:
+    """The simulator's own beams for a predator and a prey: what each IR beam (axis and cone rays)
+    and each brush wire meets, walls analytically, obstacles through MuJoCo, the other robot's
+    parts through the engine's ray tests. Distances only; the twin applies its reality's timing,
+    response and noise."""
+
+    ROLES = ("pred", "prey")
+
+    def __init__(
+        self,
+        arena_cm: tuple[float, float],
+        obstacles: Sequence[Obstacle],
+        genomes: dict[str, Genome],
+        reality: Envelope,
+        cfg: ContestConfig | None = None,
+    ):
+        base = cfg or ContestConfig()
+        w, h = arena_cm
+        self.cfg = dataclasses.replace(
+            base, arena_width_cm=(w, w), arena_height_cm=(h, h), obstacles=tuple(obstacles), steps=1
+        )
+        # the reality's own range sets the beams' length (its envelope has low == high)
+        self.batch = ContestBatch([(genomes["pred"], genomes["prey"])], self.cfg, (reality, reality), [0])
+
+    def distances(self, poses: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """Per role: IR distances (4,) and brush distances (4,) in cm (inf: nothing within reach),
+        channel order IR1..IR4 and Brush1..Brush4, for poses (x cm, y cm, yaw rad)."""
+        p = np.array([[[poses[r][0] * CM, poses[r][1] * CM, poses[r][2]] for r in self.ROLES]])
+        ir, br = self.batch.sense_at(p)
+        return ({r: ir[0, k] for k, r in enumerate(self.ROLES)}, {r: br[0, k] for k, r in enumerate(self.ROLES)})

@@ -22,7 +22,6 @@ from calibration.synth import SynthCamera, arena_markers, scene_camera
 from firmware_cpl.board import Board
 from firmware_cpl.emulator import Faults, serve_pty
 from sim.envelope import Envelope
-from sim.phenotype import phenotype
 
 WORLD_HZ = 100.0
 DEFAULT_ARENA_CM = (325.0, 280.0)
@@ -78,9 +77,8 @@ def start_twin(
     lab_robots = {n: LabRobot(marker_id=10 + k, marker_offset_cm=(-2.0, 0.0)) for k, n in enumerate(names)}
     specs = {n: robot_spec(n, lab_robots[n], genomes[n]) for n in names}
     poses = starts or default_starts(names, arena_cm)
-    bodies = {n: None if g is None else phenotype(g) for n, g in genomes.items()}
     robots = [
-        TwinRobot(specs[n], np.array([poses[n][0], poses[n][1], math.radians(poses[n][2])]), body=bodies[n])
+        TwinRobot(specs[n], np.array([poses[n][0], poses[n][1], math.radians(poses[n][2])]), genome=genomes[n])
         for n in names
     ]
     world = TwinWorld(reality, robots, arena_cm, seed=seed)

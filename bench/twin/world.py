@@ -22,12 +22,14 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.twin.physics import TwinPhysics, bare_chassis
+from bench.twin.physics import EngineSensing, TwinPhysics, bare_chassis
 from calibration.geometry import beam_distances, brush_touching
 from calibration.recording import Obstacle, Recording, RobotSpec
+from sim.chassis import BRUSH_LENGTH_CM
 from sim.config import Obstacle as SimObstacle
 from sim.envelope import Envelope, response_bounds
-from sim.phenotype import Phenotype
+from sim.genome.model import Genome
+from sim.phenotype import phenotype
 
 HALL_WINDOW_S = 1.0
 HALL_THRESHOLD_CM = 1.0
@@ -38,7 +40,7 @@ class TwinRobot:
     spec: RobotSpec
     pose: np.ndarray  # x, y (cm), yaw (rad)
     motors: Callable[[], tuple[str, str]] | None = None  # the board's (left, right) motor words now
-    body: Phenotype | None = None  # mass and height for the physics (the bare chassis if None); outline from spec
+    genome: Genome | None = None  # its body for the physics and the engine's sensing (the bare chassis if None)
 
 
 class TwinWorld:
@@ -74,11 +76,23 @@ class TwinWorld:
             frame_t=np.zeros(0),
             telemetry={},
         )
+        sim_obstacles = [SimObstacle(center_cm=o.center_cm, size_cm=o.size_cm, yaw_deg=o.yaw_deg) for o in obstacles]
         self.physics = TwinPhysics(
             arena_cm,
-            [SimObstacle(center_cm=o.center_cm, size_cm=o.size_cm, yaw_deg=o.yaw_deg) for o in obstacles],
-            [(r.spec.name, r.body or bare_chassis(), tuple(r.spec.footprint_cm)) for r in robots],
+            sim_obstacles,
+            [(r.spec.name, bare_chassis() if r.genome is None else phenotype(r.genome), tuple(r.spec.footprint_cm))
+             for r in robots],
         )
+        # a predator and a prey with genomes are sensed by the engine's own beams; other line-ups
+        # (one robot, bare chassis) by the beams against the robots' outlines
+        roles = {r.genome.species: r.spec.name for r in robots if r.genome is not None}
+        self.engine: EngineSensing | None = None
+        self.role_of: dict[str, str] = {}
+        if len(robots) == 2 and set(roles) == {"predator", "prey"}:
+            by_role = {"pred": roles["predator"], "prey": roles["prey"]}
+            genomes = {role: self.robots[name].genome for role, name in by_role.items()}
+            self.engine = EngineSensing(arena_cm, sim_obstacles, genomes, reality)  # type: ignore[arg-type]
+            self.role_of = {name: role for role, name in by_role.items()}
         for r in robots:
             self.physics.place(r.spec.name, r.pose)
         self.refresh = float(reality.unmodelled.get("ir_refresh_s", 0.0))
@@ -175,6 +189,12 @@ class TwinWorld:
     def _sense(self, t: float) -> None:
         env = self.env
         poses = {n: r.pose[None, :] for n, r in self.robots.items()}
+        engine_ir: dict[str, np.ndarray] = {}
+        engine_brush: dict[str, np.ndarray] = {}
+        if self.engine is not None:
+            ir_d, br_d = self.engine.distances({role: self.robots[n].pose for n, role in self.role_of.items()})
+            engine_ir = {n: ir_d[role] for n, role in self.role_of.items()}
+            engine_brush = {n: br_d[role] for n, role in self.role_of.items()}
         for name, r in self.robots.items():
             # IR: each sensor samples the world on its own refresh schedule; a sample shows after the latency
             due = [s for s in r.spec.sensors_of("ir") if t >= self.ir_next[name][s.channel]]
@@ -182,7 +202,10 @@ class TwinWorld:
                 vals = self.ir_held[name].copy()
                 fresh = np.full(4, -1, np.int64)
                 for s in due:
-                    d = float(beam_distances(self.scene, name, s, poses)[0])
+                    if name in engine_ir:
+                        d = float(engine_ir[name][s.channel])
+                    else:
+                        d = float(beam_distances(self.scene, name, s, poses)[0])
                     if not math.isfinite(d) or d > env.ir_max_range_cm.estimate:
                         fresh[s.channel] = 0
                     else:
@@ -196,7 +219,10 @@ class TwinWorld:
             ir = self._delayed(self.ir_samples[name], t - env.ir_latency_s.estimate, np.zeros(4, np.int64))
             touch = np.zeros(4, np.int64)
             for s in r.spec.sensors_of("brush"):
-                touch[s.channel] = int(brush_touching(self.scene, name, s, poses)[0])
+                if name in engine_brush:
+                    touch[s.channel] = int(engine_brush[name][s.channel] <= BRUSH_LENGTH_CM)
+                else:
+                    touch[s.channel] = int(brush_touching(self.scene, name, s, poses)[0])
             self.brush_hist[name].append((t, touch))
             raw_touch = self._delayed(self.brush_hist[name], t - env.brush_latency_s.estimate, np.zeros(4, np.int64))
             u = self.rng.random(4)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import os
+import time
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
@@ -49,6 +50,13 @@ def _run_chunk(tasks: Sequence[Task]) -> list:
     return evaluate_contests(tasks, _WORKER["cfg"], _WORKER["envs"])
 
 
+def _timed_chunk(tasks: Sequence[Task]) -> tuple[float, list]:
+    """A chunk's outcomes and the seconds its worker spent on them (for the speed benchmark)."""
+    t0 = time.perf_counter()
+    out = _run_chunk(tasks)
+    return time.perf_counter() - t0, out
+
+
 def _chunks(tasks: Sequence[Task], n: int) -> list[list[Task]]:
     """n contiguous, nearly equal shares (order kept)."""
     n = max(1, min(n, len(tasks)))
@@ -68,6 +76,7 @@ class LocalExecutor:
         self.workers = workers or os.cpu_count() or 1
         self.args = (cfg.to_dict(), envelopes_json)
         self.pool: ProcessPoolExecutor | None = None
+        self.chunk_seconds: list[float] = []
         if self.workers == 1:
             _setup(*self.args)
         else:
@@ -75,12 +84,16 @@ class LocalExecutor:
                                             initargs=self.args)
 
     def run(self, tasks: Sequence[Task]) -> list:
-        """Outcomes of the tasks, in order."""
+        """Outcomes of the tasks, in order. `chunk_seconds` then holds each chunk's compute time."""
         if self.pool is None:
-            return _run_chunk(tasks)
-        out: list = []
-        for part in self.pool.map(_run_chunk, _chunks(tasks, self.workers * CHUNKS_PER_WORKER)):
+            seconds, out = _timed_chunk(tasks)
+            self.chunk_seconds = [seconds]
+            return out
+        out = []
+        self.chunk_seconds = []
+        for seconds, part in self.pool.map(_timed_chunk, _chunks(tasks, self.workers * CHUNKS_PER_WORKER)):
             out.extend(part)
+            self.chunk_seconds.append(seconds)
         return out
 
     def close(self) -> None:

@@ -122,7 +122,9 @@ def evolve(cfg: EvolveConfig | None, run_dir: str | Path, envelopes: tuple[Envel
 
             tasks = [(_genome(p.pred, gen, pop, store), _genome(p.prey, gen, pop, store),
                       contest_seed(cfg.seed, gen, p.k)) for p in pairs]
+            t_eval = time.monotonic()
             outcomes = ex.run(tasks)
+            t_eval = time.monotonic() - t_eval
             fit = fitness_of(pairs, [(o[3], o[4]) for o in outcomes], gen, cfg.population)
             nxt = {s: breed(pop[s], fit[s], cfg, rng) for s in SPECIES}
             nxt_xml = {s: [genome_to_xml(g) for g in nxt[s]] for s in SPECIES}
@@ -142,6 +144,7 @@ def evolve(cfg: EvolveConfig | None, run_dir: str | Path, envelopes: tuple[Envel
             pop, xml_of = nxt, nxt_xml
             if progress is not None:
                 progress({"gen": gen, "generations": total, "contests": len(tasks), "seconds": time.monotonic() - t0,
+                          "evaluate_s": t_eval, "chunk_s": list(getattr(ex, "chunk_seconds", [])),
                           "elapsed_s": time.monotonic() - t_start, "done": gen - first + 1,
                           "todo": total - first, **summary})
     finally:

@@ -106,13 +106,13 @@ def test_a_robot_at_a_wall_stays_in_the_arena_while_it_pushes() -> None:
 
 def test_the_twin_drives_its_robots_as_the_simulator_does() -> None:
     """Both robots of a simulated contest (perfect world), replayed from their command logs on a
-    twin of a perfect reality, follow the simulated paths, contacts included."""
+    twin of a perfect reality, follow the simulated paths, contacts included, and read what the
+    simulated robots read."""
     from bench.lab import LabRobot, robot_spec
     from sim.config import ContestConfig
     from sim.controller import COMMAND_WORDS
     from sim.envelope import perfect_preset
     from sim.genome.xmlio import read_genome
-    from sim.phenotype import phenotype
     from sim.world.engine import run_contests
 
     data = Path(__file__).resolve().parent.parent / "data"
@@ -134,18 +134,28 @@ def test_the_twin_drives_its_robots_as_the_simulator_does() -> None:
     for k, n in enumerate(names):
         spec = robot_spec(n, LabRobot(marker_id=10 + k), genomes[k])
         robots.append(TwinRobot(spec, res.poses[0, k].copy() * [1, 1, math.pi / 180],
-                                motors=lambda n=n: words(n, clock["t"]), body=phenotype(genomes[k])))
+                                motors=lambda n=n: words(n, clock["t"]), genome=genomes[k]))
     twin = TwinWorld(env, robots, (res.arena.width_cm, res.arena.height_cm), seed=0)
     t_end = float(res.t_s[-1])
-    gaps = []
+    gaps, ir_diff, brush_diff, seen = [], [], [], 0
     while clock["t"] <= t_end + 1e-9:
         twin.step(clock["t"])
         i = int(round(clock["t"] / cfg.step_s))
         if abs(i * cfg.step_s - clock["t"]) < 1e-9 and i < len(res.t_s):
             p = twin.poses()
             gaps.append(max(math.hypot(*(p[n][:2] - res.poses[i, k, :2])) for k, n in enumerate(names)))
+            for n in names:
+                u = int(np.searchsorted(logs[n].update_t_s, clock["t"] - 1e-9))
+                if u < len(logs[n].update_t_s) and abs(logs[n].update_t_s[u] - clock["t"]) < 1e-9 and u > 0:
+                    ir, brush, _ = twin.readings(n)
+                    raw = logs[n].raw[u]
+                    ir_diff.append(int(np.abs(np.array(ir) - raw[:4]).max()))
+                    brush_diff.append(int(np.abs(np.array(brush) - raw[4:8]).max()))
+                    seen += int(raw[:4].max() > 0)
         clock["t"] = round(clock["t"] + 0.005, 6)
     gaps_a = np.array(gaps)
+    # what the boards are told: the engine's own readings, update for update
+    assert seen > 20 and max(ir_diff) == 0 and max(brush_diff) == 0, (seen, max(ir_diff), max(brush_diff))
     moved = max(float(np.hypot(*(res.poses[-1, k, :2] - res.poses[0, k, :2]))) for k in range(2))
     assert moved > 50.0  # the robots went somewhere
     assert res.caught and gaps_a.max() < 1e-6, gaps_a.max()  # the same physics, step for step, up to the catch

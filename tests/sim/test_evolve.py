@@ -135,10 +135,14 @@ def _dump(run: Path) -> dict:
 
 def test_one_and_two_workers_give_identical_stores(tmp_path: Path) -> None:
     env = thesis_preset()
-    evolve(TINY, tmp_path / "a", (env, env), workers=1)
-    evolve(TINY, tmp_path / "b", (env, env), workers=2)
+    logs: dict[int, list[dict]] = {1: [], 2: []}
+    evolve(TINY, tmp_path / "a", (env, env), workers=1, progress=logs[1].append)
+    evolve(TINY, tmp_path / "b", (env, env), workers=2, progress=logs[2].append)
     a, b = _dump(tmp_path / "a"), _dump(tmp_path / "b")
     assert a == b
+    for workers, log in logs.items():  # the timing parts the speed benchmark reads
+        assert all(len(p["chunk_s"]) == workers and 0 < max(p["chunk_s"]) <= p["evaluate_s"] <= p["seconds"]
+                   for p in log)
     assert len(a["contests"]) == 3 * 4 and len(a["generations"]) == 4  # -1 (init), 0, 1, 2
     assert (tmp_path / "a" / "best" / "predator.xml").exists()
 
