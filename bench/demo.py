@@ -249,6 +249,9 @@ def _bench(
         "trials": [f"scores/{name}-{k}/report.html" for k in range(plan.trials)],
         "bench_catches": sum(s["real"]["caught"] for s in scores),
         "sim_catch_rate": float(np.mean([s["sim"]["catch_rate"] for s in scores])),
+        # how well the simulated contests foretell each bench trial's outcome: 0 exactly, 0.25 a coin toss
+        "catch_brier": round(float(np.mean([(s["sim"]["catch_rate"] - float(s["real"]["caught"])) ** 2
+                                            for s in scores])), 4),
     }
 
 

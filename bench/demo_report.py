@@ -42,6 +42,11 @@ def write_demo_report(out: Path, summary: dict[str, Any], fitted: Envelope, real
                 f"<tr><td>{name}</td><td>{sp}</td><td>{r['sim_fitness'][sp]:.3f}</td>"
                 f"<td>{r['bench_fitness'][sp]:.3f}</td><td>{r['transfer_ratio'][sp]}</td></tr>"
             )
+    catch_rows = "".join(
+        f"<tr><td>{name}</td><td>{r['bench_catches']} of {len(r['trials'])}</td><td>{r['sim_catch_rate']:.2f}</td>"
+        f"<td>{r['catch_brier']:.3f}</td></tr>"
+        for name, r in ctl.items()
+    )
     real_rows = dict(envelope_rows(reality))
     env_rows = "".join(
         f"<tr><td>{html.escape(n)}</td><td>{iv.estimate:.4g}</td><td>{iv.low:.4g}</td><td>{iv.high:.4g}</td>"
@@ -64,6 +69,11 @@ Elapsed {summary["elapsed_s"]} s.</p>
 <table><tr><th>evolved with</th><th>species</th><th>sim fitness</th><th>bench fitness</th><th>transfer ratio</th></tr>
 {rows}</table>
 <img src="transfer.png" alt="fitness in simulation and on the bench">
+<p>Catches: a predator's bench fitness rises when its prey fails and the other way round, so the contest
+outcome is shown too. Brier score = mean over trials of (simulated catch rate - bench outcome)<sup>2</sup>:
+how well the simulation foretells each trial, 0 exactly, 0.25 no better than a coin toss.</p>
+<table><tr><th>evolved with</th><th>bench catches</th><th>simulated catch rate</th><th>Brier score</th></tr>
+{catch_rows}</table>
 <p>Trial reports:</p><ul>{links}</ul>
 <h2>Fitted envelope vs the reality profile</h2>
 <p>Calibration report: <a href="calibration/report.html">calibration/report.html</a>. The reality's unmodelled

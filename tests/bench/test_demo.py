@@ -34,10 +34,15 @@ def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
         assert set(ctl["transfer_ratio"]) == {"predator", "prey"}
         for t in ctl["trials"]:
             assert (out / t).exists()
+        scores = [json.loads((out / t).with_name("score.json").read_text()) for t in ctl["trials"]]
+        brier = sum((sc["sim"]["catch_rate"] - float(sc["real"]["caught"])) ** 2 for sc in scores) / len(scores)
+        assert abs(ctl["catch_brier"] - brier) < 1e-3
+        assert ctl["bench_catches"] == sum(sc["real"]["caught"] for sc in scores)
     for rec in (out / "recordings").iterdir():
         read_recording(rec)
     page = out / "report.html"
     text = page.read_text()
     assert "Controllers: simulation vs bench" in text and "calibration/report.html" in text
+    assert "Brier score" in text and f"{summary['controllers']['fitted']['catch_brier']:.3f}" in text
     assert (out / "transfer.png").exists() and (out / "calibration" / "report.html").exists()
     assert not render_in_chromium(page, tmp_path / "shot.png", 1800)
