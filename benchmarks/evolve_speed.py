@@ -14,7 +14,9 @@ serial work of the main process (breeding, XML, the store's commit), the workers
 (each worker's chunk), the load imbalance between the two chunks (contests end at a catch,
 so two halves of a generation rarely cost the same) and the messaging between processes.
 From the 1-worker figures and those parts it prints the speed-up a perfect split of the same
-contests would reach (no imbalance, no messaging), to tell the bounds apart from noise.
+contests would reach (no imbalance, no messaging), and how much slower each contest ran with
+both workers busy than in one process alone (a shared machine's second core is often not a
+full core), to tell the bounds of the software apart from those of the machine.
 Last line: one JSON object with s_per_generation_1w, s_per_generation_2w, projected_exp2_min.
 """
 
@@ -72,12 +74,15 @@ def main() -> None:
     perfect = figures[1] / (one["serial"] + one["chunk_mean"] / 2)
     print(f"1-worker generation: serial {one['serial']:.3f} s, contests {one['chunk_mean']:.3f} s; a perfect 2-way "
           f"split of the contests would give {perfect:.2f}x (the serial part alone bounds it)")
+    slowdown = 2 * two["chunk_mean"] / one["chunk_mean"]
+    print(f"contest compute with both workers busy vs one process alone: {slowdown:.2f}x the time per contest "
+          f"(1.00 = the second core is a full core; above 1 the machine, not the split, takes the rest)")
     print(f"machine: {platform.machine()}, {os.cpu_count()} cpus; speed-up 2 workers / 1: {speedup:.2f}x")
     print(f"projected thesis experiment 2 (1000 generations x 20) with 2 workers: {projected:.1f} min "
           f"(the thesis: just under 4 days)")
     print(json.dumps({"s_per_generation_1w": round(figures[1], 4), "s_per_generation_2w": round(figures[2], 4),
                       "speedup": round(speedup, 3), "projected_exp2_min": round(projected, 2),
-                      "perfect_split_speedup": round(perfect, 3),
+                      "perfect_split_speedup": round(perfect, 3), "two_busy_cores_slowdown": round(slowdown, 3),
                       "parts_2w_s": {k: round(v, 4) for k, v in two.items()}}))
 
 
