@@ -159,7 +159,7 @@ def smooth(t: np.ndarray, z: np.ndarray, cfg: FilterConfig | None = None) -> Smo
         has = bool(np.isfinite(z[k]).all())
         if not started:
             if has:
-                ukf.x = np.array([z[k, 0], z[k, 1], z[k, 2], 0.0, 0.0])
+                ukf.x = _start_state(z[k])
                 ukf.P = p0.copy()
                 started, used[k] = True, True
             X[k], P[k] = ukf.x, ukf.P
@@ -179,7 +179,7 @@ def smooth(t: np.ndarray, z: np.ndarray, cfg: FilterConfig | None = None) -> Smo
                 gated += 1
                 streak += 1
                 if streak >= RESET_AFTER:
-                    ukf.x = np.array([z[k, 0], z[k, 1], z[k, 2], 0.0, 0.0])
+                    ukf.x = _start_state(z[k])
                     ukf.P = p0.copy()
                     used[k] = True
                     streak = 0
@@ -192,6 +192,11 @@ def smooth(t: np.ndarray, z: np.ndarray, cfg: FilterConfig | None = None) -> Smo
 
 
 _H = np.eye(3, 5)
+
+
+def _start_state(zk: np.ndarray) -> np.ndarray:
+    """A unicycle state at rest on a measurement (its yaw wrapped, like every other state)."""
+    return np.array([zk[0], zk[1], _wrap(zk[2]), 0.0, 0.0])
 
 
 def _update(ukf: UnscentedKalmanFilter, y: np.ndarray, S: np.ndarray, R: np.ndarray) -> None:

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from calibration.filter import FilterConfig, smooth
@@ -74,6 +74,8 @@ def test_unknown_model_is_refused() -> None:
     st.lists(st.tuples(st.floats(-300, 300), st.floats(-300, 300), st.floats(-10, 10)), min_size=2, max_size=40),
     st.sampled_from(["cv", "unicycle"]),
 )
+# a re-initialisation on the last sample, at a yaw outside [-pi, pi) (found by hypothesis in a fresh clone)
+@example([(0.0, 9.0, 0.0)] + [(0.0, 0.0, 0.0)] * 14 + [(0.0, 0.0, 4.0)], "unicycle")
 def test_any_pose_sequence_gives_finite_wrapped_output(rows: list[tuple[float, float, float]], model: str) -> None:
     z = np.array(rows)
     t = np.arange(len(z)) / 30
