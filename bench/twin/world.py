@@ -85,14 +85,13 @@ class TwinWorld:
         )
         # a predator and a prey with genomes are sensed by the engine's own beams; other line-ups
         # (one robot, bare chassis) by the beams against the robots' outlines
-        roles = {r.genome.species: r.spec.name for r in robots if r.genome is not None}
+        by_species = {r.genome.species: (r.spec.name, r.genome) for r in robots if r.genome is not None}
         self.engine: EngineSensing | None = None
         self.role_of: dict[str, str] = {}
-        if len(robots) == 2 and set(roles) == {"predator", "prey"}:
-            by_role = {"pred": roles["predator"], "prey": roles["prey"]}
-            genomes = {role: self.robots[name].genome for role, name in by_role.items()}
-            self.engine = EngineSensing(arena_cm, sim_obstacles, genomes, reality)  # type: ignore[arg-type]
-            self.role_of = {name: role for role, name in by_role.items()}
+        if len(robots) == 2 and set(by_species) == {"predator", "prey"}:
+            pred, prey = by_species["predator"], by_species["prey"]
+            self.engine = EngineSensing(arena_cm, sim_obstacles, {"pred": pred[1], "prey": prey[1]}, reality)
+            self.role_of = {pred[0]: "pred", prey[0]: "prey"}
         for r in robots:
             self.physics.place(r.spec.name, r.pose)
         self.refresh = float(reality.unmodelled.get("ir_refresh_s", 0.0))
