@@ -267,6 +267,11 @@ def key_values(env: Any) -> dict[str, Any]:
         "brush_p_false": env.brush_p_false.estimate,
         "motor_fastforward_cm_s": {w: env.motor_speed_cm_s[w]["fastforward"].estimate for w in ("left", "right")},
         "motor_slowreverse_cm_s": {w: env.motor_speed_cm_s[w]["slowreverse"].estimate for w in ("left", "right")},
+        # the envelope's extensions (None when not fitted)
+        "actuation_time_constant_s": None if env.actuation_time_constant_s is None
+        else env.actuation_time_constant_s.estimate,
+        "ir_delay_s": None if env.ir_delay_s is None else env.ir_delay_s.estimate,
+        "ir_refresh_s": None if env.ir_refresh_s is None else env.ir_refresh_s.estimate,
     }
 
 

@@ -47,10 +47,16 @@ def write_demo_report(out: Path, summary: dict[str, Any], fitted: Envelope, real
         f"<td>{r['catch_brier']:.3f}</td></tr>"
         for name, r in ctl.items()
     )
-    real_rows = dict(envelope_rows(reality))
+    real_rows = {n: f"{iv.estimate:.4g}" for n, iv in envelope_rows(reality)}
+    # the extensions' truths: a reality profile gives the pure delay as ir.latency_s and the
+    # refresh and lag as unmodelled effects
+    um = reality.unmodelled
+    real_rows.setdefault("ir.delay_s", f"{reality.ir_latency_s.estimate:.4g}")
+    for name, key in (("ir.refresh_s", "ir_refresh_s"), ("actuation_time_constant_s", "motor_time_constant_s")):
+        real_rows.setdefault(name, f"{float(um[key]):.4g}" if key in um else "0")
     env_rows = "".join(
         f"<tr><td>{html.escape(n)}</td><td>{iv.estimate:.4g}</td><td>{iv.low:.4g}</td><td>{iv.high:.4g}</td>"
-        f"<td>{real_rows[n].estimate:.4g}</td></tr>"
+        f"<td>{real_rows.get(n, '-')}</td></tr>"
         for n, iv in envelope_rows(fitted)
     )
     unmod = html.escape(", ".join(f"{k} = {v}" for k, v in reality.unmodelled.items())) or "none"
@@ -77,8 +83,10 @@ how well the simulation foretells each trial, 0 exactly, 0.25 no better than a c
 <p>Trial reports:</p><ul>{links}</ul>
 <h2>Fitted envelope vs the reality profile</h2>
 <p>Calibration report: <a href="calibration/report.html">calibration/report.html</a>. The reality's unmodelled
-effects (not in the envelope): {unmod}. A sample-and-hold IR sensor's readings are on average half a refresh
-older than its delay, so the fitted IR latency is expected near delay + refresh / 2.</p>
+effects (not in its envelope): {unmod}. A sample-and-hold IR sensor's readings are on average half a refresh
+older than its delay, so the fitted IR latency is expected near delay + refresh / 2; when the refresh is
+resolved the fitted envelope also gives the delay and the refresh themselves (ir.delay_s, ir.refresh_s), and the
+simulator then samples and holds each IR sensor.</p>
 <table><tr><th>aspect</th><th>fitted estimate</th><th>fitted low</th><th>fitted high</th><th>reality</th></tr>
 {env_rows}</table>
 </body></html>

@@ -127,6 +127,11 @@ def calibrate(
             else (actuation.estimate, actuation.estimate)
         )
         env = replace(env, actuation_latency_s=_widen(p10, actuation.estimate, p90, margin, floor=0.0))
+        if actuation.time_constant_s > 0:  # the wheels' lag after the dead time (envelope extension)
+            tau = actuation.time_constant_s
+            env = replace(env, actuation_time_constant_s=_widen(tau, tau, tau, margin, floor=0.0))
+        else:  # fitted without a lag: a prior's lag does not apply
+            env = replace(env, actuation_time_constant_s=None)
     else:
         notes.append("actuation_latency_s: no command change with visible speed change; from the prior")
     per = motor.per_command()
@@ -172,7 +177,16 @@ def calibrate(
             ir_max_range_cm=_widen(rng_lo, ir.max_range_cm, rng_hi, margin, floor=0.0),
             ir_response=rows,
         )
-        if ir.refresh_s <= 1.5 * tel_period:
+        if ir.refresh_s > 1.5 * tel_period:  # the sample-and-hold model itself (envelope extension)
+            half = ir.refresh_s / 2
+            spread = ir.per_sensor_latency or [ir.latency_s]
+            env = replace(
+                env,
+                ir_delay_s=_widen(min(spread) - half, ir.latency_s - half, max(spread) - half, margin, floor=0.0),
+                ir_refresh_s=_widen(ir.refresh_s, ir.refresh_s, ir.refresh_s, margin, floor=0.0),
+            )
+        else:  # the fitted latency stands alone; a prior's sample-and-hold timing does not apply
+            env = replace(env, ir_delay_s=None, ir_refresh_s=None)
             notes.append(
                 f"ir refresh not resolved (telemetry every {tel_period * 1000:.0f} ms): "
                 "latency interval from the per-sensor spread only"

@@ -160,7 +160,8 @@ class ContestResult:
             "draws": {log.role: {"actuation_latency_s": log.draw.actuation_latency_s,
                                  "ir_latency_s": log.draw.ir_latency_s, "brush_latency_s": log.draw.brush_latency_s,
                                  "ir_max_range_cm": log.draw.ir_max_range_cm,
-                                 "control_period_s": log.draw.control_period_s}
+                                 "control_period_s": log.draw.control_period_s,
+                                 **_extension_draws(log.draw)}
                       for log in self.robots},
             "broken_bricks": {log.role: list(log.broken_bricks) for log in self.robots},
         }
@@ -184,3 +185,13 @@ class ContestResult:
 def wrap_deg(a: np.ndarray) -> np.ndarray:
     """Angles into [-180, 180)."""
     return (np.asarray(a) + 180.0) % 360.0 - 180.0
+
+
+def _extension_draws(d: TrialDraw) -> dict[str, Any]:
+    """The draws of the envelope's extensions, when it gave them (docs/envelope.md)."""
+    out: dict[str, Any] = {}
+    if d.actuation_time_constant_s > 0:
+        out["actuation_time_constant_s"] = d.actuation_time_constant_s
+    if d.ir_delay_s is not None:
+        out.update(ir_delay_s=d.ir_delay_s, ir_refresh_s=d.ir_refresh_s, ir_phase_s=list(d.ir_phase_s))
+    return out

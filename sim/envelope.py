@@ -68,6 +68,12 @@ class Envelope:
     brush_p_false: Interval
     unmodelled: dict[str, Any] = field(default_factory=dict)
     fit: dict[str, Any] | None = None
+    # compatible extensions (docs/envelope.md), None when the document does not give them:
+    # a first-order lag of the wheels after the dead time, and a sample-and-hold IR timing model
+    # (a delay plus a refresh period) that refines ir.latency_s for readers that know it
+    actuation_time_constant_s: Interval | None = None
+    ir_delay_s: Interval | None = None
+    ir_refresh_s: Interval | None = None
 
     def to_json(self) -> dict[str, Any]:
         """The document as JSON-ready data."""
@@ -88,9 +94,19 @@ class Envelope:
                       "p_false": self.brush_p_false.to_json()},
             "unmodelled": self.unmodelled,
         }
+        if self.actuation_time_constant_s is not None:
+            doc["actuation_time_constant_s"] = self.actuation_time_constant_s.to_json()
+        if self.ir_delay_s is not None and self.ir_refresh_s is not None:
+            doc["ir"]["delay_s"] = self.ir_delay_s.to_json()
+            doc["ir"]["refresh_s"] = self.ir_refresh_s.to_json()
         if self.fit is not None:
             doc["fit"] = self.fit
         return doc
+
+    @property
+    def sample_and_hold(self) -> bool:
+        """True when the document gives the IR delay and refresh (the simulator then uses them)."""
+        return self.ir_delay_s is not None and self.ir_refresh_s is not None
 
 
 # --- reading and validation -------------------------------------------------------------------
@@ -143,8 +159,15 @@ class _Reader:
             speeds[w] = {c: self.interval(self.get(wd, c, f"motor_speed_cm_s.{w}"),
                                           f"motor_speed_cm_s.{w}.{c}") for c in COMMANDS}
         act = self.interval(self.get(doc, "actuation_latency_s", ""), "actuation_latency_s", 0.0)
+        tau = (self.interval(doc["actuation_time_constant_s"], "actuation_time_constant_s", 0.0)
+               if "actuation_time_constant_s" in doc else None)
         ir = self.get(doc, "ir", "")
         ir_lat = self.interval(self.get(ir, "latency_s", "ir"), "ir.latency_s", 0.0)
+        ir_delay = self.interval(ir["delay_s"], "ir.delay_s", 0.0) if "delay_s" in ir else None
+        ir_refresh = self.interval(ir["refresh_s"], "ir.refresh_s", 0.0) if "refresh_s" in ir else None
+        if (ir_delay is None) != (ir_refresh is None):
+            given, other = ("ir.delay_s", "ir.refresh_s") if ir_delay is not None else ("ir.refresh_s", "ir.delay_s")
+            raise EnvelopeError(f"{self.source}: field {other} is missing (it comes with {given})")
         ir_range = self.interval(self.get(ir, "max_range_cm", "ir"), "ir.max_range_cm", 0.0)
         rows_doc = self.get(ir, "response", "ir")
         if not isinstance(rows_doc, list) or not rows_doc:
@@ -172,7 +195,8 @@ class _Reader:
         return Envelope(robot=robot, control_period_s=period, motor_speed_cm_s=speeds, actuation_latency_s=act,
                         ir_latency_s=ir_lat, ir_max_range_cm=ir_range, ir_response=tuple(rows),
                         brush_latency_s=b_lat, brush_p_miss=p_miss, brush_p_false=p_false,
-                        unmodelled=unmodelled, fit=fit)
+                        unmodelled=unmodelled, fit=fit, actuation_time_constant_s=tau, ir_delay_s=ir_delay,
+                        ir_refresh_s=ir_refresh)
 
 
 def parse_envelope(text: str | bytes, source: str = "<string>") -> Envelope:
@@ -273,20 +297,46 @@ class TrialDraw:
     brush_latency_s: float
     brush_p_miss: float
     brush_p_false: float
+    actuation_time_constant_s: float = 0.0  # 0: the wheels take a new speed at once
+    ir_delay_s: float | None = None  # sample-and-hold timing (None: every reading ir_latency_s old)
+    ir_refresh_s: float = 0.0
+    ir_phase_s: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # each IR sensor's first sample
 
     def latency_steps(self, dt_s: float) -> tuple[int, int, int]:
-        """(actuation, IR, brush) latencies in physics steps of dt_s."""
-        return (round(self.actuation_latency_s / dt_s), round(self.ir_latency_s / dt_s),
-                round(self.brush_latency_s / dt_s))
+        """(actuation, IR, brush) latencies in physics steps of dt_s (IR: the delay under sample-and-hold)."""
+        ir = self.ir_latency_s if self.ir_delay_s is None else self.ir_delay_s
+        return (round(self.actuation_latency_s / dt_s), round(ir / dt_s), round(self.brush_latency_s / dt_s))
+
+    def ir_age_s(self, t_s: float, sensor: int) -> float:
+        """How old the world is that IR `sensor`'s reading at time t_s shows (s; clamped at the start).
+
+        Sample-and-hold: the sensor samples at phase + j * refresh and a sample shows `delay`
+        later, so a reading is delay plus the time since the last sample it can show."""
+        if self.ir_delay_s is None or self.ir_refresh_s <= 0:
+            return min(self.ir_latency_s, t_s)
+        seen = t_s - self.ir_delay_s
+        since = (seen - self.ir_phase_s[sensor] + 1e-9) % self.ir_refresh_s  # a sample due now is seen now
+        return min(self.ir_delay_s + since, t_s)
 
 
 def draw_trial(env: Envelope, rng: np.random.Generator) -> TrialDraw:
-    """The per-trial draws for one robot, in a fixed order (reproducible)."""
+    """The per-trial draws for one robot, in a fixed order (reproducible).
+
+    The spec's aspects come first, in the spec's order; the extensions (lag, then IR delay,
+    refresh and the four sensors' phases) are drawn after them and only when the envelope
+    gives them, so an envelope without them draws exactly what it always did."""
     period = env.control_period_s.draw(rng)
     speeds = {w: {c: env.motor_speed_cm_s[w][c].draw(rng) for c in COMMANDS} for w in WHEELS}
-    return TrialDraw(period, speeds, env.actuation_latency_s.draw(rng), env.ir_latency_s.draw(rng),
-                     env.ir_max_range_cm.draw(rng), env.brush_latency_s.draw(rng), env.brush_p_miss.draw(rng),
-                     env.brush_p_false.draw(rng))
+    base = (period, speeds, env.actuation_latency_s.draw(rng), env.ir_latency_s.draw(rng),
+            env.ir_max_range_cm.draw(rng), env.brush_latency_s.draw(rng), env.brush_p_miss.draw(rng),
+            env.brush_p_false.draw(rng))
+    tau = env.actuation_time_constant_s.draw(rng) if env.actuation_time_constant_s is not None else 0.0
+    if env.ir_delay_s is None or env.ir_refresh_s is None:
+        return TrialDraw(*base, actuation_time_constant_s=tau)
+    delay, refresh = env.ir_delay_s.draw(rng), env.ir_refresh_s.draw(rng)
+    p = rng.uniform(0.0, refresh, 4) if refresh > 0 else np.zeros(4)
+    return TrialDraw(*base, actuation_time_constant_s=tau, ir_delay_s=delay, ir_refresh_s=refresh,
+                     ir_phase_s=(float(p[0]), float(p[1]), float(p[2]), float(p[3])))
 
 
 def response_bounds(env: Envelope, distance_cm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -22,11 +22,16 @@ def cmd_show(args: argparse.Namespace) -> int:
     print(f"envelope {args.file} (robot: {env.robot or 'any'})")
     print(f"  control period (s)       {_iv(env.control_period_s)}")
     print(f"  actuation latency (s)    {_iv(env.actuation_latency_s)}")
+    if env.actuation_time_constant_s is not None:
+        print(f"  actuation lag tau (s)    {_iv(env.actuation_time_constant_s)}")
     print("  wheel speed (cm/s)       left                  right")
     for c in COMMANDS:
         left, right = env.motor_speed_cm_s["left"][c], env.motor_speed_cm_s["right"][c]
         print(f"    {c:<22} {_iv(left):<21} {_iv(right)}")
     print(f"  IR latency (s)           {_iv(env.ir_latency_s)}")
+    if env.ir_delay_s is not None and env.ir_refresh_s is not None:
+        print(f"  IR delay (s)             {_iv(env.ir_delay_s)}  (sample-and-hold)")
+        print(f"  IR refresh (s)           {_iv(env.ir_refresh_s)}")
     print(f"  IR max range (cm)        {_iv(env.ir_max_range_cm)}")
     print("  IR response              distance (cm)  raw reading [low, high]")
     for r in env.ir_response:

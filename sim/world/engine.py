@@ -143,7 +143,20 @@ class _Robots:
                 self.resp_x[ri, q], self.resp_lo[ri, q], self.resp_hi[ri, q] = row.distance_cm, row.low, row.high
         self.period = np.array([[max(1, round(d.control_period_s / dt)) for d in row] for row in draws])
         lat = np.array([[d.latency_steps(dt) for d in row] for row in draws])  # (k, 2, 3)
-        self.l_act, self.l_ir, self.l_br = lat[..., 0], lat[..., 1], lat[..., 2]
+        self.l_act, self.l_br = lat[..., 0], lat[..., 2]
+        self.l_ir = np.repeat(lat[..., 1:2], 4, axis=2)  # (k, 2, 4): per IR sensor
+        # sample-and-hold IR (envelope extension): a reading's age is the delay plus the time since
+        # the sensor's last sample, so it changes from update to update (set before each update)
+        self.ir_delay = np.array([[d.ir_delay_s or 0.0 for d in row] for row in draws])
+        self.ir_refresh = np.array([[d.ir_refresh_s if d.ir_delay_s is not None else 0.0 for d in row]
+                                    for row in draws])
+        self.ir_phase = np.array([[d.ir_phase_s for d in row] for row in draws])  # (k, 2, 4) s
+        self.sample_hold = bool((self.ir_refresh > 0).any())
+        # first-order wheel lag (envelope extension): alpha per physics step, 1 = none
+        taus = np.array([[d.actuation_time_constant_s for d in row] for row in draws])
+        self.lag_alpha = np.where(taus > 0, 1 - np.exp(-dt / np.maximum(taus, 1e-12)), 1.0)
+        self.lagged = bool((self.lag_alpha < 1).any())
+        self.dt = dt
         n_phys = cfg.steps * cfg.substeps
         self.updates = n_phys // self.period + 1
         u = int(self.updates.max())
@@ -187,11 +200,30 @@ class _Robots:
         self.time_rays_s = 0.0
 
 
-def _segment_control(rob: _Robots, ids: np.ndarray, n0: int, n1: int) -> np.ndarray:
-    """ctrl (len(ids), n1 - n0, 6) for physics steps n0..n1-1: the commands in force at each step."""
+def _segment_control(rob: _Robots, ids: np.ndarray, n0: int, n1: int, state: np.ndarray | None = None) -> np.ndarray:
+    """ctrl (len(ids), n1 - n0, 6) for physics steps n0..n1-1: the commands in force at each step,
+    through the wheels' first-order lag when the envelope gives one (`state`, (K, 6): the lagged
+    set-points after step n0 - 1, updated in place; zeros at the start)."""
     out = np.empty((len(ids), n1 - n0, 6))
     kernels.drive_setpoints(ids, n0, n1, rob.l_act, rob.period, rob.cmd, rob.fwd, rob.turn, CODES[0], STOP, out)
+    if rob.lagged:
+        if state is None:
+            raise ValueError("a lagged drive needs its state")
+        kernels.lag_setpoints(ids, out, state, rob.lag_alpha)
     return out
+
+
+def _ir_ages(rob: _Robots, e: int, s: np.ndarray, r: np.ndarray) -> None:
+    """Set the IR latency (steps) of robots (s, r) for their update at physics step e under
+    sample-and-hold: delay + the time since the sensor's last sample that the delay lets show."""
+    refresh = rob.ir_refresh[s, r][:, None]
+    held = refresh[:, 0] > 0
+    if not held.any():
+        return
+    s, r, refresh = s[held], r[held], refresh[held]
+    delay = rob.ir_delay[s, r][:, None]
+    since = np.mod(e * rob.dt - delay - rob.ir_phase[s, r] + 1e-9, refresh)  # a sample due now is seen now
+    rob.l_ir[s, r] = np.rint((delay + since) / rob.dt).astype(np.int64)
 
 
 class ContestBatch:
@@ -376,12 +408,13 @@ class ContestBatch:
         active = np.ones(k, bool)
         hall_window = max(1, round(cfg.hall_window_s / cfg.physics_dt_s))
         self._due = None
+        drive = np.zeros((k, 6))  # the lagged drive set-points, robots at rest
         self._update(0, np.arange(k), hist, hall_window)
         cur = 0
         for e in [*self._event_steps(n_phys).tolist(), n_phys]:
             ids = np.flatnonzero(active)
             if e > cur:
-                ctrl = _segment_control(self.rob, ids, cur, e)
+                ctrl = _segment_control(self.rob, ids, cur, e, drive)
                 qrec, srec = self._rollout(ids, e - cur, ctrl)
                 if self.breakage != "off":
                     self._break(ids, srec)
@@ -397,7 +430,7 @@ class ContestBatch:
     def drive_log(self) -> np.ndarray:
         """What the drives were told at every physics step of the last run, (k, steps, 6) (from the command logs)."""
         n_phys = self.cfg.steps * self.cfg.substeps
-        return _segment_control(self.rob, np.arange(len(self.models)), 0, n_phys)
+        return _segment_control(self.rob, np.arange(len(self.models)), 0, n_phys, np.zeros((len(self.models), 6)))
 
     def _rollout(self, ids: np.ndarray, nstep: int, ctrl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Open-loop physics steps of contests `ids`; qpos and sensordata after each step."""
@@ -444,6 +477,8 @@ class ContestBatch:
                 return
             s = ids[j]
             c = e // rob.period[s, r]
+        if rob.sample_hold:
+            _ir_ages(rob, e, s, r)
         dist = self._sense(e, s, r, hist)
         n = rob.nets
         kernels.decide(e, s, r, c, dist, len(self.offsets), ch.BRUSH_LENGTH_CM, rob.noise_ir, rob.noise_br,

@@ -18,8 +18,9 @@ def beams(e, s, r, hist, l_ir, l_br, org, vec, n_ir, arena, wall_h, radius, ray_
           p_world, v_world, d_walls, p_other, v_other, cand, local):  # pragma: no cover - compiled
     """Rays of robots (s[i], r[i]) for their update at physics step e.
 
-    Each ray starts from the robot's pose at the step its reading is from (e minus the IR or
-    brush latency, at least 0). Fills, per robot i and ray j (metres, world frame):
+    Each ray starts from the robot's pose at the step its reading is from (e minus the IR
+    sensor's latency l_ir[s, r, sensor] or the brush latency l_br[s, r], at least 0).
+    Fills, per robot i and ray j (metres, world frame):
     p_world/v_world: the ray; d_walls: distance to the arena walls' inner faces times scale
     (inf: none);
     cand[i, j]: the ray passes within the other robot's radius (radius[s, other], m) then,
@@ -33,7 +34,7 @@ def beams(e, s, r, hist, l_ir, l_br, org, vec, n_ir, arena, wall_h, radius, ray_
     for i in range(m):
         si, ri = s[i], r[i]
         for j in range(nrays):
-            tau = e - (l_ir[si, ri] if j < n_ir else l_br[si, ri])
+            tau = e - (l_ir[si, ri, j * 4 // n_ir] if j < n_ir else l_br[si, ri])
             if tau < 0:
                 tau = 0
             x, y, th = hist[si, tau, ri, 0], hist[si, tau, ri, 1], hist[si, tau, ri, 2]
@@ -147,6 +148,23 @@ def drive_setpoints(ids, n0, n1, l_act, period, cmd, fwd, turn, code0, stop, out
                 out[a, t, 3 * ri] = fwd[si, ri, cl, cr]
                 out[a, t, 3 * ri + 1] = 0.0
                 out[a, t, 3 * ri + 2] = turn[si, ri, cl, cr]
+
+
+@njit(cache=True)
+def lag_setpoints(ids, out, state, alpha):  # pragma: no cover - compiled
+    """First-order lag of the drive set-points: at every step each robot's set-points move the
+    fraction alpha[s, r] (1 - exp(-dt / tau)) of the way from their previous value towards the
+    commanded one; state (K, 6) carries the lagged values between segments. out is filtered
+    in place (len(ids), steps, 6)."""
+    for a in range(ids.shape[0]):
+        si = ids[a]
+        for t in range(out.shape[1]):
+            for ri in range(2):
+                al = alpha[si, ri]
+                for q in range(3 * ri, 3 * ri + 3):
+                    v = state[si, q] + al * (out[a, t, q] - state[si, q])
+                    state[si, q] = v
+                    out[a, t, q] = v
 
 
 @njit(cache=True)

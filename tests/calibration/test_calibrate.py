@@ -73,6 +73,13 @@ def test_latencies_are_recovered_within_one_frame(calibration) -> None:  # type:
     assert env.ir_latency_s.low <= real.ir_latency_s.estimate + 0.01
     assert env.ir_latency_s.high >= real.ir_latency_s.estimate + real.unmodelled["ir_refresh_s"] - 0.01
     assert abs(env.brush_latency_s.estimate - real.brush_latency_s.estimate) <= frame
+    # the envelope's sample-and-hold extension: the pure delay and the refresh, for the simulator
+    assert env.ir_delay_s is not None and env.ir_refresh_s is not None
+    assert abs(env.ir_delay_s.estimate - real.ir_latency_s.estimate) <= frame
+    assert env.ir_delay_s.low <= real.ir_latency_s.estimate <= env.ir_delay_s.high
+    assert env.ir_refresh_s.low <= real.unmodelled["ir_refresh_s"] <= env.ir_refresh_s.high
+    tau = env.actuation_time_constant_s
+    assert tau is not None and abs(tau.estimate - real.unmodelled["motor_time_constant_s"]) <= 0.01
 
 
 def test_ir_range_response_and_brush_errors_are_recovered(calibration) -> None:  # type: ignore[no-untyped-def]

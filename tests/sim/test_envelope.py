@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -10,6 +11,7 @@ import pytest
 from sim.envelope import (
     DelayLine,
     EnvelopeError,
+    Interval,
     draw_trial,
     envelope_json,
     parse_envelope,
@@ -43,6 +45,12 @@ def _doc():
     (lambda d: d["brush"]["p_false"].update(low=-0.1), "brush.p_false"),
     (lambda d: d["ir"]["latency_s"].update(low=-1, estimate=-1), "ir.latency_s"),
     (lambda d: d.pop("control_period_s"), "field control_period_s is missing"),
+    (lambda d: d.update(actuation_time_constant_s={"estimate": -0.1, "low": -0.1, "high": 0}),
+     "field actuation_time_constant_s"),
+    (lambda d: d["ir"].update(refresh_s={"estimate": 0.1, "low": 0.1, "high": 0.1}),
+     "field ir.delay_s is missing (it comes with ir.refresh_s)"),
+    (lambda d: d["ir"].update(delay_s={"estimate": 0.1, "low": 0.2, "high": 0.3},
+                              refresh_s={"estimate": 0.1, "low": 0.1, "high": 0.1}), "field ir.delay_s"),
 ])
 def test_bad_envelope_names_the_field(edit, field):
     d = _doc()
@@ -105,3 +113,46 @@ def test_delay_line_delivers_a_step_change_exactly_after_the_latency():
     outs = np.array([line.push(np.full(3, 1.0 if t >= 1 else 0.0)) for t in range(10)])
     first = [int(np.argmax(outs[:, c] > 0)) for c in range(3)]
     assert first == [1, 3, 6]
+
+
+def _extended():
+    return dataclasses.replace(thesis_preset(), actuation_time_constant_s=Interval(0.04, 0.03, 0.05),
+                               ir_delay_s=Interval(0.15, 0.14, 0.16), ir_refresh_s=Interval(0.1, 0.09, 0.11))
+
+
+def test_the_extensions_round_trip_and_are_absent_unless_given(tmp_path):
+    env = _extended()
+    write_envelope(env, tmp_path / "e.json")
+    doc = json.loads((tmp_path / "e.json").read_text())
+    assert doc["actuation_time_constant_s"] == {"estimate": 0.04, "low": 0.03, "high": 0.05}
+    assert doc["ir"]["delay_s"]["estimate"] == 0.15 and doc["ir"]["refresh_s"]["high"] == 0.11
+    assert read_envelope(tmp_path / "e.json") == env and env.sample_and_hold
+    plain = thesis_preset().to_json()
+    assert "actuation_time_constant_s" not in plain and "delay_s" not in plain["ir"]
+    assert not thesis_preset().sample_and_hold
+
+
+def test_the_extension_draws_come_after_the_specs_and_leave_them_unchanged():
+    a = draw_trial(thesis_preset(), np.random.default_rng(9))
+    b = draw_trial(_extended(), np.random.default_rng(9))
+    base = ("control_period_s", "wheel_speed_cm_s", "actuation_latency_s", "ir_latency_s", "ir_max_range_cm",
+            "brush_latency_s", "brush_p_miss", "brush_p_false")
+    assert all(getattr(a, f) == getattr(b, f) for f in base)
+    assert a.ir_delay_s is None and a.actuation_time_constant_s == 0.0
+    assert 0.03 <= b.actuation_time_constant_s <= 0.05 and 0.14 <= b.ir_delay_s <= 0.16  # type: ignore[operator]
+    assert 0.09 <= b.ir_refresh_s <= 0.11 and all(0 <= p < b.ir_refresh_s for p in b.ir_phase_s)
+    assert len(set(b.ir_phase_s)) == 4  # every sensor on its own phase
+
+
+def test_a_held_reading_is_the_delay_plus_the_time_since_the_last_sample():
+    d = dataclasses.replace(draw_trial(thesis_preset(), np.random.default_rng(0)), ir_delay_s=0.15,
+                            ir_refresh_s=0.3, ir_phase_s=(0.0, 0.05, 0.1, 0.25))
+    # sensor 1 samples at 0.05, 0.35, 0.65, ...; at t = 0.6 the newest sample it can show is 0.35's
+    assert d.ir_age_s(0.6, 1) == pytest.approx(0.25)
+    assert d.ir_age_s(0.5, 1) == pytest.approx(0.15)  # the 0.35 sample shows exactly now
+    assert d.ir_age_s(0.49, 1) == pytest.approx(0.44)  # just before: still the 0.05 sample
+    ages = [d.ir_age_s(0.5 + 0.1 * c, 3) for c in range(6)]
+    assert ages == pytest.approx([0.15 + (0.5 + 0.1 * c - 0.15 - 0.25) % 0.3 for c in range(6)])
+    assert d.ir_age_s(0.05, 0) == pytest.approx(0.05)  # clamped at the start of the trial
+    plain = draw_trial(thesis_preset(), np.random.default_rng(0))
+    assert plain.ir_age_s(1.0, 2) == plain.ir_latency_s

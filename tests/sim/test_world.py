@@ -350,6 +350,57 @@ def test_latency_applies_to_the_other_robot_seen_in_the_beam() -> None:
     assert np.allclose(late[3:], now[:-3], atol=1e-9)
 
 
+def test_sample_and_hold_ir_shows_each_sensors_last_sample_after_the_delay() -> None:
+    """With the envelope's IR delay and refresh, a reading is the world at the sensor's last sample
+    that the delay lets show: held for a refresh, each sensor on its own phase."""
+    ph = phenotype(PRED)
+    s = ph.sensor("IR1")
+    yaw = -s.yaw_deg
+    start = Pose(x_cm=80.0, y_cm=150.0, yaw_deg=yaw)
+    c, si = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
+    prey = Pose(x_cm=150.0, y_cm=start.y_cm + si * s.position[0] + c * s.position[1], yaw_deg=0.0)
+    cfg = dataclasses.replace(ARENA, steps=40)
+
+    def run(env):
+        res = run_contests([(constant(PRED, STOP, STOP), constant(PREY, FASTFORWARD, FASTFORWARD))], cfg,
+                           (env, env), [3], starts=[(start, prey)])[0]
+        return res.robots[0]
+
+    far = Interval.fixed(300.0)  # the beam follows the prey all the way
+    now = run(dataclasses.replace(_with_latency(), ir_max_range_cm=far)).ir_distance_cm[:, 0]
+    env = dataclasses.replace(_with_latency(ir=0.25), ir_delay_s=Interval.fixed(0.1),
+                              ir_refresh_s=Interval.fixed(0.3), ir_max_range_cm=far)
+    log = run(env)
+    held, d = log.ir_distance_cm[:, 0], log.draw
+    assert d.ir_delay_s == 0.1 and d.ir_refresh_s == 0.3 and 0 <= d.ir_phase_s[0] < 0.3
+    t_now = np.arange(len(now)) * 0.1
+    for c_ in range(8, len(held)):  # the prey drives away along the beam at full speed: linear in time
+        age = round(d.ir_age_s(c_ * 0.1, 0) / 0.02) * 0.02
+        assert held[c_] == pytest.approx(np.interp(c_ * 0.1 - age, t_now, now), abs=0.05)
+    changes = np.count_nonzero(np.diff(held[5:]) != 0)
+    assert 10 <= changes <= 13  # one new sample every third update, not one per update
+    assert np.count_nonzero(np.diff(now[5:]) != 0) == len(now) - 6
+    # without the extension the same envelope's ir.latency_s applies to every reading
+    plain = run(dataclasses.replace(_with_latency(ir=0.3), ir_max_range_cm=far)).ir_distance_cm[:, 0]
+    assert np.allclose(plain[3:], now[:-3], atol=1e-9)
+
+
+def test_the_wheels_follow_a_command_through_the_first_order_lag() -> None:
+    start = Pose(x_cm=100.0, y_cm=150.0, yaw_deg=0.0)
+    now = drive(FASTFORWARD, FASTFORWARD, start, env=_with_latency())
+    tau = 0.04
+    lagged = drive(FASTFORWARD, FASTFORWARD, start,
+                   env=dataclasses.replace(_with_latency(), actuation_time_constant_s=Interval.fixed(tau)))
+    assert lagged.robots[0].draw.actuation_time_constant_s == tau
+    gap = now.poses[:, 0, 0] - lagged.poses[:, 0, 0]
+    # per 20 ms physics step the set-point closes 1 - exp(-dt / tau) of its gap: the distance lost
+    # for good is v dt (1 - a) / a
+    a = 1 - math.exp(-0.02 / tau)
+    assert gap[10:40] == pytest.approx(33.0 * 0.02 * (1 - a) / a, abs=0.1)
+    assert np.ptp(gap[10:40]) < 0.02  # the same top speed: the lag only delays
+    assert gap[1] > 0.3
+
+
 def test_compiled_part_rays_agree_with_mujoco_ray_casting() -> None:
     """The beams meet the other robot's parts where MuJoCo's mj_ray meets the same geoms."""
     from sim.contest import Arena
