@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from bench.errors import CliError
+from bench.gap_stats import set_figures
 from bench.twin.run import DEFAULT_ARENA_CM as ARENA_CM
 
 
@@ -237,22 +238,8 @@ def _bench(
                 f"{sm['sim']['fitness']['predator']['mean']:.2f} prey {sm['sim']['fitness']['prey']['mean']:.2f}"
             )
             scores.append(sm)
-    bench = {sp: float(np.mean([s["real"]["fitness"][sp] for s in scores])) for sp in ("predator", "prey")}
-    sim = {sp: float(np.mean([s["sim"]["fitness"][sp]["mean"] for s in scores])) for sp in ("predator", "prey")}
-    ratio = {sp: (round(bench[sp] / sim[sp], 4) if sim[sp] > 0 else None) for sp in ("predator", "prey")}
-    total_b, total_s = sum(bench.values()), sum(sim.values())
-    return {
-        "bench_fitness": bench,
-        "sim_fitness": sim,
-        "transfer_ratio": ratio,
-        "transfer_ratio_total": round(total_b / total_s, 4) if total_s > 0 else None,
-        "trials": [f"scores/{name}-{k}/report.html" for k in range(plan.trials)],
-        "bench_catches": sum(s["real"]["caught"] for s in scores),
-        "sim_catch_rate": float(np.mean([s["sim"]["catch_rate"] for s in scores])),
-        # how well the simulated contests foretell each bench trial's outcome: 0 exactly, 0.25 a coin toss
-        "catch_brier": round(float(np.mean([(s["sim"]["catch_rate"] - float(s["real"]["caught"])) ** 2
-                                            for s in scores])), 4),
-    }
+    figures = set_figures(scores, seed=seed)
+    return {**figures, "trials": [f"scores/{name}-{k}/report.html" for k in range(plan.trials)]}
 
 
 def key_values(env: Any) -> dict[str, Any]:

@@ -32,19 +32,28 @@ def _plot(out: Path, summary: dict[str, Any]) -> None:
     plt.close(fig)
 
 
+def _span(iv: list[float] | None) -> str:
+    return "-" if iv is None else f"{iv[0]:.2f} - {iv[1]:.2f}"
+
+
 def write_demo_report(out: Path, summary: dict[str, Any], fitted: Envelope, reality: Envelope) -> Path:
     _plot(out, summary)
     ctl = summary["controllers"]
     rows = ""
     for name, r in ctl.items():
+        ci = r["ci95"]
         for sp in ("predator", "prey"):
             rows += (
                 f"<tr><td>{name}</td><td>{sp}</td><td>{r['sim_fitness'][sp]:.3f}</td>"
-                f"<td>{r['bench_fitness'][sp]:.3f}</td><td>{r['transfer_ratio'][sp]}</td></tr>"
+                f"<td>{r['bench_fitness'][sp]:.3f}</td><td>{r['transfer_ratio'][sp]}</td>"
+                f"<td>{_span(ci['transfer_ratio'][sp])}</td></tr>"
             )
+        rows += (f"<tr><td>{name}</td><td>both (total)</td><td>{sum(r['sim_fitness'].values()):.3f}</td>"
+                 f"<td>{sum(r['bench_fitness'].values()):.3f}</td><td>{r['transfer_ratio_total']}</td>"
+                 f"<td>{_span(ci['transfer_ratio_total'])}</td></tr>")
     catch_rows = "".join(
         f"<tr><td>{name}</td><td>{r['bench_catches']} of {len(r['trials'])}</td><td>{r['sim_catch_rate']:.2f}</td>"
-        f"<td>{r['catch_brier']:.3f}</td></tr>"
+        f"<td>{r['catch_brier']:.3f}</td><td>{_span(r['ci95']['catch_brier'])}</td></tr>"
         for name, r in ctl.items()
     )
     real_rows = {n: f"{iv.estimate:.4g}" for n, iv in envelope_rows(reality)}
@@ -72,13 +81,16 @@ simulator's fitness. Transfer ratio = bench fitness / simulated fitness (same ge
 each set's own envelope). {"Quick run: short protocols and evolution, one trial per set." if summary["quick"] else ""}
 Elapsed {summary["elapsed_s"]} s.</p>
 <h2>Controllers: simulation vs bench</h2>
-<table><tr><th>evolved with</th><th>species</th><th>sim fitness</th><th>bench fitness</th><th>transfer ratio</th></tr>
+<table><tr><th>evolved with</th><th>species</th><th>sim fitness</th><th>bench fitness</th><th>transfer ratio</th>
+<th>95 % interval</th></tr>
 {rows}</table>
 <img src="transfer.png" alt="fitness in simulation and on the bench">
 <p>Catches: a predator's bench fitness rises when its prey fails and the other way round, so the contest
 outcome is shown too. Brier score = mean over trials of (simulated catch rate - bench outcome)<sup>2</sup>:
 how well the simulation foretells each trial, 0 exactly, 0.25 no better than a coin toss.</p>
-<table><tr><th>evolved with</th><th>bench catches</th><th>simulated catch rate</th><th>Brier score</th></tr>
+<p>The intervals are percentile bootstraps over the set's trials (whole trials resampled with replacement).</p>
+<table><tr><th>evolved with</th><th>bench catches</th><th>simulated catch rate</th><th>Brier score</th>
+<th>95 % interval</th></tr>
 {catch_rows}</table>
 <p>Trial reports:</p><ul>{links}</ul>
 <h2>Fitted envelope vs the reality profile</h2>

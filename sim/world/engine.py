@@ -152,10 +152,13 @@ class _Robots:
                                     for row in draws])
         self.ir_phase = np.array([[d.ir_phase_s for d in row] for row in draws])  # (k, 2, 4) s
         self.sample_hold = bool((self.ir_refresh > 0).any())
-        # first-order wheel lag (envelope extension): alpha per physics step, 1 = none
+        # first-order wheel lag (envelope extension): per physics step, the decay of the gap to the
+        # commanded set-point and the step's mean of it (both 0: no lag)
         taus = np.array([[d.actuation_time_constant_s for d in row] for row in draws])
-        self.lag_alpha = np.where(taus > 0, 1 - np.exp(-dt / np.maximum(taus, 1e-12)), 1.0)
-        self.lagged = bool((self.lag_alpha < 1).any())
+        lag = taus > 0
+        self.lag_decay = np.where(lag, np.exp(-dt / np.where(lag, taus, 1.0)), 0.0)
+        self.lag_mean = np.where(lag, taus / dt * (1 - self.lag_decay), 0.0)
+        self.lagged = bool(lag.any())
         self.dt = dt
         n_phys = cfg.steps * cfg.substeps
         self.updates = n_phys // self.period + 1
@@ -209,7 +212,7 @@ def _segment_control(rob: _Robots, ids: np.ndarray, n0: int, n1: int, state: np.
     if rob.lagged:
         if state is None:
             raise ValueError("a lagged drive needs its state")
-        kernels.lag_setpoints(ids, out, state, rob.lag_alpha)
+        kernels.lag_setpoints(ids, out, state, rob.lag_decay, rob.lag_mean)
     return out
 
 

@@ -151,20 +151,23 @@ def drive_setpoints(ids, n0, n1, l_act, period, cmd, fwd, turn, code0, stop, out
 
 
 @njit(cache=True)
-def lag_setpoints(ids, out, state, alpha):  # pragma: no cover - compiled
-    """First-order lag of the drive set-points: at every step each robot's set-points move the
-    fraction alpha[s, r] (1 - exp(-dt / tau)) of the way from their previous value towards the
-    commanded one; state (K, 6) carries the lagged values between segments. out is filtered
-    in place (len(ids), steps, 6)."""
+def lag_setpoints(ids, out, state, decay, mean):  # pragma: no cover - compiled
+    """A first-order lag (time constant tau) of the drive set-points, exact for piecewise-constant
+    commands: over a physics step of dt with commanded value u, the lagged value goes from y to
+    u + (y - u) * decay (decay = exp(-dt / tau)) and the step is given its mean over the step,
+    u + (y - u) * mean (mean = tau / dt * (1 - decay)), so distance is not lost to the step
+    size. decay = mean = 0: no lag. state (K, 6) carries y between segments; out
+    (len(ids), steps, 6) is filtered in place."""
     for a in range(ids.shape[0]):
         si = ids[a]
         for t in range(out.shape[1]):
             for ri in range(2):
-                al = alpha[si, ri]
+                dk, mn = decay[si, ri], mean[si, ri]
                 for q in range(3 * ri, 3 * ri + 3):
-                    v = state[si, q] + al * (out[a, t, q] - state[si, q])
-                    state[si, q] = v
-                    out[a, t, q] = v
+                    u = out[a, t, q]
+                    y = state[si, q]
+                    out[a, t, q] = u + (y - u) * mn
+                    state[si, q] = u + (y - u) * dk
 
 
 @njit(cache=True)

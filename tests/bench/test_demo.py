@@ -29,6 +29,9 @@ def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
         assert abs(fitted["motor_fastforward_cm_s"][w] - want) <= 0.05 * want
     env = read_envelope(out / "envelope.json")
     assert env.fit and len(env.fit["recordings"]) == 3
+    # the refresh is resolved, so the fitted envelope carries the sample-and-hold model for the simulator
+    assert env.sample_and_hold and abs(fitted["ir_delay_s"] - real["ir_latency_s"]) <= 0.04
+    assert abs(fitted["ir_refresh_s"] - 0.1) <= 0.02
     assert set(summary["controllers"]) == {"fitted", "perfect"}
     for ctl in summary["controllers"].values():
         assert set(ctl["transfer_ratio"]) == {"predator", "prey"}
@@ -38,6 +41,7 @@ def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
         brier = sum((sc["sim"]["catch_rate"] - float(sc["real"]["caught"])) ** 2 for sc in scores) / len(scores)
         assert abs(ctl["catch_brier"] - brier) < 1e-3
         assert ctl["bench_catches"] == sum(sc["real"]["caught"] for sc in scores)
+        assert len(ctl["per_trial"]) == len(scores) and "transfer_ratio_total" in ctl["ci95"]
     for rec in (out / "recordings").iterdir():
         read_recording(rec)
     page = out / "report.html"

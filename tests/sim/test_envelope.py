@@ -152,7 +152,7 @@ def test_a_held_reading_is_the_delay_plus_the_time_since_the_last_sample():
     assert d.ir_age_s(0.5, 1) == pytest.approx(0.15)  # the 0.35 sample shows exactly now
     assert d.ir_age_s(0.49, 1) == pytest.approx(0.44)  # just before: still the 0.05 sample
     ages = [d.ir_age_s(0.5 + 0.1 * c, 3) for c in range(6)]
-    assert ages == pytest.approx([0.15 + (0.5 + 0.1 * c - 0.15 - 0.25) % 0.3 for c in range(6)])
+    assert ages == pytest.approx([0.25, 0.35, 0.15, 0.25, 0.35, 0.15], abs=1e-6)  # samples at 0.55, 0.85 show at once
     assert d.ir_age_s(0.05, 0) == pytest.approx(0.05)  # clamped at the start of the trial
     plain = draw_trial(thesis_preset(), np.random.default_rng(0))
     assert plain.ir_age_s(1.0, 2) == plain.ir_latency_s

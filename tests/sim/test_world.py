@@ -393,10 +393,8 @@ def test_the_wheels_follow_a_command_through_the_first_order_lag() -> None:
                    env=dataclasses.replace(_with_latency(), actuation_time_constant_s=Interval.fixed(tau)))
     assert lagged.robots[0].draw.actuation_time_constant_s == tau
     gap = now.poses[:, 0, 0] - lagged.poses[:, 0, 0]
-    # per 20 ms physics step the set-point closes 1 - exp(-dt / tau) of its gap: the distance lost
-    # for good is v dt (1 - a) / a
-    a = 1 - math.exp(-0.02 / tau)
-    assert gap[10:40] == pytest.approx(33.0 * 0.02 * (1 - a) / a, abs=0.1)
+    # a first-order lag loses v * tau of distance for good, whatever the physics step
+    assert gap[10:40] == pytest.approx(33.0 * tau, abs=0.05)
     assert np.ptp(gap[10:40]) < 0.02  # the same top speed: the lag only delays
     assert gap[1] > 0.3
 
