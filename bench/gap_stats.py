@@ -23,7 +23,7 @@ SPECIES = ("predator", "prey")
 
 
 def _ratio(num: float, den: float) -> float | None:
-    return round(num / den, 4) if den > 0 else None
+    return round(float(num / den), 4) if den > 0 else None
 
 
 def set_figures(scores: Sequence[dict[str, Any]], *, resamples: int = 2000, seed: int = 0) -> dict[str, Any]:

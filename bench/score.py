@@ -17,7 +17,9 @@ from calibration.track import Tracks, track_recording
 from sim.envelope import Envelope, thesis_preset
 from sim.fitness import FitnessBreakdown, contest_fitness
 
-TOUCH_CM = 1.0  # outlines closer than this count as touching (a catch)
+TOUCH_CM = 1.0  # catch shapes closer than this count as touching (a catch)
+CATCH_SHAPES = ("sim", "outline")  # the simulator's collision solids, or the robots' outlines
+CATCH_CHECK_S = 0.02  # the touch test runs on this grid (the simulator's physics step)
 NEAR_WALL_CM = 15.0  # behaviour descriptor: robot centre this close to a wall
 
 
@@ -81,6 +83,7 @@ class Score:
     real: RealContest
     sims: list[Any]  # sim.contest.ContestResult
     summary: dict[str, Any] = field(default_factory=dict)
+    catch_shape: str = "sim"
 
 
 def trial_section(rec: Recording) -> dict[str, Any]:
@@ -89,8 +92,32 @@ def trial_section(rec: Recording) -> dict[str, Any]:
     return trial if isinstance(trial, dict) else {}
 
 
-def real_contest(rec: Recording, tracks: Tracks, step_s: float, steps: int, form: str) -> RealContest:
-    """The tracked trial on the control-step grid from the programs' start, cut at the first touch."""
+def catch_shapes(genome: Any, shape: str) -> list[np.ndarray]:
+    """Convex polygons (robot frame, cm) whose contact is a catch: the simulator's collision
+    solids (`sim`: the hull slabs a contest collides with, so bench and simulation agree on what a
+    catch is) or the robot's outline (`outline`: contact of the bricks themselves)."""
+    from sim.phenotype import phenotype
+    from sim.world.mjcf import hull_slabs
+
+    ph = phenotype(genome)
+    if shape == "outline":
+        return [np.asarray(ph.footprint, float)]
+    if shape != "sim":
+        raise ValueError(f"catch shape must be one of {CATCH_SHAPES}, got {shape!r}")
+    return [np.array([(x0, y0), (x1, y0), (x1, y1), (x0, y1)]) for (x0, y0, _), (x1, y1, _) in hull_slabs(ph)]
+
+
+def _shapes_gap(pa: np.ndarray, sa: list[np.ndarray], pb: np.ndarray, sb: list[np.ndarray]) -> float:
+    """Smallest distance between two robots' catch shapes at poses (x, y, yaw rad)."""
+    wa = [to_world(pa, s) for s in sa]
+    wb = [to_world(pb, s) for s in sb]
+    return min(_poly_distance(a, b) for a in wa for b in wb)
+
+
+def real_contest(rec: Recording, tracks: Tracks, step_s: float, steps: int, form: str,
+                 shapes: dict[str, list[np.ndarray]] | None = None) -> RealContest:
+    """The tracked trial on the control-step grid from the programs' start, cut at the first touch
+    of the catch shapes (default: the recording's footprints), tested every CATCH_CHECK_S."""
     trial = trial_section(rec)
     t0 = trial.get("run_t")
     if not isinstance(t0, (int, float)):
@@ -100,30 +127,40 @@ def real_contest(rec: Recording, tracks: Tracks, step_s: float, steps: int, form
     n = int(min(steps, math.floor((end - t0) / step_s + 1e-9))) + 1
     if n < 2:
         raise CliError(f"{rec.path}: the recording covers less than one control step after the start")
-    grid = t0 + step_s * np.arange(n)
-    poses = np.zeros((n, 2, 3))
-    for j, name in enumerate(("pred", "prey")):
-        x, _ = tracks.at(name, grid)
-        if not np.isfinite(x[:, :3]).all():
-            good = np.isfinite(x[:, 0])
-            if not good.any():
-                raise CliError(f"{rec.path}: robot {name} was never tracked")
-            for k in range(3):  # hold the nearest tracked value at the ends
-                x[:, k] = np.interp(grid, grid[good], x[good, k])
-        poses[:, j, 0:2] = x[:, 0:2]
-        poses[:, j, 2] = np.degrees(x[:, 2])
+
+    def poses_at(rel: np.ndarray) -> np.ndarray:
+        out = np.zeros((len(rel), 2, 3))
+        for j, name in enumerate(("pred", "prey")):
+            x, _ = tracks.at(name, t0 + rel)
+            if not np.isfinite(x[:, :3]).all():
+                good = np.isfinite(x[:, 0])
+                if not good.any():
+                    raise CliError(f"{rec.path}: robot {name} was never tracked")
+                for k in range(3):  # hold the nearest tracked value at the ends
+                    x[:, k] = np.interp(rel, rel[good], x[good, k])
+            out[:, j, 0:2] = x[:, 0:2]
+            out[:, j, 2] = np.degrees(x[:, 2])
+        return out
+
+    t_grid = step_s * np.arange(n)
+    shapes = shapes or {nm: [np.asarray(rec.robots[nm].footprint_cm, float)] for nm in ("pred", "prey")}
+    reach = {nm: max(float(np.hypot(*s.T).max()) for s in shapes[nm]) for nm in shapes}
+    fine = np.arange(0.0, min(end - t0, steps * step_s) + 1e-9, CATCH_CHECK_S)
+    fp = poses_at(fine)
+    near = np.flatnonzero(np.hypot(*(fp[:, 0, :2] - fp[:, 1, :2]).T) <= reach["pred"] + reach["prey"] + TOUCH_CM)
     catch = None
-    fp = {nm: np.asarray(rec.robots[nm].footprint_cm) for nm in ("pred", "prey")}
-    for k in range(n):
-        a = to_world(np.array([poses[k, 0, 0], poses[k, 0, 1], math.radians(poses[k, 0, 2])]), fp["pred"])
-        b = to_world(np.array([poses[k, 1, 0], poses[k, 1, 1], math.radians(poses[k, 1, 2])]), fp["prey"])
-        if _poly_distance(a, b) <= TOUCH_CM:
-            catch = float(k * step_s)
-            n = k + 1
+    for k in near:
+        a = np.array([fp[k, 0, 0], fp[k, 0, 1], math.radians(fp[k, 0, 2])])
+        b = np.array([fp[k, 1, 0], fp[k, 1, 1], math.radians(fp[k, 1, 2])])
+        if _shapes_gap(a, shapes["pred"], b, shapes["prey"]) <= TOUCH_CM:
+            catch = float(round(fine[k], 6))
             break
-    t = step_s * np.arange(n)
-    fit = contest_fitness(t, poses[:n, 0, :2], poses[:n, 1, :2], catch, form=form)
-    return RealContest(t, poses[:n], catch, fit)
+    if catch is not None:  # the samples end at the catch, as a simulated contest's do
+        t_grid = t_grid[t_grid < catch - 1e-9]
+        t_grid = np.append(t_grid, catch)
+    poses = poses_at(t_grid)
+    fit = contest_fitness(t_grid, poses[:, 0, :2], poses[:, 1, :2], catch, form=form)
+    return RealContest(t_grid, poses, catch, fit)
 
 
 def score_recording(
@@ -133,8 +170,12 @@ def score_recording(
     sim_trials: int = 10,
     seed: int = 0,
     tracks: Tracks | None = None,
+    catch_shape: str = "sim",
 ) -> Score:
-    """Score a contest recording against `sim_trials` simulated contests with `envelope`."""
+    """Score a contest recording against `sim_trials` simulated contests with `envelope`.
+
+    `catch_shape`: what must touch for a bench catch (`catch_shapes`); `sim` by default, the
+    shapes whose contact ends a simulated contest."""
     from sim.config import ContestConfig
     from sim.contest import Pose
     from sim.genome.xmlio import read_genome
@@ -158,7 +199,8 @@ def score_recording(
     steps = max(1, int(round(duration / base.step_s)))
     cfg = replace(base, steps=steps, arena_width_cm=(w, w), arena_height_cm=(h, h), obstacles=())
     tracks = tracks or track_recording(rec)
-    real = real_contest(rec, tracks, cfg.step_s, steps, cfg.fitness_form)
+    shapes = {n: catch_shapes(genomes[n], catch_shape) for n in ("pred", "prey")}
+    real = real_contest(rec, tracks, cfg.step_s, steps, cfg.fitness_form, shapes)
     pose0 = [
         Pose(x_cm=float(real.poses[0, j, 0]), y_cm=float(real.poses[0, j, 1]), yaw_deg=float(real.poses[0, j, 2]))
         for j in range(2)
@@ -171,7 +213,7 @@ def score_recording(
         [seed + i for i in range(sim_trials)],
         starts=[start] * sim_trials,
     )
-    score = Score(rec, tracks, env, real, sims)
+    score = Score(rec, tracks, env, real, sims, catch_shape=catch_shape)
     score.summary = gap_summary(score, (w, h))
     return score
 
@@ -191,6 +233,7 @@ def gap_summary(s: Score, arena: tuple[float, float]) -> dict[str, Any]:
             "caught": real.catch_time_s is not None,
             "catch_time_s": real.catch_time_s,
             "seconds": float(real.t[-1]),
+            "catch_shape": s.catch_shape,
         },
     }
     fp = np.array([c.fitness.predator for c in sims])

@@ -169,7 +169,7 @@ def cmd_score(args: argparse.Namespace) -> int:
     env = read_envelope(input_file(args.envelope)) if args.envelope else None
     report_dir(args.report)
     rec = recording_dir(args.recording)
-    s = score_recording(rec, envelope=env, sim_trials=args.sim_trials, seed=args.seed)
+    s = score_recording(rec, envelope=env, sim_trials=args.sim_trials, seed=args.seed, catch_shape=args.catch_shape)
     if args.report:
         from bench.score_report import write_score_report
 
@@ -188,6 +188,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     sc.add_argument("--sim-trials", type=positive_int, default=10)
     sc.add_argument("--seed", type=nonneg_int, default=0)
     sc.add_argument("--report", metavar="DIR")
+    sc.add_argument("--catch", choices=("sim", "outline"), default="sim", dest="catch_shape",
+                    help="what must touch for a catch: the simulator's collision solids (default) or the outlines")
     sc.set_defaults(func=cmd_score)
 
     t = sub.add_parser(

@@ -4,6 +4,7 @@ camera, recordings that survive interruptions and errors, scoring and its report
 from __future__ import annotations
 
 import json
+import math
 import signal
 import subprocess
 import time
@@ -83,7 +84,9 @@ def test_a_contest_trial_records_and_scores_with_a_report(twin: TwinProcess, tmp
     assert s.returncode == 0, s.stderr
     summary = json.loads(s.stdout.splitlines()[-1], parse_constant=lambda c: pytest.fail(f"{c} in score JSON"))
     score = json.loads((tmp_path / "rep" / "score.json").read_text(), parse_constant=lambda c: pytest.fail(c))
-    assert len(score["divergence_curve_cm"]["pred"]) == round(summary["real"]["seconds"] / 0.1) + 1
+    # control steps up to the end, plus the catch moment when the trial ended on one
+    assert len(score["divergence_curve_cm"]["pred"]) == math.ceil(summary["real"]["seconds"] / 0.1 - 1e-6) + 1
+    assert summary["real"]["catch_shape"] == "sim"
     assert summary["sim_trials"] == 4 and set(summary["transfer_ratio"]) == {"predator", "prey"}
     assert 7.5 <= summary["real"]["seconds"] <= 8.0 or summary["real"]["caught"]
     truth = twin.state()["robots"]

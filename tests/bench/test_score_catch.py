@@ -1,0 +1,88 @@
+"""A bench catch is what ends a simulated contest: the simulator's collision solids touching."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from bench.score import TOUCH_CM, _shapes_gap, catch_shapes, real_contest
+from sim.config import ContestConfig
+from sim.envelope import thesis_preset
+from sim.genome.xmlio import read_genome
+from sim.world.engine import run_contests
+
+DATA = Path(__file__).resolve().parent.parent / "data"
+GENOMES = [read_genome(DATA / f"standard-{s}-20.xml") for s in ("predator", "prey")]
+
+
+@pytest.fixture(scope="module")
+def caught() -> list:
+    env = thesis_preset()
+    res = run_contests([(GENOMES[0], GENOMES[1])] * 12, ContestConfig(steps=600), (env, env), list(range(12)))
+    out = [r for r in res if r.caught]
+    assert len(out) >= 6
+    return out
+
+
+def _gap(p: np.ndarray, shapes: list[list[np.ndarray]]) -> float:
+    a = np.array([p[0, 0], p[0, 1], math.radians(p[0, 2])])
+    b = np.array([p[1, 0], p[1, 1], math.radians(p[1, 2])])
+    return _shapes_gap(a, shapes[0], b, shapes[1])
+
+
+def test_simulated_catches_are_contacts_of_the_sim_shapes_not_of_the_outlines(caught: list) -> None:
+    sim = [catch_shapes(g, "sim") for g in GENOMES]
+    outline = [catch_shapes(g, "outline") for g in GENOMES]
+    at_catch = [_gap(r.poses[-1], sim) for r in caught]
+    assert max(at_catch) <= 0.05, at_catch
+    assert all(_gap(r.poses[-2], sim) > 0 for r in caught if r.catch_time_s > 0.2)  # not touching before
+    # the outlines are still apart when the solids meet: an outline test misses most catches
+    apart = [_gap(r.poses[-1], outline) > TOUCH_CM for r in caught]
+    assert sum(apart) >= len(caught) / 2, apart
+
+
+class _Tracks:
+    """A simulated contest's poses in place of tracked ones (interpolated, yaw unwrapped)."""
+
+    def __init__(self, res, t0: float):
+        self.t = t0 + res.t_s
+        self.t0, self.res = t0, res
+        self.end = float(res.t_s[-1])
+
+    def at(self, name: str, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        j = ("pred", "prey").index(name)
+        rel = np.asarray(t) - self.t0
+        p = self.res.poses[:, j]
+        yaw = np.unwrap(np.radians(p[:, 2]))
+        x = np.stack([np.interp(rel, self.res.t_s, p[:, 0]), np.interp(rel, self.res.t_s, p[:, 1]),
+                      np.interp(rel, self.res.t_s, yaw), np.zeros_like(rel), np.zeros_like(rel)], -1)
+        return x, np.zeros_like(x)
+
+
+def test_scoring_a_simulated_contests_own_paths_finds_its_catch_and_fitness(caught: list) -> None:
+    shapes = {n: catch_shapes(g, "sim") for n, g in zip(("pred", "prey"), GENOMES, strict=True)}
+    for res in caught[:4]:
+        rec = SimpleNamespace(meta={"trial": {"run_t": 100.0, "stop_t": 160.0}}, frame_t=np.zeros(0),
+                              path=Path("rec"), robots={})
+        real = real_contest(rec, _Tracks(res, 100.0), 0.1, 600, "final", shapes)  # type: ignore[arg-type]
+        assert real.catch_time_s is not None
+        # the touch is tested every 20 ms, between the 0.1 s samples of the path (interpolated here)
+        assert abs(real.catch_time_s - res.catch_time_s) <= 0.05, (real.catch_time_s, res.catch_time_s)
+        assert real.fitness.caught and real.fitness.predator == pytest.approx(res.fitness.predator, abs=0.15)
+    outline = {n: catch_shapes(g, "outline") for n, g in zip(("pred", "prey"), GENOMES, strict=True)}
+    late = 0
+    for res in caught:
+        rec = SimpleNamespace(meta={"trial": {"run_t": 0.0, "stop_t": 60.0}}, frame_t=np.zeros(0), path=Path("rec"),
+                              robots={})
+        real = real_contest(rec, _Tracks(res, 0.0), 0.1, 600, "final", outline)  # type: ignore[arg-type]
+        late += real.catch_time_s is None
+    assert late >= 1  # the paths end at the solids' contact: the outlines often never meet
+
+
+def test_an_unknown_catch_shape_is_refused() -> None:
+    with pytest.raises(ValueError, match="catch shape"):
+        catch_shapes(GENOMES[0], "circle")
