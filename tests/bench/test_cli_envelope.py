@@ -29,3 +29,21 @@ def test_bad_envelope_is_a_one_line_error(tmp_path):
     r = run("envelope", "show", str(bad))
     assert r.returncode == 1
     assert r.stderr.strip().count("\n") == 0 and "brush.p_miss" in r.stderr and str(bad) in r.stderr
+
+
+def test_show_lists_the_extensions_and_a_lone_refresh_is_one_line(tmp_path):
+    run("envelope", "preset", "thesis", "--out", str(tmp_path / "e.json"))
+    doc = json.loads((tmp_path / "e.json").read_text())
+    doc["actuation_time_constant_s"] = {"estimate": 0.04, "low": 0.04, "high": 0.04}
+    doc["ir"]["delay_s"] = {"estimate": 0.15, "low": 0.14, "high": 0.16}
+    doc["ir"]["refresh_s"] = {"estimate": 0.1, "low": 0.1, "high": 0.1}
+    (tmp_path / "x.json").write_text(json.dumps(doc))
+    r = run("envelope", "show", str(tmp_path / "x.json"))
+    assert r.returncode == 0, r.stderr
+    assert "actuation lag tau (s)    0.04" in r.stdout and "IR delay (s)             0.15  [0.14, 0.16]" in r.stdout
+    assert "IR refresh (s)           0.1" in r.stdout
+    del doc["ir"]["delay_s"]
+    (tmp_path / "y.json").write_text(json.dumps(doc))
+    r = run("envelope", "show", str(tmp_path / "y.json"))
+    assert r.returncode == 1 and r.stderr.strip().count("\n") == 0
+    assert "field ir.delay_s is missing (it comes with ir.refresh_s)" in r.stderr and "y.json" in r.stderr
