@@ -314,9 +314,14 @@ class TrialDraw:
         later, so a reading is delay plus the time since the last sample it can show."""
         if self.ir_delay_s is None or self.ir_refresh_s <= 0:
             return min(self.ir_latency_s, t_s)
-        seen = t_s - self.ir_delay_s
-        since = (seen - self.ir_phase_s[sensor] + 1e-9) % self.ir_refresh_s  # a sample due now is seen now
-        return min(self.ir_delay_s + since, t_s)
+        return min(float(held_age(t_s, self.ir_delay_s, self.ir_refresh_s, self.ir_phase_s[sensor])), t_s)
+
+
+def held_age(t_s: Any, delay_s: Any, refresh_s: Any, phase_s: Any) -> Any:
+    """The age (s) of a sample-and-hold reading at time t_s (arrays broadcast): the sensor samples
+    at phase + j * refresh and a sample shows `delay` later, so a reading is the delay plus the
+    time since the last sample it can show (a sample due exactly now is seen now)."""
+    return delay_s + np.mod(t_s - delay_s - phase_s + 1e-9, refresh_s)
 
 
 def draw_trial(env: Envelope, rng: np.random.Generator) -> TrialDraw:

@@ -39,7 +39,7 @@ from sim.contest import (
     wrap_deg,
 )
 from sim.controller import COMMAND_WORDS, IR_THREE_LEVEL_BANDS, MUL, STOP, ControllerBatch
-from sim.envelope import Envelope, TrialDraw, draw_trial
+from sim.envelope import Envelope, TrialDraw, draw_trial, held_age
 from sim.fitness import contest_fitness
 from sim.genome.model import Genome
 from sim.phenotype import Phenotype, phenotype
@@ -224,9 +224,8 @@ def _ir_ages(rob: _Robots, e: int, s: np.ndarray, r: np.ndarray) -> None:
     if not held.any():
         return
     s, r, refresh = s[held], r[held], refresh[held]
-    delay = rob.ir_delay[s, r][:, None]
-    since = np.mod(e * rob.dt - delay - rob.ir_phase[s, r] + 1e-9, refresh)  # a sample due now is seen now
-    rob.l_ir[s, r] = np.rint((delay + since) / rob.dt).astype(np.int64)
+    age = held_age(e * rob.dt, rob.ir_delay[s, r][:, None], refresh, rob.ir_phase[s, r])
+    rob.l_ir[s, r] = np.rint(age / rob.dt).astype(np.int64)
 
 
 class ContestBatch:
