@@ -178,6 +178,9 @@ class _Robots:
             for r in range(2):
                 self.noise_ir[i, r, : len(s.noise_ir[r])] = s.noise_ir[r]
                 self.noise_br[i, r, : len(s.noise_brush[r])] = s.noise_brush[r]
+        # which update's IR uniform each sensor reads: -1 = its own update's; under sample-and-hold
+        # the sample's number (mod the table), so a held reading keeps its noise (set by _ir_ages)
+        self.noise_idx = np.full((k, 2, 4), -1, np.int64)
         # sensor geometry in the robot frame (cm, rad)
         self.pos = np.zeros((k, 2, 8, 3))
         self.yaw = np.zeros((k, 2, 8))
@@ -224,8 +227,15 @@ def _ir_ages(rob: _Robots, e: int, s: np.ndarray, r: np.ndarray) -> None:
     if not held.any():
         return
     s, r, refresh = s[held], r[held], refresh[held]
-    age = held_age(e * rob.dt, rob.ir_delay[s, r][:, None], refresh, rob.ir_phase[s, r])
+    t = e * rob.dt
+    phase = rob.ir_phase[s, r]
+    age = held_age(t, rob.ir_delay[s, r][:, None], refresh, phase)
     rob.l_ir[s, r] = np.rint(age / rob.dt).astype(np.int64)
+    # the sample shown is number (t - age - phase) / refresh, >= -2 - delay / refresh; counted from
+    # the first one, it picks the uniform (mod the table), so a held reading keeps its noise
+    first = np.ceil(rob.ir_delay[s, r][:, None] / refresh) + 2
+    j = np.rint((t - age - phase) / refresh + first).astype(np.int64)
+    rob.noise_idx[s, r] = j % rob.noise_ir.shape[2]
 
 
 class ContestBatch:
@@ -483,8 +493,8 @@ class ContestBatch:
             _ir_ages(rob, e, s, r)
         dist = self._sense(e, s, r, hist)
         n = rob.nets
-        kernels.decide(e, s, r, c, dist, len(self.offsets), ch.BRUSH_LENGTH_CM, rob.noise_ir, rob.noise_br,
-                       rob.resp_x, rob.resp_lo, rob.resp_hi, rob.resp_n, rob.max_range, rob.present, rob.p_miss,
+        kernels.decide(e, s, r, c, dist, len(self.offsets), ch.BRUSH_LENGTH_CM, rob.noise_ir, rob.noise_idx,
+                       rob.noise_br, rob.resp_x, rob.resp_lo, rob.resp_hi, rob.resp_n, rob.max_range, rob.present, rob.p_miss,
                        rob.p_false, hist, hall_window, self.cfg.hall_threshold_cm * CM, rob.raw, rob.ir_dist,
                        rob.done_updates, rob.k, n.w_in, n.thr, n.w_out, n.lower, n.upper, n.h_mask,
                        rob.semantics == "cpl", rob.ir_mapping == "three-level", IR_THREE_LEVEL_BANDS[0],

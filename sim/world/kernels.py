@@ -85,7 +85,7 @@ def beams(e, s, r, hist, l_ir, l_br, org, vec, n_ir, arena, wall_h, radius, ray_
 
 
 @njit(cache=True)
-def readings(e, s, r, c, dist, nr, brush_len, noise_ir, noise_br, resp_x, resp_lo, resp_hi, resp_n,
+def readings(e, s, r, c, dist, nr, brush_len, noise_ir, noise_idx, noise_br, resp_x, resp_lo, resp_hi, resp_n,
              max_range, present, p_miss, p_false, hist, hall_window, hall_thr, raw, raw_log, ir_log,
              done):  # pragma: no cover - compiled
     """Raw channel values (0..255 IR, 0/1 brushes and Hall) for robots (s[i], r[i]) at update c[i].
@@ -93,7 +93,8 @@ def readings(e, s, r, c, dist, nr, brush_len, noise_ir, noise_br, resp_x, resp_l
     dist (m, R): beam distances in cm (inf = nothing), IR cone rays first (4 x nr), then the
     4 brushes. IR: the nearest of a beam's rays; uniform between the envelope response's low
     and high at that distance (linear between rows, flat beyond them), rounded half to even,
-    0 beyond the drawn range. Brush: a touch within brush_len is missed with p_miss, a false
+    0 beyond the drawn range; the uniform is noise_ir[s, r, c] or, where noise_idx[s, r, k] >= 0
+    (sample-and-hold), noise_ir[s, r, noise_idx] so a held sample keeps its noisy value. Brush: a touch within brush_len is missed with p_miss, a false
     touch appears with p_false. Hall: 1 when the robot moved less than hall_thr (m) over the
     last hall_window physics steps. Writes raw (m, 9), and logs raw_log[s, r, c] = raw,
     ir_log[s, r, c] = the IR beam distances, done[s, r] = c + 1.
@@ -111,7 +112,9 @@ def readings(e, s, r, c, dist, nr, brush_len, noise_ir, noise_br, resp_x, resp_l
             if d < np.inf and d <= max_range[si, ri] and present[si, ri, k]:
                 lo = np.interp(d, resp_x[ri, :n], resp_lo[ri, :n])
                 hi = np.interp(d, resp_x[ri, :n], resp_hi[ri, :n])
-                value = np.rint(lo + noise_ir[si, ri, ci, k] * (hi - lo))
+                j = noise_idx[si, ri, k]
+                u = noise_ir[si, ri, ci if j < 0 else j, k]
+                value = np.rint(lo + u * (hi - lo))
                 value = min(max(value, 0.0), 255.0)
             raw[i, k] = int(value)
         for k in range(4):
@@ -266,13 +269,13 @@ def plan(cand, r, p, v, rows, cols, valid, pnt, vec, info):  # pragma: no cover 
 
 
 @njit(cache=True)
-def decide(e, s, r, c, dist, nr, brush_len, noise_ir, noise_br, resp_x, resp_lo, resp_hi, resp_n, max_range,
+def decide(e, s, r, c, dist, nr, brush_len, noise_ir, noise_idx, noise_br, resp_x, resp_lo, resp_hi, resp_n, max_range,
            present, p_miss, p_false, hist, hall_window, hall_thr, raw_log, ir_log, done, k, w_in, thr, w_out, lower,
            upper, h_mask, integer, three_level, lo_band, hi_band, mul, cmd_log):  # pragma: no cover - compiled
     """readings() then networks() for the due robots, logging raw readings and commands."""
     m = s.shape[0]
     raw = np.empty((m, 9), np.int64)
-    readings(e, s, r, c, dist, nr, brush_len, noise_ir, noise_br, resp_x, resp_lo, resp_hi, resp_n, max_range,
+    readings(e, s, r, c, dist, nr, brush_len, noise_ir, noise_idx, noise_br, resp_x, resp_lo, resp_hi, resp_n, max_range,
              present, p_miss, p_false, hist, hall_window, hall_thr, raw, raw_log, ir_log, done)
     net = r * k + s
     cmd = np.empty((m, 2), np.int64)

@@ -12,7 +12,7 @@ import pytest
 from sim.config import ContestConfig
 from sim.contest import Pose
 from sim.controller import FASTFORWARD, SLOWREVERSE, STOP
-from sim.envelope import Interval, perfect_preset, thesis_preset
+from sim.envelope import Interval, ResponseRow, perfect_preset, thesis_preset
 from sim.genome.model import Controller, Genome, HiddenNode, OutputNode
 from sim.genome.xmlio import read_genome
 from sim.phenotype import phenotype
@@ -383,6 +383,37 @@ def test_sample_and_hold_ir_shows_each_sensors_last_sample_after_the_delay() -> 
     # without the extension the same envelope's ir.latency_s applies to every reading
     plain = run(dataclasses.replace(_with_latency(ir=0.3), ir_max_range_cm=far)).ir_distance_cm[:, 0]
     assert np.allclose(plain[3:], now[:-3], atol=1e-9)
+
+
+def test_a_held_ir_sample_keeps_its_noisy_value_until_the_next_sample() -> None:
+    """Under sample-and-hold a reading's noise is drawn once per sample, as a real sensor holds
+    its noisy value: with a wide response band and a still target, the raw reading changes only
+    when a new sample shows (every third update here), not at every update."""
+    ph = phenotype(PRED)
+    s = ph.sensor("IR1")
+    yaw = -s.yaw_deg
+    start = Pose(x_cm=80.0, y_cm=150.0, yaw_deg=yaw)
+    c, si = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
+    prey = Pose(x_cm=110.0, y_cm=start.y_cm + si * s.position[0] + c * s.position[1], yaw_deg=0.0)
+    cfg = dataclasses.replace(ARENA, steps=60)
+    band = tuple(ResponseRow(distance_cm=d, estimate=150.0, low=50.0, high=250.0) for d in (5.0, 30.0, 60.0))
+    base = dataclasses.replace(_with_latency(), ir_response=band)
+
+    def raw(env):
+        res = run_contests([(constant(PRED, STOP, STOP), constant(PREY, STOP, STOP))], cfg, (env, env), [4],
+                           starts=[(start, prey)])[0]
+        return res.robots[0].raw[:, 0], res.robots[0].ir_distance_cm[:, 0]
+
+    fresh, d0 = raw(base)
+    assert np.all(np.isfinite(d0)) and np.ptp(d0) < 1e-6  # the same distance at every update
+    assert np.count_nonzero(np.diff(fresh) != 0) > 50  # independent noise at each update
+    held, d1 = raw(dataclasses.replace(base, ir_delay_s=Interval.fixed(0.1), ir_refresh_s=Interval.fixed(0.3)))
+    assert np.ptp(d1) < 1e-6
+    changes = np.count_nonzero(np.diff(held[5:]) != 0)
+    assert 10 <= changes <= 19  # at most one change per sample (a new sample may repeat a value)
+    runs = np.diff(np.flatnonzero(np.diff(held[5:]) != 0))
+    assert np.all(runs % 3 == 0)  # a value lasts a whole number of refreshes
+    assert len(set(held[5:].tolist())) > 5  # and the samples are noisy
 
 
 def test_the_wheels_follow_a_command_through_the_first_order_lag() -> None:
