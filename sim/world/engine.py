@@ -494,9 +494,9 @@ class ContestBatch:
         dist = self._sense(e, s, r, hist)
         n = rob.nets
         kernels.decide(e, s, r, c, dist, len(self.offsets), ch.BRUSH_LENGTH_CM, rob.noise_ir, rob.noise_idx,
-                       rob.noise_br, rob.resp_x, rob.resp_lo, rob.resp_hi, rob.resp_n, rob.max_range, rob.present, rob.p_miss,
-                       rob.p_false, hist, hall_window, self.cfg.hall_threshold_cm * CM, rob.raw, rob.ir_dist,
-                       rob.done_updates, rob.k, n.w_in, n.thr, n.w_out, n.lower, n.upper, n.h_mask,
+                       rob.noise_br, rob.resp_x, rob.resp_lo, rob.resp_hi, rob.resp_n, rob.max_range, rob.present,
+                       rob.p_miss, rob.p_false, hist, hall_window, self.cfg.hall_threshold_cm * CM, rob.raw,
+                       rob.ir_dist, rob.done_updates, rob.k, n.w_in, n.thr, n.w_out, n.lower, n.upper, n.h_mask,
                        rob.semantics == "cpl", rob.ir_mapping == "three-level", IR_THREE_LEVEL_BANDS[0],
                        IR_THREE_LEVEL_BANDS[1], MUL, rob.cmd)
 

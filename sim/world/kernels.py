@@ -94,9 +94,9 @@ def readings(e, s, r, c, dist, nr, brush_len, noise_ir, noise_idx, noise_br, res
     4 brushes. IR: the nearest of a beam's rays; uniform between the envelope response's low
     and high at that distance (linear between rows, flat beyond them), rounded half to even,
     0 beyond the drawn range; the uniform is noise_ir[s, r, c] or, where noise_idx[s, r, k] >= 0
-    (sample-and-hold), noise_ir[s, r, noise_idx] so a held sample keeps its noisy value. Brush: a touch within brush_len is missed with p_miss, a false
-    touch appears with p_false. Hall: 1 when the robot moved less than hall_thr (m) over the
-    last hall_window physics steps. Writes raw (m, 9), and logs raw_log[s, r, c] = raw,
+    (sample-and-hold), noise_ir[s, r, noise_idx] so a held sample keeps its noisy value.
+    Brush: a touch within brush_len is missed with p_miss, a false touch appears with p_false.
+    Hall: 1 when the robot moved less than hall_thr (m) over the last hall_window physics steps. Writes raw (m, 9), and logs raw_log[s, r, c] = raw,
     ir_log[s, r, c] = the IR beam distances, done[s, r] = c + 1.
     """
     m = s.shape[0]
@@ -275,8 +275,8 @@ def decide(e, s, r, c, dist, nr, brush_len, noise_ir, noise_idx, noise_br, resp_
     """readings() then networks() for the due robots, logging raw readings and commands."""
     m = s.shape[0]
     raw = np.empty((m, 9), np.int64)
-    readings(e, s, r, c, dist, nr, brush_len, noise_ir, noise_idx, noise_br, resp_x, resp_lo, resp_hi, resp_n, max_range,
-             present, p_miss, p_false, hist, hall_window, hall_thr, raw, raw_log, ir_log, done)
+    readings(e, s, r, c, dist, nr, brush_len, noise_ir, noise_idx, noise_br, resp_x, resp_lo, resp_hi, resp_n,
+             max_range, present, p_miss, p_false, hist, hall_window, hall_thr, raw, raw_log, ir_log, done)
     net = r * k + s
     cmd = np.empty((m, 2), np.int64)
     networks(raw, net, w_in, thr, w_out, lower, upper, h_mask, integer, three_level, lo_band, hi_band, mul, cmd)
