@@ -96,7 +96,8 @@ def readings(e, s, r, c, dist, nr, brush_len, noise_ir, noise_idx, noise_br, res
     0 beyond the drawn range; the uniform is noise_ir[s, r, c] or, where noise_idx[s, r, k] >= 0
     (sample-and-hold), noise_ir[s, r, noise_idx] so a held sample keeps its noisy value.
     Brush: a touch within brush_len is missed with p_miss, a false touch appears with p_false.
-    Hall: 1 when the robot moved less than hall_thr (m) over the last hall_window physics steps. Writes raw (m, 9), and logs raw_log[s, r, c] = raw,
+    Hall: 1 when the robot moved less than hall_thr (m) over the last hall_window physics steps.
+    Writes raw (m, 9), and logs raw_log[s, r, c] = raw,
     ir_log[s, r, c] = the IR beam distances, done[s, r] = c + 1.
     """
     m = s.shape[0]
