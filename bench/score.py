@@ -201,6 +201,11 @@ def score_recording(
     tracks = tracks or track_recording(rec)
     shapes = {n: catch_shapes(genomes[n], catch_shape) for n in ("pred", "prey")}
     real = real_contest(rec, tracks, cfg.step_s, steps, cfg.fitness_form, shapes)
+    status = str(trial.get("status", "complete"))
+    if status != "complete" and real.catch_time_s is None and len(real.t) - 1 < steps:
+        # stopped early (Ctrl-C, an error, or a host that died) before any catch: simulate the span
+        # the recording covers, so both sides are scored over the same time
+        cfg = replace(cfg, steps=len(real.t) - 1)
     pose0 = [
         Pose(x_cm=float(real.poses[0, j, 0]), y_cm=float(real.poses[0, j, 1]), yaw_deg=float(real.poses[0, j, 2]))
         for j in range(2)
@@ -234,6 +239,7 @@ def gap_summary(s: Score, arena: tuple[float, float]) -> dict[str, Any]:
             "catch_time_s": real.catch_time_s,
             "seconds": float(real.t[-1]),
             "catch_shape": s.catch_shape,
+            "status": str(trial_section(s.recording).get("status", "complete")),
         },
     }
     fp = np.array([c.fitness.predator for c in sims])

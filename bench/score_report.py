@@ -100,6 +100,10 @@ def write_score_report(s: Score, out: str | Path) -> Path:
     )
     catch = sm["real"]["catch_time_s"]
     caught_text = f"caught after {catch:.1f} s" if catch is not None else "no catch"
+    status = sm["real"].get("status", "complete")
+    if status != "complete":
+        caught_text += (f" (the trial ended early, status {html.escape(status)}: a run without a catch is "
+                        "compared with simulations of the same span)")
     page = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>gapbench reality-gap report</title>
 <style>{REPORT_STYLE}</style>

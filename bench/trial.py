@@ -80,6 +80,18 @@ def genome_program(genome: Any) -> Callable[[Any], str]:
     return make
 
 
+VIDEO_NAME = "video.mkv"
+"""Matroska (MPEG-4 part 2): written as it goes, so it stays readable if the host dies mid-trial
+(an MP4's index is only written when the file is closed)."""
+
+
+def _video_writer(path: Path, size: tuple[int, int]) -> cv2.VideoWriter:
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 30.0, size)  # type: ignore[attr-defined]
+    if not writer.isOpened():
+        raise CliError(f"{path}: OpenCV cannot write Matroska video here")
+    return writer
+
+
 def _camera_source(text: str) -> int | str:
     return int(text) if text.isdigit() else text
 
@@ -100,7 +112,7 @@ def recording_meta(
         "kind": kind,
         "protocol": protocol,
         "arena": {"width_cm": arena_cm[0], "height_cm": arena_cm[1], "obstacles": []},
-        "camera": {"video": "video.mp4", "frames": "frames.csv", "K": lab.K, "dist": lab.dist},
+        "camera": {"video": VIDEO_NAME, "frames": "frames.csv", "K": lab.K, "dist": lab.dist},
         "markers": {
             "dictionary": lab.dictionary,
             "arena": [
@@ -228,7 +240,7 @@ def run_trial(
                 link.close()
 
     writer: list[cv2.VideoWriter] = []
-    tmp_video = out / ".video.tmp.mp4"
+    video = out / VIDEO_NAME
 
     def camera_worker() -> None:
         cap = cv2.VideoCapture(_camera_source(camera))
@@ -245,12 +257,14 @@ def run_trial(
                     break
                 if not writer:
                     h, w = img.shape[:2]
-                    fourcc = cv2.VideoWriter_fourcc(*"mp4v")  # type: ignore[attr-defined]
-                    writer.append(cv2.VideoWriter(str(tmp_video), fourcc, 30.0, (w, h)))
+                    writer.append(_video_writer(video, (w, h)))
                 writer[0].write(img)
                 frames_fh.write(f"{frame_count[0]},{t:.6f}\n")
                 frame_count[0] += 1
                 first_frame.set()
+        except Exception as exc:  # noqa: BLE001 - reported in the recording and the CLI
+            shared.fail(f"camera {camera}: {exc}")
+            first_frame.set()
         finally:
             cap.release()
 
@@ -271,6 +285,8 @@ def run_trial(
         if not shared.stop.is_set():
             started = time.monotonic()
             shared.run_at = started
+            extra.update(status="running", run_t=started)
+            write_meta()  # a host that dies from here on still leaves the programs' start time
             go.set()
             say(f"running for {duration_s:g} s")
             end = started + duration_s
@@ -290,11 +306,12 @@ def run_trial(
         cam_thread.join(timeout=5)
         if writer:
             writer[0].release()
-            tmp_video.replace(out / "video.mp4")
-        elif not (out / "video.mp4").exists():
+        elif not video.exists():
             # no frame at all: an empty but valid video keeps the recording readable
-            fourcc = cv2.VideoWriter_fourcc(*"mp4v")  # type: ignore[attr-defined]
-            cv2.VideoWriter(str(out / "video.mp4"), fourcc, 30.0, (64, 48)).release()
+            try:
+                _video_writer(video, (64, 48)).release()
+            except CliError as exc:
+                notes.append(str(exc))
             notes.append("no camera frame was captured")
         tel_fh.close()
         frames_fh.close()

@@ -174,6 +174,11 @@ def cmd_score(args: argparse.Namespace) -> int:
         from bench.score_report import write_score_report
 
         print(f"report: {write_score_report(s, args.report)}", file=sys.stderr)
+    status = s.summary["real"]["status"]
+    if status != "complete":
+        span = s.summary["real"]["seconds"]
+        print(f"{rec}: note: the trial ended early (status {status}); scored over the {span:.1f} s it recorded",
+              file=sys.stderr)
     sm = {k: v for k, v in s.summary.items() if k != "divergence_curve_cm"}
     print(json.dumps(sm))
     return 0

@@ -131,12 +131,55 @@ def test_interrupting_a_trial_leaves_a_readable_recording(twin: TwinProcess, tmp
     assert doc["trial"]["status"] == "interrupted" and doc["kind"] == "calibration"
     recording = read_recording(rec)
     assert len(recording.frame_t) > 10
-    cap = cv2.VideoCapture(str(rec / "video.mp4"))
+    cap = cv2.VideoCapture(str(rec / doc["camera"]["video"]))
     assert cap.read()[0]
     from firmware_cpl.host import BoardLink
 
     with BoardLink(twin.ports["pred"]) as link:  # the program was stopped
         assert link.info()[0] == "idle"
+
+
+def test_a_host_killed_mid_trial_leaves_a_recording_that_still_scores(twin: TwinProcess, tmp_path: Path) -> None:
+    """SIGKILL (a crash, the OOM killer, a pulled plug) cannot be caught: what was written must
+    already be readable. The video is Matroska written as it goes, the CSVs are line-buffered and
+    recording.json has the programs' start time from the moment they start."""
+    twin.place({"pred": (60.0, 60.0, 0.0), "prey": (260.0, 220.0, 180.0)})
+    rec = tmp_path / "rec"
+    proc = subprocess.Popen(
+        gapbench_cmd()
+        + ["trial", "--robot", f"pred={twin.ports['pred']}:{GENOMES['pred']}", "--robot",
+           f"prey={twin.ports['prey']}:{GENOMES['prey']}", "--camera", twin.camera, "--lab", str(twin.lab),
+           "--duration", "60", "--out", str(rec)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and json.loads((rec / "recording.json").read_text() if (
+            rec / "recording.json").exists() else "{}").get("trial", {}).get("status") != "running":
+        time.sleep(0.2)
+    time.sleep(6.0)
+    proc.kill()
+    proc.communicate(timeout=30)
+    doc = json.loads((rec / "recording.json").read_text())
+    assert doc["trial"]["status"] == "running" and isinstance(doc["trial"]["run_t"], float)
+    recording = read_recording(rec)
+    cap = cv2.VideoCapture(str(recording.video))
+    frames = 0
+    while cap.read()[0]:
+        frames += 1
+    assert frames >= 3 * 20 and len(recording.frame_t) >= 3 * 20  # an MP4 would have no readable frame
+    for name in ("pred", "prey"):  # the boards ran on without their host: stop them as a person would
+        assert run("stop", twin.ports[name]).returncode == 0
+    s = run("score", str(rec), "--sim-trials", "2")
+    assert s.returncode == 0, s.stderr
+    summary = json.loads(s.stdout.splitlines()[-1])
+    assert summary["real"]["status"] == "running" and "ended early" in s.stderr
+    seconds = summary["real"]["seconds"]
+    assert 3.0 <= seconds <= 9.0 or summary["real"]["caught"]
+    # the simulations cover the recorded span, not the 60 s asked for: a prey earns at most
+    # 0.21 a second (alive, fleeing, moving)
+    assert max(summary["sim"]["fitness"]["prey"]["all"]) <= 0.21 * (seconds + 0.5)
 
 
 def test_a_dead_camera_is_one_line_and_still_a_readable_recording(twin: TwinProcess, tmp_path: Path) -> None:
