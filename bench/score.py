@@ -94,17 +94,17 @@ def trial_section(rec: Recording) -> dict[str, Any]:
 
 def catch_shapes(genome: Any, shape: str) -> list[np.ndarray]:
     """Convex polygons (robot frame, cm) whose contact is a catch: the simulator's collision
-    solids (`sim`: the hull slabs a contest collides with, so bench and simulation agree on what a
-    catch is) or the robot's outline (`outline`: contact of the bricks themselves)."""
+    solid (`sim`: the rounded outline prism a contest collides with, so bench and simulation
+    agree on what a catch is) or the robot's outline (`outline`: contact of the bricks' hull)."""
     from sim.phenotype import phenotype
-    from sim.world.mjcf import hull_slabs
+    from sim.world.mjcf import hull_outline_of
 
     ph = phenotype(genome)
     if shape == "outline":
         return [np.asarray(ph.footprint, float)]
     if shape != "sim":
         raise ValueError(f"catch shape must be one of {CATCH_SHAPES}, got {shape!r}")
-    return [np.array([(x0, y0), (x1, y0), (x1, y1), (x0, y1)]) for (x0, y0, _), (x1, y1, _) in hull_slabs(ph)]
+    return [hull_outline_of(ph)]
 
 
 def _shapes_gap(pa: np.ndarray, sa: list[np.ndarray], pb: np.ndarray, sb: list[np.ndarray]) -> float:

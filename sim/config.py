@@ -60,7 +60,7 @@ class ContestConfig:
         breakage: "off", "contact" (a brick touched by a wall, an obstacle or the other robot
             breaks off with everything built on it; a touched sensor base loses its sensor) or
             "force" (the same when the net contact force exceeds breakage_force_n). With
-            breakage on, every part collides on its own (no hull slabs), which is slower.
+            breakage on, every part collides on its own (no hull prism), which is slower.
         breakage_force_n: contact force (N) that breaks a part under "force".
     """
 

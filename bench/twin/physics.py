@@ -1,6 +1,6 @@
 """The twin's physics: the simulator's MuJoCo model of arena, bodies and drives, stepped live.
 
-Each robot is the engine's planar body (x, y, yaw joints) with its hull collision slabs, its
+Each robot is the engine's planar body (x, y, yaw joints) with its collision prism, its
 parts' mass and inertia, and the engine's velocity servos (forward, sideways held at 0, yaw
 rate), so pushing, blocking and contact with walls, obstacles and the other robot are the
 simulator's. The twin sets the drive set-points from what the boards say (after the reality

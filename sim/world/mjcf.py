@@ -19,15 +19,15 @@ import numpy as np
 from sim import chassis as ch
 from sim.config import ContestConfig
 from sim.contest import Arena
-from sim.phenotype import Box, Phenotype
+from sim.phenotype import Box, Phenotype, convex_hull
 
 CM = 0.01  # metres per cm
 # Geom groups. Beams see the static world (group 0) and the other robot's parts (its group);
-# the floor, collision slabs and pads are invisible to them.
+# the floor, collision hulls and pads are invisible to them.
 STATIC_GROUP = 0  # walls and obstacles
 PART_GROUP = {"pred": 1, "prey": 2}  # each robot's parts
 FLOOR_GROUP = 3
-HULL_GROUP = 4  # collision slabs
+HULL_GROUP = 4  # collision hulls
 PAD_GROUP = 5  # unused geom slots (models of a batch need equal sizes) and broken parts
 ROLE_RGBA = {"pred": ("0.80 0.20 0.15 1", "0.95 0.55 0.45 1"), "prey": ("0.15 0.35 0.80 1", "0.50 0.70 0.95 1")}
 SENSOR_RGBA = {"IR": "0.95 0.85 0.10 1", "Brush": "0.20 0.75 0.30 1"}
@@ -80,40 +80,47 @@ def robot_geoms(role: str, ph: Phenotype) -> list[GeomSpec]:
     return geoms
 
 
-HULL_SLABS = 8
+HULL_VERTICES = 48
+HULL_ROUNDING_CM = 0.25
+HULL_MIN_TURN_DEG = 3.0
 
 
-def _extent_y(poly: tuple[tuple[float, float], ...], xa: float, xb: float) -> tuple[float, float]:
-    """Lowest and highest y of a convex polygon over x in [xa, xb]."""
-    ys: list[float] = []
-    n = len(poly)
-    for i in range(n):
-        (x0, y0), (x1, y1) = poly[i], poly[(i + 1) % n]
-        if xa <= x0 <= xb:
-            ys.append(y0)
-        for x in (xa, xb):
-            if (x0 - x) * (x1 - x) < 0:
-                ys.append(y0 + (y1 - y0) * (x - x0) / (x1 - x0))
-    return min(ys), max(ys)
+def hull_outline(poly: Sequence[tuple[float, float]], n: int = HULL_VERTICES,
+                 rounding_cm: float = HULL_ROUNDING_CM) -> np.ndarray:
+    """The robot's collision outline (robot frame, cm), (n, 2) counter-clockwise: the convex
+    hull of `poly` grown by `rounding_cm`, sampled at n evenly spaced outward normals (offset by half a
+    step, so axis-aligned edges fall between samples).
+
+    Every robot gets exactly n strictly convex vertices, so every contest model has the same
+    layout (MuJoCo's batch needs that) whatever the body. Each turn is at least a few degrees, so
+    the mesh compiler merges no faces: vertices of the outline that turn by less than
+    HULL_MIN_TURN_DEG are dropped first. With 48 samples and 2.5 mm the solid stays within about
+    3 mm of the outline either way (tested over random bodies)."""
+    p = np.asarray(convex_hull([(float(x), float(y)) for x, y in poly]), float)  # any order, counter-clockwise
+    keep = True
+    while keep and len(p) > 3:
+        keep = False
+        for i in range(len(p)):
+            u, v = p[i] - p[i - 1], p[(i + 1) % len(p)] - p[i]
+            if math.degrees(math.atan2(u[0] * v[1] - u[1] * v[0], float(u @ v))) < HULL_MIN_TURN_DEG:
+                p = np.delete(p, i, axis=0)
+                keep = True
+                break
+    phi = (np.arange(n) + 0.5) * 2 * math.pi / n
+    d = np.stack([np.cos(phi), np.sin(phi)], 1)
+    return p[np.argmax(d @ p.T, axis=1)] + rounding_cm * d
 
 
-def hull_slabs(ph: Phenotype, n: int = HULL_SLABS) -> list[Box]:
-    """The robot's collision solid: n boxes side by side along x, together just covering its
-    outline (convex hull), from near the floor to its top. A fixed count keeps every model's
-    layout the same."""
-    return outline_slabs(ph.footprint, ph.bbox[1][2], n)
+def hull_outline_of(ph: Phenotype) -> np.ndarray:
+    """`hull_outline` of a phenotype's footprint: what a contest collides with and what the bench
+    counts as a catch."""
+    return hull_outline(ph.footprint)
 
 
-def outline_slabs(poly: tuple[tuple[float, float], ...], top: float, n: int = HULL_SLABS) -> list[Box]:
-    """n boxes side by side along x covering a convex outline (robot frame, cm), 0.2 cm to `top`."""
-    x0 = min(x for x, _ in poly)
-    x1 = max(x for x, _ in poly)
-    edges = [x0 + (x1 - x0) * i / n for i in range(n + 1)]
-    boxes: list[Box] = []
-    for xa, xb in zip(edges, edges[1:]):
-        lo, hi = _extent_y(poly, xa, xb)
-        boxes.append(((xa, lo, 0.2), (xb, hi, top)))
-    return boxes
+def hull_asset_xml(role: str, outline: np.ndarray, top_cm: float) -> str:
+    """The collision solid's mesh: the outline as a prism from 0.2 cm to the robot's top."""
+    verts = " ".join(_f(v * CM) for z in (0.2, top_cm) for x, y in outline for v in (x, y, z))
+    return f'  <asset>\n    <mesh name="{role}_hull" vertex="{verts}"/>\n  </asset>'
 
 
 def part_shapes(ph: Phenotype) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -180,8 +187,9 @@ def robot_body_xml(role: str, ph: Phenotype, slots: int | None = None, hull: boo
                    parts: str = "geoms") -> str:
     """The robot's <body>: planar joints, geoms, padding up to `slots` geoms, sensor sites.
 
-    With `hull`, the parts only carry mass and meet the beams; collisions use the slabs of
-    `hull_slabs` (the robot's outline). Without, every part collides (needed when bricks
+    With `hull`, the parts only carry mass and meet the beams; collisions use the prism of
+    `hull_outline_of` (the robot's outline; its mesh is `hull_asset_xml`, which the model's
+    assets must hold). Without, every part collides (needed when bricks
     break off one by one). parts="inertial" leaves the part geoms out and gives their mass
     and inertia instead: the engine's physics model, whose beams meet `part_shapes`.
     """
@@ -190,7 +198,7 @@ def robot_body_xml(role: str, ph: Phenotype, slots: int | None = None, hull: boo
         raise ValueError(f"{role}: {len(geoms)} geoms do not fit in {slots} slots")
     lines = _planar_body_head(role)
     if hull:
-        lines += _hull_lines(role, hull_slabs(ph))
+        lines += _hull_lines(role)
     # The parts sit in a welded child body: with hull collisions, a body whose geoms never
     # collide costs the collision pipeline almost nothing.
     lines.append(f'  <body name="{role}_parts">')
@@ -225,9 +233,9 @@ def _planar_body_head(role: str) -> list[str]:
             f'  <site name="{role}_drive" pos="0 0 0" size="0.005" group="4"/>']
 
 
-def _hull_lines(role: str, slabs: list[Box]) -> list[str]:
-    return [f'  <geom name="{role}_hull{i}" {_box_attrs(box, "1 1 1 0.15", 0.0, HULL_GROUP)}/>'
-            for i, box in enumerate(slabs)]
+def _hull_lines(role: str) -> list[str]:
+    return [f'  <geom name="{role}_hull" type="mesh" mesh="{role}_hull" rgba="1 1 1 0.15" density="0" '
+            f'group="{HULL_GROUP}"/>']
 
 
 def driven_world_xml(arena: Arena, robots: Sequence[tuple[str, Phenotype, tuple[tuple[float, float], ...]]],
@@ -238,8 +246,9 @@ def driven_world_xml(arena: Arena, robots: Sequence[tuple[str, Phenotype, tuple[
     w, h = arena.width_cm * CM, arena.height_cm * CM
     out = [_header("gapbench-twin", cfg, w, h, (w / 2, h / 2)), "  <worldbody>",
            '    <light pos="0 0 4" dir="0 0 -1" directional="true"/>', arena_xml(arena, cfg)]
-    for name, ph, outline in robots:
-        lines = [*_planar_body_head(name), *_hull_lines(name, outline_slabs(outline, ph.bbox[1][2])),
+    out[1:1] = [hull_asset_xml(name, hull_outline(outline), ph.bbox[1][2]) for name, ph, outline in robots]
+    for name, ph, _ in robots:
+        lines = [*_planar_body_head(name), *_hull_lines(name),
                  f'  <body name="{name}_parts">', "    " + parts_inertial(ph), "  </body>", "</body>"]
         out.append("\n".join(lines))
     out += ["  </worldbody>", "  <actuator>", *(actuators_xml(n, cfg) for n, _, _ in robots), "  </actuator>",
@@ -332,7 +341,8 @@ def contest_xml(arena: Arena, pred: Phenotype, prey: Phenotype, cfg: ContestConf
     """
     w, h = arena.width_cm * CM, arena.height_cm * CM
     fovy = h + view_margin_m(cfg)
-    out = [_header("gapbench-contest", cfg, w, h, (w / 2, h / 2)), "  <worldbody>",
+    assets = [hull_asset_xml(r, hull_outline_of(ph), ph.bbox[1][2]) for r, ph in (("pred", pred), ("prey", prey))]
+    out = [_header("gapbench-contest", cfg, w, h, (w / 2, h / 2)), *(assets if hull else []), "  <worldbody>",
              '    <light pos="0 0 4" dir="0 0 -1" directional="true"/>',
              f'    <camera name="top" pos="{_f(w / 2)} {_f(h / 2)} 4" xyaxes="1 0 0 0 1 0" '
              f'projection="orthographic" fovy="{_f(fovy)}"/>',
@@ -348,7 +358,8 @@ def contest_xml(arena: Arena, pred: Phenotype, prey: Phenotype, cfg: ContestConf
 
 def robot_xml(ph: Phenotype, cfg: ContestConfig, role: str = "pred") -> str:
     """A model of one robot on an open floor, for inspection in MuJoCo's viewer."""
-    parts = [_header(f"gapbench-{ph.species}", cfg, 0.6, 0.6, (0.0, 0.0)), "  <worldbody>",
+    parts = [_header(f"gapbench-{ph.species}", cfg, 0.6, 0.6, (0.0, 0.0)),
+             hull_asset_xml(role, hull_outline_of(ph), ph.bbox[1][2]), "  <worldbody>",
              '    <light pos="0 0 3" dir="0 0 -1" directional="true"/>',
              '    <geom name="floor" type="plane" size="1 1 0.1" material="floor" contype="0" conaffinity="0"/>',
              robot_body_xml(role, ph), "  </worldbody>", "  <actuator>", actuators_xml(role, cfg),

@@ -1,4 +1,5 @@
-"""A bench catch is what ends a simulated contest: the simulator's collision solids touching."""
+"""A bench catch is what ends a simulated contest: the simulator's collision solids touching, and
+those solids are the robots' outlines to within a few millimetres."""
 
 from __future__ import annotations
 
@@ -9,11 +10,12 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from bench.score import TOUCH_CM, _shapes_gap, catch_shapes, real_contest
+from bench.score import _shapes_gap, catch_shapes, real_contest
 from sim.config import ContestConfig
 from sim.envelope import thesis_preset
 from sim.genome.xmlio import read_genome
 from sim.world.engine import run_contests
+from sim.world.mjcf import HULL_ROUNDING_CM
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 GENOMES = [read_genome(DATA / f"standard-{s}-20.xml") for s in ("predator", "prey")]
@@ -34,15 +36,16 @@ def _gap(p: np.ndarray, shapes: list[list[np.ndarray]]) -> float:
     return _shapes_gap(a, shapes[0], b, shapes[1])
 
 
-def test_simulated_catches_are_contacts_of_the_sim_shapes_not_of_the_outlines(caught: list) -> None:
+def test_simulated_catches_are_contacts_of_the_sim_shapes_and_of_the_outlines(caught: list) -> None:
     sim = [catch_shapes(g, "sim") for g in GENOMES]
     outline = [catch_shapes(g, "outline") for g in GENOMES]
     at_catch = [_gap(r.poses[-1], sim) for r in caught]
     assert max(at_catch) <= 0.05, at_catch
     assert all(_gap(r.poses[-2], sim) > 0 for r in caught if r.catch_time_s > 0.2)  # not touching before
-    # the outlines are still apart when the solids meet: an outline test misses most catches
-    apart = [_gap(r.poses[-1], outline) > TOUCH_CM for r in caught]
-    assert sum(apart) >= len(caught) / 2, apart
+    # the solids are the outlines grown by the rounding: the bricks' hulls meet within a few mm
+    # (the 8 axis-aligned slabs of earlier versions met with the outlines up to 4.4 cm apart)
+    gaps = [_gap(r.poses[-1], outline) for r in caught]
+    assert max(gaps) <= 2 * HULL_ROUNDING_CM + 0.1, gaps
 
 
 class _Tracks:
@@ -70,17 +73,18 @@ def test_scoring_a_simulated_contests_own_paths_finds_its_catch_and_fitness(caug
                               path=Path("rec"), robots={})
         real = real_contest(rec, _Tracks(res, 100.0), 0.1, 600, "final", shapes)  # type: ignore[arg-type]
         assert real.catch_time_s is not None
-        # the touch is tested every 20 ms, between the 0.1 s samples of the path (interpolated here)
-        assert abs(real.catch_time_s - res.catch_time_s) <= 0.05, (real.catch_time_s, res.catch_time_s)
+        # within a control step: the touch is tested every 20 ms with a 1 cm tolerance, on the
+        # path's 0.1 s samples interpolated
+        assert abs(real.catch_time_s - res.catch_time_s) <= 0.1, (real.catch_time_s, res.catch_time_s)
         assert real.fitness.caught and real.fitness.predator == pytest.approx(res.fitness.predator, abs=0.15)
+    # the outline test finds the same catches, within a control step: its 1 cm tolerance is more
+    # than the solids' rounding, so it may fire a little before they meet
     outline = {n: catch_shapes(g, "outline") for n, g in zip(("pred", "prey"), GENOMES, strict=True)}
-    late = 0
     for res in caught:
         rec = SimpleNamespace(meta={"trial": {"run_t": 0.0, "stop_t": 60.0}}, frame_t=np.zeros(0), path=Path("rec"),
                               robots={})
         real = real_contest(rec, _Tracks(res, 0.0), 0.1, 600, "final", outline)  # type: ignore[arg-type]
-        late += real.catch_time_s is None
-    assert late >= 1  # the paths end at the solids' contact: the outlines often never meet
+        assert real.catch_time_s is not None and abs(real.catch_time_s - res.catch_time_s) <= 0.1
 
 
 def test_an_unknown_catch_shape_is_refused() -> None:

@@ -298,6 +298,43 @@ def test_models_compile_and_robot_bodies_do_not_collide_with_themselves() -> Non
     assert m2.nu == 6 and m2.nq == 6
 
 
+def _outward(x: np.ndarray, poly: np.ndarray) -> float:
+    """How far a point lies outside a convex counter-clockwise polygon (negative: inside)."""
+    e = np.roll(poly, -1, axis=0) - poly
+    n = np.stack([e[:, 1], -e[:, 0]], 1) / np.hypot(e[:, 0], e[:, 1])[:, None]
+    return float(np.max(np.einsum("ij,ij->i", x[None, :] - poly, n)))
+
+
+def test_the_collision_solid_is_the_outline_within_millimetres_with_one_layout_for_every_body() -> None:
+    """Every body's collision prism has the same vertex count and face structure (MuJoCo's batch
+    runs contests of different bodies only on models of one layout), stays within 3 mm of the
+    body's outline both ways, and is strictly convex enough that no faces merge."""
+    from mujoco.batch import Batch
+
+    from sim.contest import Arena
+    from sim.genome.generate import random_genome
+    from sim.world.mjcf import HULL_VERTICES, hull_outline_of
+
+    rng = np.random.default_rng(7)
+    bodies = [phenotype(PRED), phenotype(PREY)]
+    bodies += [phenotype(random_genome(rng, sp)) for sp in ("predator", "prey") * 15]
+    models = []
+    for ph in bodies:
+        hull, solid = np.asarray(ph.footprint, float), hull_outline_of(ph)
+        assert solid.shape == (HULL_VERTICES, 2)
+        cut = max(_outward(v, solid) for v in hull)  # outline corners the solid leaves out
+        grow = max(_outward(v, hull) for v in solid)  # how far the solid reaches past the outline
+        assert cut <= 0.3 and grow <= 0.3, (cut, grow)
+        e = np.roll(solid, -1, axis=0) - solid
+        f = np.roll(e, -1, axis=0)
+        turn = np.degrees(np.arctan2(e[:, 0] * f[:, 1] - e[:, 1] * f[:, 0], np.einsum("ij,ij->i", e, f)))
+        assert turn.min() >= 2.0
+        xml = contest_xml(Arena(width_cm=300, height_cm=200), ph, ph, ContestConfig(), parts="inertial")
+        models.append(mujoco.MjModel.from_xml_string(xml))  # the engine's physics model
+    assert {m.npolygonmax for m in models} == {HULL_VERTICES}
+    Batch(models[0], len(models)).set_models(models)  # raises unless every model has the batch's layout
+
+
 # --- breakage -------------------------------------------------------------------------------------------
 def test_contact_breakage_knocks_off_the_bricks_that_hit_the_wall() -> None:
     start = Pose(x_cm=300.0, y_cm=150.0, yaw_deg=0.0)
@@ -394,7 +431,7 @@ def test_a_held_ir_sample_keeps_its_noisy_value_until_the_next_sample() -> None:
     yaw = -s.yaw_deg
     start = Pose(x_cm=80.0, y_cm=150.0, yaw_deg=yaw)
     c, si = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
-    prey = Pose(x_cm=110.0, y_cm=start.y_cm + si * s.position[0] + c * s.position[1], yaw_deg=0.0)
+    prey = Pose(x_cm=125.0, y_cm=start.y_cm + si * s.position[0] + c * s.position[1], yaw_deg=0.0)
     cfg = dataclasses.replace(ARENA, steps=60)
     band = tuple(ResponseRow(distance_cm=d, estimate=150.0, low=50.0, high=250.0) for d in (5.0, 30.0, 60.0))
     base = dataclasses.replace(_with_latency(), ir_response=band)
