@@ -367,14 +367,17 @@ def test_force_breakage_needs_enough_force() -> None:
     assert strong.robots[0].broken_bricks == () and weak.robots[0].broken_bricks
 
 
-def test_latency_applies_to_the_other_robot_seen_in_the_beam() -> None:
-    ph = phenotype(PRED)
-    s = ph.sensor("IR1")
-    yaw = -s.yaw_deg  # IR1 looks along +x
+def _on_ir1_beam(prey_x_cm: float) -> tuple[Pose, Pose]:
+    """Start poses with the predator's IR1 looking along +x and the prey on that beam at x."""
+    s = phenotype(PRED).sensor("IR1")
+    yaw = -s.yaw_deg
     start = Pose(x_cm=80.0, y_cm=150.0, yaw_deg=yaw)
     c, si = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
-    sy = start.y_cm + si * s.position[0] + c * s.position[1]
-    prey = Pose(x_cm=150.0, y_cm=sy, yaw_deg=0.0)  # on the beam, driving away along it
+    return start, Pose(x_cm=prey_x_cm, y_cm=start.y_cm + si * s.position[0] + c * s.position[1], yaw_deg=0.0)
+
+
+def test_latency_applies_to_the_other_robot_seen_in_the_beam() -> None:
+    start, prey = _on_ir1_beam(150.0)  # on the beam, driving away along it
     cfg = dataclasses.replace(ARENA, steps=30)
 
     def run(latency: float):
@@ -390,12 +393,7 @@ def test_latency_applies_to_the_other_robot_seen_in_the_beam() -> None:
 def test_sample_and_hold_ir_shows_each_sensors_last_sample_after_the_delay() -> None:
     """With the envelope's IR delay and refresh, a reading is the world at the sensor's last sample
     that the delay lets show: held for a refresh, each sensor on its own phase."""
-    ph = phenotype(PRED)
-    s = ph.sensor("IR1")
-    yaw = -s.yaw_deg
-    start = Pose(x_cm=80.0, y_cm=150.0, yaw_deg=yaw)
-    c, si = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
-    prey = Pose(x_cm=150.0, y_cm=start.y_cm + si * s.position[0] + c * s.position[1], yaw_deg=0.0)
+    start, prey = _on_ir1_beam(150.0)
     cfg = dataclasses.replace(ARENA, steps=40)
 
     def run(env):
@@ -426,12 +424,7 @@ def test_a_held_ir_sample_keeps_its_noisy_value_until_the_next_sample() -> None:
     """Under sample-and-hold a reading's noise is drawn once per sample, as a real sensor holds
     its noisy value: with a wide response band and a still target, the raw reading changes only
     when a new sample shows (every third update here), not at every update."""
-    ph = phenotype(PRED)
-    s = ph.sensor("IR1")
-    yaw = -s.yaw_deg
-    start = Pose(x_cm=80.0, y_cm=150.0, yaw_deg=yaw)
-    c, si = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
-    prey = Pose(x_cm=125.0, y_cm=start.y_cm + si * s.position[0] + c * s.position[1], yaw_deg=0.0)
+    start, prey = _on_ir1_beam(125.0)
     cfg = dataclasses.replace(ARENA, steps=60)
     band = tuple(ResponseRow(distance_cm=d, estimate=150.0, low=50.0, high=250.0) for d in (5.0, 30.0, 60.0))
     base = dataclasses.replace(_with_latency(), ir_response=band)
