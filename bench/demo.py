@@ -262,6 +262,19 @@ def key_values(env: Any) -> dict[str, Any]:
     }
 
 
+def reality_key_values(real: Any) -> dict[str, Any]:
+    """`key_values` of a reality profile, with the extensions' truths filled in: a profile gives
+    the pure IR delay as ir.latency_s and the refresh and wheel lag as unmodelled effects."""
+    kv = key_values(real)
+    um = real.unmodelled
+    if kv["ir_delay_s"] is None:
+        kv["ir_delay_s"] = real.ir_latency_s.estimate
+    for name, key in (("ir_refresh_s", "ir_refresh_s"), ("actuation_time_constant_s", "motor_time_constant_s")):
+        if kv[name] is None:
+            kv[name] = float(um.get(key, 0.0))
+    return kv
+
+
 def run_demo(*, out: Path, seed: int, quick: bool, reality: str = "thesis-like",
              overrides: dict[str, Any] | None = None) -> int:
     """The whole job; returns the exit status. `overrides` changes fields of the plan (e.g. generations)."""
@@ -310,7 +323,7 @@ def run_demo(*, out: Path, seed: int, quick: bool, reality: str = "thesis-like",
         "seed": seed,
         "plan": dataclasses.asdict(plan),
         "fitted_envelope": key_values(fitted),
-        "reality_profile": key_values(real),
+        "reality_profile": reality_key_values(real),
         "controllers": results,
         "elapsed_s": round(time.monotonic() - t0, 1),
     }

@@ -57,12 +57,10 @@ def write_demo_report(out: Path, summary: dict[str, Any], fitted: Envelope, real
         for name, r in ctl.items()
     )
     real_rows = {n: f"{iv.estimate:.4g}" for n, iv in envelope_rows(reality)}
-    # the extensions' truths: a reality profile gives the pure delay as ir.latency_s and the
-    # refresh and lag as unmodelled effects
-    um = reality.unmodelled
-    real_rows.setdefault("ir.delay_s", f"{reality.ir_latency_s.estimate:.4g}")
-    for name, key in (("ir.refresh_s", "ir_refresh_s"), ("actuation_time_constant_s", "motor_time_constant_s")):
-        real_rows.setdefault(name, f"{float(um[key]):.4g}" if key in um else "0")
+    truth = summary["reality_profile"]  # with the extensions' truths (demo.reality_key_values)
+    for name, key in (("ir.delay_s", "ir_delay_s"), ("ir.refresh_s", "ir_refresh_s"),
+                      ("actuation_time_constant_s", "actuation_time_constant_s")):
+        real_rows.setdefault(name, f"{truth[key]:.4g}")
     env_rows = "".join(
         f"<tr><td>{html.escape(n)}</td><td>{iv.estimate:.4g}</td><td>{iv.low:.4g}</td><td>{iv.high:.4g}</td>"
         f"<td>{real_rows.get(n, '-')}</td></tr>"

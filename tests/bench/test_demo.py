@@ -30,8 +30,11 @@ def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
     env = read_envelope(out / "envelope.json")
     assert env.fit and len(env.fit["recordings"]) == 3
     # the refresh is resolved, so the fitted envelope carries the sample-and-hold model for the simulator
-    assert env.sample_and_hold and abs(fitted["ir_delay_s"] - real["ir_latency_s"]) <= 0.04
-    assert abs(fitted["ir_refresh_s"] - 0.1) <= 0.02
+    # (summary.json gives the reality's truths for the extensions from its unmodelled section)
+    assert real["ir_delay_s"] == real["ir_latency_s"] and real["ir_refresh_s"] == 0.1
+    assert env.sample_and_hold and abs(fitted["ir_delay_s"] - real["ir_delay_s"]) <= 0.04
+    assert abs(fitted["ir_refresh_s"] - real["ir_refresh_s"]) <= 0.02
+    assert abs(fitted["actuation_time_constant_s"] - real["actuation_time_constant_s"]) <= 0.03
     assert set(summary["controllers"]) == {"fitted", "perfect"}
     for ctl in summary["controllers"].values():
         assert set(ctl["transfer_ratio"]) == {"predator", "prey"}
