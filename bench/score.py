@@ -92,6 +92,11 @@ def trial_section(rec: Recording) -> dict[str, Any]:
     return trial if isinstance(trial, dict) else {}
 
 
+def trial_status(rec: Recording) -> str:
+    """How the trial ended (`trial.status`); recordings without the section count as complete."""
+    return str(trial_section(rec).get("status", "complete"))
+
+
 def catch_shapes(genome: Any, shape: str) -> list[np.ndarray]:
     """Convex polygons (robot frame, cm) whose contact is a catch: the simulator's collision
     solid (`sim`: the rounded outline prism a contest collides with, so bench and simulation
@@ -201,8 +206,7 @@ def score_recording(
     tracks = tracks or track_recording(rec)
     shapes = {n: catch_shapes(genomes[n], catch_shape) for n in ("pred", "prey")}
     real = real_contest(rec, tracks, cfg.step_s, steps, cfg.fitness_form, shapes)
-    status = str(trial.get("status", "complete"))
-    if status != "complete" and real.catch_time_s is None and len(real.t) - 1 < steps:
+    if trial_status(rec) != "complete" and real.catch_time_s is None and len(real.t) - 1 < steps:
         # stopped early (Ctrl-C, an error, or a host that died) before any catch: simulate the span
         # the recording covers, so both sides are scored over the same time
         cfg = replace(cfg, steps=len(real.t) - 1)
@@ -239,7 +243,7 @@ def gap_summary(s: Score, arena: tuple[float, float]) -> dict[str, Any]:
             "catch_time_s": real.catch_time_s,
             "seconds": float(real.t[-1]),
             "catch_shape": s.catch_shape,
-            "status": str(trial_section(s.recording).get("status", "complete")),
+            "status": trial_status(s.recording),
         },
     }
     fp = np.array([c.fitness.predator for c in sims])

@@ -154,9 +154,9 @@ def test_a_host_killed_mid_trial_leaves_a_recording_that_still_scores(twin: Twin
         stderr=subprocess.PIPE,
         text=True,
     )
+    meta = rec / "recording.json"
     deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and json.loads((rec / "recording.json").read_text() if (
-            rec / "recording.json").exists() else "{}").get("trial", {}).get("status") != "running":
+    while time.monotonic() < deadline and not (meta.exists() and '"status": "running"' in meta.read_text()):
         time.sleep(0.2)
     time.sleep(6.0)
     proc.kill()
