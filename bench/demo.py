@@ -242,6 +242,15 @@ def _bench(
     return {**figures, "trials": [f"scores/{name}-{k}/report.html" for k in range(plan.trials)]}
 
 
+def _null_note(r: dict[str, Any]) -> str:
+    """The ratios' p-values against the set's own simulation, for the progress line."""
+    null = r.get("sim_null")
+    if null is None:
+        return ""
+    ps = [null["transfer_ratio"][sp]["p"] for sp in ("predator", "prey")] + [null["transfer_ratio_total"]["p"]]
+    return " (p as simulated " + " / ".join("-" if p is None else f"{p:.2f}" for p in ps) + ")"
+
+
 def key_values(env: Any) -> dict[str, Any]:
     """The envelope's headline numbers (summary.json)."""
     return {
@@ -315,7 +324,7 @@ def run_demo(*, out: Path, seed: int, quick: bool, reality: str = "thesis-like",
         r = results[name]
         _say(
             f"'{name}' controllers: transfer ratio predator {r['transfer_ratio']['predator']}, prey "
-            f"{r['transfer_ratio']['prey']}, total {r['transfer_ratio_total']}"
+            f"{r['transfer_ratio']['prey']}, total {r['transfer_ratio_total']}{_null_note(r)}"
         )
     summary = {
         "reality": reality,

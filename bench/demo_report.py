@@ -36,24 +36,33 @@ def _span(iv: list[float] | None) -> str:
     return "-" if iv is None else f"{iv[0]:.2f} - {iv[1]:.2f}"
 
 
+def _null(entry: dict[str, Any] | None) -> str:
+    """A figure's band and p-value if the bench had gone as simulated (gap_stats.sim_null)."""
+    if entry is None or entry["band95"] is None:
+        return "<td>-</td><td>-</td>"
+    return f"<td>{_span(entry['band95'])}</td><td>{entry['p']:.3f}</td>"
+
+
 def write_demo_report(out: Path, summary: dict[str, Any], fitted: Envelope, reality: Envelope) -> Path:
     _plot(out, summary)
     ctl = summary["controllers"]
     rows = ""
     for name, r in ctl.items():
         ci = r["ci95"]
+        null = r.get("sim_null") or {}
         for sp in ("predator", "prey"):
             rows += (
                 f"<tr><td>{name}</td><td>{sp}</td><td>{r['sim_fitness'][sp]:.3f}</td>"
                 f"<td>{r['bench_fitness'][sp]:.3f}</td><td>{r['transfer_ratio'][sp]}</td>"
-                f"<td>{_span(ci['transfer_ratio'][sp])}</td></tr>"
+                f"<td>{_span(ci['transfer_ratio'][sp])}</td>{_null(null.get('transfer_ratio', {}).get(sp))}</tr>"
             )
         rows += (f"<tr><td>{name}</td><td>both (total)</td><td>{sum(r['sim_fitness'].values()):.3f}</td>"
                  f"<td>{sum(r['bench_fitness'].values()):.3f}</td><td>{r['transfer_ratio_total']}</td>"
-                 f"<td>{_span(ci['transfer_ratio_total'])}</td></tr>")
+                 f"<td>{_span(ci['transfer_ratio_total'])}</td>{_null(null.get('transfer_ratio_total'))}</tr>")
     catch_rows = "".join(
         f"<tr><td>{name}</td><td>{r['bench_catches']} of {len(r['trials'])}</td><td>{r['sim_catch_rate']:.2f}</td>"
-        f"<td>{r['catch_brier']:.3f}</td><td>{_span(r['ci95']['catch_brier'])}</td></tr>"
+        f"<td>{r['catch_brier']:.3f}</td><td>{_span(r['ci95']['catch_brier'])}</td>"
+        f"{_null((r.get('sim_null') or {}).get('catch_brier'))}</tr>"
         for name, r in ctl.items()
     )
     real_rows = {n: f"{iv.estimate:.4g}" for n, iv in envelope_rows(reality)}
@@ -80,15 +89,20 @@ each set's own envelope). {"Quick run: short protocols and evolution, one trial 
 Elapsed {summary["elapsed_s"]} s.</p>
 <h2>Controllers: simulation vs bench</h2>
 <table><tr><th>evolved with</th><th>species</th><th>sim fitness</th><th>bench fitness</th><th>transfer ratio</th>
-<th>95 % interval</th></tr>
+<th>95 % interval</th><th>as simulated: 95 % band</th><th>p</th></tr>
 {rows}</table>
 <img src="transfer.png" alt="fitness in simulation and on the bench">
 <p>Catches: a predator's bench fitness rises when its prey fails and the other way round, so the contest
 outcome is shown too. Brier score = mean over trials of (simulated catch rate - bench outcome)<sup>2</sup>:
 how well the simulation foretells each trial, 0 exactly, 0.25 no better than a coin toss.</p>
-<p>The intervals are percentile bootstraps over the set's trials (whole trials resampled with replacement).</p>
+<p>The intervals are percentile bootstraps over the set's trials (whole trials resampled with replacement).
+"As simulated" is the range a figure would take, with these trials and starts, if each bench trial had gone as
+one more simulated contest (one of its contests stands in for the bench run, the others predict it); p is the
+share of such stand-ins at least as far out as the bench figure (two-sided for ratios, one-sided for the Brier
+score). A figure inside its band is no evidence of a reality gap at this number of trials; a deterministic
+simulation (the perfect world) has a point band.</p>
 <table><tr><th>evolved with</th><th>bench catches</th><th>simulated catch rate</th><th>Brier score</th>
-<th>95 % interval</th></tr>
+<th>95 % interval</th><th>as simulated: 95 % band</th><th>p</th></tr>
 {catch_rows}</table>
 <p>Trial reports:</p><ul>{links}</ul>
 <h2>Fitted envelope vs the reality profile</h2>

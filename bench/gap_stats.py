@@ -10,6 +10,13 @@ start (`bench.score`). Over a set's trials:
   trials with replacement (a trial's bench run and its simulated contests stay together).
   With a handful of trials these intervals are wide; they say how far a figure could move
   if the experiment were run again from other starts.
+- the simulation's own band (`sim_null`): the 95 % range each figure would take, with the
+  same trials and start poses, if every bench trial had gone as one more simulated contest.
+  Each resample stands one of a trial's N simulated contests in for its bench run and the
+  other N - 1 for its simulated contests (so stand-in and prediction stay independent, as
+  the bench run and its simulation are). A figure outside its band, or with a small `p`,
+  is a gap the simulation's own spread does not explain; a figure inside it is no evidence
+  of a gap at that number of trials, however far from 1 it is.
 """
 
 from __future__ import annotations
@@ -49,6 +56,7 @@ def set_figures(scores: Sequence[dict[str, Any]], *, resamples: int = 2000, seed
         return None if v.size == 0 else [round(float(q), 4) for q in np.percentile(v, [2.5, 97.5])]
 
     return {
+        "sim_null": sim_null(scores, (mb, ms, float(sq.mean())), resamples=resamples, seed=seed),
         "bench_fitness": {sp: float(mb[i]) for i, sp in enumerate(SPECIES)},
         "sim_fitness": {sp: float(ms[i]) for i, sp in enumerate(SPECIES)},
         "transfer_ratio": {sp: _ratio(mb[i], ms[i]) for i, sp in enumerate(SPECIES)},
@@ -69,4 +77,64 @@ def set_figures(scores: Sequence[dict[str, Any]], *, resamples: int = 2000, seed
              "caught": bool(caught[k]), "sim_catch_rate": float(rate[k])}
             for k in range(len(scores))
         ],
+    }
+
+
+def _two_sided_p(draws: np.ndarray, observed: float | None) -> float | None:
+    """The share of draws at least as far out as `observed` on its side, doubled (at most 1)."""
+    draws = draws[np.isfinite(draws)]
+    if observed is None or draws.size == 0:
+        return None
+    # a draw equal to the observed value counts on both sides (a deterministic simulation gives p = 1 at 1.0)
+    tail = min(float(np.mean(draws <= observed + 1e-9)), float(np.mean(draws >= observed - 1e-9)))
+    return round(min(1.0, 2.0 * tail), 4)
+
+
+def sim_null(scores: Sequence[dict[str, Any]], observed: tuple[np.ndarray, np.ndarray, float], *,
+             resamples: int = 2000, seed: int = 0) -> dict[str, Any] | None:
+    """Each figure's 95 % band and p-value if the bench had behaved exactly as the simulation.
+
+    None when a trial has fewer than two simulated contests (no stand-in can be left out).
+    The Brier score's band needs each contest's catch (`sim.caught` in `score.json`); without
+    it that entry is None.
+    """
+    if not all("all" in s["sim"]["fitness"][sp] for s in scores for sp in SPECIES):
+        return None
+    alls = [np.array([s["sim"]["fitness"][sp]["all"] for sp in SPECIES], float).T for s in scores]  # (N, 2) each
+    if any(len(a) < 2 for a in alls):
+        return None
+    flags = [np.array(s["sim"]["caught"], float) if "caught" in s["sim"] else None for s in scores]
+    rng = np.random.default_rng(seed + 1)
+    stand = np.empty((resamples, len(scores), 2))
+    pred = np.empty((resamples, len(scores), 2))
+    sq = np.empty((resamples, len(scores)))
+    for k, a in enumerate(alls):
+        n = len(a)
+        j = rng.integers(0, n, resamples)
+        stand[:, k] = a[j]
+        pred[:, k] = (a.sum(0) - a[j]) / (n - 1)
+        f = flags[k]
+        if f is not None:
+            sq[:, k] = ((f.sum() - f[j]) / (n - 1) - f[j]) ** 2
+    bb, ss = stand.mean(1), pred.mean(1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        per = np.where(ss > 0, bb / ss, np.nan)
+        tot = np.where(ss.sum(1) > 0, bb.sum(1) / ss.sum(1), np.nan)
+    mb, ms, brier = observed
+
+    def band(v: np.ndarray) -> list[float] | None:
+        v = v[np.isfinite(v)]
+        return None if v.size == 0 else [round(float(q), 4) for q in np.percentile(v, [2.5, 97.5])]
+
+    def entry(v: np.ndarray, obs: float | None) -> dict[str, Any]:
+        return {"band95": band(v), "p": _two_sided_p(v, obs)}
+
+    briers = sq.mean(1)
+    return {
+        "transfer_ratio": {sp: entry(per[:, i], _ratio(mb[i], ms[i])) for i, sp in enumerate(SPECIES)},
+        "transfer_ratio_total": entry(tot, _ratio(float(mb.sum()), float(ms.sum()))),
+        # one-sided: only a Brier score above the simulation's own is a gap
+        "catch_brier": None if any(f is None for f in flags) else {
+            "band95": band(briers), "p": round(float(np.mean(briers >= brier - 1e-9)), 4)},
+        "resamples": resamples,
     }

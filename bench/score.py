@@ -255,6 +255,7 @@ def gap_summary(s: Score, arena: tuple[float, float]) -> dict[str, Any]:
             "prey": {"mean": float(fq.mean()), "sd": float(fq.std()), "all": fq.tolist()},
         },
         "catch_rate": len(caught) / len(sims),
+        "caught": [bool(c.caught) for c in sims],  # per contest, in the order of "all"
         "mean_catch_time_s": float(np.mean(caught)) if caught else None,
     }
     out["transfer_ratio"] = {

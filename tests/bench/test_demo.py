@@ -45,11 +45,20 @@ def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
         assert abs(ctl["catch_brier"] - brier) < 1e-3
         assert ctl["bench_catches"] == sum(sc["real"]["caught"] for sc in scores)
         assert len(ctl["per_trial"]) == len(scores) and "transfer_ratio_total" in ctl["ci95"]
+        for sc in scores:  # each contest's catch, for the simulation's own band of the Brier score
+            assert len(sc["sim"]["caught"]) == sc["sim_trials"]
+            assert sum(sc["sim"]["caught"]) / sc["sim_trials"] == sc["sim"]["catch_rate"]
+        null = ctl["sim_null"]
+        assert null["catch_brier"] is not None and 0 <= null["transfer_ratio_total"]["p"] <= 1
+    # the perfect world is deterministic: its own band is a point, at 1 for the ratios and 0 for the Brier score
+    null = summary["controllers"]["perfect"]["sim_null"]
+    assert null["transfer_ratio_total"]["band95"] == [1.0, 1.0] and null["catch_brier"]["band95"] == [0.0, 0.0]
     for rec in (out / "recordings").iterdir():
         read_recording(rec)
     page = out / "report.html"
     text = page.read_text()
     assert "Controllers: simulation vs bench" in text and "calibration/report.html" in text
+    assert "as simulated: 95 % band" in text
     assert "Brier score" in text and f"{summary['controllers']['fitted']['catch_brier']:.3f}" in text
     assert (out / "transfer.png").exists() and (out / "calibration" / "report.html").exists()
     assert not render_in_chromium(page, tmp_path / "shot.png", 1800)

@@ -43,3 +43,52 @@ def test_no_simulated_fitness_gives_no_ratio_and_no_trials_is_refused() -> None:
     assert f["transfer_ratio"]["predator"] is None and f["ci95"]["transfer_ratio"]["predator"] is None
     with pytest.raises(ValueError):
         set_figures([])
+
+
+def _drawn(rng: np.random.Generator, bench_scale: float, n_sim: int = 10) -> dict:
+    """A trial whose simulated contests and bench run are draws of one contest model (the bench's scaled)."""
+    def contest(scale: float) -> tuple[float, float, bool]:
+        caught = bool(rng.random() < 0.3)
+        pred = (10.0 if caught else 0.0) + rng.uniform(1.0, 4.0)
+        return pred * scale, rng.uniform(3.0, 9.0), caught
+    sims = [contest(1.0) for _ in range(n_sim)]
+    real = contest(bench_scale)
+    return {"real": {"fitness": {"predator": real[0], "prey": real[1]}, "caught": real[2]},
+            "sim": {"fitness": {sp: {"mean": float(np.mean([c[i] for c in sims])), "all": [c[i] for c in sims]}
+                                for i, sp in enumerate(("predator", "prey"))},
+                    "catch_rate": float(np.mean([c[2] for c in sims])), "caught": [c[2] for c in sims]}}
+
+
+def test_the_simulations_own_band_holds_a_bench_that_behaves_as_simulated_and_not_one_that_does_not() -> None:
+    rng = np.random.default_rng(7)
+    same = [set_figures([_drawn(rng, 1.0) for _ in range(8)], resamples=500)["sim_null"] for _ in range(120)]
+    # halving the predator's bench fitness is found reliably with 30 trials (with 8, about half the time)
+    halved = [set_figures([_drawn(rng, 0.5) for _ in range(30)], resamples=500)["sim_null"] for _ in range(40)]
+    p_same = np.array([n["transfer_ratio"]["predator"]["p"] for n in same])
+    p_half = np.array([n["transfer_ratio"]["predator"]["p"] for n in halved])
+    # a bench that is the simulation is flagged about as often as the level says; a halved predator nearly always
+    assert np.mean(p_same < 0.05) <= 0.12 and np.mean(p_same > 0.5) >= 0.35
+    assert np.mean(p_half < 0.05) >= 0.85
+    assert np.mean([n["catch_brier"]["p"] < 0.05 for n in same]) <= 0.12
+    # the prey was not changed: its band holds it either way
+    assert np.mean([n["transfer_ratio"]["prey"]["p"] < 0.05 for n in halved]) <= 0.15
+    lo, hi = same[0]["transfer_ratio_total"]["band95"]
+    assert lo < 1.0 < hi
+
+
+def test_a_deterministic_simulation_has_a_point_band_and_without_contests_there_is_none() -> None:
+    def trial(bench: float, caught: bool) -> dict:
+        return {"real": {"fitness": {"predator": bench, "prey": 5.0}, "caught": caught},
+                "sim": {"fitness": {"predator": {"mean": 3.0, "all": [3.0] * 4},
+                                    "prey": {"mean": 5.0, "all": [5.0] * 4}},
+                        "catch_rate": 0.0, "caught": [False] * 4}}
+    exact = set_figures([trial(3.0, False)] * 5)["sim_null"]
+    assert exact["transfer_ratio"]["predator"] == {"band95": [1.0, 1.0], "p": 1.0}
+    assert exact["catch_brier"] == {"band95": [0.0, 0.0], "p": 1.0}
+    off = set_figures([trial(3.0, False)] * 4 + [trial(11.0, True)])["sim_null"]
+    assert off["transfer_ratio"]["predator"]["p"] == 0.0 and off["transfer_ratio"]["prey"]["p"] == 1.0
+    assert off["catch_brier"]["p"] == 0.0
+    no_flags = trial(3.0, False)
+    del no_flags["sim"]["caught"]
+    assert set_figures([no_flags] * 3)["sim_null"]["catch_brier"] is None
+    assert set_figures([_score((1.0, 1.0), (1.0, 1.0), False, 0.0)])["sim_null"] is None  # no contests listed
