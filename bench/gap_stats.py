@@ -90,20 +90,28 @@ def _two_sided_p(draws: np.ndarray, observed: float | None) -> float | None:
     return round(min(1.0, 2.0 * tail), 4)
 
 
+def _catches(score: dict[str, Any], n: int) -> np.ndarray:
+    """Each simulated contest's catch (1.0 or 0.0): `sim.caught` where listed, else as many catches
+    as the catch rate gives (the Brier score's stand-ins depend only on how many there are)."""
+    if "caught" in score["sim"]:
+        return np.array(score["sim"]["caught"], float)
+    c = int(round(float(score["sim"]["catch_rate"]) * n))
+    return np.array([1.0] * c + [0.0] * (n - c))
+
+
 def sim_null(scores: Sequence[dict[str, Any]], observed: tuple[np.ndarray, np.ndarray, float], *,
              resamples: int = 2000, seed: int = 0) -> dict[str, Any] | None:
     """Each figure's 95 % band and p-value if the bench had behaved exactly as the simulation.
 
-    None when a trial has fewer than two simulated contests (no stand-in can be left out).
-    The Brier score's band needs each contest's catch (`sim.caught` in `score.json`); without
-    it that entry is None.
+    None when a trial does not list its simulated contests' fitness or has fewer than two of
+    them (no stand-in can be left out).
     """
     if not all("all" in s["sim"]["fitness"][sp] for s in scores for sp in SPECIES):
         return None
     alls = [np.array([s["sim"]["fitness"][sp]["all"] for sp in SPECIES], float).T for s in scores]  # (N, 2) each
     if any(len(a) < 2 for a in alls):
         return None
-    flags = [np.array(s["sim"]["caught"], float) if "caught" in s["sim"] else None for s in scores]
+    flags = [_catches(s, len(a)) for s, a in zip(scores, alls, strict=True)]
     rng = np.random.default_rng(seed + 1)
     stand = np.empty((resamples, len(scores), 2))
     pred = np.empty((resamples, len(scores), 2))
@@ -114,8 +122,7 @@ def sim_null(scores: Sequence[dict[str, Any]], observed: tuple[np.ndarray, np.nd
         stand[:, k] = a[j]
         pred[:, k] = (a.sum(0) - a[j]) / (n - 1)
         f = flags[k]
-        if f is not None:
-            sq[:, k] = ((f.sum() - f[j]) / (n - 1) - f[j]) ** 2
+        sq[:, k] = ((f.sum() - f[j]) / (n - 1) - f[j]) ** 2
     bb, ss = stand.mean(1), pred.mean(1)
     with np.errstate(divide="ignore", invalid="ignore"):
         per = np.where(ss > 0, bb / ss, np.nan)
@@ -134,7 +141,6 @@ def sim_null(scores: Sequence[dict[str, Any]], observed: tuple[np.ndarray, np.nd
         "transfer_ratio": {sp: entry(per[:, i], _ratio(mb[i], ms[i])) for i, sp in enumerate(SPECIES)},
         "transfer_ratio_total": entry(tot, _ratio(float(mb.sum()), float(ms.sum()))),
         # one-sided: only a Brier score above the simulation's own is a gap
-        "catch_brier": None if any(f is None for f in flags) else {
-            "band95": band(briers), "p": round(float(np.mean(briers >= brier - 1e-9)), 4)},
+        "catch_brier": {"band95": band(briers), "p": round(float(np.mean(briers >= brier - 1e-9)), 4)},
         "resamples": resamples,
     }

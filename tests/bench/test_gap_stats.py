@@ -88,7 +88,13 @@ def test_a_deterministic_simulation_has_a_point_band_and_without_contests_there_
     off = set_figures([trial(3.0, False)] * 4 + [trial(11.0, True)])["sim_null"]
     assert off["transfer_ratio"]["predator"]["p"] == 0.0 and off["transfer_ratio"]["prey"]["p"] == 1.0
     assert off["catch_brier"]["p"] == 0.0
-    no_flags = trial(3.0, False)
-    del no_flags["sim"]["caught"]
-    assert set_figures([no_flags] * 3)["sim_null"]["catch_brier"] is None
+    # without each contest's catch listed, the catch rate gives how many there were
+    caught_once = trial(11.0, True)
+    caught_once["sim"].update(catch_rate=0.25, caught=[False, True, False, False])
+    unlisted = {**caught_once, "sim": {k: v for k, v in caught_once["sim"].items() if k != "caught"}}
+    listed_band = set_figures([caught_once] * 6)["sim_null"]["catch_brier"]
+    unlisted_band = set_figures([unlisted] * 6)["sim_null"]["catch_brier"]
+    assert unlisted_band["band95"] == pytest.approx(listed_band["band95"], abs=0.06)
+    assert unlisted_band["p"] == pytest.approx(listed_band["p"], abs=0.02)
+    assert listed_band["band95"][1] > 0.3  # a stand-in catch is foretold at 0 (the other three contests)
     assert set_figures([_score((1.0, 1.0), (1.0, 1.0), False, 0.0)])["sim_null"] is None  # no contests listed
