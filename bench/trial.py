@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -25,6 +26,8 @@ from calibration.recording import RECORDING_FORMAT, TELEMETRY_COLUMNS, RobotSpec
 from sim.files import write_atomic
 
 TELEMETRY_MS = 50
+# a board stops its program after this long without a host line (a dead host's robots stop by themselves)
+DEFAULT_WATCHDOG_S = 2.0
 
 
 @dataclass
@@ -139,8 +142,15 @@ def run_trial(
     protocol: str = "contest",
     say: Callable[[str], None] = print,
     first_frame_timeout_s: float = 15.0,
+    watchdog_s: float = DEFAULT_WATCHDOG_S,
 ) -> TrialResult:
-    """Run one trial and write its recording into `out` (created; must not exist or be empty)."""
+    """Run one trial and write its recording into `out` (created; must not exist or be empty).
+
+    With `watchdog_s` > 0 every board is told to stop its program after that many seconds
+    without a host line (`WATCHDOG`, spec/board-protocol.md), and the host pings it four times
+    as often while the trial runs: a host that dies (SIGKILL, a crash, a pulled cable) leaves
+    robots that stop by themselves instead of driving on. The watchdog is turned off again
+    when the trial ends."""
     from firmware_cpl import protocol as p
     from firmware_cpl.host import BoardLink
 
@@ -212,6 +222,8 @@ def run_trial(
                     f"({info.board_id})"
                 )
             link.ok(p.Telemetry(TELEMETRY_MS), "TELEMETRY")
+            # always sent: 0 also clears a watchdog that an earlier host left set
+            link.ok(p.Watchdog(watchdog_s), "WATCHDOG")
         except Exception as exc:  # noqa: BLE001 - reported in the recording and the CLI
             shared.fail(f"robot {r.name} on {r.port}: {exc}")
         try:
@@ -223,15 +235,23 @@ def run_trial(
                 go.wait()
                 if not shared.stop.is_set():
                     link.ok(p.Run(), "RUN")
+                ping_every = watchdog_s / 4 if watchdog_s > 0 else math.inf
+                next_ping = time.monotonic() + ping_every
                 while not shared.stop.is_set():
-                    line = link.read_line(time.monotonic() + 0.2)
+                    line = link.read_line(min(time.monotonic() + 0.2, next_ping))
                     if line is not None:
                         on_line(r.name, line)
+                    if time.monotonic() >= next_ping:  # keeps the board's watchdog fed (telemetry goes on_line)
+                        link.request(p.Ping(), "PONG")
+                        next_ping = time.monotonic() + ping_every
         except Exception as exc:  # noqa: BLE001
             shared.fail(f"robot {r.name} on {r.port}: {exc}")
         finally:
             if link is not None:
-                for req, what in ((p.Stop(), "STOP"), (p.Telemetry(None), "TELEMETRY")):
+                ends: list[tuple[Any, str]] = [(p.Stop(), "STOP"), (p.Telemetry(None), "TELEMETRY")]
+                if watchdog_s > 0:
+                    ends.append((p.Watchdog(0.0), "WATCHDOG"))
+                for req, what in ends:
                     try:
                         link.request(req, what, retries=3)
                     except Exception as exc:  # noqa: BLE001

@@ -9,6 +9,7 @@ from typing import Any
 
 from bench.commands.common import (
     input_file,
+    nonneg_float,
     nonneg_int,
     output_file,
     positive_float,
@@ -136,6 +137,7 @@ def cmd_trial(args: argparse.Namespace) -> int:
         kind=kind,
         protocol=protocol,
         say=say,
+        **({} if args.watchdog is None else {"watchdog_s": args.watchdog}),
     )
     if bar:
         bar(1, 1)
@@ -209,6 +211,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--lab", required=True, metavar="LAB.toml")
     t.add_argument("--script", choices=sorted(PROTOCOLS), help="run a calibration script instead of the genomes")
     t.add_argument("--out", required=True, metavar="REC_DIR")
+    t.add_argument("--watchdog", type=nonneg_float, default=None, metavar="SECONDS",
+                   help="boards stop their programs after this long without a host line, e.g. when the host "
+                        "dies (default 2; 0: off)")
     t.add_argument("--quiet", action="store_true")
     t.set_defaults(func=_trial_entry, cmd_label="trial")
 

@@ -139,17 +139,14 @@ def test_interrupting_a_trial_leaves_a_readable_recording(twin: TwinProcess, tmp
         assert link.info()[0] == "idle"
 
 
-def test_a_host_killed_mid_trial_leaves_a_recording_that_still_scores(twin: TwinProcess, tmp_path: Path) -> None:
-    """SIGKILL (a crash, the OOM killer, a pulled plug) cannot be caught: what was written must
-    already be readable. The video is Matroska written as it goes, the CSVs are line-buffered and
-    recording.json has the programs' start time from the moment they start."""
+def _killed_trial(twin: TwinProcess, rec: Path, run_s: float, *extra: str) -> None:
+    """Start a 60 s contest trial on the twin and SIGKILL it `run_s` seconds after its programs started."""
     twin.place({"pred": (60.0, 60.0, 0.0), "prey": (260.0, 220.0, 180.0)})
-    rec = tmp_path / "rec"
     proc = subprocess.Popen(
         gapbench_cmd()
         + ["trial", "--robot", f"pred={twin.ports['pred']}:{GENOMES['pred']}", "--robot",
            f"prey={twin.ports['prey']}:{GENOMES['prey']}", "--camera", twin.camera, "--lab", str(twin.lab),
-           "--duration", "60", "--out", str(rec)],
+           "--duration", "60", "--out", str(rec), *extra],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -158,9 +155,30 @@ def test_a_host_killed_mid_trial_leaves_a_recording_that_still_scores(twin: Twin
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and not (meta.exists() and '"status": "running"' in meta.read_text()):
         time.sleep(0.2)
-    time.sleep(6.0)
+    time.sleep(run_s)
     proc.kill()
     proc.communicate(timeout=30)
+
+
+def _board_states(twin: TwinProcess) -> dict[str, str]:
+    from firmware_cpl.host import BoardLink
+
+    states = {}
+    for name in ("pred", "prey"):
+        with BoardLink(twin.ports[name]) as link:
+            states[name] = link.info()[0]
+    return states
+
+
+def test_a_host_killed_mid_trial_leaves_a_recording_that_still_scores(twin: TwinProcess, tmp_path: Path) -> None:
+    """SIGKILL (a crash, the OOM killer, a pulled plug) cannot be caught: what was written must
+    already be readable. The video is Matroska written as it goes, the CSVs are line-buffered and
+    recording.json has the programs' start time from the moment they start. The boards' watchdog
+    stops the robots by itself once the host's pings end."""
+    rec = tmp_path / "rec"
+    _killed_trial(twin, rec, 6.0)
+    time.sleep(3.0)  # the trial's 2 s watchdog has run out; asking the board now does not revive anything
+    assert _board_states(twin) == {"pred": "idle", "prey": "idle"}
     doc = json.loads((rec / "recording.json").read_text())
     assert doc["trial"]["status"] == "running" and isinstance(doc["trial"]["run_t"], float)
     recording = read_recording(rec)
@@ -169,8 +187,6 @@ def test_a_host_killed_mid_trial_leaves_a_recording_that_still_scores(twin: Twin
     while cap.read()[0]:
         frames += 1
     assert frames >= 3 * 20 and len(recording.frame_t) >= 3 * 20  # an MP4 would have no readable frame
-    for name in ("pred", "prey"):  # the boards ran on without their host: stop them as a person would
-        assert run("stop", twin.ports[name]).returncode == 0
     s = run("score", str(rec), "--sim-trials", "2")
     assert s.returncode == 0, s.stderr
     summary = json.loads(s.stdout.splitlines()[-1])
@@ -180,6 +196,13 @@ def test_a_host_killed_mid_trial_leaves_a_recording_that_still_scores(twin: Twin
     # the simulations cover the recorded span, not the 60 s asked for: a prey earns at most
     # 0.21 a second (alive, fleeing, moving)
     assert max(summary["sim"]["fitness"]["prey"]["all"]) <= 0.21 * (seconds + 0.5)
+    # without the watchdog the programs run on after the host died, until somebody stops them
+    _killed_trial(twin, tmp_path / "rec-nowatchdog", 1.0, "--watchdog", "0")
+    time.sleep(3.0)
+    assert _board_states(twin) == {"pred": "running", "prey": "running"}
+    for name in ("pred", "prey"):
+        assert run("stop", twin.ports[name]).returncode == 0
+    assert _board_states(twin) == {"pred": "idle", "prey": "idle"}
 
 
 def test_a_dead_camera_is_one_line_and_still_a_readable_recording(twin: TwinProcess, tmp_path: Path) -> None:
@@ -216,6 +239,10 @@ def test_a_dead_camera_is_one_line_and_still_a_readable_recording(twin: TwinProc
         (
             ["trial", "--robot", "pred=loop://", "--camera", "0", "--lab", "LAB", "--arena", "3", "--out", "x"],
             "--arena",
+        ),
+        (
+            ["trial", "--robot", "pred=loop://", "--camera", "0", "--lab", "LAB", "--watchdog", "-1", "--out", "x"],
+            "--watchdog",
         ),
         (["score", "nodir"], "nodir: not a recording directory"),
         (["twin", "up", "--reality", "nosuch.json"], "nosuch.json: cannot read file"),
