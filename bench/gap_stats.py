@@ -33,6 +33,21 @@ def _ratio(num: float, den: float) -> float | None:
     return round(float(num / den), 4) if den > 0 else None
 
 
+def _resampled_ratios(bb: np.ndarray, ss: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-species and total ratios of resampled bench and simulated means, each (resamples, 2);
+    NaN where the simulated mean is 0."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        per = np.where(ss > 0, bb / ss, np.nan)
+        tot = np.where(ss.sum(1) > 0, bb.sum(1) / ss.sum(1), np.nan)
+    return per, tot
+
+
+def _band95(v: np.ndarray) -> list[float] | None:
+    """The central 95 % of the finite values (None if there are none)."""
+    v = v[np.isfinite(v)]
+    return None if v.size == 0 else [round(float(q), 4) for q in np.percentile(v, [2.5, 97.5])]
+
+
 def set_figures(scores: Sequence[dict[str, Any]], *, resamples: int = 2000, seed: int = 0) -> dict[str, Any]:
     """The figures of one controller set from its trials' score summaries (`score.json` documents)."""
     if not scores:
@@ -47,13 +62,7 @@ def set_figures(scores: Sequence[dict[str, Any]], *, resamples: int = 2000, seed
     rng = np.random.default_rng(seed)
     idx = rng.integers(0, len(scores), (resamples, len(scores)))
     bb, ss = bench[idx].mean(1), sim[idx].mean(1)  # (resamples, 2)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        per = np.where(ss > 0, bb / ss, np.nan)
-        tot = np.where(ss.sum(1) > 0, bb.sum(1) / ss.sum(1), np.nan)
-
-    def interval(v: np.ndarray) -> list[float] | None:
-        v = v[np.isfinite(v)]
-        return None if v.size == 0 else [round(float(q), 4) for q in np.percentile(v, [2.5, 97.5])]
+    per, tot = _resampled_ratios(bb, ss)
 
     return {
         "sim_null": sim_null(scores, (mb, ms, float(sq.mean())), resamples=resamples, seed=seed),
@@ -66,9 +75,9 @@ def set_figures(scores: Sequence[dict[str, Any]], *, resamples: int = 2000, seed
         # how well the simulated contests foretell each bench trial's outcome: 0 exactly, 0.25 a coin toss
         "catch_brier": round(float(sq.mean()), 4),
         "ci95": {
-            "transfer_ratio": {sp: interval(per[:, i]) for i, sp in enumerate(SPECIES)},
-            "transfer_ratio_total": interval(tot),
-            "catch_brier": interval(sq[idx].mean(1)),
+            "transfer_ratio": {sp: _band95(per[:, i]) for i, sp in enumerate(SPECIES)},
+            "transfer_ratio_total": _band95(tot),
+            "catch_brier": _band95(sq[idx].mean(1)),
             "resamples": resamples,
         },
         "per_trial": [
@@ -124,23 +133,17 @@ def sim_null(scores: Sequence[dict[str, Any]], observed: tuple[np.ndarray, np.nd
         f = flags[k]
         sq[:, k] = ((f.sum() - f[j]) / (n - 1) - f[j]) ** 2
     bb, ss = stand.mean(1), pred.mean(1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        per = np.where(ss > 0, bb / ss, np.nan)
-        tot = np.where(ss.sum(1) > 0, bb.sum(1) / ss.sum(1), np.nan)
+    per, tot = _resampled_ratios(bb, ss)
     mb, ms, brier = observed
 
-    def band(v: np.ndarray) -> list[float] | None:
-        v = v[np.isfinite(v)]
-        return None if v.size == 0 else [round(float(q), 4) for q in np.percentile(v, [2.5, 97.5])]
-
     def entry(v: np.ndarray, obs: float | None) -> dict[str, Any]:
-        return {"band95": band(v), "p": _two_sided_p(v, obs)}
+        return {"band95": _band95(v), "p": _two_sided_p(v, obs)}
 
     briers = sq.mean(1)
     return {
         "transfer_ratio": {sp: entry(per[:, i], _ratio(mb[i], ms[i])) for i, sp in enumerate(SPECIES)},
         "transfer_ratio_total": entry(tot, _ratio(float(mb.sum()), float(ms.sum()))),
         # one-sided: only a Brier score above the simulation's own is a gap
-        "catch_brier": {"band95": band(briers), "p": round(float(np.mean(briers >= brier - 1e-9)), 4)},
+        "catch_brier": {"band95": _band95(briers), "p": round(float(np.mean(briers >= brier - 1e-9)), 4)},
         "resamples": resamples,
     }
