@@ -29,26 +29,25 @@ positive_int = int_in(1)
 nonneg_int = int_in(0)
 
 
-def positive_float(text: str) -> float:
-    """argparse type: a finite number > 0."""
+def _number(text: str, ok: Callable[[float], bool], what: str) -> float:
+    """A finite number for which `ok` holds, else an argparse error saying it must be `what`."""
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not value > 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a positive number: {text!r}")
+    if not ok(value) or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be {what}: {text!r}")
     return value
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    return _number(text, lambda v: v > 0, "a positive number")
 
 
 def nonneg_float(text: str) -> float:
     """argparse type: a finite number >= 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not value >= 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a number >= 0: {text!r}")
-    return value
+    return _number(text, lambda v: v >= 0, "a number >= 0")
 
 
 def output_file(path: str) -> Path:
