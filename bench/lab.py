@@ -4,6 +4,9 @@
 [camera]
 K = [[700.0, 0.0, 639.5], [0.0, 700.0, 359.5], [0.0, 0.0, 1.0]]
 dist = [0, 0, 0, 0, 0]
+latency_s = 0.07      # optional: world -> grab (s), subtracted from every frame time
+latency_sd_s = 0.005  # optional: its spread (s)
+fps = 30              # optional: the camera's nominal frame rate, for the timing gates
 
 [markers]
 dictionary = "DICT_4X4_50"
@@ -52,11 +55,17 @@ class LabRobot:
 
 @dataclass(frozen=True, kw_only=True)
 class Lab:
+    """lab.toml. `latency_s`/`latency_sd_s`: the camera's latency from the world to the grab and its
+    spread (s); `fps`: its nominal frame rate (None: taken from the stream)."""
+
     K: list[list[float]]
     dist: list[float]
     dictionary: str
     arena_markers: tuple[ArenaMarker, ...]
     robots: dict[str, LabRobot]
+    latency_s: float = 0.0
+    latency_sd_s: float = 0.0
+    fps: float | None = None
 
 
 def _num(source: str, path: str, v: Any, positive: bool = False) -> float:
@@ -92,6 +101,13 @@ def read_lab(path: str | Path) -> Lab:
     if not isinstance(dist, list):
         raise CliError(f"{src}: field camera.dist = {dist!r}: must be a list")
     distf = [_num(src, "camera.dist", v) for v in dist]
+    latency = _num(src, "camera.latency_s", cam.get("latency_s", 0.0))
+    if not 0.0 <= latency <= 2.0:
+        raise CliError(f"{src}: field camera.latency_s = {latency!r}: must be between 0 and 2 s")
+    latency_sd = _num(src, "camera.latency_sd_s", cam.get("latency_sd_s", 0.0))
+    if latency_sd < 0:
+        raise CliError(f"{src}: field camera.latency_sd_s = {latency_sd!r}: must not be negative")
+    fps = _num(src, "camera.fps", cam["fps"], True) if "fps" in cam else None
     mk = doc.get("markers", {})
     dictionary = mk.get("dictionary", "DICT_4X4_50") if isinstance(mk, dict) else None
     if not isinstance(dictionary, str):
@@ -128,7 +144,8 @@ def read_lab(path: str | Path) -> Lab:
             marker_height_cm=_num(src, f"{rp}.marker_height_cm", r.get("marker_height_cm", 12), True),
             wheel_base_cm=_num(src, f"{rp}.wheel_base_cm", r.get("wheel_base_cm", WHEEL_BASE_CM), True),
         )
-    return Lab(K=Kf, dist=distf, dictionary=dictionary, arena_markers=tuple(markers), robots=robots)
+    return Lab(K=Kf, dist=distf, dictionary=dictionary, arena_markers=tuple(markers), robots=robots,
+               latency_s=latency, latency_sd_s=latency_sd, fps=fps)
 
 
 def lab_toml(lab: Lab) -> str:
@@ -141,6 +158,9 @@ def lab_toml(lab: Lab) -> str:
         "[camera]",
         "K = [" + ", ".join("[" + ", ".join(num(v) for v in r) + "]" for r in lab.K) + "]",
         "dist = [" + ", ".join(num(v) for v in lab.dist) + "]",
+        f"latency_s = {num(lab.latency_s)}",
+        f"latency_sd_s = {num(lab.latency_sd_s)}",
+        *([f"fps = {num(lab.fps)}"] if lab.fps else []),
         "",
         "[markers]",
         f'dictionary = "{lab.dictionary}"',

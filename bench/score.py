@@ -13,6 +13,7 @@ import numpy as np
 from bench.errors import CliError
 from calibration.geometry import to_world
 from calibration.recording import Recording, read_recording
+from calibration.timing import check_timing
 from calibration.track import Tracks, track_recording
 from sim.envelope import Envelope, thesis_preset
 from sim.fitness import FitnessBreakdown, contest_fitness
@@ -176,17 +177,20 @@ def score_recording(
     seed: int = 0,
     tracks: Tracks | None = None,
     catch_shape: str = "sim",
+    accept_poor_timing: bool = False,
 ) -> Score:
     """Score a contest recording against `sim_trials` simulated contests with `envelope`.
 
     `catch_shape`: what must touch for a bench catch (`catch_shapes`); `sim` by default, the
-    shapes whose contact ends a simulated contest."""
+    shapes whose contact ends a simulated contest. A recording whose timing fails the quality
+    gates (calibration.timing) is refused unless `accept_poor_timing`; then it is noted."""
     from sim.config import ContestConfig
     from sim.contest import Pose
     from sim.genome.xmlio import read_genome
     from sim.world.engine import run_contests
 
     rec = read_recording(rec_dir)
+    timing_notes = check_timing(rec.meta, str(rec.path), accept_poor_timing)
     for name in ("pred", "prey"):
         if name not in rec.robots:
             raise CliError(f"{rec.path / 'recording.json'}: field robots: a contest needs robots pred and prey")
@@ -224,6 +228,8 @@ def score_recording(
     )
     score = Score(rec, tracks, env, real, sims, catch_shape=catch_shape)
     score.summary = gap_summary(score, (w, h))
+    if timing_notes:
+        score.summary["timing_notes"] = timing_notes
     return score
 
 

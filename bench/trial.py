@@ -1,42 +1,35 @@
 """Trials: upload programs, start telemetry and the camera, run the robots, stop them, and write a
 recording (`gapbench.recording/1`) that is readable whatever happened.
 
-One thread per board does everything on its port (HELLO, upload, TELEMETRY, RUN, reading
-lines, STOP), one thread grabs camera frames; the main thread waits for the duration, a
-Ctrl-C or the first error, then stops everything and finishes the files.
+Three parts: a `BoardSession` per board (bench.board_session), a `CameraRecorder` (bench.capture)
+and the one `RecordingWriter` (calibration.recording_writer). The main thread waits for the
+first frame and every board, says go, waits for the duration, a Ctrl-C or the first error, then
+stops everything, writes the timing figures and says whether they pass the quality gates
+(calibration.timing).
 """
 
 from __future__ import annotations
 
 import contextlib
-import json
-import math
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
-import cv2
-
+from bench.board_session import TELEMETRY_MS, BoardSession, TrialControl, TrialRobot, clock_json
+from bench.capture import SOURCE_STAMPS_NAME, VIDEO_NAME, CameraRecorder, CaptureError, open_source
 from bench.errors import CliError
 from bench.lab import Lab, robot_spec
-from calibration.recording import RECORDING_FORMAT, TELEMETRY_COLUMNS, RobotSpec, robot_json
-from sim.files import write_atomic
+from calibration.recording_writer import RecordingWriter, recording_meta
+from calibration.timing import timing_problems
 
-TELEMETRY_MS = 50
 # a board stops its program after this long without a host line (a dead host's robots stop by themselves)
 DEFAULT_WATCHDOG_S = 2.0
 
-
-@dataclass
-class TrialRobot:
-    name: str
-    port: str
-    genome: Any | None = None
-    genome_path: Path | None = None
-    program: Callable[[Any], str] | None = None  # board info (HELLO) -> CPL text to upload
+__all__ = ["DEFAULT_WATCHDOG_S", "TELEMETRY_MS", "TrialResult", "TrialRobot", "genome_program", "run_trial",
+           "script_program"]
 
 
 @dataclass
@@ -48,19 +41,8 @@ class TrialResult:
     started: float | None
     stopped: float | None
     ok: bool
-
-
-@dataclass
-class _Shared:
-    stop: threading.Event = field(default_factory=threading.Event)
-    errors: list[str] = field(default_factory=list)
-    lock: threading.Lock = field(default_factory=threading.Lock)
-    run_at: float | None = None
-
-    def fail(self, msg: str) -> None:
-        with self.lock:
-            self.errors.append(msg)
-        self.stop.set()
+    timing: dict[str, Any] | None = None
+    warnings: list[str] | None = None
 
 
 def script_program(schedule: list[tuple[float, str, str]], name: str) -> Callable[[Any], str]:
@@ -83,51 +65,27 @@ def genome_program(genome: Any) -> Callable[[Any], str]:
     return make
 
 
-VIDEO_NAME = "video.mkv"
-"""Matroska (MPEG-4 part 2): written as it goes, so it stays readable if the host dies mid-trial
-(an MP4's index is only written when the file is closed)."""
+class _SourceStamps:
+    """frames_source.csv: the camera's own counter and stamp per recorded frame (opened on the first)."""
 
+    def __init__(self, path: Path):
+        self.path = path
+        self.fh: IO[str] | None = None
+        self.lock = threading.Lock()
 
-def _video_writer(path: Path, size: tuple[int, int]) -> cv2.VideoWriter:
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 30.0, size)  # type: ignore[attr-defined]
-    if not writer.isOpened():
-        raise CliError(f"{path}: OpenCV cannot write Matroska video here")
-    return writer
+    def __call__(self, frame: int, seq: int | None, t: float | None) -> None:
+        with self.lock:
+            if self.fh is None:
+                self.fh = self.path.open("w", buffering=1)
+                self.fh.write("frame,source_seq,source_t\n")
+            self.fh.write(f"{frame},{'' if seq is None else seq},{'' if t is None else f'{t:.6f}'}\n")
 
-
-def _camera_source(text: str) -> int | str:
-    return int(text) if text.isdigit() else text
-
-
-def recording_meta(
-    *,
-    kind: str,
-    protocol: str,
-    arena_cm: tuple[float, float],
-    lab: Lab,
-    specs: dict[str, RobotSpec],
-    notes: list[str],
-    extra: dict[str, Any],
-) -> dict[str, Any]:
-    robots = {name: robot_json(s) for name, s in specs.items()}
-    return {
-        "format": RECORDING_FORMAT,
-        "kind": kind,
-        "protocol": protocol,
-        "arena": {"width_cm": arena_cm[0], "height_cm": arena_cm[1], "obstacles": []},
-        "camera": {"video": VIDEO_NAME, "frames": "frames.csv", "K": lab.K, "dist": lab.dist},
-        "markers": {
-            "dictionary": lab.dictionary,
-            "arena": [
-                {"id": m.id, "center_cm": list(m.center_cm), "size_cm": m.size_cm, "yaw_deg": m.yaw_deg}
-                for m in lab.arena_markers
-            ],
-            "robots": {n: {"id": s.marker_id, "size_cm": s.marker_size_cm} for n, s in specs.items()},
-        },
-        "robots": robots,
-        "telemetry": "telemetry.csv",
-        "trial": {**extra, "notes": notes},
-    }
+    def close(self) -> bool:
+        """Close the file; whether there is one."""
+        with self.lock:
+            if self.fh is not None:
+                self.fh.close()
+            return self.fh is not None
 
 
 def run_trial(
@@ -147,13 +105,10 @@ def run_trial(
     """Run one trial and write its recording into `out` (created; must not exist or be empty).
 
     With `watchdog_s` > 0 every board is told to stop its program after that many seconds
-    without a host line (`WATCHDOG`, spec/board-protocol.md), and the host pings it four times
-    as often while the trial runs: a host that dies (SIGKILL, a crash, a pulled cable) leaves
-    robots that stop by themselves instead of driving on. The watchdog is turned off again
-    when the trial ends."""
-    from firmware_cpl import protocol as p
-    from firmware_cpl.host import BoardLink
-
+    without a host line (`WATCHDOG`, spec/board-protocol.md), and the host pings it at least
+    four times as often while the trial runs: a host that dies (SIGKILL, a crash, a pulled
+    cable) leaves robots that stop by themselves instead of driving on. The watchdog is turned
+    off again when the trial ends."""
     for r in robots:
         if r.name not in lab.robots:
             raise CliError(f"robot {r.name}: not in the lab configuration (robots: {', '.join(sorted(lab.robots))})")
@@ -165,185 +120,98 @@ def run_trial(
     for r in robots:
         if r.genome_path is not None:
             (out / r.genome_path.name).write_bytes(r.genome_path.read_bytes())
-    shared = _Shared()
-    notes: list[str] = []
-
-    def write_meta() -> None:
-        meta = recording_meta(kind=kind, protocol=protocol, arena_cm=arena_cm, lab=lab, specs=specs, notes=notes,
-                              extra=extra)
-        write_atomic(out / "recording.json", (json.dumps(meta, indent=2) + "\n").encode())
-
-    extra: dict[str, Any] = {
-        "status": "recording",
-        "duration_s": duration_s,
-        "ports": {r.name: r.port for r in robots},
-        "camera_source": camera,
-    }
-    write_meta()
-    tel_fh = (out / "telemetry.csv").open("w", buffering=1)
-    tel_fh.write(",".join(TELEMETRY_COLUMNS) + "\n")
-    tel_count = {r.name: 0 for r in robots}
-    frames_fh = (out / "frames.csv").open("w", buffering=1)
-    frames_fh.write("frame,t\n")
-    frame_count = [0]
-    first_frame = threading.Event()
-    ready = threading.Barrier(len(robots) + 1)
-    go = threading.Event()
-
-    def on_line(name: str, line: object) -> None:
-        t = time.monotonic()
-        if isinstance(line, p.TelemetryLine):
-            row = [
-                f"{t:.6f}",
-                name,
-                str(line.board_ms),
-                str(line.seq),
-                *map(str, line.ir),
-                *map(str, line.brush),
-                str(line.hall),
-                line.motor_left,
-                line.motor_right,
-            ]
-            with shared.lock:
-                tel_fh.write(",".join(row) + "\n")
-                tel_count[name] += 1
-        elif isinstance(line, p.ProgramError):
-            shared.fail(f"robot {name}: the program stopped with an error at board {line.board_ms} ms: {line.message}")
-
-    def board_worker(r: TrialRobot) -> None:
-        link = None
-        try:
-            link = BoardLink(r.port, timeout=1.0, on_line=lambda ln: on_line(r.name, ln))
-            info = link.hello()
-            if r.program is not None:
-                res = link.upload(r.program(info).encode())
-                say(
-                    f"{r.name}: uploaded {res.nbytes} bytes to {r.port}, CRC-32 {res.crc32:08X} confirmed "
-                    f"({info.board_id})"
-                )
-            link.ok(p.Telemetry(TELEMETRY_MS), "TELEMETRY")
-            # always sent: 0 also clears a watchdog that an earlier host left set
-            link.ok(p.Watchdog(watchdog_s), "WATCHDOG")
-        except Exception as exc:  # noqa: BLE001 - reported in the recording and the CLI
-            shared.fail(f"robot {r.name} on {r.port}: {exc}")
-        try:
-            ready.wait(timeout=first_frame_timeout_s + 30)
-        except threading.BrokenBarrierError:
-            shared.stop.set()
-        try:
-            if link is not None and not shared.stop.is_set():
-                go.wait()
-                if not shared.stop.is_set():
-                    link.ok(p.Run(), "RUN")
-                ping_every = watchdog_s / 4 if watchdog_s > 0 else math.inf
-                next_ping = time.monotonic() + ping_every
-                while not shared.stop.is_set():
-                    line = link.read_line(min(time.monotonic() + 0.2, next_ping))
-                    if line is not None:
-                        on_line(r.name, line)
-                    if time.monotonic() >= next_ping:  # keeps the board's watchdog fed (telemetry goes on_line)
-                        link.request(p.Ping(), "PONG")
-                        next_ping = time.monotonic() + ping_every
-        except Exception as exc:  # noqa: BLE001
-            shared.fail(f"robot {r.name} on {r.port}: {exc}")
-        finally:
-            if link is not None:
-                ends: list[tuple[Any, str]] = [(p.Stop(), "STOP"), (p.Telemetry(None), "TELEMETRY")]
-                if watchdog_s > 0:
-                    ends.append((p.Watchdog(0.0), "WATCHDOG"))
-                for req, what in ends:
-                    try:
-                        link.request(req, what, retries=3)
-                    except Exception as exc:  # noqa: BLE001
-                        with shared.lock:
-                            notes.append(f"robot {r.name}: {what} not confirmed: {exc}")
-                link.close()
-
-    writer: list[cv2.VideoWriter] = []
-    video = out / VIDEO_NAME
-
-    def camera_worker() -> None:
-        cap = cv2.VideoCapture(_camera_source(camera))
-        if not cap.isOpened():
-            shared.fail(f"camera {camera}: OpenCV cannot open it")
-            first_frame.set()
-            return
-        try:
-            while not shared.stop.is_set():
-                ok, img = cap.read()
-                t = time.monotonic()
-                if not ok:
-                    shared.fail(f"camera {camera}: no more frames after {frame_count[0]}")
-                    break
-                if not writer:
-                    h, w = img.shape[:2]
-                    writer.append(_video_writer(video, (w, h)))
-                writer[0].write(img)
-                frames_fh.write(f"{frame_count[0]},{t:.6f}\n")
-                frame_count[0] += 1
-                first_frame.set()
-        except Exception as exc:  # noqa: BLE001 - reported in the recording and the CLI
-            shared.fail(f"camera {camera}: {exc}")
-            first_frame.set()
-        finally:
-            cap.release()
-
-    threads = [threading.Thread(target=board_worker, args=(r,), daemon=True, name=f"trial-{r.name}") for r in robots]
-    cam_thread = threading.Thread(target=camera_worker, daemon=True, name="trial-camera")
-    cam_thread.start()
+    meta = recording_meta(
+        kind=kind,
+        protocol=protocol,
+        arena_cm=arena_cm,
+        K=lab.K,
+        dist=lab.dist,
+        video=VIDEO_NAME,
+        dictionary=lab.dictionary,
+        arena_markers=lab.arena_markers,
+        robots=specs,
+        camera_extra={"latency_s": lab.latency_s, "latency_sd_s": lab.latency_sd_s},
+        trial={
+            "status": "recording",
+            "duration_s": duration_s,
+            "ports": {r.name: r.port for r in robots},
+            "camera_source": camera,
+            "notes": [],
+        },
+    )
+    writer = RecordingWriter(out, meta)
+    ctl = TrialControl(len(robots))
+    stamps = _SourceStamps(out / SOURCE_STAMPS_NAME)
+    recorder: CameraRecorder | None = None
+    try:
+        recorder = CameraRecorder(open_source(camera), out / VIDEO_NAME, writer.frame, ctl.fail,
+                                  on_source_stamp=stamps)
+    except CaptureError as exc:
+        ctl.fail(str(exc))
+        (out / VIDEO_NAME).touch()
+    sessions = [BoardSession(r, writer, ctl, watchdog_s=watchdog_s, say=say,
+                             ready_timeout_s=first_frame_timeout_s + 30) for r in robots]
+    threads = [threading.Thread(target=s.run, daemon=True, name=f"trial-{s.robot.name}") for s in sessions]
+    if recorder is not None:
+        recorder.start()
     for th in threads:
         th.start()
     started = stopped = None
     interrupted = False
     try:
-        if not first_frame.wait(first_frame_timeout_s):
-            shared.fail(f"camera {camera}: no frame within {first_frame_timeout_s:g} s")
+        if recorder is not None and not recorder.first.wait(first_frame_timeout_s):
+            ctl.fail(f"camera {camera}: no frame within {first_frame_timeout_s:g} s")
         try:
-            ready.wait(timeout=60)
+            ctl.ready.wait(timeout=60)
         except threading.BrokenBarrierError:
-            shared.fail("a board did not get ready")
-        if not shared.stop.is_set():
+            ctl.fail("a board did not get ready")
+        if not ctl.stop.is_set():
             started = time.monotonic()
-            shared.run_at = started
-            extra.update(status="running", run_t=started)
-            write_meta()  # a host that dies from here on still leaves the programs' start time
-            go.set()
+            writer.update_trial(status="running", run_t=started)  # a host that dies from here on keeps it
+            ctl.go.set()
             say(f"running for {duration_s:g} s")
-            end = started + duration_s
-            while not shared.stop.is_set() and time.monotonic() < end:
-                time.sleep(0.05)
+            ctl.stop.wait(max(0.0, started + duration_s - time.monotonic()))
     except KeyboardInterrupt:
         interrupted = True
-        notes.append("interrupted (Ctrl-C): stopped early")
+        ctl.note("interrupted (Ctrl-C): stopped early")
     finally:
-        shared.stop.set()
-        go.set()
+        ctl.stop.set()
+        ctl.go.set()
         with contextlib.suppress(threading.BrokenBarrierError):
-            ready.abort()
+            ctl.ready.abort()
         stopped = time.monotonic()
         for th in threads:
             th.join(timeout=10)
-        cam_thread.join(timeout=5)
-        if writer:
-            writer[0].release()
-        elif not video.exists():
-            # no frame at all: an empty but valid video keeps the recording readable
-            try:
-                _video_writer(video, (64, 48)).release()
-            except CliError as exc:
-                notes.append(str(exc))
-            notes.append("no camera frame was captured")
-        tel_fh.close()
-        frames_fh.close()
-        notes.extend(shared.errors)
-        extra.update(
-            status="interrupted" if interrupted else ("failed" if shared.errors else "complete"),
+        if recorder is not None:
+            recorder.stop()
+        if stamps.close():
+            writer.meta["camera"]["source_stamps"] = SOURCE_STAMPS_NAME
+        writer.close()
+        frames = writer.frame_rows
+        if frames == 0:
+            ctl.note("no camera frame was captured")
+        timing: dict[str, Any] = {
+            "camera": recorder.stats.figures(lab.fps, (started, stopped) if started is not None else None)
+            if recorder is not None else {},
+            "telemetry": {s.robot.name: s.telemetry_figures() for s in sessions},
+            "clocks": {s.robot.name: clock_json(s.clock()) for s in sessions},
+        }
+        problems = timing_problems(timing) if frames else []
+        timing["problems"] = problems
+        notes = ctl.notes + ctl.errors
+        writer.update_trial(
+            status="interrupted" if interrupted else ("failed" if ctl.errors else "complete"),
             run_t=started,
             stop_t=stopped,
-            frames=frame_count[0],
-            telemetry_lines=dict(tel_count),
+            frames=frames,
+            telemetry_lines=dict(writer.telemetry_lines),
+            clocks={s.robot.name: c.to_json() for s in sessions if (c := s.clock()) is not None},
+            timing=timing,
+            notes=notes,
         )
-        write_meta()
+        for p in problems:
+            say(f"warning: poor timing: {p}")
     if interrupted:
         raise KeyboardInterrupt
-    return TrialResult(out, frame_count[0], tel_count, notes, started, stopped, not shared.errors)
+    return TrialResult(out, frames, {s.robot.name: writer.telemetry_lines.get(s.robot.name, 0) for s in sessions},
+                       notes, started, stopped, not ctl.errors, timing, problems)

@@ -19,6 +19,7 @@ from calibration.fit_motion import (
 )
 from calibration.fit_sensors import BrushFit, IrFit, fit_brush, fit_ir, wilson
 from calibration.recording import Recording, read_recording
+from calibration.timing import check_timing
 from calibration.track import TrackConfig, Tracks, track_recording
 from sim.envelope import COMMANDS, WHEELS, Envelope, Interval, ResponseRow, thesis_preset
 
@@ -72,6 +73,7 @@ def calibrate(
     track_cfg: TrackConfig | None = None,
     progress: Callable[[str, int, int], None] | None = None,
     tracks: list[Tracks] | None = None,
+    accept_poor_timing: bool = False,
 ) -> Calibration:
     """Fit an envelope from recording directories.
 
@@ -81,11 +83,14 @@ def calibrate(
         margin: each fitted interval is widened on both sides by this fraction of its estimate.
         robot: fit one robot's data only (the envelope then names it); default all robots pooled.
         tracks: already computed tracks, one per path (skips tracking).
+        accept_poor_timing: fit recordings whose timing fails the gates (calibration.timing)
+            instead of refusing them (PoorTimingError); each is noted.
     """
     prior = prior or thesis_preset()
     if margin < 0:
         raise RecordingError(f"--margin: field margin = {margin}: must be >= 0")
     recs = [read_recording(p) for p in paths]
+    timing_notes = [n for r in recs for n in check_timing(r.meta, str(r.path), accept_poor_timing)]
     if robot is not None:
         for r in recs:
             if robot not in r.robots:
@@ -105,7 +110,7 @@ def calibrate(
         for name in rec.robots
         if (robot is None or name == robot) and len(rec.telemetry[name].t) > 0
     ]
-    notes: list[str] = []
+    notes: list[str] = list(timing_notes)
     env = prior
 
     # motors: first pass with a generous latency, then the latency, then the final pass

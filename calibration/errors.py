@@ -5,3 +5,7 @@ from __future__ import annotations
 
 class RecordingError(ValueError):
     """A malformed recording or tracks file; the message names the file and the field."""
+
+
+class PoorTimingError(RecordingError):
+    """A recording whose frame or telemetry timing fails the quality gates (calibration.timing)."""

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from calibration.clock import BoardClock
 from calibration.recording import Recording, Telemetry
 from calibration.track import Tracks
 from sim.envelope import COMMANDS
@@ -25,13 +26,13 @@ class RobotRun:
     robot: str
     tel: Telemetry
     tracks: Tracks
-    offset_s: float = 0.0  # host clock - board clock
+    clock: BoardClock = field(default_factory=lambda: BoardClock(offset_s=0.0))  # board clock -> host clock
     label: str = ""
 
     @property
     def sample_t(self) -> np.ndarray:
         """Host time at which each telemetry line was sampled on the board."""
-        return self.tel.board_ms / 1000.0 + self.offset_s
+        return self.clock.to_host(self.tel.board_ms)
 
     @property
     def wheel_base(self) -> float:
@@ -39,11 +40,9 @@ class RobotRun:
 
 
 def make_run(rec: Recording, robot: str, tracks: Tracks) -> RobotRun:
-    """Pair a robot's telemetry with its tracks; the board->host offset is the lower envelope of
-    (arrival - board time): lines arrive after they are sampled, never before."""
-    tel = rec.telemetry[robot]
-    off = float(np.min(tel.t - tel.board_ms / 1000.0)) if len(tel.t) else 0.0
-    return RobotRun(rec, robot, tel, tracks, off, f"{rec.path.name}:{robot}")
+    """Pair a robot's telemetry with its tracks, placed on the host clock by the recording's board
+    clock (`Recording.board_clock`: the trial's ping estimate, else the arrivals' lower envelope)."""
+    return RobotRun(rec, robot, rec.telemetry[robot], tracks, rec.board_clock(robot), f"{rec.path.name}:{robot}")
 
 
 @dataclass

@@ -12,9 +12,9 @@ from typing import Any
 import cv2
 import numpy as np
 
+from calibration.clock import BoardClock, clock_from_json, from_arrivals
 from calibration.errors import RecordingError
 from sim.envelope import COMMANDS
-from sim.files import write_atomic
 
 RECORDING_FORMAT = "gapbench.recording/1"
 FRAMES_COLUMNS = ("frame", "t")
@@ -130,10 +130,23 @@ class Recording:
     arena_markers: tuple[ArenaMarker, ...]
     robots: dict[str, RobotSpec]
     frame_index: np.ndarray  # video frame numbers with a timestamp, ascending
-    frame_t: np.ndarray
+    frame_t: np.ndarray  # when each frame shows the world: frames.csv's grab time minus camera.latency_s
     telemetry: dict[str, Telemetry]
     issues: dict[str, int] = field(default_factory=dict)
     meta: dict[str, Any] = field(default_factory=dict)
+    camera_latency_s: float = 0.0  # camera.latency_s: world -> grab (s)
+    camera_latency_sd_s: float = 0.0
+    clocks: dict[str, BoardClock] = field(default_factory=dict)  # trial.clocks: each board's clock on the host's
+
+    def board_clock(self, robot: str) -> BoardClock:
+        """The robot's board clock on the host clock: the trial's ping estimate where the recording
+        has one, else the lower envelope of telemetry arrival minus board time."""
+        if robot in self.clocks:
+            return self.clocks[robot]
+        tel = self.telemetry.get(robot)
+        if tel is None:
+            return from_arrivals(np.zeros(0), np.zeros(0))
+        return from_arrivals(tel.t, tel.board_ms)
 
     def frame_times(self) -> dict[int, float]:
         return dict(zip(self.frame_index.tolist(), self.frame_t.tolist(), strict=True))
@@ -425,6 +438,26 @@ def read_recording(path: str | Path) -> Recording:
     tel_name = doc.get(meta, "telemetry", "", "telemetry.csv")
     if not isinstance(tel_name, str) or not tel_name:
         raise doc.fail("telemetry", tel_name, "must be a file name")
+    latency = doc.number(cam, "latency_s", "camera", 0.0)
+    latency_sd = doc.number(cam, "latency_sd_s", "camera", 0.0)
+    if not 0.0 <= latency <= 2.0:
+        raise doc.fail("camera.latency_s", latency, "must be between 0 and 2 s")
+    if latency_sd < 0:
+        raise doc.fail("camera.latency_sd_s", latency_sd, "must not be negative")
+    clocks = {}
+    trial = meta.get("trial", {})
+    clocks_doc = trial.get("clocks", {}) if isinstance(trial, dict) else {}
+    if not isinstance(clocks_doc, dict):
+        raise doc.fail("trial.clocks", clocks_doc, "must be an object of robots")
+    for name, cd in clocks_doc.items():
+        if name not in robots:
+            raise doc.fail(f"trial.clocks.{name}", name, "not a robot of the recording")
+        try:
+            clock = clock_from_json(cd)
+        except ValueError as exc:
+            raise doc.fail(f"trial.clocks.{name}", cd, str(exc)) from None
+        if clock is not None:
+            clocks[name] = clock
     fi, ft, bad_frames = _frames(root / frames_name)
     telemetry, bad_tel = _telemetry(root / tel_name, set(robots))
     issues = {
@@ -445,50 +478,11 @@ def read_recording(path: str | Path) -> Recording:
         arena_markers=tuple(arena_markers),
         robots=robots,
         frame_index=fi,
-        frame_t=ft,
+        frame_t=ft - latency,
         telemetry=telemetry,
         issues=issues,
         meta=meta,
+        camera_latency_s=latency,
+        camera_latency_sd_s=latency_sd,
+        clocks=clocks,
     )
-
-
-# --- writing ---------------------------------------------------------------------------------------
-def write_frames_csv(path: Path, frames: list[tuple[int, float]]) -> None:
-    lines = ["frame,t"] + [f"{i},{t:.6f}" for i, t in frames]
-    write_atomic(path, ("\n".join(lines) + "\n").encode())
-
-
-def telemetry_line(
-    t: float, robot: str, board_ms: int, seq: int, ir: list[int], brush: list[int], hall: int, left: str, right: str
-) -> str:
-    """One telemetry.csv row (no newline)."""
-    vals = [f"{t:.6f}", robot, str(board_ms), str(seq)] + [str(v) for v in ir] + [str(v) for v in brush]
-    return ",".join(vals + [str(hall), left, right])
-
-
-def robot_json(spec: RobotSpec) -> dict[str, Any]:
-    """A robot's entry of recording.json's `robots`."""
-    doc: dict[str, Any] = {
-        "marker_offset_cm": list(spec.marker_offset_cm),
-        "marker_yaw_deg": spec.marker_yaw_deg,
-        "marker_height_cm": spec.marker_height_cm,
-        "wheel_base_cm": spec.wheel_base_cm,
-        "footprint_cm": [list(p) for p in spec.footprint_cm],
-        "sensors": [
-            {
-                "id": m.id,
-                "type": m.type,
-                "pos_cm": list(m.pos_cm),
-                "yaw_deg": m.yaw_deg,
-                **({"length_cm": m.length_cm} if m.type == "brush" else {}),
-            }
-            for m in spec.sensors
-        ],
-    }
-    if spec.genotype:
-        doc["genotype"] = spec.genotype
-    return doc
-
-
-def write_meta(path: Path, meta: dict[str, Any]) -> None:
-    write_atomic(path, (json.dumps(meta, indent=2) + "\n").encode())

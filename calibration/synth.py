@@ -25,21 +25,15 @@ from calibration.geometry import (
 )
 from calibration.protocols import PROTOCOLS, Schedule, command_at, duration
 from calibration.recording import (
-    RECORDING_FORMAT,
-    TELEMETRY_COLUMNS,
     ArenaMarker,
     Obstacle,
     Recording,
     RobotSpec,
     SensorMount,
     Telemetry,
-    robot_json,
-    telemetry_line,
-    write_frames_csv,
-    write_meta,
 )
+from calibration.recording_writer import RecordingWriter, recording_meta, telemetry_row
 from sim.envelope import COMMANDS, Envelope, response_bounds
-from sim.files import write_atomic
 
 MARKER_MODULES = 6  # a 4x4 marker with its 1-module black border
 QUIET_MODULES = 2  # white margin printed around it
@@ -307,9 +301,7 @@ def simulate_telemetry(
                 rows.append(
                     (
                         host,
-                        telemetry_line(
-                            host, name, int(round(ts * 1000)), seq, ir[i].tolist(), brush[i].tolist(), hall, cl, cr
-                        ),
+                        telemetry_row(host, name, int(round(ts * 1000)), seq, ir[i], brush[i], hall, cl, cr),
                     )
                 )
     rows.sort(key=lambda x: x[0])
@@ -438,33 +430,20 @@ def render_frame(
     return frame
 
 
-def recording_meta(scene: SynthScene, cam: Camera, video: str = "video.mp4") -> dict[str, Any]:
+def scene_meta(scene: SynthScene, cam: Camera, video: str = "video.mp4") -> dict[str, Any]:
     """recording.json for a scene (the truth's camera intrinsics; dist zero)."""
-    robots = {r.spec.name: robot_json(r.spec) for r in scene.robots}
-    return {
-        "format": RECORDING_FORMAT,
-        "kind": scene.kind,
-        "protocol": scene.protocol,
-        "arena": {
-            "width_cm": scene.arena_cm[0],
-            "height_cm": scene.arena_cm[1],
-            "obstacles": [
-                {"center_cm": list(o.center_cm), "size_cm": list(o.size_cm), "yaw_deg": o.yaw_deg}
-                for o in scene.obstacles
-            ],
-        },
-        "camera": {"video": video, "frames": "frames.csv", "K": cam.K.tolist(), "dist": [0, 0, 0, 0, 0]},
-        "markers": {
-            "dictionary": scene.dictionary,
-            "arena": [
-                {"id": m.id, "center_cm": list(m.center_cm), "size_cm": m.size_cm, "yaw_deg": m.yaw_deg}
-                for m in arena_markers(scene.arena_cm)
-            ],
-            "robots": {r.spec.name: {"id": r.spec.marker_id, "size_cm": r.spec.marker_size_cm} for r in scene.robots},
-        },
-        "robots": robots,
-        "telemetry": "telemetry.csv",
-    }
+    return recording_meta(
+        kind=scene.kind,
+        protocol=scene.protocol,
+        arena_cm=scene.arena_cm,
+        obstacles=scene.obstacles,
+        K=cam.K,
+        dist=[0, 0, 0, 0, 0],
+        video=video,
+        dictionary=scene.dictionary,
+        arena_markers=arena_markers(scene.arena_cm),
+        robots={r.spec.name: r.spec for r in scene.robots},
+    )
 
 
 @dataclass
@@ -489,14 +468,14 @@ def write_synthetic(
     leaves a directory that looks complete.
     """
     root = Path(out)
-    root.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(scene.seed)
     link = scene.link
     t, poses = simulate_motion(scene)
     rows = simulate_telemetry(scene, t, poses, rng)
-    lines = [",".join(TELEMETRY_COLUMNS)] + [r for _, r in rows]
-    write_atomic(root / "telemetry.csv", ("\n".join(lines) + "\n").encode())
     cam = scene_camera(scene)
+    rec = RecordingWriter(root, scene_meta(scene, cam))
+    for _, row in rows:
+        rec.telemetry(row, row.split(",", 2)[1])
     c = scene.camera
     bg = render_background(scene, cam)
     textures = {r.spec.name: marker_texture(scene.dictionary, r.spec.marker_id) for r in scene.robots}
@@ -506,7 +485,6 @@ def write_synthetic(
     writer = cv2.VideoWriter(str(tmp), fourcc, c.fps, (c.width, c.height))
     if not writer.isOpened():
         raise RuntimeError("OpenCV cannot write mp4v video here")
-    frames: list[tuple[int, float]] = []
     n = int(scene.length_s * c.fps)
     hidden_left = {r.spec.name: 0 for r in scene.robots}
     cam_latency = c.latency_s + float(scene.reality.unmodelled.get("camera_latency_s", 0.0))
@@ -537,14 +515,13 @@ def write_synthetic(
             img = np.clip(img.astype(np.int16) + noise[k % len(noise)], 0, 255).astype(np.uint8)
         writer.write(img)
         if rng.random() >= c.p_row_lost:
-            frames.append((k, ts + link.clock_offset_s))
+            rec.frame(k, ts + link.clock_offset_s)
         k += 1
         if progress:
             progress(i + 1, n)
     writer.release()
-    write_frames_csv(root / "frames.csv", frames)
+    rec.close()
     tmp.replace(root / "video.mp4")
-    write_meta(root / "recording.json", recording_meta(scene, cam))
     return SynthTruth(t_host=t + link.clock_offset_s, poses=poses, camera=cam)
 
 

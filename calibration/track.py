@@ -148,7 +148,8 @@ class GrayFrames:
         cap = cv2.VideoCapture(self.path)
         if not cap.isOpened():
             raise RecordingError(f"{path}: OpenCV cannot open the video (camera.video)")
-        self.total = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+        count = cap.get(cv2.CAP_PROP_FRAME_COUNT)  # unknown (negative) for a Motion-JPEG stream
+        self.total = int(count) if 0 < count < 1e9 else 0
         w, h = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
         self.luma = False
         self._pending: np.ndarray | None = None

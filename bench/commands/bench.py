@@ -8,10 +8,12 @@ from pathlib import Path
 from typing import Any
 
 from bench.commands.common import (
+    ACCEPT_HELP,
     input_file,
     nonneg_float,
     nonneg_int,
     output_file,
+    poor_timing_hint,
     positive_float,
     positive_int,
     recording_dir,
@@ -72,7 +74,7 @@ def cmd_twin_up(args: argparse.Namespace) -> int:
         genomes,
         arena_cm=(w, h),
         starts=poses,
-        camera=SynthCamera(fps=args.fps),
+        camera=SynthCamera(fps=args.fps, latency_s=args.camera_latency),
         port=args.port,
         seed=args.seed,
         announce=say,
@@ -171,7 +173,9 @@ def cmd_score(args: argparse.Namespace) -> int:
     env = read_envelope(input_file(args.envelope)) if args.envelope else None
     report_dir(args.report)
     rec = recording_dir(args.recording)
-    s = score_recording(rec, envelope=env, sim_trials=args.sim_trials, seed=args.seed, catch_shape=args.catch_shape)
+    with poor_timing_hint():
+        s = score_recording(rec, envelope=env, sim_trials=args.sim_trials, seed=args.seed,
+                            catch_shape=args.catch_shape, accept_poor_timing=args.accept_poor_timing)
     if args.report:
         from bench.score_report import write_score_report
 
@@ -187,6 +191,7 @@ def cmd_score(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from bench.twin import CAMERA_LATENCY_S
     from calibration.protocols import PROTOCOLS
 
     sc = sub.add_parser("score", help="score a contest recording against simulated contests (the reality gap)")
@@ -197,6 +202,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     sc.add_argument("--report", metavar="DIR")
     sc.add_argument("--catch", choices=("sim", "outline"), default="sim", dest="catch_shape",
                     help="what must touch for a catch: the simulator's collision solids (default) or the outlines")
+    sc.add_argument("--accept-poor-timing", action="store_true", help=ACCEPT_HELP)
     sc.set_defaults(func=cmd_score)
 
     t = sub.add_parser(
@@ -231,6 +237,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     up.add_argument("--start", action="append", metavar="NAME=x,y,yaw", help="start pose (cm, cm, degrees)")
     up.add_argument("--arena", default="325,280", metavar="W,H")
     up.add_argument("--fps", type=positive_float, default=30.0)
+    up.add_argument("--camera-latency", type=nonneg_float, default=CAMERA_LATENCY_S, metavar="SECONDS",
+                    help=f"the camera's pipeline latency, exposure to publish (default {CAMERA_LATENCY_S:g}; "
+                         "the lab.toml it writes states it)")
     up.add_argument("--port", type=nonneg_int, default=0, help="HTTP port of the camera (default: any free one)")
     up.add_argument("--lab-out", metavar="LAB.toml", help="write the lab configuration here")
     up.add_argument("--seed", type=nonneg_int, default=0)

@@ -9,7 +9,16 @@ import json
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from bench.commands.common import input_file, nonneg_int, output_file, positive_float, recording_dir, report_dir
+from bench.commands.common import (
+    ACCEPT_HELP,
+    input_file,
+    nonneg_int,
+    output_file,
+    poor_timing_hint,
+    positive_float,
+    recording_dir,
+    report_dir,
+)
 from bench.errors import CliError
 from bench.progress import Bar
 
@@ -58,7 +67,9 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
             bars[name] = Bar(f"track {name}")
         bars[name](k, n)
 
-    cal = calibrate(recs, prior=prior, margin=args.margin, robot=args.robot, progress=None if args.quiet else progress)
+    with poor_timing_hint():
+        cal = calibrate(recs, prior=prior, margin=args.margin, robot=args.robot,
+                        progress=None if args.quiet else progress, accept_poor_timing=args.accept_poor_timing)
     write_envelope(cal.envelope, out)
     if args.report:
         from calibration.report import write_report
@@ -146,6 +157,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--robot", help="fit this robot's data only (default: all robots pooled)")
     p.add_argument("--report", metavar="DIR", help="write report.html with its figures here")
+    p.add_argument("--accept-poor-timing", action="store_true", help=ACCEPT_HELP)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_calibrate)
 

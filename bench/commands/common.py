@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable
+import contextlib
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from bench.errors import CliError
@@ -95,3 +96,18 @@ def input_file(path: str) -> Path:
     if p.is_dir():
         raise CliError(f"{p}: is a directory, expected a file")
     return p
+
+
+ACCEPT_HELP = ("use recordings whose timing fails the quality gates (low fps, frame gaps, lost telemetry, an "
+               "uncertain board clock) instead of refusing them")
+
+
+@contextlib.contextmanager
+def poor_timing_hint() -> Iterator[None]:
+    """A recording refused for its timing: the message says which flag accepts it."""
+    from calibration.errors import PoorTimingError
+
+    try:
+        yield
+    except PoorTimingError as exc:
+        raise CliError(f"{exc} (--accept-poor-timing uses it anyway)") from None

@@ -1,8 +1,15 @@
 """The twin's overhead camera: the synthetic renderer in real time, served as MJPEG over HTTP.
 
 Endpoints (localhost): `/stream.mjpg` (multipart JPEG, what OpenCV opens like an IP camera),
-`/frame.jpg` (the newest frame), `/state` (JSON: time and every robot's true pose), and
-`/place?pred=x,y,yaw&prey=x,y,yaw` (put robots somewhere, as a person would between trials).
+`/frame.jpg` (the newest frame), `/state` (JSON: time, every robot's true pose and every board's
+clock origin), and `/place?pred=x,y,yaw&prey=x,y,yaw` (put robots somewhere, as a person would
+between trials).
+
+The camera has a fixed pipeline latency, as a real one does: a frame shows the world at its
+exposure time and is published exactly `latency_s` later (later still only if rendering took
+longer). Each part of the stream carries `X-Frame` (a counter: gaps are frames the reader
+missed), `X-Timestamp` (the host monotonic time it was published) and `X-Exposure` (the world
+time it shows): the truth against which a recorder's timestamps are measured.
 """
 
 from __future__ import annotations
@@ -11,6 +18,7 @@ import json
 import math
 import threading
 import time
+from collections import deque
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
 from urllib.parse import parse_qs, urlparse
@@ -50,42 +58,58 @@ class TwinCamera:
         self.textures = {n: marker_texture(dictionary, r.spec.marker_id) for n, r in world.robots.items()}
         rng = np.random.default_rng(5)
         self.noise = [np.clip(rng.normal(0, camera.noise_sd, self.bg.shape), 0, 255).astype(np.uint8) for _ in range(4)]
-        self.latency = camera.latency_s + float(world.env.unmodelled.get("camera_latency_s", 0.0))
+        self.latency = camera.latency_s  # the pipeline's: exposure -> publish
+        self.hidden_latency = float(world.env.unmodelled.get("camera_latency_s", 0.0))  # shown older still
         self.quality = quality
         self.cond = threading.Condition()
         self.jpeg: bytes = b""
         self.count = 0
+        self.published_t = 0.0
+        self.exposure_t = 0.0
         self.stop = threading.Event()
 
     def render(self, t: float) -> np.ndarray:
-        poses = self.world.poses_at(t - self.latency)
+        poses = self.world.poses_at(t - self.hidden_latency)
         img = render_frame(self.bg, self.scene, self.cam, poses, self.textures, set(), {})
         if self.scene.camera.blur_sigma > 0:
             img = cv2.GaussianBlur(img, (0, 0), self.scene.camera.blur_sigma)
         return cv2.add(img, self.noise[self.count % len(self.noise)])
 
+    def _publish(self, exposure: float, jpeg: bytes) -> None:
+        with self.cond:
+            self.jpeg = jpeg
+            self.count += 1
+            self.exposure_t = exposure
+            self.published_t = time.monotonic()
+            self.cond.notify_all()
+
     def run(self) -> None:
         period = 1.0 / self.scene.camera.fps
         nxt = time.monotonic()
+        pipeline: deque[tuple[float, float, bytes]] = deque()  # (publish at, exposure, jpeg)
         while not self.stop.is_set():
             now = time.monotonic()
+            while pipeline and pipeline[0][0] <= now:
+                _, exposure, jpeg = pipeline.popleft()
+                self._publish(exposure, jpeg)
+            wake = min(nxt, pipeline[0][0]) if pipeline else nxt
+            if now < wake:
+                time.sleep(wake - now)
+                continue
             if now < nxt:
-                time.sleep(nxt - now)
                 continue
             nxt += period
-            if nxt < now:  # fell behind: drop frames rather than queue them
+            if nxt < now:  # fell behind: skip exposures rather than queue them
                 nxt = now + period
             ok, buf = cv2.imencode(".jpg", self.render(now), [cv2.IMWRITE_JPEG_QUALITY, self.quality])
             if ok:
-                with self.cond:
-                    self.jpeg = buf.tobytes()
-                    self.count += 1
-                    self.cond.notify_all()
+                pipeline.append((now + self.latency, now - self.hidden_latency, buf.tobytes()))
 
-    def next_frame(self, after: int, timeout: float = 2.0) -> tuple[int, bytes]:
+    def next_frame(self, after: int, timeout: float = 2.0) -> tuple[int, bytes, float, float]:
+        """(counter, JPEG, publish time, exposure time) of the first frame after `after`."""
         with self.cond:
             self.cond.wait_for(lambda: self.count > after or self.stop.is_set(), timeout)
-            return self.count, self.jpeg
+            return self.count, self.jpeg, self.published_t, self.exposure_t
 
 
 def _parse_pose(text: str) -> tuple[float, float, float]:
@@ -96,9 +120,14 @@ def _parse_pose(text: str) -> tuple[float, float, float]:
 
 
 def make_server(
-    camera: TwinCamera, host: str = "127.0.0.1", port: int = 0, extra: dict[str, bytes] | None = None
+    camera: TwinCamera,
+    host: str = "127.0.0.1",
+    port: int = 0,
+    extra: dict[str, bytes] | None = None,
+    board_t0: dict[str, float] | None = None,
 ) -> ThreadingHTTPServer:
-    """The HTTP server (not started)."""
+    """The HTTP server (not started); `board_t0` gives each board's clock origin (host monotonic s)
+    for `/state`."""
     files = extra or {}
 
     class Handler(BaseHTTPRequestHandler):
@@ -122,11 +151,13 @@ def make_server(
                 seen = camera.count
                 try:
                     while not camera.stop.is_set():
-                        seen, jpeg = camera.next_frame(seen)
+                        seen, jpeg, published, exposure = camera.next_frame(seen)
                         if not jpeg:
                             continue
                         self.wfile.write(
-                            f"--{BOUNDARY}\r\nContent-Type: image/jpeg\r\nContent-Length: {len(jpeg)}\r\n\r\n".encode()
+                            f"--{BOUNDARY}\r\nContent-Type: image/jpeg\r\nContent-Length: {len(jpeg)}\r\n"
+                            f"X-Frame: {seen}\r\nX-Timestamp: {published:.6f}\r\nX-Exposure: {exposure:.6f}\r\n\r\n"
+                            .encode()
                             + jpeg
                             + b"\r\n"
                         )
@@ -134,13 +165,14 @@ def make_server(
                 except (BrokenPipeError, ConnectionResetError):
                     return
             elif url.path == "/frame.jpg":
-                _, jpeg = camera.next_frame(camera.count - 1)
+                _, jpeg, _, _ = camera.next_frame(camera.count - 1)
                 self._send(200, jpeg, "image/jpeg")
             elif url.path == "/state":
                 poses = camera.world.poses()
                 doc = {
                     "t": time.monotonic(),
                     "robots": {n: [float(p[0]), float(p[1]), math.degrees(float(p[2]))] for n, p in poses.items()},
+                    "board_t0": board_t0 or {},
                 }
                 self._send(200, json.dumps(doc).encode(), "application/json")
             elif url.path == "/place":

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from bench.lab import Lab, LabRobot, lab_toml, robot_spec, write_lab
+from bench.twin import CAMERA_LATENCY_S
 from bench.twin.camera import TwinCamera, make_server
 from bench.twin.world import TwinRobot, TwinWorld
 from calibration.synth import SynthCamera, arena_markers, scene_camera
@@ -25,6 +26,7 @@ from sim.envelope import Envelope
 
 WORLD_HZ = 100.0
 DEFAULT_ARENA_CM = (325.0, 280.0)
+
 
 
 class TwinSensors:
@@ -82,7 +84,7 @@ def start_twin(
         for n in names
     ]
     world = TwinWorld(reality, robots, arena_cm, seed=seed)
-    cam_cfg = camera or SynthCamera()
+    cam_cfg = camera or SynthCamera(latency_s=CAMERA_LATENCY_S)
     cam = TwinCamera(world, cam_cfg)
     boards = {}
     for n in names:
@@ -90,11 +92,21 @@ def start_twin(
         boards[n] = b
         world.robots[n].motors = lambda b=b: b.devices.motors
     K = scene_camera(cam.scene).K
+    # the lab file states the camera as it is built (a lab measures it: docs/bench.md); a reality's
+    # unmodelled.camera_latency_s comes on top, unknown to the lab
     lab = Lab(
-        K=K.tolist(), dist=[0.0] * 5, dictionary="DICT_4X4_50", arena_markers=arena_markers(arena_cm), robots=lab_robots
+        K=K.tolist(),
+        dist=[0.0] * 5,
+        dictionary="DICT_4X4_50",
+        arena_markers=arena_markers(arena_cm),
+        robots=lab_robots,
+        latency_s=cam_cfg.latency_s,
+        latency_sd_s=0.0,
+        fps=cam_cfg.fps,
     )
     twin = Twin(world, cam, boards, lab=lab)
-    server = make_server(cam, port=port, extra={"lab.toml": lab_toml(lab).encode()})
+    server = make_server(cam, port=port, extra={"lab.toml": lab_toml(lab).encode()},
+                         board_t0={n: b.t0 for n, b in boards.items()})
     twin.url = f"http://127.0.0.1:{server.server_address[1]}"
 
     def world_loop() -> None:

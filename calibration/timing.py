@@ -1,0 +1,76 @@
+"""Timing quality of a recording: the figures a trial records (`trial.timing`) and the gates on them.
+
+A recording whose frames arrived late, in bursts or with gaps, or whose telemetry was lost or
+whose board clock is uncertain, places the world wrongly in time; fits of latencies and speeds
+from it are wrong without looking wrong. The trial records the figures and warns; `calibrate`
+and `score` refuse such a recording unless told to accept it (`--accept-poor-timing`). The
+thresholds are documented in docs/bench.md ("Timing quality").
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from calibration.errors import PoorTimingError
+
+MIN_FPS_FRACTION = 0.90  # achieved frame rate against the camera's nominal one
+MAX_GAP_PERIODS = 3.0  # largest gap between recorded frames, in nominal frame periods
+MAX_DROPPED_FRACTION = 0.03  # frames grabbed but dropped because the writer could not keep up
+MAX_TELEMETRY_LOSS = 0.05  # telemetry lines lost (gaps in seq) against lines sent
+MAX_CLOCK_SD_S = 0.005  # uncertainty of a board time placed on the host clock
+
+
+def _num(d: Any, key: str) -> float | None:
+    v = d.get(key) if isinstance(d, dict) else None
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        return None
+    return float(v)
+
+
+def timing_problems(timing: Any) -> list[str]:
+    """The gates a trial's `timing` figures fail, one short sentence each (empty: good timing)."""
+    out: list[str] = []
+    if not isinstance(timing, dict):
+        return out
+    cam = timing.get("camera", {})
+    nominal = _num(cam, "nominal_fps")
+    fps = _num(cam, "fps")
+    if nominal and fps is not None and fps < MIN_FPS_FRACTION * nominal:
+        out.append(f"camera fps {fps:.1f} is below {MIN_FPS_FRACTION:.0%} of its nominal {nominal:.1f}")
+    gap = _num(cam, "max_gap_s")
+    if nominal and gap is not None and gap > MAX_GAP_PERIODS / nominal:
+        out.append(f"camera max frame gap {gap * 1000:.0f} ms exceeds {MAX_GAP_PERIODS:g} frame periods "
+                   f"({MAX_GAP_PERIODS / nominal * 1000:.0f} ms)")
+    grabbed, dropped = _num(cam, "grabbed"), _num(cam, "dropped")
+    if grabbed and dropped is not None and dropped > MAX_DROPPED_FRACTION * grabbed:
+        out.append(f"camera dropped {dropped:.0f} of {grabbed:.0f} grabbed frames "
+                   f"(more than {MAX_DROPPED_FRACTION:.0%}: the writer fell behind)")
+    tel = timing.get("telemetry", {})
+    for name, t in sorted(tel.items()) if isinstance(tel, dict) else []:
+        loss = _num(t, "loss")
+        if loss is not None and loss > MAX_TELEMETRY_LOSS:
+            out.append(f"robot {name}: telemetry loss {loss:.1%} exceeds {MAX_TELEMETRY_LOSS:.0%}")
+    clocks = timing.get("clocks", {})
+    for name, c in sorted(clocks.items()) if isinstance(clocks, dict) else []:
+        sd = _num(c, "sd_s")
+        if sd is not None and sd > MAX_CLOCK_SD_S:
+            out.append(f"robot {name}: board clock uncertainty {sd * 1000:.1f} ms exceeds "
+                       f"{MAX_CLOCK_SD_S * 1000:.0f} ms")
+        elif isinstance(c, dict) and c.get("pings") == 0:
+            out.append(f"robot {name}: no clock ping answered")
+    return out
+
+
+def check_timing(meta: dict[str, Any], source: str, accept: bool) -> list[str]:
+    """Refuse a recording with poor timing (PoorTimingError naming the first figure), or, with
+    `accept`, return notes saying what was accepted. Recordings without `trial.timing` (synthetic
+    ones, or made before it was recorded) pass: nothing is known against them."""
+    trial = meta.get("trial") if isinstance(meta, dict) else None
+    problems = timing_problems(trial.get("timing") if isinstance(trial, dict) else None)
+    if not problems:
+        return []
+    if not accept:
+        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+        raise PoorTimingError(f"{source}: field trial.timing: {problems[0]}{more}; its times cannot be trusted")
+    return [f"{source}: poor timing accepted: {p}" for p in problems]

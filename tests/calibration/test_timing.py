@@ -1,0 +1,155 @@
+"""Timing in recordings: camera latency subtracted, board clocks used, poor timing refused.
+
+Truth: synthetic recordings whose camera shows the world a known 0.1 s before each frame's
+timestamp (calibration.synth's `latency_s`), so a reader that ignores the latency fits the
+actuation latency 0.1 s too long, analytically; the gate figures are written by hand.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from calibration.calibrate import calibrate
+from calibration.errors import PoorTimingError, RecordingError
+from calibration.recording import read_recording
+from calibration.synth import SynthCamera, protocol_scene, write_synthetic
+from calibration.timing import check_timing, timing_problems
+from tests.calibration.synthetic import truth
+from tests.conftest import gapbench_cmd
+
+CAMERA_LATENCY_S = 0.1
+
+
+@pytest.fixture(scope="module")
+def late_camera(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One robot's motor-steps, filmed by a camera 0.1 s late (small frames: quick to track)."""
+    root = tmp_path_factory.mktemp("late") / "rec"
+    cam = SynthCamera(width=640, height=360, focal_px=350.0, latency_s=CAMERA_LATENCY_S)
+    write_synthetic(protocol_scene(truth(), "motor-steps", robots=("pred",), seed=3, camera=cam), root)
+    return root
+
+
+def with_meta(src: Path, dst: Path, edit) -> Path:  # type: ignore[no-untyped-def]
+    shutil.copytree(src, dst)
+    meta = json.loads((dst / "recording.json").read_text())
+    edit(meta)
+    (dst / "recording.json").write_text(json.dumps(meta))
+    return dst
+
+
+def set_latency(meta: dict) -> None:  # type: ignore[type-arg]
+    meta["camera"]["latency_s"] = CAMERA_LATENCY_S
+    meta["camera"]["latency_sd_s"] = 0.004
+
+
+def test_frame_times_are_shifted_back_by_the_camera_latency(late_camera: Path, tmp_path: Path) -> None:
+    plain = read_recording(late_camera)
+    shifted = read_recording(with_meta(late_camera, tmp_path / "r", set_latency))
+    assert shifted.camera_latency_s == CAMERA_LATENCY_S and shifted.camera_latency_sd_s == 0.004
+    np.testing.assert_allclose(plain.frame_t - shifted.frame_t, CAMERA_LATENCY_S, atol=1e-9)
+
+
+def test_calibration_subtracts_the_camera_latency(late_camera: Path, tmp_path: Path) -> None:
+    true_dead = truth().actuation_latency_s.estimate
+    ignored = calibrate([str(late_camera)]).envelope.actuation_latency_s.estimate
+    used = calibrate([str(with_meta(late_camera, tmp_path / "r", set_latency))]).envelope.actuation_latency_s.estimate
+    assert abs(ignored - (true_dead + CAMERA_LATENCY_S)) < 0.02  # the camera's lateness taken for the robot's
+    assert abs(used - true_dead) < 0.02
+
+
+@pytest.mark.parametrize(
+    ("value", "reason"), [(-0.01, "between 0 and 2"), (3.0, "between 0 and 2"), ("late", "finite number")]
+)
+def test_a_bad_camera_latency_names_the_field(late_camera: Path, tmp_path: Path, value, reason: str) -> None:  # type: ignore[no-untyped-def]
+    def edit(m: dict) -> None:  # type: ignore[type-arg]
+        m["camera"]["latency_s"] = value
+
+    with pytest.raises(RecordingError, match=rf"camera.latency_s.*{reason}"):
+        read_recording(with_meta(late_camera, tmp_path / "r", edit))
+
+
+def test_the_trials_board_clock_places_telemetry(late_camera: Path, tmp_path: Path) -> None:
+    """Without a clock the offset is the arrivals' lower envelope (late by the fastest line's
+    transit); a recorded clock is used as it is."""
+    plain = read_recording(late_camera)
+    env = plain.board_clock("pred")
+    assert env.method == "arrivals"
+
+    def edit(m: dict) -> None:  # type: ignore[type-arg]
+        m["trial"] = {"clocks": {"pred": {"offset_s": 1234.5, "drift_ppm": 0.0, "sd_s": 0.0005, "pings": 20}}}
+
+    rec = read_recording(with_meta(late_camera, tmp_path / "r", edit))
+    clock = rec.board_clock("pred")
+    assert clock.method == "pings" and float(clock.to_host(1000.0)) == pytest.approx(1235.5)
+    # synth's link delays every line by 2-25 ms: the envelope is late by at least the shortest delay
+    assert env.offset_s - 1234.5 > 0.0015
+
+    def bad(m: dict) -> None:  # type: ignore[type-arg]
+        m["trial"] = {"clocks": {"nobody": {"offset_s": 1.0}}}
+
+    with pytest.raises(RecordingError, match=r"trial.clocks.nobody"):
+        read_recording(with_meta(late_camera, tmp_path / "b", bad))
+
+
+GOOD = {
+    "camera": {"nominal_fps": 30.0, "fps": 29.8, "grabbed": 1800, "written": 1800, "dropped": 0, "max_gap_s": 0.05},
+    "telemetry": {"pred": {"lines": 1200, "lost": 3, "loss": 0.0025}},
+    "clocks": {"pred": {"sd_s": 0.0008, "pings": 140}},
+}
+
+
+def test_each_gate_names_its_figure() -> None:
+    assert timing_problems(GOOD) == []
+    cases = [
+        (("camera", "fps"), 12.4, "camera fps 12.4 is below 90% of its nominal 30.0"),
+        (("camera", "max_gap_s"), 0.62, "camera max frame gap 620 ms exceeds 3 frame periods (100 ms)"),
+        (("camera", "dropped"), 200, "camera dropped 200 of 1800 grabbed frames"),
+        (("telemetry", "pred"), {"lines": 1000, "lost": 100, "loss": 0.0909}, "robot pred: telemetry loss 9.1%"),
+        (("clocks", "pred"), {"sd_s": 0.02, "pings": 3}, "robot pred: board clock uncertainty 20.0 ms"),
+        (("clocks", "pred"), {"pings": 0}, "robot pred: no clock ping answered"),
+    ]
+    for (section, key), value, expected in cases:
+        timing = json.loads(json.dumps(GOOD))
+        timing[section][key] = value
+        problems = timing_problems(timing)
+        assert len(problems) == 1 and problems[0].startswith(expected), (key, problems)
+
+
+def test_poor_timing_is_refused_or_accepted_with_a_note() -> None:
+    poor = json.loads(json.dumps(GOOD))
+    poor["camera"]["fps"] = 12.4
+    poor["camera"]["max_gap_s"] = 0.62
+    meta = {"trial": {"timing": poor}}
+    with pytest.raises(PoorTimingError, match=r"rec: field trial.timing: camera fps 12.4 .* \(and 1 more\)"):
+        check_timing(meta, "rec", accept=False)
+    notes = check_timing(meta, "rec", accept=True)
+    assert len(notes) == 2 and all(n.startswith("rec: poor timing accepted: ") for n in notes)
+    assert check_timing({}, "rec", accept=False) == []  # nothing recorded, nothing against it
+
+
+def test_calibrate_and_score_refuse_poor_timing_in_one_line(late_camera: Path, tmp_path: Path) -> None:
+    def poor(m: dict) -> None:  # type: ignore[type-arg]
+        t = json.loads(json.dumps(GOOD))
+        t["camera"]["max_gap_s"] = 0.62
+        m["trial"] = {"timing": t}
+
+    rec = with_meta(late_camera, tmp_path / "r", poor)
+    out = tmp_path / "env.json"
+    r = subprocess.run(gapbench_cmd() + ["calibrate", str(rec), "--out", str(out), "--quiet"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 1
+    assert r.stderr.count("\n") == 1 and "field trial.timing: camera max frame gap 620 ms" in r.stderr
+    assert "--accept-poor-timing" in r.stderr and "Traceback" not in r.stderr
+    assert not out.exists()
+    r = subprocess.run(gapbench_cmd() + ["calibrate", str(rec), "--out", str(out), "--quiet", "--accept-poor-timing"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert out.exists()
+    s = subprocess.run(gapbench_cmd() + ["score", str(rec)], capture_output=True, text=True, timeout=300)
+    assert s.returncode == 1 and "field trial.timing" in s.stderr and "--accept-poor-timing" in s.stderr
