@@ -88,6 +88,24 @@ class _SourceStamps:
             return self.fh is not None
 
 
+def timing_line(timing: dict[str, Any]) -> str:
+    """One line of a trial's timing figures (what the quality gates look at)."""
+    cam = timing.get("camera", {})
+    nominal = cam.get("nominal_fps")
+    gap = cam.get("max_gap_s")
+    parts = [
+        f"{cam.get('fps', 0.0):.1f} fps" + (f" of {nominal:.1f}" if nominal else ""),
+        f"{cam.get('dropped', 0)} dropped",
+        f"max gap {gap * 1000:.0f} ms" if gap is not None else "no gap measured",
+    ]
+    for name, t in timing.get("telemetry", {}).items():
+        clock = timing.get("clocks", {}).get(name, {})
+        sd = clock.get("sd_s")
+        parts.append(f"{name} telemetry loss {t.get('loss', 0.0):.1%}, clock "
+                     + (f"+-{sd * 1000:.1f} ms" if sd is not None else "unknown"))
+    return "timing: " + ", ".join(parts)
+
+
 def run_trial(
     robots: list[TrialRobot],
     *,
@@ -209,6 +227,8 @@ def run_trial(
             timing=timing,
             notes=notes,
         )
+        if frames:
+            say(timing_line(timing))
         for p in problems:
             say(f"warning: poor timing: {p}")
     if interrupted:

@@ -11,7 +11,8 @@ on the host clock minus its true time (and, for comparison, the lines' arrival t
 The baseline, measured in the same run under the same load: the recorder trials had before
 (OpenCV opens the stream, decodes each frame and encodes it again as MPEG-4 in the loop that
 grabs it, timestamps taken after each read), recording the same twin for the same time in its
-own process. Last line: one JSON object with every figure.
+own process; the twin draws each frame's counter into the image (`twin up --stamp-frames`) so
+the baseline's lateness can be measured too. Last line: one JSON object with every figure.
 """
 
 from __future__ import annotations
@@ -35,12 +36,33 @@ GOALS = {"recorded_fraction": 0.97, "max_gap_s": 0.100, "grab_p95_s": 0.010, "te
 
 
 def baseline(url: str, seconds: float, out: str) -> dict:
-    """The former recorder: decode and re-encode in the grab loop."""
+    """The former recorder: OpenCV reads the stream, each frame is decoded and encoded again in
+    the loop that grabs it. Which frame it got is read from the counter the twin draws into the
+    image; a header reader on a second connection learns when the twin published each."""
+    import threading
+
     import cv2
     import numpy as np
 
+    from bench.capture import MjpegHttpSource
+    from bench.twin.camera import read_counter
+
+    published: dict[int, float] = {}
+    src = MjpegHttpSource(url)
+    done = threading.Event()
+
+    def headers() -> None:
+        while not done.is_set():
+            f = src.read()
+            if f is None:
+                return
+            if f.source_seq is not None and f.source_t is not None:
+                published[f.source_seq] = f.source_t
+
+    threading.Thread(target=headers, daemon=True).start()
     cap = cv2.VideoCapture(url)
     ts: list[float] = []
+    late: list[float] = []
     writer = None
     end = time.monotonic() + seconds
     while time.monotonic() < end:
@@ -53,16 +75,25 @@ def baseline(url: str, seconds: float, out: str) -> dict:
             writer = cv2.VideoWriter(out, cv2.VideoWriter_fourcc(*"mp4v"), 30.0, (w, h))  # type: ignore[attr-defined]
         writer.write(img)
         ts.append(t)
+        n = read_counter(img)
+        if n in published:
+            late.append(t - published[n])
+    done.set()
+    src.close()
     if writer is not None:
         writer.release()
     d = np.diff(ts)
-    return {"frames": len(ts), "fps": len(ts) / seconds, "max_gap_s": float(d.max()) if len(d) else None}
+    return {"frames": len(ts), "fps": len(ts) / seconds, "max_gap_s": float(d.max()) if len(d) else None,
+            "grab_minus_publish_s": {"median": float(np.median(late)) if late else None,
+                                     "p95": float(np.percentile(late, 95)) if late else None,
+                                     "matched": len(late)}}
 
 
 def one(load: int, seconds: float, with_baseline: bool, tmp: Path) -> dict:
     rec = tmp / f"rec-load{load}"
     with busy_cores(load, seconds=4 * seconds + 120), TwinProcess(
-        reality="thesis-like", robots={"pred": None, "prey": None}, lab_out=tmp / f"lab{load}.toml"
+        reality="thesis-like", robots={"pred": None, "prey": None}, lab_out=tmp / f"lab{load}.toml",
+        extra_args=("--stamp-frames",),
     ) as twin:
         time.sleep(2.0)  # let the twin settle
         r = subprocess.run(
@@ -115,9 +146,11 @@ def main() -> None:
                       f"{v['arrival_late_s']['median'] * 1000:.1f} / p95 {v['arrival_late_s']['p95'] * 1000:.1f} ms")
             if res["baseline"]:
                 b = res["baseline"]
-                print(f"  baseline (decode + re-encode in the grab loop): {b['fps']:.1f} fps, max gap "
-                      f"{b['max_gap_s'] * 1000:.0f} ms; this recorder {t['frames_recorded'] / a.seconds:.1f} fps "
-                      f"({t['frames_recorded'] / a.seconds / max(b['fps'], 1e-9):.2f}x)")
+                bg = b["grab_minus_publish_s"]
+                print(f"  baseline (OpenCV decodes and re-encodes in the grab loop): {b['fps']:.1f} fps, max gap "
+                      f"{b['max_gap_s'] * 1000:.0f} ms, grab - publish median {bg['median'] * 1000:.1f} / p95 "
+                      f"{bg['p95'] * 1000:.1f} ms ({bg['matched']} frames matched); grab p95 ratio baseline / this "
+                      f"{bg['p95'] / max(g['p95'], 1e-9):.0f}x")
             print(f"  timing gates: {'; '.join(res['timing_problems']) or 'all pass'}")
     loaded = results[-1]["truth"]
     met = {

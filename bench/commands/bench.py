@@ -78,6 +78,7 @@ def cmd_twin_up(args: argparse.Namespace) -> int:
         port=args.port,
         seed=args.seed,
         announce=say,
+        stamp_frames=args.stamp_frames,
     )
     return run_until_stopped(twin, lab_out, say)
 
@@ -153,6 +154,7 @@ def cmd_trial(args: argparse.Namespace) -> int:
                 "telemetry": res.telemetry,
                 "complete": res.ok,
                 "notes": res.notes,
+                "timing_problems": res.warnings or [],
             }
         )
     )
@@ -242,6 +244,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                          "the lab.toml it writes states it)")
     up.add_argument("--port", type=nonneg_int, default=0, help="HTTP port of the camera (default: any free one)")
     up.add_argument("--lab-out", metavar="LAB.toml", help="write the lab configuration here")
+    up.add_argument("--stamp-frames", action="store_true",
+                    help="draw each frame's counter into its top-left corner (for timing benchmarks)")
     up.add_argument("--seed", type=nonneg_int, default=0)
     up.set_defaults(func=cmd_twin_up, cmd_label="twin up")
 

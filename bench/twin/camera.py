@@ -38,12 +38,31 @@ from calibration.synth import (
 )
 
 BOUNDARY = "gapbenchframe"
+COUNTER_BITS = 24
+COUNTER_BLOCK_PX = 8
+
+
+def draw_counter(img: np.ndarray, n: int) -> None:
+    """Write `n` into the image's top-left corner as 24 black/white 8x8 blocks (least bit first),
+    so a reader that only sees decoded images (OpenCV on the stream) can tell which frame it got."""
+    b = COUNTER_BLOCK_PX
+    for i in range(COUNTER_BITS):
+        img[b : 2 * b, b * (i + 1) : b * (i + 2)] = 255 if (n >> i) & 1 else 0
+
+
+def read_counter(img: np.ndarray) -> int:
+    """The counter `draw_counter` wrote (from the middle of each block, grey or colour)."""
+    b = COUNTER_BLOCK_PX
+    grey = img if img.ndim == 2 else img.mean(axis=2)
+    bits = [grey[b + b // 2, b * (i + 1) + b // 2] > 127 for i in range(COUNTER_BITS)]
+    return sum(1 << i for i, bit in enumerate(bits) if bit)
 
 
 class TwinCamera:
     """Renders the world at `fps` into JPEG frames; `latency_s` = unmodelled camera_latency_s."""
 
-    def __init__(self, world: TwinWorld, camera: SynthCamera, dictionary: str = "DICT_4X4_50", quality: int = 90):
+    def __init__(self, world: TwinWorld, camera: SynthCamera, dictionary: str = "DICT_4X4_50", quality: int = 90,
+                 stamp_frames: bool = False):
         self.world = world
         self.scene = SynthScene(
             reality=world.env,
@@ -66,6 +85,8 @@ class TwinCamera:
         self.count = 0
         self.published_t = 0.0
         self.exposure_t = 0.0
+        self.stamp_frames = stamp_frames  # draw each frame's X-Frame number into it (draw_counter)
+        self.rendered = 0
         self.stop = threading.Event()
 
     def render(self, t: float) -> np.ndarray:
@@ -101,7 +122,11 @@ class TwinCamera:
             nxt += period
             if nxt < now:  # fell behind: skip exposures rather than queue them
                 nxt = now + period
-            ok, buf = cv2.imencode(".jpg", self.render(now), [cv2.IMWRITE_JPEG_QUALITY, self.quality])
+            img = self.render(now)
+            self.rendered += 1  # frames are published in order, so this is its X-Frame number
+            if self.stamp_frames:
+                draw_counter(img, self.rendered)
+            ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, self.quality])
             if ok:
                 pipeline.append((now + self.latency, now - self.hidden_latency, buf.tobytes()))
 

@@ -28,6 +28,7 @@ class TwinProcess:
         seed: int = 0,
         arena_cm: tuple[float, float] = (325.0, 280.0),
         timeout_s: float = 30.0,
+        extra_args: tuple[str, ...] = (),
     ):
         cmd = [
             sys.executable,
@@ -46,6 +47,7 @@ class TwinProcess:
         ]
         for name, path in robots.items():
             cmd += ["--robot", f"{name}={path}" if path else name]
+        cmd += list(extra_args)
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         self.ports: dict[str, str] = {}
         self.camera = ""

@@ -73,6 +73,7 @@ def start_twin(
     seed: int = 0,
     baud: int | None = 115200,
     announce: Callable[[str], None] | None = None,
+    stamp_frames: bool = False,
 ) -> Twin:
     """Build and start the twin's threads (world, camera, HTTP, one pty server per board)."""
     names = list(genomes)
@@ -85,7 +86,7 @@ def start_twin(
     ]
     world = TwinWorld(reality, robots, arena_cm, seed=seed)
     cam_cfg = camera or SynthCamera(latency_s=CAMERA_LATENCY_S)
-    cam = TwinCamera(world, cam_cfg)
+    cam = TwinCamera(world, cam_cfg, stamp_frames=stamp_frames)
     boards = {}
     for n in names:
         b = Board(board_id=f"twin-{n}", sensors=TwinSensors(world, n))

@@ -153,3 +153,17 @@ def test_a_video_file_is_decoded_and_written_as_jpeg(tmp_path: Path) -> None:
             break
         got.append(int(np.median(img)))
     assert got == pytest.approx([20 * i for i in range(12)], abs=3)
+
+
+def test_the_twins_frame_counter_survives_jpeg() -> None:
+    """The counter the twin draws (`twin up --stamp-frames`) is read back from a JPEG-compressed,
+    noisy frame: what the trial_load benchmark uses to tell which frame a decoder got."""
+    from bench.twin.camera import draw_counter, read_counter
+
+    rng = np.random.default_rng(0)
+    for n in (1, 2, 1799, 123456, 2**24 - 1):
+        img = np.clip(rng.normal(128, 40, (72, 320, 3)), 0, 255).astype(np.uint8)
+        draw_counter(img, n)
+        ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 90])
+        assert ok
+        assert read_counter(cv2.imdecode(buf, cv2.IMREAD_COLOR)) == n

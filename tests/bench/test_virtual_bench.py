@@ -73,8 +73,12 @@ def test_a_contest_trial_records_and_scores_with_a_report(twin: TwinProcess, tmp
     )
     assert r.returncode == 0, r.stderr
     assert "uploaded" in r.stderr and "confirmed" in r.stderr
+    assert "timing: " in r.stderr and " fps of 30.0, 0 dropped, max gap " in r.stderr
     doc = json.loads((rec / "recording.json").read_text())
     assert doc["trial"]["status"] == "complete"
+    # the lab's camera latency travels with the recording, and each board's clock estimate
+    assert doc["camera"]["latency_s"] == read_lab(twin.lab).latency_s > 0
+    assert {n: c["method"] for n, c in doc["trial"]["clocks"].items()} == {"pred": "pings", "prey": "pings"}
     recording = read_recording(rec)
     assert len(recording.frame_t) > 8 * 20
     assert all(len(t.t) > 8 * 15 for t in recording.telemetry.values())
