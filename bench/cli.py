@@ -24,7 +24,8 @@ def known_errors() -> tuple[type[BaseException], ...]:
     errors: list[type[BaseException]] = [CliError, GenotypeError]
     for module, name in (("firmware_cpl.errors", "CplError"), ("firmware_cpl.errors", "BoardError"),
                          ("sim.envelope", "EnvelopeError"), ("sim.config", "ConfigError"),
-                         ("calibration.errors", "RecordingError"), ("sim.evolve.store", "StoreError"),
+                         ("calibration.errors", "RecordingError"), ("calibration.errors", "CalibrationError"),
+                         ("sim.evolve.store", "StoreError"),
                          ("sim.evolve.executors", "ExecutorError")):
         try:
             mod = __import__(module, fromlist=[name])

@@ -47,7 +47,7 @@ def read_luma(video: Path) -> float:
     from calibration.track import GrayFrames
 
     t0 = time.perf_counter()
-    frames = GrayFrames(video)
+    frames = GrayFrames(video, luma=True)
     while frames.read() is not None:
         pass
     frames.close()

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from calibration.errors import RecordingError
+from calibration.errors import CalibrationError, RecordingError
 from calibration.fit_motion import (
     LatencyFit,
     MotorFit,
@@ -19,6 +19,7 @@ from calibration.fit_motion import (
 )
 from calibration.fit_sensors import BrushFit, IrFit, fit_brush, fit_ir, wilson
 from calibration.recording import Recording, read_recording
+from calibration.sanity import find_problems, from_prior
 from calibration.timing import check_timing
 from calibration.track import TrackConfig, Tracks, track_recording
 from sim.envelope import COMMANDS, WHEELS, Envelope, Interval, ResponseRow, thesis_preset
@@ -74,6 +75,7 @@ def calibrate(
     progress: Callable[[str, int, int], None] | None = None,
     tracks: list[Tracks] | None = None,
     accept_poor_timing: bool = False,
+    allow_prior: bool = False,
 ) -> Calibration:
     """Fit an envelope from recording directories.
 
@@ -85,6 +87,9 @@ def calibrate(
         tracks: already computed tracks, one per path (skips tracking).
         accept_poor_timing: fit recordings whose timing fails the gates (calibration.timing)
             instead of refusing them (PoorTimingError); each is noted.
+        allow_prior: an aspect that fails the sanity checks (calibration.sanity: an impossible
+            value, too few samples) is taken from the prior with a note, instead of refusing
+            the whole calibration (CalibrationError naming the aspect).
     """
     prior = prior or thesis_preset()
     if margin < 0:
@@ -137,10 +142,9 @@ def calibrate(
             env = replace(env, actuation_time_constant_s=_widen(tau, tau, tau, margin, floor=0.0))
         else:  # fitted without a lag: a prior's lag does not apply
             env = replace(env, actuation_time_constant_s=None)
-    else:
-        notes.append("actuation_latency_s: no command change with visible speed change; from the prior")
     per = motor.per_command()
     speeds: dict[str, dict[str, Interval]] = {}
+    segments: dict[str, dict[str, int]] = {w: {} for w in WHEELS}
     for w in WHEELS:
         speeds[w] = {}
         for c in COMMANDS:
@@ -150,11 +154,11 @@ def calibrate(
                     f"motor_speed_cm_s.{w}.{c}: {len(per[w][c]) - len(vals)} of {len(per[w][c])} segments "
                     "rejected as outliers (e.g. pushing a wall)"
                 )
+            segments[w][c] = len(vals)
             if vals:
                 speeds[w][c] = _widen(min(vals), float(np.median(vals)), max(vals), margin)
-            else:
+            else:  # checked below: too few segments
                 speeds[w][c] = prior.motor_speed_cm_s[w][c]
-                notes.append(f"motor_speed_cm_s.{w}.{c}: command never held steady in the recordings; from the prior")
     env = replace(env, motor_speed_cm_s=speeds)
 
     ir = fit_ir(runs)
@@ -196,8 +200,6 @@ def calibrate(
                 f"ir refresh not resolved (telemetry every {tel_period * 1000:.0f} ms): "
                 "latency interval from the per-sensor spread only"
             )
-    else:
-        notes.append("ir: no IR sensor with enough in-range readings; latency, range and response from the prior")
 
     brush = fit_brush(runs)
     if brush is not None:
@@ -212,8 +214,20 @@ def calibrate(
             brush_p_miss=_widen(m_lo, brush.p_miss[0], m_hi, 0.0, 0.0, 1.0),
             brush_p_false=_widen(f_lo, brush.p_false[0], f_hi, 0.0, 0.0, 1.0),
         )
-    else:
-        notes.append("brush: fewer than 10 touching samples; latency, p_miss and p_false from the prior")
+    counts = {
+        "motor": segments,
+        "actuation": len(actuation.per_change) if actuation is not None else 0,
+        "ir": ir.samples if ir is not None else 0,
+        "brush": brush.p_miss[2] if brush is not None else 0,
+    }
+    fitted = {a for a, f in (("ir", ir), ("brush", brush), ("actuation", actuation)) if f is not None}
+    problems = find_problems(env, counts, fitted)
+    if problems and not allow_prior:
+        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+        raise CalibrationError(f"{problems[0]}{more}: not written")
+    for pr in problems:
+        env = from_prior(env, prior, pr.aspect)
+        notes.append(f"{pr}; from the prior")
     notes.append("control_period_s: not fitted (a property of the program); from the prior")
     fit: dict[str, Any] = {
         "recordings": [str(r.path) for r in recs],

@@ -9,3 +9,7 @@ class RecordingError(ValueError):
 
 class PoorTimingError(RecordingError):
     """A recording whose frame or telemetry timing fails the quality gates (calibration.timing)."""
+
+
+class CalibrationError(ValueError):
+    """A fit that would write an impossible or unsupported value; the message names the aspect."""

@@ -44,15 +44,22 @@ TRACK_COLUMNS = (
 
 @dataclass(frozen=True, kw_only=True)
 class TrackConfig:
-    """Detection schedule: a full-frame pass every `full_every` frames (and whenever a robot was
-    lost, at most every `lost_retry` frames), floor-marker sightings from the first `camera_frames`
-    full passes, and a search window reaching `window` marker sides (plus the predicted motion)
-    from the predicted centre (0.71 sides reach the corners of a marker at any rotation)."""
+    """Detection schedule: a full-frame pass every `full_every` frames, and while a robot is lost
+    (no window: unseen for 10 frames) every frame for its first `lost_patience` frames, then
+    every `lost_retry` frames (a robot carried out of view costs little); floor-marker sightings
+    from the first `camera_frames` full passes, and a search window reaching `window` marker sides
+    (plus the predicted motion) from the predicted centre (0.71 sides reach the corners of a
+    marker at any rotation). A
+    window that misses its marker is searched again `widen` times as large, then the whole
+    frame is, in the same frame, so one bad prediction costs no detection."""
 
     full_every: int = 300
     camera_frames: int = 8
     lost_retry: int = 5
-    window: float = 0.8
+    lost_patience: int = 60
+    window: float = 1.2
+    widen: float = 2.5
+    luma: bool = False  # read the luma plane instead of converted frames (GrayFrames)
     filter: FilterConfig = field(default_factory=FilterConfig)
 
 
@@ -79,6 +86,7 @@ class Detections:
     corners: dict[str, list[np.ndarray | None]] = field(default_factory=dict)
     sightings: list[dict[int, np.ndarray]] = field(default_factory=list)
     full_passes: int = 0
+    recovered_passes: int = 0  # full passes made because a window missed its marker
     window_passes: int = 0
     decoded: int = 0
     untimed: int = 0
@@ -136,14 +144,16 @@ def _stderr_silenced() -> Iterator[None]:
 
 
 class GrayFrames:
-    """Grey frames of a video, as cheaply as the codec allows.
+    """Grey frames of a video: BGR frames as `VideoCapture.read` gives them, converted to grey.
 
-    Planar YUV video (mp4v, H.264, MJPEG, ...) is read without the colour conversion and its
-    luma plane used as the grey image (ArUco works on grey anyway; this skips the YUV->BGR
-    conversion that `VideoCapture.read` does); anything else is read as BGR and converted.
+    With `luma`, planar YUV video (mp4v, H.264, MJPEG, ...) is read without the colour
+    conversion and its luma plane used as the grey image (0.4 ms/frame cheaper at 1280x720);
+    its values differ from the converted frame's by a few levels, which flips markers that
+    barely decode (dark, low-contrast ones: 10 % of them in a test with uneven light), so it is
+    off by default.
     """
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path, luma: bool = False):
         self.path = str(path)
         cap = cv2.VideoCapture(self.path)
         if not cap.isOpened():
@@ -154,14 +164,19 @@ class GrayFrames:
         self.luma = False
         self._pending: np.ndarray | None = None
         self._quiet = 3
-        if _fourcc(cap.get(cv2.CAP_PROP_CODEC_PIXEL_FORMAT)) in _PLANAR_YUV and cap.set(cv2.CAP_PROP_CONVERT_RGB, 0):
+        fourcc = _fourcc(cap.get(cv2.CAP_PROP_CODEC_PIXEL_FORMAT))
+        # video-range luma (16..235, every format but JPEG's J-formats) is stretched to 0..255, as
+        # the BGR conversion would: ArUco's adaptive threshold has a fixed offset, so compressed
+        # contrast loses dark, low-contrast markers
+        self.stretch = not fourcc.startswith("J")
+        if luma and fourcc in _PLANAR_YUV and cap.set(cv2.CAP_PROP_CONVERT_RGB, 0):
             # OpenCV's FFmpeg plugin warns that it hands the raw planes over as 8UC1, which is what
             # is wanted here; its log level cannot be set at run time, so the first reads run with
             # the process's stderr briefly pointed at /dev/null
             with _stderr_silenced():
                 ok, first = cap.read()
             if ok and first.ndim == 2 and first.shape == (h, w):
-                self.luma, self._pending = True, first
+                self.luma, self._pending = True, self._range(first)
             else:
                 cap.release()
                 cap = cv2.VideoCapture(self.path)
@@ -180,15 +195,47 @@ class GrayFrames:
             ok, img = self.cap.read()
         if not ok:
             return None
-        return img if self.luma else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+        return self._range(img) if self.luma else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+
+    def _range(self, luma: np.ndarray) -> np.ndarray:
+        return cv2.convertScaleAbs(luma, alpha=255 / 219, beta=-16 * 255 / 219) if self.stretch else luma
 
     def close(self) -> None:
         self.cap.release()
 
 
+def _search_window(
+    img: np.ndarray,
+    win: tuple[tuple[float, float], float],
+    name: str,
+    ids: dict[int, str],
+    detectors: tuple[cv2.aruco.ArucoDetector, ...],
+    found: dict[str, list[np.ndarray]],
+    out: Detections,
+) -> bool:
+    """Look for robot `name`'s marker in a square window (centre, half-size) of the image; the
+    detectors are tried in turn (the cheap one first). Whether it was found."""
+    h, w = img.shape[:2]
+    (cx, cy), r = win
+    x0, y0 = max(int(cx - r), 0), max(int(cy - r), 0)
+    x1, y1 = min(int(cx + r) + 1, w), min(int(cy + r) + 1, h)
+    if x1 - x0 < 8 or y1 - y0 < 8:
+        return False
+    out.window_passes += 1
+    gray = img[y0:y1, x0:x1]
+    for d in detectors:
+        corners, mids, _ = d.detectMarkers(gray)
+        for c, i in zip(corners, [] if mids is None else mids.ravel(), strict=True):
+            if ids.get(int(i)) == name:
+                found[name].append(c.reshape(4, 2).astype(float) + [x0, y0])
+        if found[name]:
+            return True
+    return False
+
+
 def detect_video(rec: Recording, cfg: TrackConfig, progress: Callable[[int, int], None] | None = None) -> Detections:
     """Run the detector over every timestamped frame of the recording's video."""
-    frames = GrayFrames(rec.video)
+    frames = GrayFrames(rec.video, luma=cfg.luma)
     total = frames.total or len(rec.frame_index)
     times = rec.frame_times()
     det = _detector(rec.dictionary)
@@ -197,6 +244,7 @@ def detect_video(rec: Recording, cfg: TrackConfig, progress: Callable[[int, int]
     arena_ids = {m.id for m in rec.arena_markers}
     out = Detections(corners={n: [] for n in rec.robots})
     pred = {n: _Predictor() for n in rec.robots}
+    lost_at: dict[str, int | None] = {n: None for n in rec.robots}  # frame since which each is lost
     last_full = -(10**9)
     k = -1
     while True:
@@ -212,11 +260,17 @@ def detect_video(rec: Recording, cfg: TrackConfig, progress: Callable[[int, int]
             continue
         found: dict[str, list[np.ndarray]] = {n: [] for n in rec.robots}
         windows = {n: pred[n].window(k, cfg.window) for n in rec.robots}
-        lost = any(w is None for w in windows.values())
+        for n, win in windows.items():
+            if win is not None:
+                lost_at[n] = None
+            elif lost_at[n] is None:
+                lost_at[n] = k
+        lost = [k - at for at in lost_at.values() if at is not None]
+        retry = 1 if lost and min(lost) < cfg.lost_patience else cfg.lost_retry
         if (
             len(out.sightings) < cfg.camera_frames
             or k - last_full >= cfg.full_every
-            or (lost and k - last_full >= cfg.lost_retry)
+            or (lost and k - last_full >= retry)
         ):
             last_full = k
             out.full_passes += 1
@@ -230,24 +284,22 @@ def detect_video(rec: Recording, cfg: TrackConfig, progress: Callable[[int, int]
             if sight and len(out.sightings) < cfg.camera_frames:
                 out.sightings.append(sight)
         else:
-            h, w = img.shape[:2]
+            missed = []
             for name, win in windows.items():
                 if win is None:
                     continue
-                (cx, cy), r = win
-                x0, y0 = max(int(cx - r), 0), max(int(cy - r), 0)
-                x1, y1 = min(int(cx + r) + 1, w), min(int(cy + r) + 1, h)
-                if x1 - x0 < 8 or y1 - y0 < 8:
-                    continue
-                out.window_passes += 1
-                gray = img[y0:y1, x0:x1]
-                for d in (fast, det):  # the full threshold scan only when the fast one misses
-                    corners, mids, _ = d.detectMarkers(gray)
-                    for c, i in zip(corners, [] if mids is None else mids.ravel(), strict=True):
-                        if ids.get(int(i)) == name:
-                            found[name].append(c.reshape(4, 2).astype(float) + [x0, y0])
-                    if found[name]:
-                        break
+                if not _search_window(img, win, name, ids, (fast, det), found, out):
+                    # recover in this frame: a wider window, then the whole frame
+                    (c, r) = win
+                    if not _search_window(img, (c, r * cfg.widen), name, ids, (fast, det), found, out):
+                        missed.append(name)
+            if missed:
+                out.full_passes += 1
+                out.recovered_passes += 1
+                corners, mids, _ = det.detectMarkers(img)
+                for c, i in zip(corners, [] if mids is None else mids.ravel(), strict=True):
+                    if ids.get(int(i)) in missed:
+                        found[ids[int(i)]].append(c.reshape(4, 2).astype(float))
         out.frames.append(k)
         out.t.append(times[k])
         for name in rec.robots:

@@ -69,7 +69,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 
     with poor_timing_hint():
         cal = calibrate(recs, prior=prior, margin=args.margin, robot=args.robot,
-                        progress=None if args.quiet else progress, accept_poor_timing=args.accept_poor_timing)
+                        progress=None if args.quiet else progress, accept_poor_timing=args.accept_poor_timing,
+                        allow_prior=args.allow_prior)
     write_envelope(cal.envelope, out)
     if args.report:
         from calibration.report import write_report
@@ -158,6 +159,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--robot", help="fit this robot's data only (default: all robots pooled)")
     p.add_argument("--report", metavar="DIR", help="write report.html with its figures here")
     p.add_argument("--accept-poor-timing", action="store_true", help=ACCEPT_HELP)
+    p.add_argument("--allow-prior", action="store_true",
+                   help="take an aspect that fails the sanity checks (impossible value, too few samples) from the "
+                        "prior, with a note, instead of refusing")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_calibrate)
 

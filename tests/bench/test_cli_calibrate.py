@@ -52,19 +52,17 @@ def test_track_writes_tracks_and_an_overlay(rec: Path, tmp_path: Path) -> None:
 
 
 def test_calibrate_writes_an_envelope_and_a_report(rec: Path, tmp_path: Path) -> None:
-    r = run(
-        "calibrate",
-        str(rec),
-        "--out",
-        str(tmp_path / "env.json"),
-        "--report",
-        str(tmp_path / "rep"),
-        "--margin",
-        "0.1",
-        "--quiet",
-    )
+    args = ["calibrate", str(rec), "--out", str(tmp_path / "env.json"), "--report", str(tmp_path / "rep"),
+            "--margin", "0.1", "--quiet"]
+    # 12 s of motor-steps: no IR or brush data
+    r = run(*args)
+    assert r.returncode == 1 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+    assert r.stderr.startswith("gapbench calibrate: error: ir: 0 readings") and "not written" in r.stderr
+    assert not (tmp_path / "env.json").exists()
+    r = run(*args, "--allow-prior")
     assert r.returncode == 0, r.stderr
     env = read_envelope(tmp_path / "env.json")
+    assert any(n.startswith("ir: 0 readings") and n.endswith("from the prior") for n in env.fit["notes"])
     assert env.fit is not None and env.fit["margin"] == 0.1 and env.fit["samples"]["motor"] > 0
     assert (tmp_path / "rep" / "report.html").exists()
     assert 0.08 < env.actuation_latency_s.estimate < 0.2

@@ -12,12 +12,10 @@ import numpy as np
 import pytest
 
 from calibration.calibrate import calibrate
-from calibration.errors import RecordingError
+from calibration.errors import CalibrationError, RecordingError
 from calibration.geometry import wrap
-from calibration.recording import read_recording
 from calibration.report import write_report
 from calibration.synth import SynthTruth, write_synthetic
-from calibration.track import track_recording
 from sim.envelope import COMMANDS, read_envelope, thesis_preset, write_envelope
 from tests.calibration.synthetic import small_scene, truth, write_protocols
 
@@ -133,21 +131,24 @@ def test_unfitted_aspects_come_from_the_prior_and_are_listed(small: Path, tmp_pa
         r["sensors"] = [s for s in r["sensors"] if s["type"] != "ir"]
     (rec / "recording.json").write_text(json.dumps(doc))
     prior = thesis_preset()
-    cal = calibrate([str(rec)], prior=prior)
+    with pytest.raises(CalibrationError, match=r"steady segments? \(at least 2 needed\).*not written"):
+        calibrate([str(rec)], prior=prior)
+    cal = calibrate([str(rec)], prior=prior, allow_prior=True)
     assert cal.envelope.ir_latency_s == prior.ir_latency_s
     assert cal.envelope.ir_response == prior.ir_response
-    assert any(n.startswith("ir:") and "prior" in n for n in cal.notes)
-    # six seconds of motor-steps hold only some commands: the others are listed too
+    assert "ir: 0 readings of sensors that saw something in range (at least 50 needed); from the prior" in cal.notes
+    # three seconds of motor-steps hold only some commands: the others are listed too
     assert any(n.startswith("motor_speed_cm_s.") and "prior" in n for n in cal.notes)
 
 
-def test_robot_selection_and_margin_are_checked(small: Path) -> None:
+def test_robot_selection_and_margin_are_checked(small: Path, protocols, calibration) -> None:  # type: ignore[no-untyped-def]
     with pytest.raises(RecordingError, match="no robot named 'hunter'"):
         calibrate([str(small)], robot="hunter")
     with pytest.raises(RecordingError, match="margin"):
         calibrate([str(small)], margin=-0.1)
-    wide = calibrate([str(small)], robot="pred", margin=0.2, tracks=[track_recording(read_recording(small))])
+    wide = calibrate([str(p) for p, _ in protocols.values()], robot="pred", margin=0.2, tracks=calibration.tracks)
     assert wide.envelope.robot == "pred"
+    assert wide.notes == [n for n in wide.notes if not n.endswith("from the prior") or n.startswith("control_period")]
     ff = wide.envelope.motor_speed_cm_s["left"]["fastforward"]
     assert ff.high - ff.low >= 0.4 * abs(ff.estimate) - 2e-4  # bounds are rounded to 4 decimals
     assert math.isfinite(ff.estimate)

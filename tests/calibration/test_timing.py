@@ -57,8 +57,9 @@ def test_frame_times_are_shifted_back_by_the_camera_latency(late_camera: Path, t
 
 def test_calibration_subtracts_the_camera_latency(late_camera: Path, tmp_path: Path) -> None:
     true_dead = truth().actuation_latency_s.estimate
-    ignored = calibrate([str(late_camera)]).envelope.actuation_latency_s.estimate
-    used = calibrate([str(with_meta(late_camera, tmp_path / "r", set_latency))]).envelope.actuation_latency_s.estimate
+    ignored = calibrate([str(late_camera)], allow_prior=True).envelope.actuation_latency_s.estimate
+    shifted = with_meta(late_camera, tmp_path / "r", set_latency)
+    used = calibrate([str(shifted)], allow_prior=True).envelope.actuation_latency_s.estimate
     assert abs(ignored - (true_dead + CAMERA_LATENCY_S)) < 0.02  # the camera's lateness taken for the robot's
     assert abs(used - true_dead) < 0.02
 
@@ -147,9 +148,10 @@ def test_calibrate_and_score_refuse_poor_timing_in_one_line(late_camera: Path, t
     assert r.stderr.count("\n") == 1 and "field trial.timing: camera max frame gap 620 ms" in r.stderr
     assert "--accept-poor-timing" in r.stderr and "Traceback" not in r.stderr
     assert not out.exists()
-    r = subprocess.run(gapbench_cmd() + ["calibrate", str(rec), "--out", str(out), "--quiet", "--accept-poor-timing"],
-                       capture_output=True, text=True, timeout=300)
+    r = subprocess.run(gapbench_cmd() + ["calibrate", str(rec), "--out", str(out), "--quiet", "--accept-poor-timing",
+                                         "--allow-prior"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
-    assert out.exists()
+    notes = json.loads(out.read_text())["fit"]["notes"]
+    assert any("poor timing accepted: camera max frame gap 620 ms" in n for n in notes)
     s = subprocess.run(gapbench_cmd() + ["score", str(rec)], capture_output=True, text=True, timeout=300)
     assert s.returncode == 1 and "field trial.timing" in s.stderr and "--accept-poor-timing" in s.stderr
