@@ -290,8 +290,8 @@ def detect_video(rec: Recording, cfg: TrackConfig, progress: Callable[[int, int]
                     continue
                 if not _search_window(img, win, name, ids, (fast, det), found, out):
                     # recover in this frame: a wider window, then the whole frame
-                    (c, r) = win
-                    if not _search_window(img, (c, r * cfg.widen), name, ids, (fast, det), found, out):
+                    centre, half = win
+                    if not _search_window(img, (centre, half * cfg.widen), name, ids, (fast, det), found, out):
                         missed.append(name)
             if missed:
                 out.full_passes += 1
