@@ -76,6 +76,9 @@ class FilterConfig:
     turn_accel_sd: float = 15.0
     gate_chi2: float = GATE_CHI2
     model: str = "cv"
+    max_speed_cm_s: float = 150.0  # faster than any LEGO-scale robot: the state is held to it
+    max_turn_deg_s: float = 720.0
+    burst_fraction: float = 0.3  # detections closer in time than this many median frame intervals
 
 
 def process_noise(dt: float, cfg: FilterConfig) -> np.ndarray:
@@ -99,6 +102,8 @@ class Smoothed:
     P: np.ndarray
     used: np.ndarray
     gated: int
+    bursts: int = 0  # detections not used because the next came too soon after (timestamps in a burst)
+    implausible: int = 0  # states that reached the speed or turn-rate limit and were held to it
 
     def at(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """States (m, 5) and standard deviations (m, 5) interpolated at times t (NaN outside)."""
@@ -120,15 +125,37 @@ class Smoothed:
 MODELS = ("cv", "unicycle")
 
 
+def burst_frames(t: np.ndarray, z: np.ndarray, fraction: float) -> np.ndarray:
+    """Detections whose next detection's time is less than `fraction` of the median frame interval
+    later: no camera delivers frames that fast, so these times were taken when a busy host read
+    frames in a burst. Only the last of a burst is kept (its time is the nearest to the truth);
+    using them all would turn real motion over compressed time into absurd speeds."""
+    det = np.flatnonzero(np.isfinite(z).all(axis=1))
+    out = np.zeros(len(t), bool)
+    if len(det) < 3:
+        return out
+    d = np.diff(t[det])
+    out[det[:-1][d < fraction * float(np.median(d))]] = True
+    return out
+
+
 def smooth(t: np.ndarray, z: np.ndarray, cfg: FilterConfig | None = None) -> Smoothed:
     """Filter and RTS-smooth poses z (n, 3; NaN rows = no detection) at times t (n,).
 
     A measurement whose Mahalanobis distance to the prediction exceeds the gate is not used
     (a misdetection); after RESET_AFTER gated ones in a row the filter restarts at the next.
+    Detections in a timestamp burst (`burst_frames`) are not used; the constant-velocity
+    filter's speed and turn rate are held to the configured physical limits.
     """
     cfg = cfg or FilterConfig()
+    burst = burst_frames(np.asarray(t, float), z, cfg.burst_fraction)
+    if burst.any():
+        z = z.copy()
+        z[burst] = np.nan
     if cfg.model == "cv":
-        return _smooth_cv(t, z, cfg)
+        out = _smooth_cv(t, z, cfg)
+        out.bursts = int(burst.sum())
+        return out
     if cfg.model != "unicycle":
         raise ValueError(f"unknown motion model {cfg.model!r} (expected one of {', '.join(MODELS)})")
     n = len(t)
@@ -153,7 +180,8 @@ def smooth(t: np.ndarray, z: np.ndarray, cfg: FilterConfig | None = None) -> Smo
     R = np.diag([cfg.pos_sd_cm**2, cfg.pos_sd_cm**2, cfg.yaw_sd_rad**2])
     ukf.R = R
     started = False
-    gated = streak = 0
+    gated = streak = implausible = 0
+    vmax, wmax = cfg.max_speed_cm_s, math.radians(cfg.max_turn_deg_s)
     p0 = np.diag([cfg.pos_sd_cm**2, cfg.pos_sd_cm**2, cfg.yaw_sd_rad**2, 40.0**2, 4.0**2])
     for k in range(n):
         has = bool(np.isfinite(z[k]).all())
@@ -184,11 +212,22 @@ def smooth(t: np.ndarray, z: np.ndarray, cfg: FilterConfig | None = None) -> Smo
                     used[k] = True
                     streak = 0
         ukf.P = (ukf.P + ukf.P.T) / 2
+        implausible += _hold_unicycle(ukf.x, vmax, wmax)
         X[k], P[k] = ukf.x, ukf.P
     first = int(np.argmax(used)) if used.any() else n
     Xs, Ps = _rts(ukf, t, X, P, cfg, first)
+    for row in Xs[first:]:
+        _hold_unicycle(row, vmax, wmax)
     Xs[:first] = np.nan
-    return Smoothed(t, Xs, Ps, used, gated)
+    return Smoothed(t, Xs, Ps, used, gated, int(burst.sum()), implausible)
+
+
+def _hold_unicycle(x5: np.ndarray, vmax: float, wmax: float) -> int:
+    """Hold a (x, y, yaw, v, w) state's speed and turn rate to the limits; 1 if it had to."""
+    over = int(abs(x5[3]) > vmax or abs(x5[4]) > wmax)
+    x5[3] = float(np.clip(x5[3], -vmax, vmax))
+    x5[4] = float(np.clip(x5[4], -wmax, wmax))
+    return over
 
 
 _H = np.eye(3, 5)
@@ -268,7 +307,8 @@ def _smooth_cv(t: np.ndarray, z: np.ndarray, cfg: FilterConfig) -> Smoothed:
     kf.R = np.diag([cfg.pos_sd_cm**2, cfg.pos_sd_cm**2, cfg.yaw_sd_rad**2])
     p0 = np.diag([cfg.pos_sd_cm**2, 40.0**2, cfg.pos_sd_cm**2, 40.0**2, cfg.yaw_sd_rad**2, 4.0**2])
     started = False
-    gated = streak = 0
+    gated = streak = implausible = 0
+    vmax, wmax = cfg.max_speed_cm_s, math.radians(cfg.max_turn_deg_s)
     cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
     finite = np.isfinite(z).all(axis=1)
     for k in range(n):
@@ -306,14 +346,31 @@ def _smooth_cv(t: np.ndarray, z: np.ndarray, cfg: FilterConfig) -> Smoothed:
                     kf.P = p0.copy()
                     used[k] = True
                     streak = 0
+            implausible += _hold_to_limits(kf.x, vmax, wmax)
         X6[k], P6[k] = kf.x, kf.P
     first = int(np.argmax(used)) if used.any() else n
     X6[:first] = np.nan  # nothing is known before the first detection
     if first < n - 1:
         # filterpy's smoother takes Fs[k + 1] as the step k -> k + 1: exactly how they are stored
         xs, ps, _, _ = kf.rts_smoother(X6[first:], P6[first:], Fs=Fs[first:], Qs=Qs[first:])
+        for row in xs:
+            _hold_to_limits(row, vmax, wmax)
         X6[first:], P6[first:] = xs, ps
-    return Smoothed(t, *_to_pose_state(X6, P6), used, gated)
+    return Smoothed(t, *_to_pose_state(X6, P6), used, gated, implausible=implausible)
+
+
+def _hold_to_limits(x6: np.ndarray, vmax: float, wmax: float) -> int:
+    """Hold a (x, vx, y, vy, yaw, w) state's speed and turn rate to the limits; 1 if it had to."""
+    v = math.hypot(x6[1], x6[3])
+    over = 0
+    if v > vmax:
+        x6[1] *= vmax / v
+        x6[3] *= vmax / v
+        over = 1
+    if abs(x6[5]) > wmax:
+        x6[5] = math.copysign(wmax, x6[5])
+        over = 1
+    return over
 
 
 def _to_pose_state(X6: np.ndarray, P6: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

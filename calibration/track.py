@@ -387,6 +387,8 @@ def track_recording(
             "detected": int(np.isfinite(z[name][:, 0]).sum()),
             "used": int(s.used.sum()),
             "gated": s.gated,
+            "bursts": s.bursts,
+            "implausible": s.implausible,
             "frames": len(t),
         }
     return Tracks(cam, report, np.array(det.frames), t, z, smoothed, stats)

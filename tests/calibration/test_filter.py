@@ -84,3 +84,49 @@ def test_any_pose_sequence_gives_finite_wrapped_output(rows: list[tuple[float, f
     assert np.all(np.abs(s.x[:, 2]) <= np.pi + 1e-9)
     est, sd = s.at(t[:-1] + 1 / 60)
     assert np.isfinite(est).all() and (sd >= 0).all()
+
+
+def bursty(t: np.ndarray, seed: int = 0) -> np.ndarray:
+    """Frame times as a busy host stamps them: now and then a run of 1-11 frames is read at once,
+    up to 0.2 s late, each 0.5 ms after the last (true times otherwise)."""
+    rng = np.random.default_rng(seed)
+    rec = t.copy()
+    i = 0
+    while i < len(t):
+        n = int(rng.integers(1, 12))
+        if rng.random() < 0.3:
+            last = t[min(i + n, len(t)) - 1]
+            rec[i : i + n] = last + rng.uniform(0, 0.2) + np.arange(len(rec[i : i + n])) * 0.0005
+        i += n
+    return np.maximum.accumulate(rec + 1e-6 * np.arange(len(rec)))
+
+
+def test_bursty_timestamps_do_not_make_absurd_speeds() -> None:
+    """Truth: the analytic unicycle path above (30 and -15 cm/s, 2.5 rad/s = 143 deg/s turns),
+    filmed at its true times but stamped in bursts. Without recognising the bursts the default
+    (cv) filter reaches 4500 deg/s and 300 cm/s on such times; with them, speeds near the truth,
+    even with the physical limits off."""
+    t, x = unicycle(n=900)
+    rng = np.random.default_rng(3)
+    z = x[:, :3] + rng.normal(0, [0.2, 0.2, 0.01], (len(t), 3))
+    rec = bursty(t)
+    no_limits = {"max_speed_cm_s": 1e9, "max_turn_deg_s": 1e9}
+    s = smooth(rec, z, FilterConfig(**no_limits))
+    assert s.bursts > 100
+    assert np.nanmax(np.abs(s.x[:, 4])) < math.radians(400)
+    assert np.nanmax(np.abs(s.x[:, 3])) < 60.0
+    blind = smooth(rec, z, FilterConfig(burst_fraction=0.0, **no_limits))
+    assert np.nanmax(np.abs(blind.x[:, 4])) > math.radians(1000)  # the failure it prevents
+
+
+@pytest.mark.parametrize("model", ["cv", "unicycle"])
+def test_states_are_held_to_the_physical_limits(model: str) -> None:
+    """Whatever the times (here ten times too fast: 300 cm/s, 25 rad/s), no smoothed state
+    exceeds 150 cm/s or 720 deg/s, and the frames that reached a limit are counted."""
+    t, x = unicycle(n=600)
+    rng = np.random.default_rng(4)
+    z = x[:, :3] + rng.normal(0, [0.2, 0.2, 0.01], (len(t), 3))
+    wild = smooth(t / 10, z, FilterConfig(model=model, burst_fraction=0.0))
+    assert np.nanmax(np.abs(wild.x[:, 4])) <= math.radians(720) + 1e-9
+    assert np.nanmax(np.abs(wild.x[:, 3])) <= 150.0 + 1e-6
+    assert wild.implausible > 0
