@@ -1,7 +1,7 @@
 """The twin's world: robots driven live by their boards' motor words, sensed as a reality profile says.
 
 Motion is the simulator's: a MuJoCo model of the arena and the robots' bodies on the engine's
-drives (`bench.twin.physics`), so walls, obstacles and the other robot block and push as in a
+drives (`sim.world.live`), so walls, obstacles and the other robot block and push as in a
 simulated contest. The wheels follow each command after the profile's actuation dead time,
 with an optional first-order lag on top of the drive servos; `unmodelled.wheel_slip` (a
 fraction) makes each wheel lose a random part of its speed, redrawn every 0.5 s. IR readings
@@ -22,7 +22,6 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.twin.physics import EngineSensing, TwinPhysics, bare_chassis
 from calibration.geometry import beam_distances, brush_touching
 from calibration.recording import Obstacle, Recording, RobotSpec
 from sim.chassis import BRUSH_LENGTH_CM
@@ -30,6 +29,7 @@ from sim.config import Obstacle as SimObstacle
 from sim.envelope import Envelope, response_bounds
 from sim.genome.model import Genome
 from sim.phenotype import phenotype
+from sim.world.live import EngineSensing, TwinPhysics, bare_chassis
 
 HALL_WINDOW_S = 1.0
 HALL_THRESHOLD_CM = 1.0

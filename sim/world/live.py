@@ -1,4 +1,7 @@
-"""The twin's physics: the simulator's MuJoCo model of arena, bodies and drives, stepped live.
+"""The simulator's MuJoCo model of arena, bodies and drives, stepped live (the reality twin's physics).
+
+It is here because the world subpackage is the only place that imports MuJoCo; the twin
+(`bench.twin.world`) drives it.
 
 Each robot is the engine's planar body (x, y, yaw joints) with its collision prism, its
 parts' mass and inertia, and the engine's velocity servos (forward, sideways held at 0, yaw
