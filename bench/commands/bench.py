@@ -43,6 +43,7 @@ def _genome_for(name: str, path: str) -> Any:
 
 def cmd_twin_up(args: argparse.Namespace) -> int:
     from bench.realities import read_reality
+    from bench.twin.lens import LensSpec
     from bench.twin.run import run_until_stopped, start_twin
     from calibration.synth import SynthCamera
 
@@ -79,6 +80,7 @@ def cmd_twin_up(args: argparse.Namespace) -> int:
         seed=args.seed,
         announce=say,
         stamp_frames=args.stamp_frames,
+        lens=LensSpec() if args.camera_model == "lens" else None,
     )
     return run_until_stopped(twin, lab_out, say)
 
@@ -244,6 +246,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                          "the lab.toml it writes states it)")
     up.add_argument("--port", type=nonneg_int, default=0, help="HTTP port of the camera (default: any free one)")
     up.add_argument("--lab-out", metavar="LAB.toml", help="write the lab configuration here")
+    up.add_argument("--camera-model", choices=("synth", "lens"), default="synth",
+                    help="synth: the synthetic renderer (pinhole, no distortion); lens: an independent camera with "
+                         "lens distortion, exposure blur and uneven light (bench/twin/lens.py)")
     up.add_argument("--stamp-frames", action="store_true",
                     help="draw each frame's counter into its top-left corner (for timing benchmarks)")
     up.add_argument("--seed", type=nonneg_int, default=0)

@@ -26,11 +26,13 @@ from urllib.parse import parse_qs, urlparse
 import cv2
 import numpy as np
 
+from bench.twin.lens import LensCamera, LensSpec
 from bench.twin.world import TwinWorld
 from calibration.synth import (
     SynthCamera,
     SynthRobot,
     SynthScene,
+    arena_markers,
     marker_texture,
     render_background,
     render_frame,
@@ -62,7 +64,7 @@ class TwinCamera:
     """Renders the world at `fps` into JPEG frames; `latency_s` = unmodelled camera_latency_s."""
 
     def __init__(self, world: TwinWorld, camera: SynthCamera, dictionary: str = "DICT_4X4_50", quality: int = 90,
-                 stamp_frames: bool = False):
+                 stamp_frames: bool = False, lens: LensSpec | None = None):
         self.world = world
         self.scene = SynthScene(
             reality=world.env,
@@ -87,9 +89,19 @@ class TwinCamera:
         self.exposure_t = 0.0
         self.stamp_frames = stamp_frames  # draw each frame's X-Frame number into it (draw_counter)
         self.rendered = 0
+        # the independent lens camera (bench.twin.lens) instead of the synthetic renderer
+        self.lens = None if lens is None else LensCamera(
+            lens, world.arena_cm, arena_markers(world.arena_cm), {n: r.spec for n, r in world.robots.items()},
+            dictionary,
+        )
         self.stop = threading.Event()
 
     def render(self, t: float) -> np.ndarray:
+        if self.lens is not None:  # the exposure ends at t; the frame shows its middle
+            spec = self.lens.spec
+            n = max(spec.blur_samples, 1)
+            at = [t - self.hidden_latency - spec.exposure_s * (1 - k / max(n - 1, 1)) for k in range(n)]
+            return self.lens.render([self.world.poses_at(a) for a in at])
         poses = self.world.poses_at(t - self.hidden_latency)
         img = render_frame(self.bg, self.scene, self.cam, poses, self.textures, set(), {})
         if self.scene.camera.blur_sigma > 0:
@@ -128,7 +140,8 @@ class TwinCamera:
                 draw_counter(img, self.rendered)
             ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, self.quality])
             if ok:
-                pipeline.append((now + self.latency, now - self.hidden_latency, buf.tobytes()))
+                shown = now - self.hidden_latency - (self.lens.spec.exposure_s / 2 if self.lens is not None else 0.0)
+                pipeline.append((now + self.latency, shown, buf.tobytes()))
 
     def next_frame(self, after: int, timeout: float = 2.0) -> tuple[int, bytes, float, float]:
         """(counter, JPEG, publish time, exposure time) of the first frame after `after`."""

@@ -18,6 +18,7 @@ import numpy as np
 from bench.lab import Lab, LabRobot, lab_toml, robot_spec, write_lab
 from bench.twin import CAMERA_LATENCY_S
 from bench.twin.camera import TwinCamera, make_server
+from bench.twin.lens import LensSpec
 from bench.twin.world import TwinRobot, TwinWorld
 from calibration.synth import SynthCamera, arena_markers, scene_camera
 from firmware_cpl.board import Board
@@ -74,6 +75,7 @@ def start_twin(
     baud: int | None = 115200,
     announce: Callable[[str], None] | None = None,
     stamp_frames: bool = False,
+    lens: LensSpec | None = None,
 ) -> Twin:
     """Build and start the twin's threads (world, camera, HTTP, one pty server per board)."""
     names = list(genomes)
@@ -86,22 +88,25 @@ def start_twin(
     ]
     world = TwinWorld(reality, robots, arena_cm, seed=seed)
     cam_cfg = camera or SynthCamera(latency_s=CAMERA_LATENCY_S)
-    cam = TwinCamera(world, cam_cfg, stamp_frames=stamp_frames)
+    cam = TwinCamera(world, cam_cfg, stamp_frames=stamp_frames, lens=lens)
     boards = {}
     for n in names:
         b = Board(board_id=f"twin-{n}", sensors=TwinSensors(world, n))
         boards[n] = b
         world.robots[n].motors = lambda b=b: b.devices.motors
-    K = scene_camera(cam.scene).K
+    K = scene_camera(cam.scene).K if lens is None else lens.K
+    dist = [0.0] * 5 if lens is None else list(lens.dist)
+    # a lens camera's frame shows the middle of its exposure, half an exposure before it ends
+    latency = cam_cfg.latency_s + (lens.exposure_s / 2 if lens is not None else 0.0)
     # the lab file states the camera as it is built (a lab measures it: docs/bench.md); a reality's
     # unmodelled.camera_latency_s comes on top, unknown to the lab
     lab = Lab(
         K=K.tolist(),
-        dist=[0.0] * 5,
+        dist=dist,
         dictionary="DICT_4X4_50",
         arena_markers=arena_markers(arena_cm),
         robots=lab_robots,
-        latency_s=cam_cfg.latency_s,
+        latency_s=latency,
         latency_sd_s=0.0,
         fps=cam_cfg.fps,
     )
