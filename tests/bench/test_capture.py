@@ -56,6 +56,17 @@ class StreamServer:
         self.sock.close()
 
 
+def frame_levels(video: Path) -> list[int]:
+    """The median grey level of every frame OpenCV reads back from a video."""
+    cap = cv2.VideoCapture(str(video))
+    levels = []
+    while True:
+        ok, img = cap.read()
+        if not ok:
+            return levels
+        levels.append(int(np.median(img)))
+
+
 @pytest.fixture
 def served() -> Iterator[list[bytes]]:
     yield numbered_jpegs(40)
@@ -91,14 +102,7 @@ def test_mjpeg_frames_are_recorded_byte_for_byte(tmp_path: Path, served: list[by
     t = np.array([t for _, t in rows])
     sent = np.array(srv.sent_t)
     assert (t >= sent).all() and np.median(t - sent) < 0.05
-    cap = cv2.VideoCapture(str(tmp_path / "video.mjpeg"))
-    levels = []
-    while True:
-        ok, img = cap.read()
-        if not ok:
-            break
-        levels.append(int(np.median(img)))
-    assert levels == [4 * i for i in range(len(served))]
+    assert frame_levels(tmp_path / "video.mjpeg") == [4 * i for i in range(len(served))]
 
 
 def test_parts_without_a_length_are_read_to_the_end_of_the_jpeg(tmp_path: Path, served: list[bytes]) -> None:
@@ -145,14 +149,7 @@ def test_a_video_file_is_decoded_and_written_as_jpeg(tmp_path: Path) -> None:
     out.mkdir()
     rec, rows, errors = record(str(src), out)
     assert len(rows) == 12 and rec.stats.size_px == (64, 48)
-    cap = cv2.VideoCapture(str(out / "video.mjpeg"))
-    got = []
-    while True:
-        ok, img = cap.read()
-        if not ok:
-            break
-        got.append(int(np.median(img)))
-    assert got == pytest.approx([20 * i for i in range(12)], abs=3)
+    assert frame_levels(out / "video.mjpeg") == pytest.approx([20 * i for i in range(12)], abs=3)
 
 
 def test_the_twins_frame_counter_survives_jpeg() -> None:
