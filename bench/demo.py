@@ -33,6 +33,7 @@ class DemoPlan:
     trials: int
     trial_seconds: float
     sim_trials: int
+    camera_model: str = "synth"  # the twin's camera: synth, or lens (bench/twin/lens.py)
 
 
 QUICK = DemoPlan(
@@ -104,7 +105,8 @@ def _calibration(out: Path, reality: str, bodies: dict[str, Path], plan: DemoPla
 
     recs = []
     robots = {"pred": bodies["predator"], "prey": bodies["prey"]}
-    with TwinProcess(reality=reality, robots=robots, lab_out=out / "lab-calibration.toml", seed=seed) as twin:
+    with TwinProcess(reality=reality, robots=robots, lab_out=out / "lab-calibration.toml", seed=seed,
+                     extra_args=("--camera-model", plan.camera_model)) as twin:
         _say(
             f"twin up (reality {reality}): boards on {twin.ports['pred']} and {twin.ports['prey']}, "
             f"camera {twin.camera}"
@@ -198,7 +200,8 @@ def _bench(
     robots = {"pred": champs["predator"], "prey": champs["prey"]}
     genomes = {n: read_genome(p) for n, p in robots.items()}
     scores = []
-    with TwinProcess(reality=reality, robots=robots, lab_out=out / f"lab-{name}.toml", seed=seed) as twin:
+    with TwinProcess(reality=reality, robots=robots, lab_out=out / f"lab-{name}.toml", seed=seed,
+                     extra_args=("--camera-model", plan.camera_model)) as twin:
         lab = read_lab(twin.lab)
         for k in range(plan.trials):
             twin.place(contest_starts(k))

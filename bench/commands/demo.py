@@ -12,7 +12,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from bench.demo import run_demo
 
     overrides = {"population": args.population, "generations": args.generations, "trials": args.trials,
-                 "sim_trials": args.sim_trials, "workers": args.workers}
+                 "sim_trials": args.sim_trials, "workers": args.workers, "camera_model": args.camera_model}
     return run_demo(out=Path(args.out), seed=args.seed, quick=args.quick, reality=args.reality, overrides=overrides)
 
 
@@ -32,4 +32,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--trials", type=positive_int, help="contest trials on the bench per controller set (full: 2)")
     p.add_argument("--sim-trials", type=positive_int, help="simulated contests per bench trial (full: 10)")
     p.add_argument("--workers", type=positive_int, help="evolution worker processes (full: 2)")
+    p.add_argument("--camera-model", choices=("synth", "lens"), default=None,
+                   help="the twin's camera: synth (default) or lens (distortion, blur, uneven light)")
     p.set_defaults(func=cmd_demo)
