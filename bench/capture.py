@@ -37,6 +37,8 @@ from urllib.parse import urlparse
 import cv2
 import numpy as np
 
+from calibration.timing import LONG_GAP_PERIODS
+
 VIDEO_NAME = "video.mjpeg"
 SOURCE_STAMPS_NAME = "frames_source.csv"
 QUEUE_FRAMES = 90  # about 3 s at 30 fps before a frame is dropped
@@ -233,6 +235,8 @@ class CaptureStats:
                 "max": r(d.max()) if len(d) else None,
             },
             "max_gap_s": r(d.max()) if len(d) else None,
+            "intervals": len(d),
+            "long_gaps": int((d > LONG_GAP_PERIODS / nominal_fps).sum()) if nominal_fps and len(d) else 0,
             "size_px": list(self.size_px) if self.size_px else None,
         }
 

@@ -15,7 +15,9 @@ from typing import Any
 from calibration.errors import PoorTimingError
 
 MIN_FPS_FRACTION = 0.90  # achieved frame rate against the camera's nominal one
-MAX_GAP_PERIODS = 3.0  # largest gap between recorded frames, in nominal frame periods
+MAX_GAP_PERIODS = 6.0  # largest gap between recorded frames, in nominal frame periods
+LONG_GAP_PERIODS = 3.0  # a gap this long (in frame periods) is a long one ...
+MAX_LONG_GAP_FRACTION = 0.01  # ... and at most this fraction of the frame intervals may be long
 MAX_DROPPED_FRACTION = 0.03  # frames grabbed but dropped because the writer could not keep up
 MAX_TELEMETRY_LOSS = 0.05  # telemetry lines lost (gaps in seq) against lines sent
 MAX_CLOCK_SD_S = 0.005  # uncertainty of a board time placed on the host clock
@@ -42,6 +44,10 @@ def timing_problems(timing: Any) -> list[str]:
     if nominal and gap is not None and gap > MAX_GAP_PERIODS / nominal:
         out.append(f"camera max frame gap {gap * 1000:.0f} ms exceeds {MAX_GAP_PERIODS:g} frame periods "
                    f"({MAX_GAP_PERIODS / nominal * 1000:.0f} ms)")
+    long_gaps, intervals = _num(cam, "long_gaps"), _num(cam, "intervals")
+    if long_gaps is not None and intervals and long_gaps > MAX_LONG_GAP_FRACTION * intervals:
+        out.append(f"camera had {long_gaps:.0f} frame gaps over {LONG_GAP_PERIODS:g} frame periods in {intervals:.0f} "
+                   f"intervals (more than {MAX_LONG_GAP_FRACTION:.0%})")
     grabbed, dropped = _num(cam, "grabbed"), _num(cam, "dropped")
     if grabbed and dropped is not None and dropped > MAX_DROPPED_FRACTION * grabbed:
         out.append(f"camera dropped {dropped:.0f} of {grabbed:.0f} grabbed frames "

@@ -99,7 +99,8 @@ def test_the_trials_board_clock_places_telemetry(late_camera: Path, tmp_path: Pa
 
 
 GOOD = {
-    "camera": {"nominal_fps": 30.0, "fps": 29.8, "grabbed": 1800, "written": 1800, "dropped": 0, "max_gap_s": 0.05},
+    "camera": {"nominal_fps": 30.0, "fps": 29.8, "grabbed": 1800, "written": 1800, "dropped": 0, "max_gap_s": 0.15,
+               "intervals": 1799, "long_gaps": 3},
     "telemetry": {"pred": {"lines": 1200, "lost": 3, "loss": 0.0025}},
     "clocks": {"pred": {"sd_s": 0.0008, "pings": 140}},
 }
@@ -109,7 +110,8 @@ def test_each_gate_names_its_figure() -> None:
     assert timing_problems(GOOD) == []
     cases = [
         (("camera", "fps"), 12.4, "camera fps 12.4 is below 90% of its nominal 30.0"),
-        (("camera", "max_gap_s"), 0.62, "camera max frame gap 620 ms exceeds 3 frame periods (100 ms)"),
+        (("camera", "max_gap_s"), 0.62, "camera max frame gap 620 ms exceeds 6 frame periods (200 ms)"),
+        (("camera", "long_gaps"), 30, "camera had 30 frame gaps over 3 frame periods in 1799 intervals"),
         (("camera", "dropped"), 200, "camera dropped 200 of 1800 grabbed frames"),
         (("telemetry", "pred"), {"lines": 1000, "lost": 100, "loss": 0.0909}, "robot pred: telemetry loss 9.1%"),
         (("clocks", "pred"), {"sd_s": 0.02, "pings": 3}, "robot pred: board clock uncertainty 20.0 ms"),
