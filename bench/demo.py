@@ -34,6 +34,7 @@ class DemoPlan:
     trial_seconds: float
     sim_trials: int
     camera_model: str = "synth"  # the twin's camera: synth, or lens (bench/twin/lens.py)
+    reality_model: str = "engine"  # the twin's world: engine, or independent (bench/twin/independent.py)
 
 
 QUICK = DemoPlan(
@@ -106,7 +107,7 @@ def _calibration(out: Path, reality: str, bodies: dict[str, Path], plan: DemoPla
     recs = []
     robots = {"pred": bodies["predator"], "prey": bodies["prey"]}
     with TwinProcess(reality=reality, robots=robots, lab_out=out / "lab-calibration.toml", seed=seed,
-                     extra_args=("--camera-model", plan.camera_model)) as twin:
+                     extra_args=("--camera-model", plan.camera_model, "--reality-model", plan.reality_model)) as twin:
         _say(
             f"twin up (reality {reality}): boards on {twin.ports['pred']} and {twin.ports['prey']}, "
             f"camera {twin.camera}"
@@ -201,7 +202,7 @@ def _bench(
     genomes = {n: read_genome(p) for n, p in robots.items()}
     scores = []
     with TwinProcess(reality=reality, robots=robots, lab_out=out / f"lab-{name}.toml", seed=seed,
-                     extra_args=("--camera-model", plan.camera_model)) as twin:
+                     extra_args=("--camera-model", plan.camera_model, "--reality-model", plan.reality_model)) as twin:
         lab = read_lab(twin.lab)
         for k in range(plan.trials):
             twin.place(contest_starts(k))

@@ -81,6 +81,7 @@ def cmd_twin_up(args: argparse.Namespace) -> int:
         announce=say,
         stamp_frames=args.stamp_frames,
         lens=LensSpec() if args.camera_model == "lens" else None,
+        reality_model=args.reality_model,
     )
     return run_until_stopped(twin, lab_out, say)
 
@@ -249,6 +250,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     up.add_argument("--camera-model", choices=("synth", "lens"), default="synth",
                     help="synth: the synthetic renderer (pinhole, no distortion); lens: an independent camera with "
                          "lens distortion, exposure blur and uneven light (bench/twin/lens.py)")
+    up.add_argument("--reality-model", choices=("engine", "independent"), default="engine",
+                    help="engine: robots move in the simulator's MuJoCo model and sense by its beams; independent: "
+                         "a world sharing no code with the simulator or the fits (bench/twin/independent.py)")
     up.add_argument("--stamp-frames", action="store_true",
                     help="draw each frame's counter into its top-left corner (for timing benchmarks)")
     up.add_argument("--seed", type=nonneg_int, default=0)

@@ -12,7 +12,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from bench.demo import run_demo
 
     overrides = {"population": args.population, "generations": args.generations, "trials": args.trials,
-                 "sim_trials": args.sim_trials, "workers": args.workers, "camera_model": args.camera_model}
+                 "sim_trials": args.sim_trials, "workers": args.workers, "camera_model": args.camera_model,
+                 "reality_model": args.reality_model}
     return run_demo(out=Path(args.out), seed=args.seed, quick=args.quick, reality=args.reality, overrides=overrides)
 
 
@@ -34,4 +35,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=positive_int, help="evolution worker processes (full: 2)")
     p.add_argument("--camera-model", choices=("synth", "lens"), default=None,
                    help="the twin's camera: synth (default) or lens (distortion, blur, uneven light)")
+    p.add_argument("--reality-model", choices=("engine", "independent"), default=None,
+                   help="the twin's world: engine (default: the simulator's MuJoCo model) or independent (its own "
+                        "motors, IR and brushes, sharing no code with the simulator or the fits)")
     p.set_defaults(func=cmd_demo)

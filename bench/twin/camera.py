@@ -26,6 +26,7 @@ from urllib.parse import parse_qs, urlparse
 import cv2
 import numpy as np
 
+from bench.twin.independent import IndependentWorld
 from bench.twin.lens import LensCamera, LensSpec
 from bench.twin.world import TwinWorld
 from calibration.synth import (
@@ -63,8 +64,8 @@ def read_counter(img: np.ndarray) -> int:
 class TwinCamera:
     """Renders the world at `fps` into JPEG frames; `latency_s` = unmodelled camera_latency_s."""
 
-    def __init__(self, world: TwinWorld, camera: SynthCamera, dictionary: str = "DICT_4X4_50", quality: int = 90,
-                 stamp_frames: bool = False, lens: LensSpec | None = None):
+    def __init__(self, world: TwinWorld | IndependentWorld, camera: SynthCamera, dictionary: str = "DICT_4X4_50",
+                 quality: int = 90, stamp_frames: bool = False, lens: LensSpec | None = None):
         self.world = world
         self.scene = SynthScene(
             reality=world.env,

@@ -18,6 +18,7 @@ import numpy as np
 from bench.lab import Lab, LabRobot, lab_toml, robot_spec, write_lab
 from bench.twin import CAMERA_LATENCY_S
 from bench.twin.camera import TwinCamera, make_server
+from bench.twin.independent import IndependentRobot, IndependentWorld
 from bench.twin.lens import LensSpec
 from bench.twin.world import TwinRobot, TwinWorld
 from calibration.synth import SynthCamera, arena_markers, scene_camera
@@ -33,7 +34,7 @@ DEFAULT_ARENA_CM = (325.0, 280.0)
 class TwinSensors:
     """A board's sensor source: the world's latest readings for its robot."""
 
-    def __init__(self, world: TwinWorld, name: str):
+    def __init__(self, world: TwinWorld | IndependentWorld, name: str):
         self.world, self.name = world, name
 
     def sample(self, board_ms: int) -> tuple[tuple[int, int, int, int], tuple[int, int, int, int], int]:
@@ -42,7 +43,7 @@ class TwinSensors:
 
 @dataclass
 class Twin:
-    world: TwinWorld
+    world: TwinWorld | IndependentWorld
     camera: TwinCamera
     boards: dict[str, Board]
     ports: dict[str, str] = field(default_factory=dict)
@@ -76,6 +77,7 @@ def start_twin(
     announce: Callable[[str], None] | None = None,
     stamp_frames: bool = False,
     lens: LensSpec | None = None,
+    reality_model: str = "engine",
 ) -> Twin:
     """Build and start the twin's threads (world, camera, HTTP, one pty server per board)."""
     names = list(genomes)
@@ -86,7 +88,11 @@ def start_twin(
         TwinRobot(specs[n], np.array([poses[n][0], poses[n][1], math.radians(poses[n][2])]), genome=genomes[n])
         for n in names
     ]
-    world = TwinWorld(reality, robots, arena_cm, seed=seed)
+    world: TwinWorld | IndependentWorld
+    if reality_model == "independent":  # motion and sensing sharing no code with the simulator or the fits
+        world = IndependentWorld(reality, [IndependentRobot(r.spec, r.pose) for r in robots], arena_cm, seed=seed)
+    else:
+        world = TwinWorld(reality, robots, arena_cm, seed=seed)
     cam_cfg = camera or SynthCamera(latency_s=CAMERA_LATENCY_S)
     cam = TwinCamera(world, cam_cfg, stamp_frames=stamp_frames, lens=lens)
     boards = {}

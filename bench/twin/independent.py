@@ -1,0 +1,292 @@
+"""A reality the fits were not built from: motion and sensing with none of the simulator's or the
+fits' code (`twin up --reality-model independent`).
+
+The twin's default world moves its robots with the simulator's own MuJoCo model and senses
+with the engine's beams or `calibration.geometry`; a calibration tested there meets its own
+assumptions. This world is written apart from both and differs from their model on purpose:
+
+- **Motors.** After the profile's dead time each wheel's speed ramps towards its set-point
+  at a limited acceleration (`accel_cm_s2`; not a first-order lag); the set-point is the
+  profile's speed times a battery factor that droops over the run (`droop_per_min`), minus a
+  random slip redrawn every 0.5 s (`slip`); the castor drags the robot to one side while it
+  drives (`castor_deg_s_per_cm_s`, a turn proportional to speed).
+- **Body.** A robot is a disc (the largest radius of its outline); walls and the other robot
+  stop it (it slides along them).
+- **IR.** One ray along the sensor's axis; what it meets reflects by the cosine of the angle
+  of incidence and by its material (walls 1.0, robots `robot_reflectance`); the reading is the
+  profile's response at that distance, scaled by the reflectance and with noise, and 0 below
+  the reading at the profile's range (a cut-off, so a slanted wall is seen less far). A
+  facing robot's emitter adds cross-talk (`crosstalk`, raw units at 20 cm). Samples are held
+  for `unmodelled.ir_refresh_s` and shown after the profile's IR latency.
+- **Brushes.** The wire's tip inside a wall or the other robot closes the switch after the
+  profile's latency, with misses and false contacts, and bounces for `bounce_s` after each
+  change.
+- **Hall.** Moved less than 1 cm in the last second (the sensor's meaning on the board).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from calibration.recording import Obstacle, RobotSpec
+from sim.envelope import Envelope
+
+SUBSTEP_S = 0.002
+
+
+@dataclass(frozen=True, kw_only=True)
+class IndependentPhysics:
+    """What this world adds to a reality profile (units in the names)."""
+
+    accel_cm_s2: float = 150.0
+    droop_per_min: float = 0.02
+    slip: float = 0.03
+    castor_deg_s_per_cm_s: float = 0.15
+    robot_reflectance: float = 0.6
+    crosstalk: float = 25.0
+    ir_noise_sd: float = 4.0
+    bounce_s: float = 0.015
+
+
+@dataclass
+class IndependentRobot:
+    spec: RobotSpec
+    pose: np.ndarray  # x, y (cm), yaw (rad)
+    motors: Callable[[], tuple[str, str]] | None = None
+
+
+def _radius(spec: RobotSpec) -> float:
+    return max(math.hypot(x, y) for x, y in spec.footprint_cm)
+
+
+class IndependentWorld:
+    """Thread-safe like the twin's world: `step(t)` from the world thread, the rest from anywhere."""
+
+    def __init__(self, reality: Envelope, robots: list[IndependentRobot], arena_cm: tuple[float, float],
+                 obstacles: tuple[Obstacle, ...] = (), seed: int = 0, physics: IndependentPhysics | None = None):
+        self.env, self.arena_cm, self.obstacles = reality, arena_cm, obstacles
+        self.phys = physics or IndependentPhysics()
+        self.robots = {r.spec.name: r for r in robots}
+        self.rng = np.random.default_rng(seed)
+        self.lock = threading.Lock()
+        self.t: float | None = None
+        self.t0: float | None = None
+        self.refresh = float(reality.unmodelled.get("ir_refresh_s", 0.0))
+        names = list(self.robots)
+        self.radius = {n: _radius(self.robots[n].spec) for n in names}
+        self.wheel = {n: [0.0, 0.0] for n in names}
+        self.cmd_hist: dict[str, deque[tuple[float, str, str]]] = {n: deque(maxlen=4000) for n in names}
+        self.pose_hist: dict[str, deque[tuple[float, np.ndarray]]] = {n: deque(maxlen=4000) for n in names}
+        self.slip_now = {n: (0.0, 0.0) for n in names}
+        self.slip_next = dict.fromkeys(names, 0.0)
+        self.ir_next = {n: self.rng.uniform(0, max(self.refresh, 1e-3), 4) for n in names}
+        self.ir_samples: dict[str, deque[tuple[float, np.ndarray]]] = {n: deque(maxlen=400) for n in names}
+        self.ir_held = {n: np.zeros(4, np.int64) for n in names}
+        self.touch_hist: dict[str, deque[tuple[float, np.ndarray]]] = {n: deque(maxlen=400) for n in names}
+        self.switch = {n: np.zeros(4, np.int64) for n in names}
+        self.bounce_until = {n: np.zeros(4) for n in names}
+        self.prev_real = {n: np.zeros(4, np.int64) for n in names}
+        self.latest = {n: ((0, 0, 0, 0), (0, 0, 0, 0), 0) for n in names}
+        resp = reality.ir_response
+        self.resp_d = np.array([r.distance_cm for r in resp])
+        self.resp_v = np.array([r.estimate for r in resp])
+        self.cutoff = float(self._response(reality.ir_max_range_cm.estimate))
+
+    # --- the interface the twin uses ---------------------------------------------------------
+    def place(self, poses: dict[str, tuple[float, float, float]]) -> None:
+        with self.lock:
+            for n, (x, y, yaw) in poses.items():
+                self.robots[n].pose = np.array([x, y, math.radians(yaw)])
+                self.pose_hist[n].clear()
+                self.wheel[n] = [0.0, 0.0]
+
+    def poses(self) -> dict[str, np.ndarray]:
+        with self.lock:
+            return {n: r.pose.copy() for n, r in self.robots.items()}
+
+    def poses_at(self, t: float) -> dict[str, np.ndarray]:
+        with self.lock:
+            out = {}
+            for n, hist in self.pose_hist.items():
+                pick = self.robots[n].pose
+                for ht, p in reversed(hist):
+                    if ht <= t:
+                        pick = p
+                        break
+                out[n] = pick.copy()
+            return out
+
+    def readings(self, name: str) -> tuple[tuple[int, int, int, int], tuple[int, int, int, int], int]:
+        return self.latest[name]
+
+    # --- motion ------------------------------------------------------------------------------
+    def _command(self, name: str, t: float) -> tuple[str, str]:
+        lat = self.env.actuation_latency_s.estimate
+        for ht, left, right in reversed(self.cmd_hist[name]):
+            if ht <= t - lat:
+                return left, right
+        return "stop", "stop"
+
+    def _move(self, name: str, dt: float, t: float) -> None:
+        r = self.robots[name]
+        ph = self.phys
+        cl, cr = self._command(name, t)
+        assert self.t0 is not None
+        battery = 1.0 - ph.droop_per_min * (t - self.t0) / 60.0
+        if t >= self.slip_next[name]:
+            self.slip_now[name] = (float(self.rng.uniform(0, ph.slip)), float(self.rng.uniform(0, ph.slip)))
+            self.slip_next[name] = t + 0.5
+        target = (self.env.motor_speed_cm_s["left"][cl].estimate * battery * (1 - self.slip_now[name][0]),
+                  self.env.motor_speed_cm_s["right"][cr].estimate * battery * (1 - self.slip_now[name][1]))
+        wv = self.wheel[name]
+        for k in range(2):
+            step = ph.accel_cm_s2 * dt
+            wv[k] += max(-step, min(step, target[k] - wv[k]))
+        v = (wv[0] + wv[1]) / 2
+        w = (wv[1] - wv[0]) / r.spec.wheel_base_cm + math.radians(ph.castor_deg_s_per_cm_s) * abs(v)
+        x, y, th = r.pose
+        if abs(w) > 1e-9:
+            nx = x + v / w * (math.sin(th + w * dt) - math.sin(th))
+            ny = y - v / w * (math.cos(th + w * dt) - math.cos(th))
+        else:
+            nx, ny = x + v * math.cos(th) * dt, y + v * math.sin(th) * dt
+        rad = self.radius[name]
+        W, H = self.arena_cm
+        nx, ny = min(max(nx, rad), W - rad), min(max(ny, rad), H - rad)  # walls stop it; it slides along
+        for other, o in self.robots.items():  # and so does the other robot
+            if other == name:
+                continue
+            d = math.hypot(nx - o.pose[0], ny - o.pose[1])
+            gap = rad + self.radius[other]
+            if 1e-9 < d < gap:
+                nx, ny = o.pose[0] + (nx - o.pose[0]) * gap / d, o.pose[1] + (ny - o.pose[1]) * gap / d
+        r.pose = np.array([nx, ny, (th + w * dt + math.pi) % (2 * math.pi) - math.pi])
+
+    def step(self, t: float) -> None:
+        """Advance the world to time t (s, monotonic clock)."""
+        with self.lock:
+            if self.t is None:
+                self.t = self.t0 = t
+                for n in self.robots:  # every IR sensor starts its refresh cycle at its own phase
+                    self.ir_next[n] = t + self.ir_next[n]
+            while self.t < t - 1e-9:
+                dt = min(SUBSTEP_S, t - self.t)
+                for n in self.robots:
+                    self._move(n, dt, self.t)
+                self.t += dt
+            for name, r in self.robots.items():
+                self.pose_hist[name].append((t, r.pose.copy()))
+                words = r.motors() if r.motors is not None else ("stop", "stop")
+                if not self.cmd_hist[name] or self.cmd_hist[name][-1][1:] != tuple(words):
+                    self.cmd_hist[name].append((t, words[0], words[1]))
+            for name in self.robots:
+                self._sense(name, t)
+
+    # --- sensing -----------------------------------------------------------------------------
+    def _response(self, d: float) -> float:
+        return float(np.interp(d, self.resp_d, self.resp_v, left=self.resp_v[0], right=0.0))
+
+    def _ray(self, name: str, ox: float, oy: float, ang: float) -> tuple[float, float, float]:
+        """Distance along a ray to what it meets first, cos(incidence) there, reflectance."""
+        dx, dy = math.cos(ang), math.sin(ang)
+        W, H = self.arena_cm
+        best = (math.inf, 0.0, 0.0)
+        walls = (
+            ((W - ox) / dx if dx > 1e-12 else math.inf, abs(dx)),  # x = W, normal along x
+            (-ox / dx if dx < -1e-12 else math.inf, abs(dx)),  # x = 0
+            ((H - oy) / dy if dy > 1e-12 else math.inf, abs(dy)),  # y = H
+            (-oy / dy if dy < -1e-12 else math.inf, abs(dy)),  # y = 0
+        )
+        for s, cos_i in walls:
+            if 0 <= s < best[0]:
+                best = (s, cos_i, 1.0)
+        for other, o in self.robots.items():
+            if other == name:
+                continue
+            cx, cy, rad = o.pose[0] - ox, o.pose[1] - oy, self.radius[other]
+            b = cx * dx + cy * dy
+            disc = b * b - (cx * cx + cy * cy - rad * rad)
+            if disc >= 0:
+                s = b - math.sqrt(disc)
+                if 0 <= s < best[0]:
+                    hx, hy = dx * s - cx, dy * s - cy  # the disc's normal at the hit, radius long
+                    best = (s, abs(hx * dx + hy * dy) / rad, self.phys.robot_reflectance)
+        return best
+
+    def _sense(self, name: str, t: float) -> None:
+        r = self.robots[name]
+        env, ph = self.env, self.phys
+        x, y, th = r.pose
+        c, s = math.cos(th), math.sin(th)
+        due = [m for m in r.spec.sensors_of("ir") if t >= self.ir_next[name][m.channel]]
+        if due:
+            vals = self.ir_held[name].copy()
+            for m in due:
+                ox, oy = x + c * m.pos_cm[0] - s * m.pos_cm[1], y + s * m.pos_cm[0] + c * m.pos_cm[1]
+                ang = th + math.radians(m.yaw_deg)
+                d, cos_i, refl = self._ray(name, ox, oy, ang)
+                raw = self._response(d) * cos_i * refl if math.isfinite(d) else 0.0
+                for other, o in self.robots.items():  # a facing robot's emitter
+                    if other == name:
+                        continue
+                    vx, vy = o.pose[0] - ox, o.pose[1] - oy
+                    dist = math.hypot(vx, vy)
+                    if dist > 1e-6:
+                        facing = math.cos(math.atan2(vy, vx) - ang)
+                        back = -(vx * math.cos(o.pose[2]) + vy * math.sin(o.pose[2])) / dist
+                        if facing > 0.9 and back > 0.9:
+                            raw += ph.crosstalk * (20.0 / max(dist, 20.0)) ** 2
+                raw += self.rng.normal(0, ph.ir_noise_sd)
+                vals[m.channel] = 0 if raw < self.cutoff else int(min(255, round(raw)))
+                nxt = self.ir_next[name][m.channel] + self.refresh
+                self.ir_next[name][m.channel] = nxt if nxt > t else t + max(self.refresh, 1e-3)
+            self.ir_held[name] = vals
+            self.ir_samples[name].append((t, vals))
+        ir = _delayed(self.ir_samples[name], t - env.ir_latency_s.estimate, np.zeros(4, np.int64))
+        touch = np.zeros(4, np.int64)
+        W, H = self.arena_cm
+        for m in r.spec.sensors_of("brush"):
+            bx, by = x + c * m.pos_cm[0] - s * m.pos_cm[1], y + s * m.pos_cm[0] + c * m.pos_cm[1]
+            ang = th + math.radians(m.yaw_deg)
+            tx, ty = bx + m.length_cm * math.cos(ang), by + m.length_cm * math.sin(ang)
+            hit = not (0 <= tx <= W and 0 <= ty <= H)
+            for other, o in self.robots.items():
+                if other != name and math.hypot(tx - o.pose[0], ty - o.pose[1]) < self.radius[other]:
+                    hit = True
+            touch[m.channel] = int(hit)
+        self.touch_hist[name].append((t, touch))
+        real = _delayed(self.touch_hist[name], t - env.brush_latency_s.estimate, np.zeros(4, np.int64))
+        sw = self.switch[name]
+        for ch in range(4):
+            if real[ch] != self.prev_real[name][ch]:  # the contact just made or broke: it bounces
+                self.bounce_until[name][ch] = t + ph.bounce_s
+                self.prev_real[name][ch] = real[ch]
+            if t < self.bounce_until[name][ch]:
+                sw[ch] = int(self.rng.random() < 0.5)
+                continue
+            u = self.rng.random()
+            sw[ch] = int(u >= env.brush_p_miss.estimate) if real[ch] else int(u < env.brush_p_false.estimate)
+        mounted = {m.channel for m in r.spec.sensors_of("brush")}
+        brush = tuple(int(sw[ch]) if ch in mounted else 0 for ch in range(4))
+        hist = self.pose_hist[name]
+        hall = 0
+        if hist and t - hist[0][0] >= 1.0:
+            ref = next((p for ht, p in hist if ht >= t - 1.0), r.pose)
+            hall = int(math.hypot(*(r.pose[:2] - ref[:2])) < 1.0)
+        self.latest[name] = (tuple(int(v) for v in ir), brush, hall)  # type: ignore[assignment]
+
+
+def _delayed(hist: deque[tuple[float, np.ndarray]], t: float, default: np.ndarray) -> np.ndarray:
+    pick = default
+    for ht, v in hist:
+        if ht <= t:
+            pick = v
+        else:
+            break
+    return pick

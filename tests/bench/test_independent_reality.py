@@ -1,0 +1,143 @@
+"""The independent reality model (bench/twin/independent.py), and calibration against it.
+
+Truth, first part: analytic consequences of the model's own definition (a ramp at the
+acceleration limit after the dead time, walls that stop a robot, a reading that follows the
+profile's response times the cosine of incidence, a switch that closes when the wire's tip is
+past the wall). Second part: the fits (calibration/) run on recordings the twin made in this
+world, whose motion and sensing share no code with the simulator or the fits, and are checked
+against the profile's numbers. The IR latency and range goals of issue 18 are not met yet on
+this world; those checks are marked xfail (strict) with the figures measured, so a fix shows.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from bench.lab import LabRobot, robot_spec
+from bench.realities import read_reality
+from bench.twin.independent import IndependentPhysics, IndependentRobot, IndependentWorld
+from calibration.recording import SensorMount
+from sim.envelope import Interval
+from tests.conftest import DATA
+
+REALITY = read_reality("thesis-like")
+
+
+def one_robot(pose: tuple[float, float, float], words: tuple[str, str], physics: IndependentPhysics,
+              sensors: tuple[SensorMount, ...] = ()) -> IndependentWorld:
+    spec = robot_spec("pred", LabRobot(marker_id=10), None)
+    if sensors:
+        spec = replace(spec, sensors=sensors)
+    robot = IndependentRobot(spec, np.array([pose[0], pose[1], math.radians(pose[2])]), motors=lambda: words)
+    return IndependentWorld(REALITY, [robot], (325.0, 280.0), physics=physics)
+
+
+def run(world: IndependentWorld, seconds: float, t0: float = 100.0) -> list[tuple[float, np.ndarray]]:
+    out = []
+    for k in range(int(seconds * 100) + 1):
+        t = t0 + k / 100
+        world.step(t)
+        out.append((t, world.robots["pred"].pose.copy()))
+    return out
+
+
+STILL = IndependentPhysics(droop_per_min=0.0, slip=0.0, castor_deg_s_per_cm_s=0.0, ir_noise_sd=0.0, crosstalk=0.0)
+
+
+def test_wheels_ramp_at_the_acceleration_limit_after_the_dead_time() -> None:
+    world = one_robot((60.0, 140.0, 0.0), ("fastforward", "fastforward"), STILL)
+    path = run(world, 1.5)
+    xy = np.array([p[:2] for _, p in path])
+    t = np.array([tt for tt, _ in path]) - path[0][0]
+    v = np.hypot(np.gradient(xy[:, 0], t), np.gradient(xy[:, 1], t))  # speed along the (curving) path
+    dead = REALITY.actuation_latency_s.estimate
+    both = (REALITY.motor_speed_cm_s["left"]["fastforward"].estimate
+            + REALITY.motor_speed_cm_s["right"]["fastforward"].estimate) / 2
+    assert np.all(np.abs(v[t < dead - 0.02]) < 1e-6)  # nothing moves during the dead time
+    ramp = (t > dead + 0.03) & (t < dead + 0.15)
+    slope = np.polyfit(t[ramp], v[ramp], 1)[0]
+    assert slope == pytest.approx(STILL.accel_cm_s2, rel=0.05)  # a ramp, not a first-order lag
+    assert v[-1] == pytest.approx(both, rel=0.01)
+
+
+def test_a_wall_stops_the_robot_where_its_disc_touches() -> None:
+    world = one_robot((280.0, 140.0, 0.0), ("fastforward", "fastforward"), STILL)
+    run(world, 4.0)
+    radius = max(math.hypot(x, y) for x, y in world.robots["pred"].spec.footprint_cm)
+    assert world.robots["pred"].pose[0] == pytest.approx(325.0 - radius, abs=1e-6)
+
+
+def test_ir_follows_the_response_times_the_cosine_and_cuts_off() -> None:
+    ir = (SensorMount("IR1", "ir", (10.0, 0.0), 0.0),)  # 10 cm ahead of the wheels, looking ahead
+    resp = {r.distance_cm: r.estimate for r in REALITY.ir_response}
+    d0 = sorted(resp)[2]
+    for yaw, factor in ((0.0, 1.0), (40.0, math.cos(math.radians(40.0)))):
+        # facing the right wall: the beam meets it d0 cm away along its axis
+        c, s = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
+        x = 325.0 - d0 * c - 10.0 * c
+        world = one_robot((x, 140.0 - 10.0 * s, yaw), ("stop", "stop"), STILL, ir)
+        run(world, 1.0)
+        got = world.readings("pred")[0][0]
+        assert got == pytest.approx(resp[d0] * factor, abs=1.0), yaw
+    far = one_robot((325.0 - REALITY.ir_max_range_cm.estimate - 15.0, 140.0, 0.0), ("stop", "stop"), STILL, ir)
+    run(far, 1.0)
+    assert far.readings("pred")[0][0] == 0
+
+
+def test_a_brush_closes_when_its_tip_is_past_the_wall() -> None:
+    brush = (SensorMount("Brush1", "brush", (0.0, 0.0), 0.0, 20.0),)
+    quiet = replace(STILL, bounce_s=0.0)
+    exact = replace(REALITY, brush_p_miss=Interval.fixed(0.0), brush_p_false=Interval.fixed(0.0))
+    for gap, closed in ((19.0, 1), (21.0, 0)):
+        spec = replace(robot_spec("pred", LabRobot(marker_id=10), None), sensors=brush)
+        robot = IndependentRobot(spec, np.array([325.0 - gap, 140.0, 0.0]), motors=lambda: ("stop", "stop"))
+        world = IndependentWorld(exact, [robot], (325.0, 280.0), physics=quiet)
+        run(world, 1.0)
+        assert world.readings("pred")[1][0] == closed, gap
+
+
+# --- calibration on recordings of this world -----------------------------------------------------
+@pytest.fixture(scope="module")
+def calibrated(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
+    """The demo's calibration step (its quick script lengths) on the twin with this world."""
+    from bench.demo import QUICK, _calibration
+    from calibration.calibrate import calibrate
+
+    out = tmp_path_factory.mktemp("independent")
+    bodies = {"predator": out / "predator.xml", "prey": out / "prey.xml"}
+    shutil.copy(DATA / "standard-predator-20.xml", bodies["predator"])
+    shutil.copy(DATA / "standard-prey-20.xml", bodies["prey"])
+    plan = replace(QUICK, reality_model="independent")
+    recs = _calibration(out, "thesis-like", bodies, plan, seed=3)
+    return calibrate([str(r) for r in recs]).envelope
+
+
+def test_speeds_and_latencies_fitted_on_the_independent_world(calibrated) -> None:  # type: ignore[no-untyped-def]
+    """Wheel speeds: the profile's times the mean battery factor and slip of the first minute
+    (about 0.98), within 4 % (the castor's drag shows as a difference between the wheels); the
+    actuation dead time and the brush latency within 33 ms; p_miss within 0.05."""
+    env = calibrated
+    ph = IndependentPhysics()
+    factor = (1 - ph.droop_per_min * 0.5 / 2) * (1 - ph.slip / 2)
+    for w in ("left", "right"):
+        for c in ("fastforward", "slowforward", "slowreverse", "fastreverse"):
+            truth = REALITY.motor_speed_cm_s[w][c].estimate * factor
+            assert env.motor_speed_cm_s[w][c].estimate == pytest.approx(truth, rel=0.04), (w, c)
+    assert abs(env.actuation_latency_s.estimate - REALITY.actuation_latency_s.estimate) < 0.033
+    assert abs(env.brush_latency_s.estimate - REALITY.brush_latency_s.estimate) < 0.033
+    assert abs(env.brush_p_miss.estimate - REALITY.brush_p_miss.estimate) < 0.05
+
+
+@pytest.mark.xfail(strict=True, reason="issue 18: on this world the IR latency comes out 0.14 s against a mean "
+                   "sample age of 0.20 s, and the range 38.6 cm against 45 (slanted walls are seen less far)")
+def test_ir_latency_and_range_on_the_independent_world(calibrated) -> None:  # type: ignore[no-untyped-def]
+    env = calibrated
+    refresh = float(REALITY.unmodelled["ir_refresh_s"])
+    mean_age = REALITY.ir_latency_s.estimate + refresh / 2
+    assert abs(env.ir_latency_s.estimate - mean_age) < 0.033
+    assert env.ir_max_range_cm.estimate == pytest.approx(REALITY.ir_max_range_cm.estimate, rel=0.05)
