@@ -34,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bench.twin.timeline import PoseLog, command_at, delayed
 from calibration.recording import Obstacle, RobotSpec
 from sim.envelope import Envelope
 
@@ -65,7 +66,7 @@ def _radius(spec: RobotSpec) -> float:
     return max(math.hypot(x, y) for x, y in spec.footprint_cm)
 
 
-class IndependentWorld:
+class IndependentWorld(PoseLog):
     """Thread-safe like the twin's world: `step(t)` from the world thread, the rest from anywhere."""
 
     def __init__(self, reality: Envelope, robots: list[IndependentRobot], arena_cm: tuple[float, float],
@@ -106,32 +107,9 @@ class IndependentWorld:
                 self.pose_hist[n].clear()
                 self.wheel[n] = [0.0, 0.0]
 
-    def poses(self) -> dict[str, np.ndarray]:
-        with self.lock:
-            return {n: r.pose.copy() for n, r in self.robots.items()}
-
-    def poses_at(self, t: float) -> dict[str, np.ndarray]:
-        with self.lock:
-            out = {}
-            for n, hist in self.pose_hist.items():
-                pick = self.robots[n].pose
-                for ht, p in reversed(hist):
-                    if ht <= t:
-                        pick = p
-                        break
-                out[n] = pick.copy()
-            return out
-
-    def readings(self, name: str) -> tuple[tuple[int, int, int, int], tuple[int, int, int, int], int]:
-        return self.latest[name]
-
     # --- motion ------------------------------------------------------------------------------
     def _command(self, name: str, t: float) -> tuple[str, str]:
-        lat = self.env.actuation_latency_s.estimate
-        for ht, left, right in reversed(self.cmd_hist[name]):
-            if ht <= t - lat:
-                return left, right
-        return "stop", "stop"
+        return command_at(self.cmd_hist[name], t - self.env.actuation_latency_s.estimate)
 
     def _move(self, name: str, dt: float, t: float) -> None:
         r = self.robots[name]
@@ -248,7 +226,7 @@ class IndependentWorld:
                 self.ir_next[name][m.channel] = nxt if nxt > t else t + max(self.refresh, 1e-3)
             self.ir_held[name] = vals
             self.ir_samples[name].append((t, vals))
-        ir = _delayed(self.ir_samples[name], t - env.ir_latency_s.estimate, np.zeros(4, np.int64))
+        ir = delayed(self.ir_samples[name], t - env.ir_latency_s.estimate, np.zeros(4, np.int64))
         touch = np.zeros(4, np.int64)
         W, H = self.arena_cm
         for m in r.spec.sensors_of("brush"):
@@ -261,7 +239,7 @@ class IndependentWorld:
                     hit = True
             touch[m.channel] = int(hit)
         self.touch_hist[name].append((t, touch))
-        real = _delayed(self.touch_hist[name], t - env.brush_latency_s.estimate, np.zeros(4, np.int64))
+        real = delayed(self.touch_hist[name], t - env.brush_latency_s.estimate, np.zeros(4, np.int64))
         sw = self.switch[name]
         for ch in range(4):
             if real[ch] != self.prev_real[name][ch]:  # the contact just made or broke: it bounces
@@ -280,13 +258,3 @@ class IndependentWorld:
             ref = next((p for ht, p in hist if ht >= t - 1.0), r.pose)
             hall = int(math.hypot(*(r.pose[:2] - ref[:2])) < 1.0)
         self.latest[name] = (tuple(int(v) for v in ir), brush, hall)  # type: ignore[assignment]
-
-
-def _delayed(hist: deque[tuple[float, np.ndarray]], t: float, default: np.ndarray) -> np.ndarray:
-    pick = default
-    for ht, v in hist:
-        if ht <= t:
-            pick = v
-        else:
-            break
-    return pick

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bench.twin.timeline import PoseLog, command_at, delayed
 from calibration.geometry import beam_distances, brush_touching
 from calibration.recording import Obstacle, Recording, RobotSpec
 from sim.chassis import BRUSH_LENGTH_CM
@@ -43,7 +44,7 @@ class TwinRobot:
     genome: Genome | None = None  # its body for the physics and the engine's sensing (the bare chassis if None)
 
 
-class TwinWorld:
+class TwinWorld(PoseLog):
     """Thread-safe: `step(t)` from the world thread, `readings(name)`/`poses()` from anywhere."""
 
     def __init__(
@@ -120,35 +121,9 @@ class TwinWorld:
                 self.pose_hist[n].clear()
                 self.wheel[n] = [0.0, 0.0]
 
-    def poses(self) -> dict[str, np.ndarray]:
-        with self.lock:
-            return {n: r.pose.copy() for n, r in self.robots.items()}
-
-    def poses_at(self, t: float) -> dict[str, np.ndarray]:
-        """Poses at an earlier time t (the newest recorded at or before it)."""
-        with self.lock:
-            out = {}
-            for n, hist in self.pose_hist.items():
-                pick = self.robots[n].pose
-                for ht, p in reversed(hist):
-                    if ht <= t:
-                        pick = p
-                        break
-                out[n] = pick.copy()
-            return out
-
-    def readings(self, name: str) -> tuple[tuple[int, int, int, int], tuple[int, int, int, int], int]:
-        return self.latest[name]
-
     # --- stepping -----------------------------------------------------------------------------------
     def _command(self, name: str, t: float) -> tuple[str, str]:
-        lat = self.env.actuation_latency_s.estimate
-        pick = ("stop", "stop")
-        for ht, left, right in reversed(self.cmd_hist[name]):
-            if ht <= t - lat:
-                pick = (left, right)
-                break
-        return pick
+        return command_at(self.cmd_hist[name], t - self.env.actuation_latency_s.estimate)
 
     def step(self, t: float) -> None:
         """Advance the world to time t (s, monotonic clock)."""
@@ -215,7 +190,7 @@ class TwinWorld:
                 vals = np.where(fresh >= 0, fresh, vals)
                 self.ir_held[name] = vals  # the sensors' held values, newest sample
                 self.ir_samples[name].append((t, vals))
-            ir = self._delayed(self.ir_samples[name], t - env.ir_latency_s.estimate, np.zeros(4, np.int64))
+            ir = delayed(self.ir_samples[name], t - env.ir_latency_s.estimate, np.zeros(4, np.int64))
             touch = np.zeros(4, np.int64)
             for s in r.spec.sensors_of("brush"):
                 if name in engine_brush:
@@ -223,7 +198,7 @@ class TwinWorld:
                 else:
                     touch[s.channel] = int(brush_touching(self.scene, name, s, poses)[0])
             self.brush_hist[name].append((t, touch))
-            raw_touch = self._delayed(self.brush_hist[name], t - env.brush_latency_s.estimate, np.zeros(4, np.int64))
+            raw_touch = delayed(self.brush_hist[name], t - env.brush_latency_s.estimate, np.zeros(4, np.int64))
             u = self.rng.random(4)
             brush = np.where(raw_touch > 0, u >= env.brush_p_miss.estimate, u < env.brush_p_false.estimate).astype(int)
             mounted = {m.channel for m in r.spec.sensors_of("brush")}
@@ -238,13 +213,3 @@ class TwinWorld:
                     break
             hall = int(t - old[0] >= HALL_WINDOW_S and math.hypot(*(r.pose[:2] - ref[:2])) < HALL_THRESHOLD_CM)
             self.latest[name] = (tuple(int(v) for v in ir), tuple(int(v) for v in brush), hall)  # type: ignore[assignment]
-
-    @staticmethod
-    def _delayed(hist: deque[tuple[float, np.ndarray]], t: float, default: np.ndarray) -> np.ndarray:
-        pick = default
-        for ht, v in hist:
-            if ht <= t:
-                pick = v
-            else:
-                break
-        return pick
