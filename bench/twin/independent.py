@@ -16,7 +16,8 @@ assumptions. This world is written apart from both and differs from their model 
   of incidence and by its material (walls 1.0, robots `robot_reflectance`); the reading is the
   profile's response at that distance, scaled by the reflectance and with noise, and 0 below
   the reading at the profile's range (a cut-off, so a slanted wall is seen less far). A
-  facing robot's emitter adds cross-talk (`crosstalk`, raw units at 20 cm). Samples are held
+  facing robot's emitter adds cross-talk (`crosstalk`, raw units at 20 cm); the threshold
+  acts on the returned signal, the noise on the reported value. Samples are held
   for `unmodelled.ir_refresh_s` and shown after the profile's IR latency.
 - **Brushes.** The wire's tip inside a wall or the other robot closes the switch after the
   profile's latency, with misses and false contacts, and bounces for `bounce_s` after each
@@ -97,7 +98,7 @@ class IndependentWorld(PoseLog):
         resp = reality.ir_response
         self.resp_d = np.array([r.distance_cm for r in resp])
         self.resp_v = np.array([r.estimate for r in resp])
-        self.cutoff = float(self._response(reality.ir_max_range_cm.estimate))
+        self.cutoff = max(self._response(reality.ir_max_range_cm.estimate), 1.0)  # nothing reads below it
 
     # --- the interface the twin uses ---------------------------------------------------------
     def place(self, poses: dict[str, tuple[float, float, float]]) -> None:
@@ -168,7 +169,11 @@ class IndependentWorld(PoseLog):
 
     # --- sensing -----------------------------------------------------------------------------
     def _response(self, d: float) -> float:
-        return float(np.interp(d, self.resp_d, self.resp_v, left=self.resp_v[0], right=0.0))
+        """The profile's response at distance d, carried on linearly past its last row (>= 0)."""
+        if d <= self.resp_d[-1] or len(self.resp_d) < 2:
+            return float(np.interp(d, self.resp_d, self.resp_v))
+        slope = (self.resp_v[-1] - self.resp_v[-2]) / (self.resp_d[-1] - self.resp_d[-2])
+        return max(0.0, float(self.resp_v[-1] + slope * (d - self.resp_d[-1])))
 
     def _ray(self, name: str, ox: float, oy: float, ang: float) -> tuple[float, float, float]:
         """Distance along a ray to what it meets first, cos(incidence) there, reflectance."""
@@ -220,8 +225,9 @@ class IndependentWorld(PoseLog):
                         back = -(vx * math.cos(o.pose[2]) + vy * math.sin(o.pose[2])) / dist
                         if facing > 0.9 and back > 0.9:
                             raw += ph.crosstalk * (20.0 / max(dist, 20.0)) ** 2
-                raw += self.rng.normal(0, ph.ir_noise_sd)
-                vals[m.channel] = 0 if raw < self.cutoff else int(min(255, round(raw)))
+                # the detector thresholds the returned signal; the reading it reports is noisy
+                noisy = raw + self.rng.normal(0, ph.ir_noise_sd)
+                vals[m.channel] = 0 if raw < self.cutoff else int(min(255, max(1, round(noisy))))
                 nxt = self.ir_next[name][m.channel] + self.refresh
                 self.ir_next[name][m.channel] = nxt if nxt > t else t + max(self.refresh, 1e-3)
             self.ir_held[name] = vals

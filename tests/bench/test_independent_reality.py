@@ -29,12 +29,12 @@ REALITY = read_reality("thesis-like")
 
 
 def one_robot(pose: tuple[float, float, float], words: tuple[str, str], physics: IndependentPhysics,
-              sensors: tuple[SensorMount, ...] = ()) -> IndependentWorld:
+              sensors: tuple[SensorMount, ...] = (), reality=REALITY) -> IndependentWorld:  # type: ignore[no-untyped-def]
     spec = robot_spec("pred", LabRobot(marker_id=10), None)
     if sensors:
         spec = replace(spec, sensors=sensors)
     robot = IndependentRobot(spec, np.array([pose[0], pose[1], math.radians(pose[2])]), motors=lambda: words)
-    return IndependentWorld(REALITY, [robot], (325.0, 280.0), physics=physics)
+    return IndependentWorld(reality, [robot], (325.0, 280.0), physics=physics)
 
 
 def run(world: IndependentWorld, seconds: float, t0: float = 100.0) -> list[tuple[float, np.ndarray]]:
@@ -87,6 +87,16 @@ def test_ir_follows_the_response_times_the_cosine_and_cuts_off() -> None:
     far = one_robot((325.0 - REALITY.ir_max_range_cm.estimate - 15.0, 140.0, 0.0), ("stop", "stop"), STILL, ir)
     run(far, 1.0)
     assert far.readings("pred")[0][0] == 0
+    # beyond the range nothing reads, noise or not, also where the profile's table ends short of
+    # its range (benign: rows to 80 cm, range 85 cm)
+    benign = read_reality("benign")
+    noisy = one_robot((325.0 - benign.ir_max_range_cm.estimate - 15.0, 140.0, 0.0), ("stop", "stop"),
+                      IndependentPhysics(), ir, reality=benign)
+    seen = []
+    for k in range(300):
+        noisy.step(100.0 + k / 100)
+        seen.append(noisy.readings("pred")[0][0])
+    assert max(seen) == 0
 
 
 def test_a_brush_closes_when_its_tip_is_past_the_wall() -> None:
