@@ -208,11 +208,12 @@ def run_trial(
         frames = writer.frame_rows
         if frames == 0:
             ctl.note("no camera frame was captured")
+        clocks = {s.robot.name: s.clock() for s in sessions}  # fitted once, written twice
         timing: dict[str, Any] = {
             "camera": recorder.stats.figures(lab.fps, (started, stopped) if started is not None else None)
             if recorder is not None else {},
             "telemetry": {s.robot.name: s.telemetry_figures() for s in sessions},
-            "clocks": {s.robot.name: clock_json(s.clock()) for s in sessions},
+            "clocks": {n: clock_json(c) for n, c in clocks.items()},
         }
         problems = timing_problems(timing) if frames else []
         timing["problems"] = problems
@@ -223,7 +224,7 @@ def run_trial(
             stop_t=stopped,
             frames=frames,
             telemetry_lines=dict(writer.telemetry_lines),
-            clocks={s.robot.name: c.to_json() for s in sessions if (c := s.clock()) is not None},
+            clocks={n: c.to_json() for n, c in clocks.items() if c is not None},
             timing=timing,
             notes=notes,
         )
