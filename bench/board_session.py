@@ -22,7 +22,7 @@ import numpy as np
 from calibration.clock import BoardClock, fit_clock
 from calibration.recording_writer import RecordingWriter, telemetry_row
 
-TELEMETRY_MS = 50
+TELEMETRY_MS = 25  # lines every 25 ms: loops from 51 ms up are resolved (calibration.fit_loop)
 PING_BURST = 12  # pings before RUN and after STOP: the shortest round trip bounds the clock
 MAX_PING_S = 0.25  # while running, at least this often (the watchdog's quarter if shorter)
 

@@ -291,6 +291,7 @@ def reality_key_values(real: Any) -> dict[str, Any]:
 def run_demo(*, out: Path, seed: int, quick: bool, reality: str = "thesis-like",
              overrides: dict[str, Any] | None = None) -> int:
     """The whole job; returns the exit status. `overrides` changes fields of the plan (e.g. generations)."""
+    from bench.adequacy import replay, verdicts
     from bench.demo_report import write_demo_report
     from bench.realities import read_reality, reality_path
     from calibration.calibrate import calibrate
@@ -311,7 +312,11 @@ def run_demo(*, out: Path, seed: int, quick: bool, reality: str = "thesis-like",
     _say("calibrating from the three recordings (tracking, fits)")
     cal = calibrate([str(r) for r in recs])
     write_envelope(cal.envelope, out / "envelope.json")
-    write_report(cal, out / "calibration")
+    divergence = replay(cal)
+    said = verdicts(divergence)
+    write_report(cal, out / "calibration", ([d.row() for d in divergence], said))
+    for line in said:
+        _say(f"warning: {line}")
     fitted = cal.envelope
     _say(
         f"fitted envelope -> {out / 'envelope.json'} (report {out / 'calibration' / 'report.html'}): actuation "

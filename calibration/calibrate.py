@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from calibration.errors import CalibrationError, RecordingError
+from calibration.fit_loop import LoopFit, fit_loop_period
 from calibration.fit_motion import (
     LatencyFit,
     MotorFit,
@@ -18,6 +19,7 @@ from calibration.fit_motion import (
     make_run,
 )
 from calibration.fit_sensors import BrushFit, IrFit, fit_brush, fit_ir, wilson
+from calibration.protocols import PROTOCOLS
 from calibration.recording import Recording, read_recording
 from calibration.sanity import find_problems, from_prior
 from calibration.timing import check_timing
@@ -63,6 +65,30 @@ def _inliers(vals: list[float], k: float = 4.0, floor: float = 0.5) -> list[floa
     med = float(np.median(a))
     sd = max(1.4826 * float(np.median(np.abs(a - med))), floor)
     return [float(v) for v in a if abs(v - med) <= k * sd]
+
+
+def _control_period(
+    env: Envelope, runs: list[RobotRun], margin: float, notes: list[str]
+) -> tuple[Envelope, LoopFit | None]:
+    """The control period the boards ran, from the motor-word changes of recordings of controllers
+    (calibration scripts hold each command for seconds: they show no loop); else the prior's."""
+    loops = [r for r in runs if r.rec.protocol not in PROTOCOLS]
+    planned = env.control_period_s.estimate
+    if not loops:
+        notes.append("control_period_s: no recording of a controller (calibration scripts do not loop); from the prior")
+        return env, None
+    fit = fit_loop_period([(r.tel.board_ms, r.tel.motor_left, r.tel.motor_right) for r in loops])
+    if fit is None:
+        notes.append(
+            "control_period_s: the motor-word changes show no loop longer than two telemetry periods; from the prior"
+        )
+        return env, None
+    slow = fit.period_s / planned - 1
+    notes.append(
+        f"control_period_s: {fit.period_s:.4f} s measured from {fit.changes} motor-word changes in {fit.windows} "
+        f"windows (planned {planned:g} s: the boards loop {slow * 100:+.0f} %)"
+    )
+    return replace(env, control_period_s=_widen(fit.low_s, fit.period_s, fit.high_s, margin, floor=0.0)), fit
 
 
 def calibrate(
@@ -129,6 +155,8 @@ def calibrate(
         for w in WHEELS
     }
     actuation = fit_actuation_latency(runs, speed_est)
+    if actuation is not None and actuation.verdict():
+        notes.append(f"actuation: {actuation.verdict()}")
     if actuation is not None:
         motor = fit_motor_speeds(runs, max(actuation.estimate, 0.0))
         p10, p90 = (
@@ -167,8 +195,9 @@ def calibrate(
         lo, hi = ir.latency_s, ir.latency_s
         if ir.refresh_s > 1.5 * tel_period:  # a resolved sample-and-hold period: ages spread over it
             lo, hi = ir.latency_s - ir.refresh_s / 2, ir.latency_s + ir.refresh_s / 2
-        if len(ir.per_sensor_latency) > 1:
-            lo, hi = min(lo, min(ir.per_sensor_latency)), max(hi, max(ir.per_sensor_latency))
+        b_lo, b_hi = ir.latency_boot
+        if np.isfinite(b_lo):  # the estimate's own uncertainty (channels resampled) widens the ages' spread
+            lo, hi = lo - (ir.latency_s - b_lo), hi + (b_hi - ir.latency_s)
         rng_lo = min(ir.per_sensor_range, default=ir.max_range_cm)
         rng_hi = max(ir.per_sensor_range, default=ir.max_range_cm)
         rows = tuple(
@@ -188,17 +217,17 @@ def calibrate(
         )
         if ir.refresh_s > 1.5 * tel_period:  # the sample-and-hold model itself (envelope extension)
             half = ir.refresh_s / 2
-            spread = ir.per_sensor_latency or [ir.latency_s]
+            b_lo, b_hi = ir.latency_boot if np.isfinite(ir.latency_boot[0]) else (ir.latency_s, ir.latency_s)
             env = replace(
                 env,
-                ir_delay_s=_widen(min(spread) - half, ir.latency_s - half, max(spread) - half, margin, floor=0.0),
+                ir_delay_s=_widen(b_lo - half, ir.latency_s - half, b_hi - half, margin, floor=0.0),
                 ir_refresh_s=_widen(ir.refresh_s, ir.refresh_s, ir.refresh_s, margin, floor=0.0),
             )
         else:  # the fitted latency stands alone; a prior's sample-and-hold timing does not apply
             env = replace(env, ir_delay_s=None, ir_refresh_s=None)
             notes.append(
                 f"ir refresh not resolved (telemetry every {tel_period * 1000:.0f} ms): "
-                "latency interval from the per-sensor spread only"
+                "latency interval from the channels' bootstrap only"
             )
 
     brush = fit_brush(runs)
@@ -228,7 +257,7 @@ def calibrate(
     for pr in problems:
         env = from_prior(env, prior, pr.aspect)
         notes.append(f"{pr}; from the prior")
-    notes.append("control_period_s: not fitted (a property of the program); from the prior")
+    env, loop = _control_period(env, runs, margin, notes)
     fit: dict[str, Any] = {
         "recordings": [str(r.path) for r in recs],
         "samples": {"motor": len(motor.samples), "ir": ir.samples if ir else 0, "brush": brush.samples if brush else 0},
@@ -246,5 +275,15 @@ def calibrate(
         fit["ir_refresh_s"] = round(ir.refresh_s, 4)
     if actuation is not None:
         fit["motor_time_constant_s"] = actuation.time_constant_s
+        best = actuation.best_shape()
+        if best is not None:  # the dead time by the model that explains the transients best
+            fit["actuation_dead_time_s"] = {"model": best.model, "estimate": round(best.latency_s, 4)}
+        fit["actuation_shapes"] = {
+            k: {"latency_s": round(v.latency_s, 4), "parameter": v.parameter, "rms_cm_s": round(v.rms, 3)}
+            for k, v in actuation.shapes.items()
+        }
+    if loop is not None:
+        fit["control_loop"] = {"period_s": round(loop.period_s, 5), "changes": loop.changes, "windows": loop.windows,
+                               "per_run_s": [round(v, 5) for v in loop.per_run]}
     env = replace(env, robot=robot, unmodelled={}, fit=fit)
     return Calibration(env, recs, all_tracks, runs, motor, actuation, ir, brush, notes)

@@ -188,16 +188,46 @@ def commanded(
     return left, right
 
 
+ACCEL_GRID_CM_S2 = np.array([25.0, 50, 75, 100, 150, 200, 300, 400, 600, 800, 1200, 1600, 2400])
+
+
+@dataclass
+class TransientShape:
+    """One model of the wheels' response after the dead time, at its best parameters: `rms` is
+    the wheel-speed residual (cm/s) over the windows after command changes."""
+
+    model: str  # "step" (no transient), "lag" (first order) or "ramp" (acceleration limit)
+    latency_s: float
+    parameter: float  # lag: time constant (s); ramp: acceleration (cm/s^2); step: 0
+    rms: float
+
+
 @dataclass
 class LatencyFit:
     """The dead time (latency) and first-order time constant that best explain the tracked wheel
-    speeds after command changes; `objective` is the curve over `grid` at the best time constant."""
+    speeds after command changes; `objective` is the curve over `grid` at the best time constant.
+    `shapes` compares the transient models the data were fitted with (the envelope holds the lag)."""
 
     grid: np.ndarray
     objective: np.ndarray  # mean squared wheel-speed error over the windows after changes
     estimate: float
     per_change: list[float]
     time_constant_s: float = 0.0
+    shapes: dict[str, TransientShape] = field(default_factory=dict)
+
+    def best_shape(self) -> TransientShape | None:
+        return min(self.shapes.values(), key=lambda sh: sh.rms) if self.shapes else None
+
+    def verdict(self) -> str | None:
+        """A line when a ramp (acceleration limit) explains the transients better than the
+        envelope's first-order lag: residuals more than 10 % apart (tracking noise is in both)."""
+        lag, ramp = self.shapes.get("lag"), self.shapes.get("ramp")
+        if lag is None or ramp is None or ramp.rms <= 0 or lag.rms < 1.1 * ramp.rms:
+            return None
+        return (f"acceleration-limited motors: first-order-lag residual {lag.rms / ramp.rms:.2f}x the ramp's "
+                f"({lag.rms:.2f} vs {ramp.rms:.2f} cm/s; ramp at {ramp.parameter:g} cm/s^2 after a "
+                f"{ramp.latency_s:.3f} s dead time); the envelope holds the closest lag "
+                f"({lag.latency_s:.3f} s, tau {lag.parameter:g} s)")
 
 
 def _refine(grid: np.ndarray, obj: np.ndarray) -> float:
@@ -228,12 +258,28 @@ def _change_errors(
     return np.mean((tl[None, None, :] - pl) ** 2 + (tr[None, None, :] - pr) ** 2, axis=2)
 
 
+def _ramp_errors(
+    t: np.ndarray, tl: np.ndarray, tr: np.ndarray, start: float, before: tuple[float, float], after: tuple[float, float]
+) -> np.ndarray:
+    """Mean squared wheel-speed error (latency grid x acceleration grid) around one change, for
+    wheels that move toward the new speed at a constant acceleration after the dead time."""
+    L = LATENCY_GRID_S[:, None, None]
+    acc = ACCEL_GRID_CM_S2[None, :, None]
+    since = np.clip(t[None, None, :] - start - L, 0, None)
+    out = 0.0
+    for seen, a, b in ((tl, before[0], after[0]), (tr, before[1], after[1])):
+        step = np.sign(b - a) * np.minimum(abs(b - a), acc * since)
+        out = out + (seen[None, None, :] - (a + step)) ** 2
+    return np.mean(out, axis=2)
+
+
 def fit_actuation_latency(
     runs: list[RobotRun], speeds: dict[str, dict[str, float]], window_s: float = 0.8
 ) -> LatencyFit | None:
     """Dead time and time constant that best explain the tracked wheel speeds after each command
     change (each change judged on the frames from just before it until the next one or window_s)."""
     total = np.zeros((len(LATENCY_GRID_S), len(TIME_CONSTANT_GRID_S)))
+    ramp_total = np.zeros((len(LATENCY_GRID_S), len(ACCEL_GRID_CM_S2)))
     count = 0
     per_change: list[float] = []
     for run in runs:
@@ -251,6 +297,7 @@ def fit_actuation_latency(
                 continue  # a change the wheels barely show: no information on timing
             errs = _change_errors(sm.t[m], tl[m], tr[m], seg.start, before, after)
             total += errs
+            ramp_total += _ramp_errors(sm.t[m], tl[m], tr[m], seg.start, before, after)
             count += 1
             j = int(np.unravel_index(np.argmin(errs), errs.shape)[1])
             per_change.append(_refine(LATENCY_GRID_S, errs[:, j]))
@@ -258,6 +305,18 @@ def fit_actuation_latency(
         return None
     obj = total / count
     j = int(np.unravel_index(np.argmin(obj), obj.shape)[1])
+    ramp = ramp_total / count
+    i_s = int(np.argmin(obj[:, 0]))
+    i_l, j_l = np.unravel_index(np.argmin(obj), obj.shape)
+    i_r, j_r = np.unravel_index(np.argmin(ramp), ramp.shape)
+    shapes = {
+        "step": TransientShape("step", float(LATENCY_GRID_S[i_s]), 0.0, float(np.sqrt(obj[i_s, 0]))),
+        "lag": TransientShape("lag", float(LATENCY_GRID_S[i_l]), float(TIME_CONSTANT_GRID_S[j_l]),
+                              float(np.sqrt(obj[i_l, j_l]))),
+        "ramp": TransientShape("ramp", float(LATENCY_GRID_S[i_r]), float(ACCEL_GRID_CM_S2[j_r]),
+                               float(np.sqrt(ramp[i_r, j_r]))),
+    }
     return LatencyFit(
-        LATENCY_GRID_S, obj[:, j], _refine(LATENCY_GRID_S, obj[:, j]), per_change, float(TIME_CONSTANT_GRID_S[j])
+        LATENCY_GRID_S, obj[:, j], _refine(LATENCY_GRID_S, obj[:, j]), per_change, float(TIME_CONSTANT_GRID_S[j]),
+        shapes,
     )

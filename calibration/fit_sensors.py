@@ -14,6 +14,7 @@ from calibration.recording import SensorMount
 
 IR_LATENCY_GRID_S = np.round(np.arange(0.0, 0.6001, 0.01), 4)
 BRUSH_LATENCY_GRID_S = np.round(np.arange(0.0, 0.4001, 0.01), 4)
+BLOCK_S = 2.0  # the IR latency's bootstrap resamples stretches of each channel this long
 FAR_CM = 400.0  # nothing hit within the arena: a distance beyond any range
 
 
@@ -88,6 +89,7 @@ class IrFit:
     response: list[tuple[float, float, float, float, int]]  # distance, estimate, low, high, n
     channels: list[IrChannel]
     samples: int
+    latency_boot: tuple[float, float] = (math.nan, math.nan)  # 5-95 % over channel stretches resampled
 
 
 def _max_range(distance: np.ndarray, raw: np.ndarray) -> float:
@@ -118,6 +120,31 @@ def _refresh(channels: list[IrChannel]) -> float:
     return float(np.median(np.concatenate(gaps)))
 
 
+def smooth(obj: np.ndarray, width: int = 5) -> np.ndarray:
+    """The objective averaged over `width` grid points (50 ms): the roughness of a few thousand
+    readings is noisy from one latency to the next, and readings of sample-and-hold sensors are
+    spread over their refresh period anyway."""
+    if len(obj) < width:
+        return obj
+    pad = np.pad(obj, width // 2, mode="edge")
+    return np.convolve(pad, np.ones(width) / width, mode="valid")
+
+
+def _bootstrap(grid: np.ndarray, curves: np.ndarray, weights: np.ndarray, draws: int = 200,
+               seed: int = 0) -> tuple[float, float]:
+    """5th and 95th percentiles of the pooled latency over units resampled with replacement (each
+    unit a BLOCK_S stretch of one channel: readings within one are not independent)."""
+    if len(curves) < 2:
+        return math.nan, math.nan
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(draws):
+        k = rng.integers(0, len(curves), len(curves))
+        out.append(_refine(grid, smooth(curves[k].sum(axis=0) / weights[k].sum())))
+    lo, hi = np.percentile(out, [5, 95])
+    return float(lo), float(hi)
+
+
 def fit_ir(runs: list[RobotRun], bin_cm: float = 5.0, half_angle: float = IR_CONE_HALF_ANGLE_DEG) -> IrFit | None:
     """Latency (by alignment), refresh, maximum range and the response table."""
     chans = ir_channels(runs)
@@ -125,15 +152,31 @@ def fit_ir(runs: list[RobotRun], bin_cm: float = 5.0, half_angle: float = IR_CON
     if not chans:
         return None
     grid = IR_LATENCY_GRID_S
-    total = np.zeros(len(grid))
+    curves = []
     per_sensor = []
+    units: list[np.ndarray] = []  # weighted curves of BLOCK_S stretches of each channel (bootstrap units)
+    unit_w: list[float] = []
     for run, sensor, ch in chans:
-        obj = np.array([roughness(_distances(run, sensor, ch.t - lat, half_angle), ch.raw) for lat in grid])
-        per_sensor.append(_refine(grid, obj))
-        total += obj * len(ch.t)
+        blocks = np.floor((ch.t - ch.t[0]) / BLOCK_S).astype(int)
+        obj = np.zeros(len(grid))
+        per_block = np.zeros((blocks.max() + 1, len(grid)))
+        for i, lat in enumerate(grid):
+            d = _distances(run, sensor, ch.t - lat, half_angle)
+            obj[i] = roughness(d, ch.raw)
+            for b in range(blocks.max() + 1):
+                m = blocks == b
+                if m.sum() >= 10:
+                    per_block[b, i] = roughness(d[m], ch.raw[m]) * m.sum()
+        per_sensor.append(_refine(grid, smooth(obj)))
+        curves.append(obj * len(ch.t))
+        for b in range(blocks.max() + 1):
+            if (blocks == b).sum() >= 10 and (ch.raw[blocks == b] > 0).any():
+                units.append(per_block[b])
+                unit_w.append(float((blocks == b).sum()))
     n = sum(len(c[2].t) for c in chans)
-    obj = total / n
-    lat = _refine(grid, obj)
+    obj = np.sum(curves, axis=0) / n
+    lat = _refine(grid, smooth(obj))
+    boot = _bootstrap(grid, np.array(units), np.array(unit_w)) if units else (math.nan, math.nan)
     for run, sensor, ch in chans:
         ch.distance = _distances(run, sensor, ch.t - lat, half_angle)
     d = np.concatenate([c[2].distance for c in chans])
@@ -162,7 +205,8 @@ def fit_ir(runs: list[RobotRun], bin_cm: float = 5.0, half_angle: float = IR_CON
             )
         )
     return IrFit(
-        grid, obj, lat, per_sensor, _refresh([c[2] for c in chans]), rng, per_range, rows, [c[2] for c in chans], n
+        grid, obj, lat, per_sensor, _refresh([c[2] for c in chans]), rng, per_range, rows, [c[2] for c in chans], n,
+        boot,
     )
 
 

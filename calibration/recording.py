@@ -14,6 +14,7 @@ import numpy as np
 
 from calibration.clock import BoardClock, clock_from_json, from_arrivals
 from calibration.errors import RecordingError
+from sim.config import Obstacle  # the one obstacle type (the recording's boxes are the simulator's)
 from sim.envelope import COMMANDS
 
 RECORDING_FORMAT = "gapbench.recording/1"
@@ -46,15 +47,6 @@ class ArenaMarker:
     center_cm: tuple[float, float]
     size_cm: float
     yaw_deg: float = 90.0
-
-
-@dataclass(frozen=True)
-class Obstacle:
-    """A box in the arena: centre and size (cm), yaw (deg)."""
-
-    center_cm: tuple[float, float]
-    size_cm: tuple[float, float]
-    yaw_deg: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -390,7 +382,9 @@ def read_recording(path: str | Path) -> Recording:
         size = doc.point(o, "size_cm", op)
         if min(size) <= 0:
             raise doc.fail(f"{op}.size_cm", list(size), "must be positive")
-        obstacles.append(Obstacle(doc.point(o, "center_cm", op), size, doc.number(o, "yaw_deg", op, 0.0)))
+        obstacles.append(
+            Obstacle(center_cm=doc.point(o, "center_cm", op), size_cm=size, yaw_deg=doc.number(o, "yaw_deg", op, 0.0))
+        )
     cam = doc.get(meta, "camera", "")
     K, dist = _matrix(doc, cam)
     video_name = doc.get(cam, "video", "camera", "video.mp4")

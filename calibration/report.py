@@ -14,6 +14,7 @@ import numpy as np
 from calibration.calibrate import Calibration
 from calibration.fit_motion import commanded, wheel_speeds
 from calibration.overlay import stills
+from calibration.sanity import MAX_SPEED_CM_S
 from sim.envelope import COMMANDS, WHEELS, Envelope, Interval, response_bounds
 from sim.files import write_atomic
 
@@ -56,6 +57,15 @@ def _from_prior(name: str, notes: list[str]) -> bool:
     return any(n.startswith(name) or (n.split(":")[0] == head and "prior" in n) for n in notes)
 
 
+def rejected_speeds(cal: Calibration) -> list[str]:
+    """Segment speeds outside the plausible range (calibration.sanity's limit), left off the plot."""
+    out = []
+    for w, per in cal.motor.per_command().items():
+        for c, vals in per.items():
+            out += [f"{w}.{c}: {v:.4g} cm/s" for v in vals if not abs(v) <= MAX_SPEED_CM_S]
+    return out
+
+
 def plot_motor(cal: Calibration, path: Path) -> None:
     plt = pyplot()
     fig, axes = plt.subplots(2, 2, figsize=(11, 7))
@@ -64,7 +74,7 @@ def plot_motor(cal: Calibration, path: Path) -> None:
         ax, res = axes[0, j], axes[1, j]
         for i, c in enumerate(COMMANDS):
             iv = cal.envelope.motor_speed_cm_s[w][c]
-            vals = per[w][c]
+            vals = [v for v in per[w][c] if abs(v) <= MAX_SPEED_CM_S]  # the rest are listed on the page
             ax.add_patch(plt.Rectangle((i - 0.3, iv.low), 0.6, iv.high - iv.low, alpha=0.2, color="C0"))
             ax.plot([i - 0.3, i + 0.3], [iv.estimate] * 2, color="C0")
             if vals:
@@ -203,8 +213,66 @@ def plot_table(env: Envelope, notes: list[str], path: Path) -> None:
     plt.close(fig)
 
 
-def write_report(cal: Calibration, out: str | Path) -> Path:
-    """Write report.html and its figures into directory `out`; returns the page's path."""
+def residuals(cal: Calibration) -> list[tuple[str, str, int]]:
+    """Each fitted aspect's residual: (aspect, figure with its unit, samples behind it)."""
+    env = cal.envelope
+    out: list[tuple[str, str, int]] = []
+    per = cal.motor.per_command()
+    for w in WHEELS:
+        res = [v - env.motor_speed_cm_s[w][c].estimate for c in COMMANDS for v in per[w][c]
+               if abs(v) <= MAX_SPEED_CM_S]
+        if res:
+            out.append((f"motor_speed_cm_s.{w}", f"RMS {np.sqrt(np.mean(np.square(res))):.2f} cm/s "
+                        "(segment speed - estimate)", len(res)))
+    if cal.actuation is not None:
+        n = len(cal.actuation.per_change)
+        for name, sh in cal.actuation.shapes.items():
+            par = {"step": "", "lag": f", tau {sh.parameter:g} s", "ramp": f", {sh.parameter:g} cm/s^2"}[name]
+            out.append((f"actuation ({name})", f"RMS {sh.rms:.2f} cm/s, dead time {sh.latency_s:.3f} s{par}", n))
+    if cal.ir is not None:
+        d = np.concatenate([c.distance for c in cal.ir.channels])
+        raw = np.concatenate([c.raw for c in cal.ir.channels]).astype(float)
+        rng = env.ir_max_range_cm.estimate
+        inside = (d <= rng) & (raw > 0)
+        if inside.any():
+            lo, hi = response_bounds(env, d[inside])
+            out.append(("ir.response", f"RMS {np.sqrt(np.mean((raw[inside] - (lo + hi) / 2) ** 2)):.1f} "
+                        "(reading - band centre, inside the range)", int(inside.sum())))
+        wrong = int(((d <= rng) != (raw > 0)).sum())
+        out.append(("ir.max_range_cm", f"{wrong / len(d):.1%} of readings on the wrong side of the range", len(d)))
+    if cal.brush is not None:
+        k = int(np.argmin(np.abs(cal.brush.latency_grid - cal.brush.latency_s)))
+        out.append(("brush", f"{cal.brush.mismatch[k] / max(cal.brush.samples, 1):.1%} of readings disagree "
+                    "with contact at the fitted latency", cal.brush.samples))
+    return out
+
+
+def adequacy_html(rows: list[dict[str, Any]], verdicts: list[str]) -> str:
+    """The replay section: divergence of the envelope-driven simulator from the tracks."""
+    if not rows:
+        return "<h2>Model adequacy</h2><p>No replay (no tracked robot with telemetry).</p>"
+    body = "".join(
+        f"<tr><td>{html.escape(str(r['recording']))}</td><td>{html.escape(str(r['robot']))}</td>"
+        f"<td>{r['horizon_s']:g}</td><td>{r['replays']}</td><td>{r['median_cm']:.1f}</td><td>{r['p90_cm']:.1f}</td>"
+        f"<td>{r['median_deg']:.1f}</td></tr>"
+        for r in rows
+    )
+    verdict = "".join(f"<li>{html.escape(v)}</li>" for v in verdicts) or "<li>no verdict against the envelope</li>"
+    return (
+        "<h2>Model adequacy</h2><p>Each recording replayed in the simulator with the fitted envelope from "
+        "tracked start poses, driven by the telemetry's commands; divergence from the tracked path.</p>"
+        "<table><tr><th>recording</th><th>robot</th><th>horizon s</th><th>replays</th><th>median cm</th>"
+        f"<th>p90 cm</th><th>median heading deg</th></tr>{body}</table><ul>{verdict}</ul>"
+    )
+
+
+def write_report(
+    cal: Calibration, out: str | Path, adequacy: tuple[list[dict[str, Any]], list[str]] | None = None
+) -> Path:
+    """Write report.html and its figures into directory `out`; returns the page's path.
+
+    `adequacy`: the replay's rows and verdicts (bench.adequacy: it needs the simulator, which
+    calibration does not import)."""
     root = Path(out)
     root.mkdir(parents=True, exist_ok=True)
     plot_motor(cal, root / "motor.png")
@@ -229,6 +297,16 @@ def write_report(cal: Calibration, out: str | Path) -> Path:
         for r in env.ir_response
     )
     notes = "".join(f"<li>{html.escape(n)}</li>" for n in cal.notes)
+    resid = "".join(
+        f"<tr><td>{html.escape(a)}</td><td style='text-align:left'>{html.escape(f)}</td><td>{n}</td></tr>"
+        for a, f, n in residuals(cal)
+    )
+    rejected = rejected_speeds(cal)
+    rejected_html = (
+        f"<p>Left off the motor plot as implausible (|speed| > {MAX_SPEED_CM_S:g} cm/s): "
+        f"{html.escape('; '.join(rejected))}</p>" if rejected else ""
+    )
+    adequacy_part = adequacy_html(*adequacy) if adequacy is not None else ""
     track_rows = ""
     for rec, tr in zip(cal.recordings, cal.tracks, strict=True):
         for name, st in tr.stats["robots"].items():
@@ -261,6 +339,9 @@ samples {html.escape(json.dumps(env.fit.get("samples") if env.fit else {}))}.</p
 <h2>Envelope</h2><table><tr><th>aspect</th><th>estimate</th><th>low</th><th>high</th><th>source</th></tr>{rows}</table>
 <h3>IR response</h3><table><tr><th>distance cm</th><th>estimate</th><th>low</th><th>high</th></tr>{resp}</table>
 <h2>Notes</h2><ul>{notes}</ul>
+<h2>Residuals</h2><table><tr><th>aspect</th><th>residual</th><th>samples</th></tr>{resid}</table>
+{rejected_html}
+{adequacy_part}
 <h2>Tracking</h2><table><tr><th>recording</th><th>robot</th><th>frames</th><th>detected</th><th>gated</th>
 <th>camera RMS px</th><th>lost telemetry lines</th></tr>{track_rows}</table>
 <h2>Fits</h2>{figs}
@@ -271,4 +352,4 @@ samples {html.escape(json.dumps(env.fit.get("samples") if env.fit else {}))}.</p
     return page_path
 
 
-__all__ = ["REPORT_STYLE", "envelope_rows", "pyplot", "write_report"]
+__all__ = ["REPORT_STYLE", "adequacy_html", "envelope_rows", "pyplot", "rejected_speeds", "residuals", "write_report"]

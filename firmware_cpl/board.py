@@ -8,6 +8,7 @@ injected clock (seconds), so tests can drive it.
 from __future__ import annotations
 
 import csv
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -79,8 +80,11 @@ class Board:
 
     def __init__(self, *, board_id: str = "emu-1", fw_version: str = "gapbench-emu-1", int_bits: int = 32,
                  tick_ms: int = 10, max_program_bytes: int = 65536, sensors: object | None = None,
-                 clock: Callable[[], float] = time.monotonic):
+                 clock: Callable[[], float] = time.monotonic, step_cost_ms: float = 0.0):
         self.board_id, self.fw_version = board_id, fw_version
+        # compute time of one program step (sense, evaluate, send): its motor words take effect this
+        # long after the step began and the next step starts this much later than the pause asks
+        self.step_cost_ms = float(step_cost_ms)
         self.int_bits, self.tick_ms, self.max_program_bytes = int_bits, tick_ms, max_program_bytes
         self.sensors = sensors or StaticSensors()
         self.clock = clock
@@ -94,7 +98,9 @@ class Board:
         self.upload: _Upload | None = None
         self.machine: Machine | None = None
         self.devices = StaticDevices()
-        self.next_run_ms = 0
+        self.out_motors: tuple[str, str] = ("stop", "stop")  # the words in effect at the motors
+        self.pending: list[tuple[float, tuple[str, str]]] = []  # words still being computed: (due ms, words)
+        self.next_run_ms: float = 0
         self.telemetry_ms: int | None = None
         self.next_telemetry_ms = 0
         self.seq = 0
@@ -115,6 +121,18 @@ class Board:
         self.machine = None
         self.devices.write("motor1", "stop")
         self.devices.write("motor2", "stop")
+        self.pending.clear()
+        self.out_motors = ("stop", "stop")
+
+    @property
+    def motors(self) -> tuple[str, str]:
+        """(left, right) motor words in effect now (after the step cost of the step that sent them)."""
+        self._apply_due(self.now_ms())
+        return self.out_motors
+
+    def _apply_due(self, now: float) -> None:
+        while self.pending and self.pending[0][0] <= now:
+            self.out_motors = self.pending.pop(0)[1]
 
     # --- host lines ------------------------------------------------------------------------------
     def receive(self, line: bytes) -> list[bytes]:
@@ -216,21 +234,26 @@ class Board:
         if self.machine is not None and self.watchdog_s > 0 and self.clock() - self.last_host > self.watchdog_s:
             self._stop()
         while self.machine is not None and self.next_run_ms <= now:
-            ir, brush, hall = self.sensors.sample(self.next_run_ms)  # type: ignore[attr-defined]
+            ir, brush, hall = self.sensors.sample(int(self.next_run_ms))  # type: ignore[attr-defined]
             self.devices.set(ir, brush, hall)
             try:
                 ticks = self.machine.run_until_pause()
             except CplError as exc:
-                out.append(p.format_board(p.ProgramError(self.next_run_ms, exc.message)))
+                out.append(p.format_board(p.ProgramError(int(self.next_run_ms), exc.message)))
                 self._stop()
                 break
             if ticks is None:  # the program ended
                 self._stop()
                 break
-            self.next_run_ms += max(ticks, 1) * self.tick_ms
+            if self.step_cost_ms > 0:
+                self.pending.append((self.next_run_ms + self.step_cost_ms, self.devices.motors))
+            else:
+                self.out_motors = self.devices.motors
+            self.next_run_ms += max(ticks, 1) * self.tick_ms + self.step_cost_ms
+        self._apply_due(now)
         if self.telemetry_ms is not None and self.next_telemetry_ms <= now:
             ir, brush, hall = self.sensors.sample(now)  # type: ignore[attr-defined]
-            left, right = self.devices.motors
+            left, right = self.out_motors
             out.append(p.format_board(p.TelemetryLine(now, self.seq, ir, brush, hall, left, right)))
             self.seq += 1
             self.next_telemetry_ms = max(self.next_telemetry_ms + self.telemetry_ms, now - self.telemetry_ms)
@@ -240,7 +263,9 @@ class Board:
         """When poll() has something to do next (board ms), or None."""
         times = []
         if self.machine is not None:
-            times.append(self.next_run_ms)
+            times.append(math.ceil(self.next_run_ms))
+        if self.pending:
+            times.append(math.ceil(self.pending[0][0]))
         if self.telemetry_ms is not None:
             times.append(self.next_telemetry_ms)
         return min(times) if times else None

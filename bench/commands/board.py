@@ -7,7 +7,7 @@ import contextlib
 import sys
 import time
 
-from bench.commands.common import input_file, int_in, output_file, positive_float, positive_int
+from bench.commands.common import input_file, int_in, nonneg_float, output_file, positive_float, positive_int
 from bench.errors import CliError
 
 
@@ -17,7 +17,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
 
     faults = parse_faults(args.faults)
     sensors = ScriptedSensors(input_file(args.sensors)) if args.sensors else StaticSensors()
-    board = Board(board_id=args.board_id, int_bits=args.int_bits, tick_ms=args.tick_ms, sensors=sensors)
+    board = Board(board_id=args.board_id, int_bits=args.int_bits, tick_ms=args.tick_ms, sensors=sensors,
+                  step_cost_ms=args.step_cost_ms)
     try:
         if args.tcp:
             host, _, port = args.tcp.rpartition(":")
@@ -137,6 +138,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--board-id", default="emu-1")
     p.add_argument("--int-bits", type=int_in(8, 64), default=32)
     p.add_argument("--tick-ms", type=positive_int, default=10)
+    p.add_argument("--step-cost-ms", type=nonneg_float, default=0.0, metavar="MS",
+                   help="compute time of one program step: its motor words act this late and the next "
+                   "step starts this much later (a slow board; default 0)")
     p.add_argument("--sensors", metavar="FILE.csv", help="scripted readings t_ms,ir1..ir4,b1..b4,hall")
     p.add_argument("--faults", metavar="SPEC",
                    help="e.g. corrupt=0.01,drop=0.05,latency=0.02,disconnect=4000,reset=0.01")

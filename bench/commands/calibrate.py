@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -73,10 +74,15 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
                         allow_prior=args.allow_prior)
     write_envelope(cal.envelope, out)
     if args.report:
+        from bench.adequacy import replay, verdicts
         from calibration.report import write_report
 
-        page = write_report(cal, args.report)
+        divergence = replay(cal)
+        said = verdicts(divergence)
+        page = write_report(cal, args.report, ([d.row() for d in divergence], said))
         print(f"report: {page}")
+        for line in said:
+            print(f"warning: {line}", file=sys.stderr)
     env = cal.envelope
     print(
         json.dumps(

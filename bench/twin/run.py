@@ -97,9 +97,11 @@ def start_twin(
     cam = TwinCamera(world, cam_cfg, stamp_frames=stamp_frames, lens=lens)
     boards = {}
     for n in names:
-        b = Board(board_id=f"twin-{n}", sensors=TwinSensors(world, n))
+        # unmodelled.board_step_cost_s: the compute time of one program step on the reality's board
+        cost_ms = 1000.0 * float(reality.unmodelled.get("board_step_cost_s", 0.0))
+        b = Board(board_id=f"twin-{n}", sensors=TwinSensors(world, n), step_cost_ms=cost_ms)
         boards[n] = b
-        world.robots[n].motors = lambda b=b: b.devices.motors
+        world.robots[n].motors = lambda b=b: b.motors
     K = scene_camera(cam.scene).K if lens is None else lens.K
     dist = [0.0] * 5 if lens is None else list(lens.dist)
     # a lens camera's frame shows the middle of its exposure, half an exposure before it ends

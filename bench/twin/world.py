@@ -26,7 +26,6 @@ from bench.twin.timeline import PoseLog, command_at, delayed
 from calibration.geometry import beam_distances, brush_touching
 from calibration.recording import Obstacle, Recording, RobotSpec
 from sim.chassis import BRUSH_LENGTH_CM
-from sim.config import Obstacle as SimObstacle
 from sim.envelope import Envelope, response_bounds
 from sim.genome.model import Genome
 from sim.phenotype import phenotype
@@ -77,7 +76,7 @@ class TwinWorld(PoseLog):
             frame_t=np.zeros(0),
             telemetry={},
         )
-        sim_obstacles = [SimObstacle(center_cm=o.center_cm, size_cm=o.size_cm, yaw_deg=o.yaw_deg) for o in obstacles]
+        sim_obstacles = list(obstacles)
         self.physics = TwinPhysics(
             arena_cm,
             sim_obstacles,

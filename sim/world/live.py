@@ -62,11 +62,12 @@ class TwinPhysics:
         self.t: float | None = None  # wall-clock time of the physics state
         mujoco.mj_forward(m, self.data)
 
-    def place(self, name: str, pose: np.ndarray) -> None:
-        """Put a robot at (x cm, y cm, yaw rad), at rest."""
+    def place(self, name: str, pose: np.ndarray, speed_cm_s: float = 0.0, yaw_rate_rad_s: float = 0.0) -> None:
+        """Put a robot at (x cm, y cm, yaw rad), at rest or moving ahead at a speed and turn rate."""
         q, d = self.qadr[name], self.dadr[name]
         self.data.qpos[q : q + 3] = [pose[0] * CM, pose[1] * CM, pose[2]]
-        self.data.qvel[d : d + 3] = 0.0
+        v = speed_cm_s * CM
+        self.data.qvel[d : d + 3] = [v * math.cos(pose[2]), v * math.sin(pose[2]), yaw_rate_rad_s]
         mujoco.mj_forward(self.model, self.data)
 
     def drive(self, name: str, forward_cm_s: float, yaw_rate_rad_s: float) -> None:

@@ -125,7 +125,21 @@ def calibrated(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-unt
     shutil.copy(DATA / "standard-prey-20.xml", bodies["prey"])
     plan = replace(QUICK, reality_model="independent")
     recs = _calibration(out, "thesis-like", bodies, plan, seed=3)
-    return calibrate([str(r) for r in recs]).envelope
+    return calibrate([str(r) for r in recs])
+
+
+def test_the_ramp_is_recognised_and_its_dead_time_measured(calibrated) -> None:  # type: ignore[no-untyped-def]
+    """This world's wheels ramp at an acceleration limit after the dead time (not a lag): the ramp
+    model must fit the transients better than the lag, with the dead time within 33 ms and the
+    acceleration within a factor 1.5 (measured: 0.130 s and 150 cm/s^2, residual 3.61 vs 4.20 cm/s)."""
+    shapes = calibrated.actuation.shapes
+    assert shapes["ramp"].rms < shapes["lag"].rms < shapes["step"].rms
+    assert abs(shapes["ramp"].latency_s - REALITY.actuation_latency_s.estimate) < 0.033
+    accel = IndependentPhysics().accel_cm_s2
+    assert accel / 1.5 <= shapes["ramp"].parameter <= accel * 1.5
+    dead = calibrated.envelope.fit["actuation_dead_time_s"]
+    assert dead["model"] == "ramp" and dead["estimate"] == pytest.approx(shapes["ramp"].latency_s, abs=1e-4)
+    assert any(n.startswith("actuation: acceleration-limited motors") for n in calibrated.notes)
 
 
 def test_speeds_and_latencies_fitted_on_the_independent_world(calibrated) -> None:  # type: ignore[no-untyped-def]
@@ -134,7 +148,7 @@ def test_speeds_and_latencies_fitted_on_the_independent_world(calibrated) -> Non
     one command 6 % low in another: the disc body meets walls the fits' outline does not, and the
     castor's drag shows as a difference between the wheels); the
     actuation dead time and the brush latency within 33 ms; p_miss within 0.05."""
-    env = calibrated
+    env = calibrated.envelope
     ph = IndependentPhysics()
     factor = (1 - ph.droop_per_min * 0.5 / 2) * (1 - ph.slip / 2)
     errs = {(w, c): env.motor_speed_cm_s[w][c].estimate / (REALITY.motor_speed_cm_s[w][c].estimate * factor) - 1
@@ -150,12 +164,44 @@ def test_speeds_and_latencies_fitted_on_the_independent_world(calibrated) -> Non
 @pytest.mark.xfail(strict=True, reason="issue 18: on this world the IR range comes out 38.6-40.7 cm against 45 "
                    "(slanted walls and robots reflect less and are cut off nearer)")
 def test_ir_range_on_the_independent_world(calibrated) -> None:  # type: ignore[no-untyped-def]
-    assert calibrated.ir_max_range_cm.estimate == pytest.approx(REALITY.ir_max_range_cm.estimate, rel=0.05)
+    assert calibrated.envelope.ir_max_range_cm.estimate == pytest.approx(REALITY.ir_max_range_cm.estimate, rel=0.05)
 
 
 def test_ir_latency_on_the_independent_world(calibrated) -> None:  # type: ignore[no-untyped-def]
-    """The goal is 33 ms of the mean sample age (0.20 s); three runs gave 0.141, 0.191 and 0.208 s,
-    so the test holds the fit to 70 ms until issue 18's IR latency work tightens it."""
+    """The goal is 33 ms of the mean sample age (0.20 s). Three runs before the objective was
+    smoothed gave 0.141, 0.191 and 0.208 s; after, 0.186 s. The test holds the estimate to 70 ms
+    and the interval to covering 90 % of the true ages."""
     refresh = float(REALITY.unmodelled["ir_refresh_s"])
     mean_age = REALITY.ir_latency_s.estimate + refresh / 2
-    assert abs(calibrated.ir_latency_s.estimate - mean_age) < 0.07
+    assert abs(calibrated.envelope.ir_latency_s.estimate - mean_age) < 0.07
+    # the true ages are spread evenly over the refresh period after the delay; the interval
+    # (refresh spread + the bootstrap of channel stretches) must cover 90 % of them
+    iv = calibrated.envelope.ir_latency_s
+    a, b = REALITY.ir_latency_s.estimate, REALITY.ir_latency_s.estimate + refresh
+    assert (min(iv.high, b) - max(iv.low, a)) / (b - a) >= 0.9, iv
+
+
+def test_replay_of_the_fitted_envelope_follows_the_tracks_and_a_wrong_one_does_not(calibrated, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """Model adequacy (bench.adequacy): the simulator driven by the fitted envelope stays near the
+    tracks this world made (its motion shares no code with the simulator) in free motion (the
+    motor and IR scripts), within the verdict limits; an envelope with every speed 30 % low breaks
+    them for every robot there; the report shows the section. The bump script pushes at walls,
+    where this world's disc bodies and the simulator's outlines differ (up to 8.7 cm at 5 s
+    measured), so it is only reported. (Measured, free motion: <= 0.3 cm at 1 s, <= 2.2 cm at 5 s.)"""
+    from bench.adequacy import replay, verdicts
+    from calibration.report import write_report
+
+    free = ("calibration-motor-steps", "calibration-ir-approach")
+    rows = replay(calibrated)
+    assert {(r.recording, r.horizon_s) for r in rows} >= {(n, h) for n in free for h in (1.0, 5.0)}
+    said = [v for v in verdicts(rows) if v.startswith(free)]
+    assert said == [], said
+    assert max(r.median_cm for r in rows if r.horizon_s == 1.0 and r.recording in free) < 3.0
+    env = calibrated.envelope
+    slow = replace(env, motor_speed_cm_s={w: {c: replace(iv, estimate=iv.estimate * 0.7) for c, iv in d.items()}
+                                          for w, d in env.motor_speed_cm_s.items()})
+    bad = [v for v in verdicts(replay(replace(calibrated, envelope=slow))) if v.startswith(free)]
+    assert len(bad) == len({(r.recording, r.robot) for r in rows if r.recording in free}), bad
+    page = write_report(calibrated, tmp_path / "rep", ([r.row() for r in rows], []))
+    text = page.read_text()
+    assert "Model adequacy" in text and "Residuals" in text and "actuation (ramp)" in text
