@@ -276,15 +276,12 @@ def key_values(env: Any) -> dict[str, Any]:
 
 
 def reality_key_values(real: Any) -> dict[str, Any]:
-    """`key_values` of a reality profile, with the extensions' truths filled in: a profile gives
-    the pure IR delay as ir.latency_s and the refresh and wheel lag as unmodelled effects."""
+    """`key_values` of a reality profile, with the extensions' truths filled in where the profile
+    leaves them out (no sample-and-hold: every reading ir.latency_s old; no lag: 0)."""
     kv = key_values(real)
-    um = real.unmodelled
-    if kv["ir_delay_s"] is None:
-        kv["ir_delay_s"] = real.ir_latency_s.estimate
-    for name, key in (("ir_refresh_s", "ir_refresh_s"), ("actuation_time_constant_s", "motor_time_constant_s")):
-        if kv[name] is None:
-            kv[name] = float(um.get(key, 0.0))
+    delay, refresh = real.ir_timing()
+    kv["ir_delay_s"], kv["ir_refresh_s"] = delay, refresh
+    kv["actuation_time_constant_s"] = real.lag_s
     return kv
 
 

@@ -121,7 +121,7 @@ def calibrate(
     if margin < 0:
         raise RecordingError(f"--margin: field margin = {margin}: must be >= 0")
     recs = [read_recording(p) for p in paths]
-    timing_notes = [n for r in recs for n in check_timing(r.meta, str(r.path), accept_poor_timing)]
+    notes: list[str] = [n for r in recs for n in check_timing(r.meta, str(r.path), accept_poor_timing)]
     if robot is not None:
         for r in recs:
             if robot not in r.robots:
@@ -141,10 +141,39 @@ def calibrate(
         for name in rec.robots
         if (robot is None or name == robot) and len(rec.telemetry[name].t) > 0
     ]
-    notes: list[str] = list(timing_notes)
-    env = prior
+    env, motor, actuation, segments = _drive(prior, runs, margin, notes)
+    env, ir = _ir(env, prior, runs, margin, notes)
+    env, brush = _brush(env, runs, margin)
+    counts = {
+        "motor": segments,
+        "actuation": len(actuation.per_change) if actuation is not None else 0,
+        "ir": ir.samples if ir is not None else 0,
+        "brush": brush.p_miss[2] if brush is not None else 0,
+    }
+    fitted = {a for a, f in (("ir", ir), ("brush", brush), ("actuation", actuation)) if f is not None}
+    problems = find_problems(env, counts, fitted)
+    if problems and not allow_prior:
+        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+        raise CalibrationError(f"{problems[0]}{more}: not written")
+    for pr in problems:
+        env = from_prior(env, prior, pr.aspect)
+        notes.append(f"{pr}; from the prior")
+    env, loop = _control_period(env, runs, margin, notes)
+    fit = _fit_record(recs, all_tracks, prior, margin, notes, motor, actuation, ir, brush, loop)
+    env = replace(env, robot=robot, unmodelled={}, fit=fit)
+    return Calibration(env, recs, all_tracks, runs, motor, actuation, ir, brush, notes)
 
-    # motors: first pass with a generous latency, then the latency, then the final pass
+
+def _telemetry_period(runs: list[RobotRun]) -> float:
+    return float(np.median(np.concatenate([np.diff(r.sample_t) for r in runs if len(r.sample_t) > 1])))
+
+
+def _drive(
+    prior: Envelope, runs: list[RobotRun], margin: float, notes: list[str]
+) -> tuple[Envelope, MotorFit, LatencyFit | None, dict[str, dict[str, int]]]:
+    """Wheel speeds and actuation timing: a first speed pass with a generous latency, then the
+    latency (and the transient's shape), then the final speed pass after it."""
+    env = prior
     motor = fit_motor_speeds(runs, INITIAL_LATENCY_S)
     first = motor.per_command()
     speed_est = {
@@ -185,79 +214,80 @@ def calibrate(
             segments[w][c] = len(vals)
             if vals:
                 speeds[w][c] = _widen(min(vals), float(np.median(vals)), max(vals), margin)
-            else:  # checked below: too few segments
+            else:  # checked by the sanity checks: too few segments
                 speeds[w][c] = prior.motor_speed_cm_s[w][c]
-    env = replace(env, motor_speed_cm_s=speeds)
+    return replace(env, motor_speed_cm_s=speeds), motor, actuation, segments
 
+
+def _ir(
+    env: Envelope, prior: Envelope, runs: list[RobotRun], margin: float, notes: list[str]
+) -> tuple[Envelope, IrFit | None]:
+    """IR latency (the distribution of sample ages), range, response and sample-and-hold timing."""
     ir = fit_ir(runs)
-    if ir is not None:
-        tel_period = float(np.median(np.concatenate([np.diff(r.sample_t) for r in runs if len(r.sample_t) > 1])))
-        lo, hi = ir.latency_s, ir.latency_s
-        if ir.refresh_s > 1.5 * tel_period:  # a resolved sample-and-hold period: ages spread over it
-            lo, hi = ir.latency_s - ir.refresh_s / 2, ir.latency_s + ir.refresh_s / 2
-        b_lo, b_hi = ir.latency_boot
-        if np.isfinite(b_lo):  # the estimate's own uncertainty (channels resampled) widens the ages' spread
-            lo, hi = lo - (ir.latency_s - b_lo), hi + (b_hi - ir.latency_s)
-        rng_lo = min(ir.per_sensor_range, default=ir.max_range_cm)
-        rng_hi = max(ir.per_sensor_range, default=ir.max_range_cm)
-        rows = tuple(
-            ResponseRow(
-                round(d, 2), *(lambda iv: (iv.estimate, iv.low, iv.high))(_widen(lo_, est, hi_, margin, 0.0, 255.0))
-            )
-            for d, est, lo_, hi_, _ in ir.response
+    if ir is None:
+        return env, None
+    tel_period = _telemetry_period(runs)
+    resolved = ir.refresh_s > 1.5 * tel_period  # a resolved sample-and-hold period: ages spread over it
+    lo, hi = ir.latency_s, ir.latency_s
+    if resolved:
+        lo, hi = ir.latency_s - ir.refresh_s / 2, ir.latency_s + ir.refresh_s / 2
+    b_lo, b_hi = ir.latency_boot
+    if np.isfinite(b_lo):  # the estimate's own uncertainty (channel stretches resampled) widens it
+        lo, hi = lo - (ir.latency_s - b_lo), hi + (b_hi - ir.latency_s)
+    rng_lo = min(ir.per_sensor_range, default=ir.max_range_cm)
+    rng_hi = max(ir.per_sensor_range, default=ir.max_range_cm)
+    rows = tuple(
+        ResponseRow(
+            round(d, 2), *(lambda iv: (iv.estimate, iv.low, iv.high))(_widen(lo_, est, hi_, margin, 0.0, 255.0))
         )
-        if not rows:
-            rows = prior.ir_response
-            notes.append("ir.response: no in-range readings; from the prior")
-        env = replace(
+        for d, est, lo_, hi_, _ in ir.response
+    )
+    if not rows:
+        rows = prior.ir_response
+        notes.append("ir.response: no in-range readings; from the prior")
+    env = replace(
+        env,
+        ir_latency_s=_widen(lo, ir.latency_s, hi, margin, floor=0.0),
+        ir_max_range_cm=_widen(rng_lo, ir.max_range_cm, rng_hi, margin, floor=0.0),
+        ir_response=rows,
+    )
+    if resolved:  # the sample-and-hold model itself (envelope extension)
+        half = ir.refresh_s / 2
+        b_lo, b_hi = ir.latency_boot if np.isfinite(ir.latency_boot[0]) else (ir.latency_s, ir.latency_s)
+        return replace(
             env,
-            ir_latency_s=_widen(lo, ir.latency_s, hi, margin, floor=0.0),
-            ir_max_range_cm=_widen(rng_lo, ir.max_range_cm, rng_hi, margin, floor=0.0),
-            ir_response=rows,
-        )
-        if ir.refresh_s > 1.5 * tel_period:  # the sample-and-hold model itself (envelope extension)
-            half = ir.refresh_s / 2
-            b_lo, b_hi = ir.latency_boot if np.isfinite(ir.latency_boot[0]) else (ir.latency_s, ir.latency_s)
-            env = replace(
-                env,
-                ir_delay_s=_widen(b_lo - half, ir.latency_s - half, b_hi - half, margin, floor=0.0),
-                ir_refresh_s=_widen(ir.refresh_s, ir.refresh_s, ir.refresh_s, margin, floor=0.0),
-            )
-        else:  # the fitted latency stands alone; a prior's sample-and-hold timing does not apply
-            env = replace(env, ir_delay_s=None, ir_refresh_s=None)
-            notes.append(
-                f"ir refresh not resolved (telemetry every {tel_period * 1000:.0f} ms): "
-                "latency interval from the channels' bootstrap only"
-            )
+            ir_delay_s=_widen(b_lo - half, ir.latency_s - half, b_hi - half, margin, floor=0.0),
+            ir_refresh_s=_widen(ir.refresh_s, ir.refresh_s, ir.refresh_s, margin, floor=0.0),
+        ), ir
+    # the fitted latency stands alone; a prior's sample-and-hold timing does not apply
+    notes.append(
+        f"ir refresh not resolved (telemetry every {tel_period * 1000:.0f} ms): "
+        "latency interval from the channels' bootstrap only"
+    )
+    return replace(env, ir_delay_s=None, ir_refresh_s=None), ir
 
+
+def _brush(env: Envelope, runs: list[RobotRun], margin: float) -> tuple[Envelope, BrushFit | None]:
+    """Brush latency (+- half a telemetry period) and error rates (Wilson intervals)."""
     brush = fit_brush(runs)
-    if brush is not None:
-        tel_period = float(np.median(np.concatenate([np.diff(r.sample_t) for r in runs if len(r.sample_t) > 1])))
-        m_lo, m_hi = wilson(brush.p_miss[1], brush.p_miss[2])
-        f_lo, f_hi = wilson(brush.p_false[1], brush.p_false[2])
-        env = replace(
-            env,
-            brush_latency_s=_widen(
-                brush.latency_s - tel_period / 2, brush.latency_s, brush.latency_s + tel_period / 2, margin, floor=0.0
-            ),
-            brush_p_miss=_widen(m_lo, brush.p_miss[0], m_hi, 0.0, 0.0, 1.0),
-            brush_p_false=_widen(f_lo, brush.p_false[0], f_hi, 0.0, 0.0, 1.0),
-        )
-    counts = {
-        "motor": segments,
-        "actuation": len(actuation.per_change) if actuation is not None else 0,
-        "ir": ir.samples if ir is not None else 0,
-        "brush": brush.p_miss[2] if brush is not None else 0,
-    }
-    fitted = {a for a, f in (("ir", ir), ("brush", brush), ("actuation", actuation)) if f is not None}
-    problems = find_problems(env, counts, fitted)
-    if problems and not allow_prior:
-        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
-        raise CalibrationError(f"{problems[0]}{more}: not written")
-    for pr in problems:
-        env = from_prior(env, prior, pr.aspect)
-        notes.append(f"{pr}; from the prior")
-    env, loop = _control_period(env, runs, margin, notes)
+    if brush is None:
+        return env, None
+    half = _telemetry_period(runs) / 2
+    m_lo, m_hi = wilson(brush.p_miss[1], brush.p_miss[2])
+    f_lo, f_hi = wilson(brush.p_false[1], brush.p_false[2])
+    return replace(
+        env,
+        brush_latency_s=_widen(brush.latency_s - half, brush.latency_s, brush.latency_s + half, margin, floor=0.0),
+        brush_p_miss=_widen(m_lo, brush.p_miss[0], m_hi, 0.0, 0.0, 1.0),
+        brush_p_false=_widen(f_lo, brush.p_false[0], f_hi, 0.0, 0.0, 1.0),
+    ), brush
+
+
+def _fit_record(
+    recs: list[Recording], all_tracks: list[Tracks], prior: Envelope, margin: float, notes: list[str],
+    motor: MotorFit, actuation: LatencyFit | None, ir: IrFit | None, brush: BrushFit | None, loop: LoopFit | None,
+) -> dict[str, Any]:
+    """The envelope's `fit` block: what was fitted from what, with the extensions' details."""
     fit: dict[str, Any] = {
         "recordings": [str(r.path) for r in recs],
         "samples": {"motor": len(motor.samples), "ir": ir.samples if ir else 0, "brush": brush.samples if brush else 0},
@@ -285,5 +315,4 @@ def calibrate(
     if loop is not None:
         fit["control_loop"] = {"period_s": round(loop.period_s, 5), "changes": loop.changes, "windows": loop.windows,
                                "per_run_s": [round(v, 5) for v in loop.per_run]}
-    env = replace(env, robot=robot, unmodelled={}, fit=fit)
-    return Calibration(env, recs, all_tracks, runs, motor, actuation, ir, brush, notes)
+    return fit

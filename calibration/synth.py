@@ -33,7 +33,7 @@ from calibration.recording import (
     Telemetry,
 )
 from calibration.recording_writer import RecordingWriter, recording_meta, telemetry_row
-from sim.envelope import COMMANDS, Envelope, response_bounds
+from sim.envelope import COMMANDS, Envelope, response_bounds, typed_timing
 
 MARKER_MODULES = 6  # a 4x4 marker with its 1-module black border
 QUIET_MODULES = 2  # white margin printed around it
@@ -83,8 +83,9 @@ class SynthLink:
 @dataclass(frozen=True, kw_only=True)
 class SynthScene:
     """Everything a synthetic recording is made of. `reality` gives the truth (the estimates of an
-    envelope: wheel speeds, latencies, IR response band and range, brush errors); its
-    `unmodelled` may hold `ir_refresh_s` (sample-and-hold period) and `motor_time_constant_s`."""
+    envelope: wheel speeds, latencies, IR response band and range, brush errors), with the
+    wheels' lag (`actuation_time_constant_s`) and sample-and-hold IR (`ir.delay_s`,
+    `ir.refresh_s`) when it gives them."""
 
     reality: Envelope
     robots: tuple[SynthRobot, ...]
@@ -181,9 +182,9 @@ def simulate_motion(scene: SynthScene, dt: float = 1 / 600) -> tuple[np.ndarray,
     Wheels follow the command issued `actuation_latency_s` earlier (with an optional first-order
     lag); a step that would push the footprint into a wall or an obstacle is not taken.
     """
-    env = scene.reality
+    env = typed_timing(scene.reality)
     lat = env.actuation_latency_s.estimate
-    tau = float(env.unmodelled.get("motor_time_constant_s", 0.0))
+    tau = env.lag_s
     tick = scene.link.tick_s
     n = int(math.ceil(scene.length_s / dt)) + 1
     t = np.arange(n) * dt
@@ -249,11 +250,10 @@ def simulate_telemetry(
     scene: SynthScene, t: np.ndarray, poses: dict[str, np.ndarray], rng: np.random.Generator
 ) -> list[tuple[float, str]]:
     """(host time, telemetry.csv row) for every line that arrives, in arrival order."""
-    env = scene.reality
+    env = typed_timing(scene.reality)
     link = scene.link
     rec = _as_recording(scene)
-    refresh = float(env.unmodelled.get("ir_refresh_s", 0.0))
-    ir_lat = env.ir_latency_s.estimate
+    ir_lat, refresh = env.ir_timing()
     br_lat = env.brush_latency_s.estimate
     act = env.actuation_latency_s.estimate
     rows: list[tuple[float, str]] = []

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from dataclasses import dataclass, field
@@ -107,6 +108,39 @@ class Envelope:
     def sample_and_hold(self) -> bool:
         """True when the document gives the IR delay and refresh (the simulator then uses them)."""
         return self.ir_delay_s is not None and self.ir_refresh_s is not None
+
+    def ir_timing(self) -> tuple[float, float]:
+        """(delay, refresh) estimates (s): a reading is sampled every refresh and shown after the
+        delay; without the sample-and-hold extension every reading is ir.latency_s old (refresh 0)."""
+        if self.ir_delay_s is not None and self.ir_refresh_s is not None:
+            return self.ir_delay_s.estimate, self.ir_refresh_s.estimate
+        return self.ir_latency_s.estimate, 0.0
+
+    @property
+    def lag_s(self) -> float:
+        """The wheels' first-order time constant after the dead time (0 without the extension)."""
+        return 0.0 if self.actuation_time_constant_s is None else self.actuation_time_constant_s.estimate
+
+
+def typed_timing(env: Envelope) -> Envelope:
+    """A reality profile with the older `unmodelled` timing keys moved into the envelope's typed
+    fields: `ir_refresh_s` (with `ir.latency_s` the pure delay, or `ir.delay_s` when given) and
+    `motor_time_constant_s`. Idempotent; a no-op for documents without those keys."""
+    um = dict(env.unmodelled)
+    refresh = um.pop("ir_refresh_s", None)
+    tau = um.pop("motor_time_constant_s", None)
+    if refresh is not None:
+        r = float(refresh)
+        delay = env.ir_delay_s.estimate if env.ir_delay_s is not None else env.ir_latency_s.estimate
+        if r > 0:
+            env = dataclasses.replace(env, ir_delay_s=Interval.fixed(delay), ir_refresh_s=Interval.fixed(r),
+                                      ir_latency_s=Interval.fixed(round(delay + r / 2, 6)))
+        else:
+            env = dataclasses.replace(env, ir_delay_s=None, ir_refresh_s=None, ir_latency_s=Interval.fixed(delay))
+    if tau is not None:
+        t = float(tau)
+        env = dataclasses.replace(env, actuation_time_constant_s=Interval.fixed(t) if t > 0 else None)
+    return dataclasses.replace(env, unmodelled=um)
 
 
 # --- reading and validation -------------------------------------------------------------------

@@ -1,11 +1,18 @@
-"""Reality profiles (`gapbench.envelope/1` documents with fixed values and an `unmodelled` section)
-that drive the virtual bench's robots and the synthetic recordings."""
+"""Reality profiles (`gapbench.envelope/1` documents with fixed values) that drive the virtual
+bench's robots and the synthetic recordings.
+
+What the envelope models is given in its typed fields (the wheels' lag as
+`actuation_time_constant_s`, sample-and-hold IR as `ir.delay_s` and `ir.refresh_s`, with
+`ir.latency_s` the mean sample age); `unmodelled` holds only what it does not model
+(`camera_latency_s`, `wheel_slip`, `board_step_cost_s`). Profiles written before that, with
+`unmodelled.ir_refresh_s` / `motor_time_constant_s` and `ir.latency_s` as the pure delay, are
+read into the typed fields (`sim.envelope.typed_timing`)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from sim.envelope import Envelope, read_envelope
+from sim.envelope import Envelope, read_envelope, typed_timing
 
 HERE = Path(__file__).parent
 SHIPPED = ("thesis-like", "benign")
@@ -19,5 +26,5 @@ def reality_path(name_or_path: str) -> Path:
 
 
 def read_reality(name_or_path: str) -> Envelope:
-    """Read a shipped profile by name, or any envelope file by path."""
-    return read_envelope(reality_path(name_or_path))
+    """Read a shipped profile by name, or any envelope file by path (typed_timing applied)."""
+    return typed_timing(read_envelope(reality_path(name_or_path)))

@@ -18,7 +18,8 @@ assumptions. This world is written apart from both and differs from their model 
   the reading at the profile's range (a cut-off, so a slanted wall is seen less far). A
   facing robot's emitter adds cross-talk (`crosstalk`, raw units at 20 cm); the threshold
   acts on the returned signal, the noise on the reported value. Samples are held
-  for `unmodelled.ir_refresh_s` and shown after the profile's IR latency.
+  for the profile's `ir.refresh_s` and shown after its `ir.delay_s` (else held 0 s and shown
+  after `ir.latency_s`).
 - **Brushes.** The wire's tip inside a wall or the other robot closes the switch after the
   profile's latency, with misses and false contacts, and bounces for `bounce_s` after each
   change.
@@ -37,7 +38,7 @@ import numpy as np
 
 from bench.twin.timeline import PoseLog, command_at, delayed
 from calibration.recording import Obstacle, RobotSpec
-from sim.envelope import Envelope
+from sim.envelope import Envelope, typed_timing
 
 SUBSTEP_S = 0.002
 
@@ -72,6 +73,7 @@ class IndependentWorld(PoseLog):
 
     def __init__(self, reality: Envelope, robots: list[IndependentRobot], arena_cm: tuple[float, float],
                  obstacles: tuple[Obstacle, ...] = (), seed: int = 0, physics: IndependentPhysics | None = None):
+        reality = typed_timing(reality)  # older profiles' unmodelled timing keys
         self.env, self.arena_cm, self.obstacles = reality, arena_cm, obstacles
         self.phys = physics or IndependentPhysics()
         self.robots = {r.spec.name: r for r in robots}
@@ -79,7 +81,7 @@ class IndependentWorld(PoseLog):
         self.lock = threading.Lock()
         self.t: float | None = None
         self.t0: float | None = None
-        self.refresh = float(reality.unmodelled.get("ir_refresh_s", 0.0))
+        self.ir_delay, self.refresh = reality.ir_timing()
         names = list(self.robots)
         self.radius = {n: _radius(self.robots[n].spec) for n in names}
         self.wheel = {n: [0.0, 0.0] for n in names}
@@ -232,7 +234,7 @@ class IndependentWorld(PoseLog):
                 self.ir_next[name][m.channel] = nxt if nxt > t else t + max(self.refresh, 1e-3)
             self.ir_held[name] = vals
             self.ir_samples[name].append((t, vals))
-        ir = delayed(self.ir_samples[name], t - env.ir_latency_s.estimate, np.zeros(4, np.int64))
+        ir = delayed(self.ir_samples[name], t - self.ir_delay, np.zeros(4, np.int64))
         touch = np.zeros(4, np.int64)
         W, H = self.arena_cm
         for m in r.spec.sensors_of("brush"):

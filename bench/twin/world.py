@@ -3,9 +3,10 @@
 Motion is the simulator's: a MuJoCo model of the arena and the robots' bodies on the engine's
 drives (`sim.world.live`), so walls, obstacles and the other robot block and push as in a
 simulated contest. The wheels follow each command after the profile's actuation dead time,
-with an optional first-order lag on top of the drive servos; `unmodelled.wheel_slip` (a
+with an optional first-order lag (`actuation_time_constant_s`) on top of the drive servos; `unmodelled.wheel_slip` (a
 fraction) makes each wheel lose a random part of its speed, redrawn every 0.5 s. IR readings
-are sampled and held every `unmodelled.ir_refresh_s`, delivered after the IR latency, drawn
+are sampled and held every `ir.refresh_s`, delivered after `ir.delay_s` (else every reading is
+`ir.latency_s` old), drawn
 inside the response band, 0 beyond the range; brushes touch by the wire's geometry, delivered
 after their latency with misses and false contacts; the Hall sensor reads 1 when the robot
 moved less than 1 cm in the last second (as in the simulator).
@@ -26,7 +27,7 @@ from bench.twin.timeline import PoseLog, command_at, delayed
 from calibration.geometry import beam_distances, brush_touching
 from calibration.recording import Obstacle, Recording, RobotSpec
 from sim.chassis import BRUSH_LENGTH_CM
-from sim.envelope import Envelope, response_bounds
+from sim.envelope import Envelope, response_bounds, typed_timing
 from sim.genome.model import Genome
 from sim.phenotype import phenotype
 from sim.world.live import EngineSensing, TwinPhysics, bare_chassis
@@ -54,6 +55,7 @@ class TwinWorld(PoseLog):
         obstacles: tuple[Obstacle, ...] = (),
         seed: int = 0,
     ):
+        reality = typed_timing(reality)  # older profiles' unmodelled timing keys
         self.env = reality
         self.robots = {r.spec.name: r for r in robots}
         self.arena_cm = arena_cm
@@ -94,8 +96,8 @@ class TwinWorld(PoseLog):
             self.role_of = {pred[0]: "pred", prey[0]: "prey"}
         for r in robots:
             self.physics.place(r.spec.name, r.pose)
-        self.refresh = float(reality.unmodelled.get("ir_refresh_s", 0.0))
-        self.tau = float(reality.unmodelled.get("motor_time_constant_s", 0.0))
+        self.ir_delay, self.refresh = reality.ir_timing()
+        self.tau = reality.lag_s
         self.slip = float(reality.unmodelled.get("wheel_slip", 0.0))  # up to this fraction of speed lost
         self.slip_now = {n: [0.0, 0.0] for n in self.robots}
         self.slip_next = {n: 0.0 for n in self.robots}
@@ -189,7 +191,7 @@ class TwinWorld(PoseLog):
                 vals = np.where(fresh >= 0, fresh, vals)
                 self.ir_held[name] = vals  # the sensors' held values, newest sample
                 self.ir_samples[name].append((t, vals))
-            ir = delayed(self.ir_samples[name], t - env.ir_latency_s.estimate, np.zeros(4, np.int64))
+            ir = delayed(self.ir_samples[name], t - self.ir_delay, np.zeros(4, np.int64))
             touch = np.zeros(4, np.int64)
             for s in r.spec.sensors_of("brush"):
                 if name in engine_brush:

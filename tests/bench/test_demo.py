@@ -22,7 +22,7 @@ def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
     # the fitted envelope is near the thesis-like reality behind the twin (through serial, camera, tracking)
     fitted, real = summary["fitted_envelope"], summary["reality_profile"]
     assert abs(fitted["actuation_latency_s"] - real["actuation_latency_s"]) <= 0.04
-    assert abs(fitted["ir_latency_s"] - (real["ir_latency_s"] + 0.05)) <= 0.04  # delay + half the 100 ms refresh
+    assert abs(fitted["ir_latency_s"] - real["ir_latency_s"]) <= 0.04  # the mean age: delay + half the refresh
     assert abs(fitted["ir_max_range_cm"] - real["ir_max_range_cm"]) <= 0.1 * real["ir_max_range_cm"]
     for w in ("left", "right"):
         want = real["motor_fastforward_cm_s"][w]
@@ -30,8 +30,8 @@ def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
     env = read_envelope(out / "envelope.json")
     assert env.fit and len(env.fit["recordings"]) == 3
     # the refresh is resolved, so the fitted envelope carries the sample-and-hold model for the simulator
-    # (summary.json gives the reality's truths for the extensions from its unmodelled section)
-    assert real["ir_delay_s"] == real["ir_latency_s"] and real["ir_refresh_s"] == 0.1
+    # (summary.json gives the reality's truths for the extensions, typed in the profile)
+    assert real["ir_delay_s"] == 0.15 and real["ir_refresh_s"] == 0.1 and real["ir_latency_s"] == 0.2
     assert env.sample_and_hold and abs(fitted["ir_delay_s"] - real["ir_delay_s"]) <= 0.04
     assert abs(fitted["ir_refresh_s"] - real["ir_refresh_s"]) <= 0.02
     assert abs(fitted["actuation_time_constant_s"] - real["actuation_time_constant_s"]) <= 0.03

@@ -171,13 +171,13 @@ def test_ir_latency_on_the_independent_world(calibrated) -> None:  # type: ignor
     """The goal is 33 ms of the mean sample age (0.20 s). Three runs before the objective was
     smoothed gave 0.141, 0.191 and 0.208 s; after, 0.186 s. The test holds the estimate to 70 ms
     and the interval to covering 90 % of the true ages."""
-    refresh = float(REALITY.unmodelled["ir_refresh_s"])
-    mean_age = REALITY.ir_latency_s.estimate + refresh / 2
+    delay, refresh = REALITY.ir_timing()
+    mean_age = delay + refresh / 2
     assert abs(calibrated.envelope.ir_latency_s.estimate - mean_age) < 0.07
     # the true ages are spread evenly over the refresh period after the delay; the interval
     # (refresh spread + the bootstrap of channel stretches) must cover 90 % of them
     iv = calibrated.envelope.ir_latency_s
-    a, b = REALITY.ir_latency_s.estimate, REALITY.ir_latency_s.estimate + refresh
+    a, b = delay, delay + refresh
     assert (min(iv.high, b) - max(iv.low, a)) / (b - a) >= 0.9, iv
 
 

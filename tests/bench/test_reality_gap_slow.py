@@ -25,7 +25,6 @@ def test_the_experiment_calibrates_to_each_reality_and_reports_transfer(tmp_path
     real = read_reality(reality)
     fitted = s["fitted_envelope"]
     assert abs(fitted["ir_max_range_cm"] - real.ir_max_range_cm.estimate) <= 0.1 * real.ir_max_range_cm.estimate
-    refresh = real.unmodelled["ir_refresh_s"]
-    assert abs(fitted["ir_latency_s"] - (real.ir_latency_s.estimate + refresh / 2)) <= 0.05
+    assert abs(fitted["ir_latency_s"] - real.ir_latency_s.estimate) <= 0.05  # the profile's mean sample age
     for ctl in s["controllers"].values():
         assert ctl["transfer_ratio_total"] is not None and ctl["transfer_ratio_total"] >= 0

@@ -70,14 +70,14 @@ def test_ir_readings_are_held_and_delayed() -> None:
     assert (vals > 0).all()
     changes = np.flatnonzero(np.diff(vals) != 0)
     gaps = np.diff(np.array([seen[i + 1][0] for i in changes]))
-    assert abs(np.median(gaps) - real.unmodelled["ir_refresh_s"]) <= 0.006
+    assert abs(np.median(gaps) - real.ir_timing()[1]) <= 0.006
     # move out of range: the reading drops to 0 only after the delay
     w.place({"pred": (150.0, 140.0, 0.0)})
     t_move = t
     while w.readings("pred")[0][0] != 0:
         w.step(t)
         t += 0.005
-    delay, refresh = real.ir_latency_s.estimate, real.unmodelled["ir_refresh_s"]
+    delay, refresh = real.ir_timing()
     assert delay - 0.01 <= t - t_move <= delay + refresh + 0.02
 
 

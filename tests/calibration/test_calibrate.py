@@ -66,18 +66,19 @@ def test_latencies_are_recovered_within_one_frame(calibration) -> None:  # type:
     frame = 1 / 30
     assert abs(env.actuation_latency_s.estimate - real.actuation_latency_s.estimate) <= frame
     # sample-and-hold: a reading is on average half a refresh older than the pure delay
-    effective_ir = real.ir_latency_s.estimate + real.unmodelled["ir_refresh_s"] / 2
-    assert abs(env.ir_latency_s.estimate - effective_ir) <= frame
-    assert env.ir_latency_s.low <= real.ir_latency_s.estimate + 0.01
-    assert env.ir_latency_s.high >= real.ir_latency_s.estimate + real.unmodelled["ir_refresh_s"] - 0.01
+    delay, refresh = real.ir_timing()
+    assert refresh > 0 and abs(real.ir_latency_s.estimate - (delay + refresh / 2)) < 1e-9
+    assert abs(env.ir_latency_s.estimate - (delay + refresh / 2)) <= frame
+    assert env.ir_latency_s.low <= delay + 0.01
+    assert env.ir_latency_s.high >= delay + refresh - 0.01
     assert abs(env.brush_latency_s.estimate - real.brush_latency_s.estimate) <= frame
     # the envelope's sample-and-hold extension: the pure delay and the refresh, for the simulator
     assert env.ir_delay_s is not None and env.ir_refresh_s is not None
-    assert abs(env.ir_delay_s.estimate - real.ir_latency_s.estimate) <= frame
-    assert env.ir_delay_s.low <= real.ir_latency_s.estimate <= env.ir_delay_s.high
-    assert env.ir_refresh_s.low <= real.unmodelled["ir_refresh_s"] <= env.ir_refresh_s.high
+    assert abs(env.ir_delay_s.estimate - delay) <= frame
+    assert env.ir_delay_s.low <= delay <= env.ir_delay_s.high
+    assert env.ir_refresh_s.low <= refresh <= env.ir_refresh_s.high
     tau = env.actuation_time_constant_s
-    assert tau is not None and abs(tau.estimate - real.unmodelled["motor_time_constant_s"]) <= 0.01
+    assert tau is not None and abs(tau.estimate - real.lag_s) <= 0.01
 
 
 def test_ir_range_response_and_brush_errors_are_recovered(calibration) -> None:  # type: ignore[no-untyped-def]
