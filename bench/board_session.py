@@ -152,15 +152,36 @@ class BoardSession:
         self.ctl.go.wait()
         if self.ctl.stop.is_set():
             return
+        from firmware_cpl.host import LinkDropped
+
         link.ok(p.Run(), "RUN")
         next_ping = time.monotonic() + self.ping_s
         while not self.ctl.stop.is_set():
-            line = link.read_line(min(time.monotonic() + 0.2, next_ping))
+            try:
+                line = link.read_line(min(time.monotonic() + 0.2, next_ping))
+            except LinkDropped as exc:  # reopened: is the program still running?
+                self._after_drop(link, exc)
+                continue
             if line is not None:
                 self.on_line(line)
             if time.monotonic() >= next_ping:  # feeds the board's watchdog and the clock estimate
                 self.ping(link)
                 next_ping = time.monotonic() + self.ping_s
+
+    def _after_drop(self, link: Any, exc: Exception) -> None:
+        """The port dropped mid-trial and was reopened: a board that kept running gets its
+        telemetry and watchdog again and the trial goes on (the gap is noted); a board that reset
+        (no longer running) ends the trial as failed."""
+        from firmware_cpl import protocol as p
+
+        r = self.robot
+        state, _, _ = link.info()
+        if state != "running":
+            raise RuntimeError(f"the port dropped and the board is {state} now (it reset?): {exc}")
+        link.ok(p.Telemetry(TELEMETRY_MS), "TELEMETRY")
+        link.ok(p.Watchdog(self.watchdog_s), "WATCHDOG")
+        self.ctl.note(f"robot {r.name}: the port dropped and was reopened; the program kept running "
+                      "(telemetry has a gap)")
 
     def _finish(self, link: Any) -> None:
         from firmware_cpl import protocol as p

@@ -37,6 +37,7 @@ from urllib.parse import urlparse
 import cv2
 import numpy as np
 
+from bench.errors import BenchError
 from calibration.timing import LONG_GAP_PERIODS
 
 VIDEO_NAME = "video.mjpeg"
@@ -46,7 +47,7 @@ JPEG_QUALITY = 95  # for sources that give decoded frames
 BACKEND_STAMP_WINDOW_S = 1.0
 
 
-class CaptureError(Exception):
+class CaptureError(BenchError):
     """The camera cannot be opened or stopped giving frames."""
 
 

@@ -7,7 +7,7 @@ import sys
 from collections.abc import Sequence
 from typing import NoReturn
 
-from bench.errors import CliError
+from sim.errors import GapbenchError
 
 
 class Parser(argparse.ArgumentParser):
@@ -17,22 +17,13 @@ class Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
-def known_errors() -> tuple[type[BaseException], ...]:
-    """Exception classes whose message is a complete one-line explanation for the user."""
-    from sim.genome.errors import GenotypeError
-
-    errors: list[type[BaseException]] = [CliError, GenotypeError]
-    for module, name in (("firmware_cpl.errors", "CplError"), ("firmware_cpl.errors", "BoardError"),
-                         ("sim.envelope", "EnvelopeError"), ("sim.config", "ConfigError"),
-                         ("calibration.errors", "RecordingError"), ("calibration.errors", "CalibrationError"),
-                         ("sim.evolve.store", "StoreError"),
-                         ("sim.evolve.executors", "ExecutorError")):
-        try:
-            mod = __import__(module, fromlist=[name])
-            errors.append(getattr(mod, name))
-        except (ImportError, AttributeError):
-            continue
-    return tuple(errors)
+def os_error_line(exc: OSError) -> str:
+    """`path: strerror` for a failed file operation; the message itself otherwise."""
+    name = getattr(exc, "filename", None)
+    if name is not None and exc.strerror:
+        other = getattr(exc, "filename2", None)
+        return f"{name}{' -> ' + str(other) if other else ''}: {exc.strerror}"
+    return str(exc) or type(exc).__name__
 
 
 def build_parser() -> Parser:
@@ -46,22 +37,27 @@ def build_parser() -> Parser:
     return parser
 
 
+def _label(args: argparse.Namespace) -> str:
+    return str(getattr(args, "cmd_label", args.command))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    errors = known_errors()
     try:
         result = args.func(args)
     except KeyboardInterrupt:
         print("gapbench: interrupted", file=sys.stderr)
         return 130
-    except errors as exc:
-        code = getattr(exc, "code", 1)
-        label = getattr(args, "cmd_label", args.command)
-        print(f"gapbench {label}: error: {exc}", file=sys.stderr)
-        return code if isinstance(code, int) and code > 0 else 1
     except BrokenPipeError:
+        return 1
+    except GapbenchError as exc:  # the project's error tree: the message is the whole story
+        code = getattr(exc, "code", 1)
+        print(f"gapbench {_label(args)}: error: {exc}", file=sys.stderr)
+        return code if isinstance(code, int) and code > 0 else 1
+    except OSError as exc:  # a file, port or socket the system refused
+        print(f"gapbench {_label(args)}: error: {os_error_line(exc)}", file=sys.stderr)
         return 1
     return int(result or 0)
 

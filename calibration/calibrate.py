@@ -119,7 +119,7 @@ def calibrate(
     """
     prior = prior or thesis_preset()
     if margin < 0:
-        raise RecordingError(f"--margin: field margin = {margin}: must be >= 0")
+        raise CalibrationError(f"margin = {margin}: must be >= 0")
     recs = [read_recording(p) for p in paths]
     notes: list[str] = [n for r in recs for n in check_timing(r.meta, str(r.path), accept_poor_timing)]
     if robot is not None:

@@ -7,6 +7,7 @@ as to a real board (`/dev/pts/N` or `socket://host:port`).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import os
 import random
 import selectors
@@ -31,6 +32,8 @@ class Faults:
         disconnect_after: close the connection after this many bytes received (TCP; a pty
             stops answering until the host reopens it); None: never.
         reset: probability per DATA line that the board resets (power loss mid-upload).
+        disconnects: how many connections `disconnect_after` cuts (TCP; later ones run
+            clean: a cable pulled once and plugged back); None: every one.
     """
 
     corrupt: float = 0.0
@@ -38,6 +41,7 @@ class Faults:
     latency_s: float = 0.0
     disconnect_after: int | None = None
     reset: float = 0.0
+    disconnects: int | None = None
 
 
 def parse_faults(spec: str | None) -> Faults:
@@ -45,21 +49,21 @@ def parse_faults(spec: str | None) -> Faults:
     if not spec:
         return Faults()
     names = {"corrupt": "corrupt", "drop": "drop", "latency": "latency_s", "disconnect": "disconnect_after",
-             "reset": "reset"}
+             "reset": "reset", "disconnects": "disconnects"}
     kwargs: dict[str, float | int] = {}
     for item in spec.split(","):
         key, _, value = item.partition("=")
         if key not in names:
-            raise BoardError(f"--faults: unknown fault {key!r} (known: {', '.join(names)})")
+            raise BoardError(f"faults: unknown fault {key!r} (known: {', '.join(names)})")
         try:
             v = float(value)
         except ValueError:
-            raise BoardError(f"--faults: {key} = {value!r} is not a number") from None
+            raise BoardError(f"faults: {key} = {value!r} is not a number") from None
         if key in ("corrupt", "drop", "reset") and not 0 <= v <= 1:
-            raise BoardError(f"--faults: {key} = {value} must be a probability in [0, 1]")
+            raise BoardError(f"faults: {key} = {value} must be a probability in [0, 1]")
         if v < 0:
-            raise BoardError(f"--faults: {key} = {value} must be >= 0")
-        kwargs[names[key]] = int(v) if key == "disconnect" else v
+            raise BoardError(f"faults: {key} = {value} must be >= 0")
+        kwargs[names[key]] = int(v) if key in ("disconnect", "disconnects") else v
     return Faults(**kwargs)  # type: ignore[arg-type]
 
 
@@ -188,10 +192,12 @@ def serve_tcp(board: Board, host: str, port: int, faults: Faults, seed: int = 0,
     srv = socket.create_server((host, port))
     announce(f"socket://{host}:{srv.getsockname()[1]}")
     sys.stdout.flush()
+    cuts = 0
     while True:
         conn, _ = srv.accept()
         conn.setblocking(False)
-        server = Server(board, faults, seed, baud)
+        clean = faults.disconnects is not None and cuts >= faults.disconnects
+        server = Server(board, dataclasses.replace(faults, disconnect_after=None) if clean else faults, seed, baud)
         sel = selectors.DefaultSelector()
         sel.register(conn, selectors.EVENT_READ)
         alive = True
@@ -209,6 +215,7 @@ def serve_tcp(board: Board, host: str, port: int, faults: Faults, seed: int = 0,
                 server.feed(data)
                 if server.disconnected():
                     alive = False
+                    cuts += 1
                     break
             out = server.due()
             if out and alive:

@@ -1,9 +1,15 @@
-"""Exception tree of the robot side."""
+"""Exception tree of the robot side (under the project's root, sim.errors.GapbenchError)."""
 
 from __future__ import annotations
 
+from sim.errors import GapbenchError
 
-class CplError(ValueError):
+
+class FirmwareCplError(GapbenchError):
+    """Failures of the robot side: CPL programs and the board link."""
+
+
+class CplError(FirmwareCplError, ValueError):
     """Any CPL problem; `line` and `col` (1-based) locate it when known."""
 
     def __init__(self, message: str, line: int | None = None, col: int | None = None,
@@ -40,5 +46,5 @@ class CplRuntimeError(CplError):
     """Overflow, division by zero, type errors while running."""
 
 
-class BoardError(Exception):
+class BoardError(FirmwareCplError):
     """Board link failures (protocol, upload, port)."""

@@ -9,6 +9,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from sim.errors import SimError
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
@@ -20,7 +22,7 @@ FITNESS_FORMS = ("final", "exp1")
 BREAKAGE_RULES = ("off", "contact", "force")
 
 
-class ConfigError(ValueError):
+class ConfigError(SimError, ValueError):
     """A bad configuration value; the message names the file, the field and the value."""
 
 

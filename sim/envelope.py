@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from sim.errors import SimError
 from sim.files import write_atomic
 
 ENVELOPE_FORMAT = "gapbench.envelope/1"
@@ -18,7 +19,7 @@ COMMANDS = ("fastforward", "slowforward", "stop", "slowreverse", "fastreverse")
 WHEELS = ("left", "right")
 
 
-class EnvelopeError(ValueError):
+class EnvelopeError(SimError, ValueError):
     """A malformed envelope document; the message names the file and the field."""
 
 

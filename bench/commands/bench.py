@@ -12,6 +12,7 @@ from bench.commands.common import (
     input_file,
     nonneg_float,
     nonneg_int,
+    output_dir,
     output_file,
     poor_timing_hint,
     positive_float,
@@ -103,10 +104,10 @@ def cmd_trial(args: argparse.Namespace) -> int:
 
     lab = read_lab(input_file(args.lab))
     w, h = size_pair(args.arena, "--arena")
-    out = Path(args.out)
-    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+    out = output_dir(args.out, "trial directory")
+    if out.exists() and any(out.iterdir()):
         raise CliError(f"{out}: exists and is not an empty directory (--out)")
-    if not out.parent.exists():
+    if not out.parent.is_dir():
         raise CliError(f"{out}: directory {out.parent} does not exist")
     robots = []
     seen = set()

@@ -14,8 +14,12 @@ from bench.errors import CliError
 def cmd_serve(args: argparse.Namespace) -> int:
     from firmware_cpl.board import Board, ScriptedSensors, StaticSensors
     from firmware_cpl.emulator import parse_faults, serve_pty, serve_tcp
+    from firmware_cpl.errors import BoardError
 
-    faults = parse_faults(args.faults)
+    try:
+        faults = parse_faults(args.faults)
+    except BoardError as exc:  # the library names the spec's field; the flag is the CLI's
+        raise CliError(f"--{exc}") from None
     sensors = ScriptedSensors(input_file(args.sensors)) if args.sensors else StaticSensors()
     board = Board(board_id=args.board_id, int_bits=args.int_bits, tick_ms=args.tick_ms, sensors=sensors,
                   step_cost_ms=args.step_cost_ms)
@@ -26,6 +30,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
                 port_no = int(port)
             except ValueError:
                 raise CliError(f"--tcp {args.tcp}: expected HOST:PORT") from None
+            if not 0 <= port_no <= 65535:
+                raise CliError(f"--tcp {args.tcp}: port {port_no} is not in 0..65535")
             serve_tcp(board, host or "127.0.0.1", port_no, faults, args.seed, baud=args.baud)
         else:
             serve_pty(board, faults, args.seed, baud=args.baud)
@@ -44,8 +50,9 @@ def cmd_upload(args: argparse.Namespace) -> int:
     program = input_file(args.program).read_bytes()
     with _link(args) as link:
         res = link.upload(program)
+    reopened = f", port reopened {res.reopened} times" if res.reopened else ""
     print(f"uploaded {args.program} ({res.nbytes} bytes) to {args.port}: stored CRC-32 {res.crc32:08X} confirmed "
-          f"in {res.seconds:.2f} s ({res.retries} retries)")
+          f"in {res.seconds:.2f} s ({res.retries} retries{reopened})")
     return 0
 
 
@@ -102,11 +109,18 @@ def cmd_monitor(args: argparse.Namespace) -> int:
         sys.stdout.write(text)
         sys.stdout.flush()
 
+    from firmware_cpl.host import LinkDropped
+
     with _link(args, on_line=show) as link:
         link.ok(p.Telemetry(args.period_ms), "TELEMETRY")
         try:
             while t_end is None or time.monotonic() < t_end:
-                line = link.read_line(time.monotonic() + 0.5)
+                try:
+                    line = link.read_line(time.monotonic() + 0.5)
+                except LinkDropped:  # reopened: a reset board has telemetry off again
+                    print(f"\n{args.port}: the port dropped; reopened", file=sys.stderr)
+                    link.ok(p.Telemetry(args.period_ms), "TELEMETRY")
+                    continue
                 if line is not None:
                     show(line)
         except KeyboardInterrupt:

@@ -7,13 +7,13 @@ import argparse
 import dataclasses
 import json
 import sys
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 from bench.commands.common import (
     ACCEPT_HELP,
     input_file,
     nonneg_int,
+    output_dir,
     output_file,
     poor_timing_hint,
     positive_float,
@@ -104,7 +104,7 @@ def cmd_synth(args: argparse.Namespace) -> int:
     from calibration.synth import SynthCamera, protocol_scene, write_synthetic
     from sim.envelope import read_envelope
 
-    out = Path(args.out)
+    out = output_dir(args.out, "recording directory")
     if out.exists() and any(out.iterdir()):
         raise CliError(f"{out}: directory exists and is not empty")
     if not out.parent.exists():

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -51,13 +52,41 @@ def nonneg_float(text: str) -> float:
     return _number(text, lambda v: v >= 0, "a number >= 0")
 
 
+def _nearest_existing(p: Path) -> Path:
+    q = p
+    while not q.exists() and q != q.parent:
+        q = q.parent
+    return q
+
+
 def output_file(path: str) -> Path:
-    """A file path whose directory exists (checked before any work is done)."""
+    """A file path whose directory exists and is writable (checked before any work is done)."""
     p = Path(path)
     if p.exists() and p.is_dir():
         raise CliError(f"{p}: is a directory, expected a file path")
     if not p.parent.exists():
+        q = _nearest_existing(p.parent)
+        if q.exists() and not q.is_dir():
+            raise CliError(f"{p}: {q} is not a directory")
         raise CliError(f"{p}: directory {p.parent} does not exist")
+    if not p.parent.is_dir():
+        raise CliError(f"{p}: {p.parent} is not a directory")
+    if not os.access(p.parent, os.W_OK):
+        raise CliError(f"{p}: directory {p.parent} is not writable")
+    return p
+
+
+def output_dir(path: str, what: str = "output directory") -> Path:
+    """A directory to write into (created later, parents too): refuses an existing file, a path
+    below a file, and a location that cannot be written (checked before any work is done)."""
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise CliError(f"{p}: exists and is not a directory ({what})")
+    q = _nearest_existing(p)
+    if not q.is_dir():
+        raise CliError(f"{p}: {q} is not a directory ({what})")
+    if not os.access(q, os.W_OK):
+        raise CliError(f"{p}: {q} is not writable ({what})")
     return p
 
 
@@ -73,10 +102,7 @@ def report_dir(path: str | None) -> Path | None:
     """A directory to write a report into (created later); refuses an existing file."""
     if path is None:
         return None
-    p = Path(path)
-    if p.exists() and not p.is_dir():
-        raise CliError(f"{p}: exists and is not a directory (--report)")
-    return p
+    return output_dir(path, "report directory")
 
 
 def size_pair(text: str, what: str) -> tuple[float, float]:

@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
-from bench.commands.common import nonneg_int, positive_int
+from bench.commands.common import nonneg_int, output_dir, positive_int
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
@@ -14,7 +13,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     overrides = {"population": args.population, "generations": args.generations, "trials": args.trials,
                  "sim_trials": args.sim_trials, "workers": args.workers, "camera_model": args.camera_model,
                  "reality_model": args.reality_model}
-    return run_demo(out=Path(args.out), seed=args.seed, quick=args.quick, reality=args.reality, overrides=overrides)
+    out = output_dir(args.out, "demo directory")
+    return run_demo(out=out, seed=args.seed, quick=args.quick, reality=args.reality, overrides=overrides)
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from bench.commands.common import input_file, int_in, output_file, positive_int
+from bench.commands.common import input_file, int_in, output_dir, output_file, positive_int
 from bench.errors import CliError
 
 
@@ -49,6 +49,64 @@ def _duration(s: float) -> str:
     return f"{s // 3600}h{s % 3600 // 60:02d}m" if s >= 3600 else f"{s // 60}m{s % 60:02d}s"
 
 
+def _differs(a: object, b: object, path: str) -> str | None:
+    """The first field (dotted path) where two JSON-like values differ, or None."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        for k in sorted(set(a) | set(b)):
+            d = _differs(a.get(k), b.get(k), f"{path}.{k}" if path else str(k))
+            if d is not None:
+                return d
+        return None
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        if len(a) != len(b):
+            return path
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            d = _differs(x, y, f"{path}[{i}]")
+            if d is not None:
+                return d
+        return None
+    return None if a == b else path
+
+
+def _check_resume(args: argparse.Namespace, out: object) -> None:
+    """`--resume` with the original options: each one given must equal what the run stored
+    (`--generations` may extend the run); otherwise refuse, naming the first field that differs."""
+    import dataclasses
+
+    from sim.envelope import read_envelope
+    from sim.evolve.config import read_evolve_config
+    from sim.evolve.run import stored_config
+    from sim.evolve.store import RunStore
+
+    if all(getattr(args, n) is None for n in ("config", "envelope", "seed", "population")):
+        return
+    store = RunStore(str(out))
+    try:
+        cfg, envs = stored_config(store)
+    finally:
+        store.close()
+    stored = cfg.to_dict()
+    for flag in ("seed", "population"):
+        given = getattr(args, flag)
+        if given is not None and given != getattr(cfg, flag):
+            raise CliError(f"--resume: --{flag} {given} differs from the run's stored {flag} = {getattr(cfg, flag)}")
+    if args.config is not None:
+        want = read_evolve_config(args.config)
+        changes = {k: getattr(args, k) for k in ("seed", "population") if getattr(args, k) is not None}
+        want = dataclasses.replace(want, **changes, generations=cfg.generations)
+        field = _differs(json.loads(json.dumps(want.to_dict())), json.loads(json.dumps(stored)), "")
+        if field is not None:
+            raise CliError(f"--resume: --config {args.config} differs from the run's stored configuration "
+                           f"in field {field}")
+    if args.envelope is not None:
+        env = read_envelope(input_file(args.envelope))
+        for role, have in zip(("predator", "prey"), envs, strict=True):
+            field = _differs(json.loads(json.dumps(env.to_json())), json.loads(json.dumps(have.to_json())), "")
+            if field is not None:
+                raise CliError(f"--resume: --envelope {args.envelope} differs from the run's stored {role} "
+                               f"envelope in field {field}")
+
+
 def cmd_evolve(args: argparse.Namespace) -> int:
     import dataclasses
 
@@ -56,12 +114,9 @@ def cmd_evolve(args: argparse.Namespace) -> int:
     from sim.evolve.config import read_evolve_config
     from sim.evolve.run import evolve
 
-    out = Path(args.out)
+    out = output_dir(args.out, "run directory")
     if args.resume:
-        clash = [f"--{n.replace('_', '-')}" for n in ("config", "envelope", "seed", "population")
-                 if getattr(args, n) is not None]
-        if clash:
-            raise CliError(f"--resume continues with the run's stored configuration; drop {', '.join(clash)}")
+        _check_resume(args, out)
         cfg, envs = None, None
     else:
         if args.config is None:
@@ -194,9 +249,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
 def cmd_plot(args: argparse.Namespace) -> int:
     from bench.runplots import write_plots
 
-    out = Path(args.out) if args.out else Path(args.run)
-    if out.exists() and not out.is_dir():
-        raise CliError(f"{out}: is not a directory")
+    out = output_dir(args.out if args.out else args.run, "plot directory")
     out.mkdir(parents=True, exist_ok=True)
     files = write_plots(Path(args.run), out, points=args.points, workers=args.workers,
                         tournament=not args.no_tournament)

@@ -4,12 +4,10 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 import numpy as np
 
-from bench.commands.common import input_file, nonneg_int, output_file, positive_int
-from bench.errors import CliError
+from bench.commands.common import input_file, nonneg_int, output_dir, output_file, positive_int
 from sim.genome import GenotypeError, mirror, random_genome, read_genome, write_genome
 
 
@@ -50,9 +48,7 @@ def cmd_guide(args: argparse.Namespace) -> int:
     from bench.guide import write_guide
 
     g = read_genome(input_file(args.file))
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise CliError(f"{out}: exists and is not a directory")
+    out = output_dir(args.out, "guide directory")
     files = write_guide(g, out, source=args.file)
     print(f"wrote build guide to {out}/ ({len(files)} files: guide.md, index.html, "
           f"{len(files) - 2} level picture(s))")

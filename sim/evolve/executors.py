@@ -16,13 +16,14 @@ from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 from sim.config import ContestConfig
+from sim.errors import SimError
 
 Task = tuple[Any, Any, int]  # (predator Genome, prey Genome, contest seed)
 _WORKER: dict[str, Any] = {}
 CHUNKS_PER_WORKER = 1  # one lockstep batch per worker (2 or 3 per worker measured no faster)
 
 
-class ExecutorError(RuntimeError):
+class ExecutorError(SimError, RuntimeError):
     """An executor could not start (e.g. Ray not installed or unreachable)."""
 
 

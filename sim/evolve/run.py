@@ -74,8 +74,8 @@ def evolve(cfg: EvolveConfig | None, run_dir: str | Path, envelopes: tuple[Envel
         last = store.last_generation()
         if last is None:
             store.close()
-            raise StoreError(f"{store.path}: the run was stopped before its first commit; start it again "
-                             f"without --resume")
+            raise StoreError(f"{store.path}: the run was stopped before its first commit; there is nothing "
+                             "to resume (start it again)")
         cfg, envelopes = stored_config(store)
     else:
         if cfg is None or envelopes is None:
@@ -85,7 +85,8 @@ def evolve(cfg: EvolveConfig | None, run_dir: str | Path, envelopes: tuple[Envel
             started = old.last_generation() is not None
             old.close()
             if started:
-                raise StoreError(f"{run_dir / STORE_NAME}: a run exists here (use --resume, or another --out)")
+                raise StoreError(f"{run_dir / STORE_NAME}: a run exists here (resume it, or start in another "
+                                 "directory)")
             for suffix in ("", "-wal", "-shm"):  # killed before its first commit: nothing to keep
                 (run_dir / (STORE_NAME + suffix)).unlink(missing_ok=True)
         run_dir.mkdir(parents=True, exist_ok=True)

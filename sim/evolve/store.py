@@ -17,6 +17,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from sim.errors import SimError
+
 STORE_FORMAT = "gapbench.run/1"
 STORE_NAME = "run.sqlite"
 
@@ -35,7 +37,7 @@ CREATE TABLE IF NOT EXISTS contests (
 """
 
 
-class StoreError(RuntimeError):
+class StoreError(SimError, RuntimeError):
     """A missing, foreign or damaged run store; the message names the file."""
 
 
@@ -68,7 +70,7 @@ class RunStore:
         self.dir = Path(run_dir)
         self.path = self.dir / STORE_NAME
         if not create and not self.path.exists():
-            raise StoreError(f"{self.path}: no run store here (start a run with gapbench evolve --out {self.dir})")
+            raise StoreError(f"{self.path}: no run store here (no run was started in {self.dir})")
         try:
             self.db = sqlite3.connect(self.path, isolation_level=None)
             self.db.execute("PRAGMA journal_mode=WAL")

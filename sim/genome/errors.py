@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from sim.errors import SimError
 
-class GenotypeError(ValueError):
+
+class GenotypeError(SimError, ValueError):
     """A genotype document is malformed or out of range.
 
     `problems` holds one line per problem found, each naming the file, element path,

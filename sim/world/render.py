@@ -11,6 +11,7 @@ import numpy as np
 from sim.chassis import BRUSH_LENGTH_CM
 from sim.config import ContestConfig
 from sim.contest import ContestResult
+from sim.errors import SimError
 from sim.fitness import contest_fitness
 from sim.phenotype import Phenotype
 from sim.world.mjcf import CM, FLOOR_GROUP, contest_xml, view_margin_m
@@ -19,7 +20,7 @@ IR_COLOUR = (40, 200, 255)  # BGR
 BRUSH_ON, BRUSH_OFF = (60, 200, 60), (150, 150, 150)
 
 
-class RenderError(RuntimeError):
+class RenderError(SimError, RuntimeError):
     """Offscreen rendering is unavailable (no GL context) or the video cannot be written."""
 
 

@@ -9,6 +9,7 @@ import time
 import pytest
 
 from firmware_cpl import protocol as p
+from firmware_cpl.errors import BoardError
 from firmware_cpl.host import BoardLink, UploadError
 
 from ..conftest import appendix_b_path, gapbench_cmd
@@ -102,23 +103,65 @@ def test_scripted_sensors_reach_the_program(tmp_path):
         proc.wait()
 
 
+def upload_series(url: str, n: int, *, timeout: float = 0.3) -> int:
+    """Upload n variants of Appendix B and check each outcome on a fresh link's INFO (truth: the
+    board process's own stored-program CRC, not the host's): a reported success must be stored
+    exactly; a failure must leave exactly the previous program or the new one. Returns the
+    successes. Only the board link's own errors count as failures: any other exception is a bug."""
+    base = appendix_b_path().read_bytes()
+    with BoardLink(url, timeout=timeout, retries=40) as check:
+        previous = check.info()[1]
+    ok = 0
+    for i in range(n):
+        text = base + f"; upload {i}\n".encode()
+        t0 = time.monotonic()
+        try:
+            with BoardLink(url, timeout=timeout, retries=8) as link:
+                res = link.upload(text)
+            success = True
+        except BoardError as exc:  # UploadError, LinkError (a dropped port included), ProtocolError
+            success = False
+            assert "holds" in str(exc) or "refused" in str(exc) or "cannot open" in str(exc), exc
+        assert time.monotonic() - t0 < 120  # nothing hangs
+        with BoardLink(url, timeout=timeout, retries=40) as check:
+            stored = check.info()[1]
+        if success:
+            assert res.crc32 == p.crc32(text) and stored == p.crc32(text), (i, stored)
+            ok += 1
+        else:
+            assert stored in (previous, p.crc32(text)), (i, stored)
+        previous = stored
+    return ok
+
+
 @pytest.mark.parametrize("faults", ["corrupt=0.002", "drop=0.05", "latency=0.05", "reset=0.05"])
 def test_faulty_lines_never_give_a_false_success(faults):
     proc, url = serve("--pty", "--faults", faults, "--seed", "3")
-    prog = appendix_b_path().read_bytes()
     try:
-        ok = 0
-        for i in range(4):
-            text = prog + f"; upload {i}\n".encode()
-            with BoardLink(url, timeout=0.3, retries=8) as link:
-                try:
-                    res = link.upload(text)
-                except (UploadError, p.ProtocolError, OSError) as exc:  # a failure must leave a known program
-                    _ = exc
-                    continue
-                ok += 1
-                assert res.crc32 == p.crc32(text)
-        assert ok >= 2
+        assert upload_series(url, 4) >= 2
+    finally:
+        proc.kill()
+        proc.wait()
+
+
+def test_a_dropped_port_is_reopened_and_the_upload_restarted():
+    """A TCP board that cuts its first two connections after 1500 bytes (a cable pulled twice,
+    mid-upload): the host reopens, says HELLO again and restarts from BEGIN; every upload is
+    verified by a fresh INFO. A board that cuts every connection fails cleanly, saying what it holds."""
+    proc, url = serve("--tcp", "127.0.0.1:0", "--faults", "disconnect=1500,disconnects=2")
+    try:
+        with BoardLink(url, timeout=0.5) as link:
+            res = link.upload(appendix_b_path().read_bytes())
+            assert res.reopened >= 1
+        assert upload_series(url, 2) == 2
+    finally:
+        proc.kill()
+        proc.wait()
+    proc, url = serve("--tcp", "127.0.0.1:0", "--faults", "disconnect=1500")
+    try:
+        r = run("upload", url, str(appendix_b_path()))
+        assert r.returncode == 1 and r.stderr.count("\n") == 1, r.stderr
+        assert "the port dropped" in r.stderr and "still holds its previous program (CRC none)" in r.stderr
     finally:
         proc.kill()
         proc.wait()
@@ -139,7 +182,8 @@ def test_a_program_compiled_for_another_board_is_refused_before_upload(tmp_path)
         prog = tmp_path / "p.cpl"
         assert run("compile", str(DATA / "standard-predator-20.xml"), "--out", str(prog)).returncode == 0
         r = run("upload", url, str(prog))
-        assert r.returncode == 1 and "compiled for 32-bit integers" in r.stderr and "--int-bits 16" in r.stderr
+        assert r.returncode == 1 and "compiled for 32-bit integers" in r.stderr and "int_bits 16" in r.stderr
+        assert "nothing was sent to the board" in r.stderr
         with BoardLink(url) as link:
             assert link.info()[1] is None  # nothing was sent
     finally:
@@ -189,33 +233,16 @@ def test_a_network_program_drives_the_motors_as_the_interpreter_says(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("faults", ["corrupt=0.001", "corrupt=0.003", "drop=0.05", "drop=0.15", "latency=0.1",
-                                    "reset=0.02", "reset=0.1", "disconnect=2500"])
+                                    "reset=0.02", "reset=0.1", "tcp:disconnect=2500,disconnects=6",
+                                    "tcp:disconnect=2500,drop=0.05,disconnects=6"])
 def test_fault_matrix_many_uploads(faults):
     """Every reported success is the board's stored program; every failure leaves the old or the new one."""
-    proc, url = serve("--pty", "--faults", faults, "--seed", "11")
-    base = appendix_b_path().read_bytes()
-    previous = None
+    tcp = faults.startswith("tcp:")
+    spec = faults.removeprefix("tcp:")
+    proc, url = serve("--tcp", "127.0.0.1:0", "--faults", spec, "--seed", "11") if tcp else \
+        serve("--pty", "--faults", spec, "--seed", "11")
     try:
-        for i in range(10):
-            text = base + f"; upload {i}\n".encode()
-            t0 = time.monotonic()
-            try:
-                with BoardLink(url, timeout=0.3, retries=8) as link:
-                    link.upload(text)
-                ok = True
-            except (UploadError, p.ProtocolError, OSError, Exception):  # noqa: BLE001 - any failure
-                ok = False
-            assert time.monotonic() - t0 < 120  # nothing hangs
-            if faults.startswith("disconnect"):
-                continue  # the board no longer answers: nothing to check
-            with BoardLink(url, timeout=0.3, retries=40) as check:
-                stored = check.info()[1]
-            if ok:
-                assert stored == p.crc32(text)
-                previous = stored
-            else:
-                assert stored in (previous, p.crc32(text))
-                previous = stored
+        upload_series(url, 10)
     finally:
         proc.kill()
         proc.wait()

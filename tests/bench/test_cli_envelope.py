@@ -22,8 +22,9 @@ def test_preset_and_show(tmp_path):
 
 def test_bad_envelope_is_a_one_line_error(tmp_path):
     bad = tmp_path / "bad.json"
-    doc = json.loads(run("envelope", "preset", "perfect", "--out", str(tmp_path / "p.json")) and
-                     (tmp_path / "p.json").read_text())
+    r = run("envelope", "preset", "perfect", "--out", str(tmp_path / "p.json"))
+    assert r.returncode == 0, r.stderr
+    doc = json.loads((tmp_path / "p.json").read_text())
     doc["brush"]["p_miss"]["high"] = 2
     bad.write_text(json.dumps(doc))
     r = run("envelope", "show", str(bad))

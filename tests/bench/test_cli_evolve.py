@@ -79,6 +79,15 @@ def test_bad_arguments_are_one_line_errors(args, needle, tmp_path):
     assert r.stderr.strip().count("\n") == 0 and "Traceback" not in r.stderr
 
 
-def test_resume_refuses_new_settings(run_dir):
+def test_resume_accepts_the_original_options_and_refuses_new_ones(run_dir):
+    """Truth: the options the run was started with (the fixture's config file and seed)."""
+    cfg = run_dir.parent / "exp.toml"
+    r = run("evolve", "--config", str(cfg), "--seed", "2", "--population", "4", "--out", str(run_dir), "--resume",
+            "--workers", "1", "--quiet")
+    assert r.returncode == 0, r.stderr
     r = run("evolve", "--out", str(run_dir), "--resume", "--seed", "3")
-    assert r.returncode == 1 and "drop --seed" in r.stderr
+    assert r.returncode == 1 and "--seed 3 differs from the run's stored seed = 2" in r.stderr
+    other = run_dir.parent / "other.toml"
+    other.write_text("[evolve]\npopulation = 4\ngenerations = 3\nseed = 2\n[contest]\nsteps = 80\n")
+    r = run("evolve", "--config", str(other), "--out", str(run_dir), "--resume")
+    assert r.returncode == 1 and "in field contest.steps" in r.stderr and r.stderr.count("\n") == 1

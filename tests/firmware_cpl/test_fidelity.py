@@ -105,8 +105,16 @@ def test_16_bit_target_refuses_genomes_that_could_overflow_and_accepts_small_one
                                    for h in small.controller.hidden), outputs=small.controller.outputs)
     g16 = replace(small, controller=tiny)
     text = compile_genome(g16, CompileOptions(int_bits=16))
-    d = StaticDevices((255,) * 4, (1,) * 4, 1)
-    Machine(text, d, int_bits=16).run_until_pause()  # the worst case runs without overflow
+    wide = compile_genome(g16, CompileOptions(int_bits=32))
+    rng = np.random.default_rng(1)
+    cases = [((255,) * 4, (1,) * 4, 1), ((0,) * 4, (0,) * 4, 0)]
+    cases += [(tuple(rng.integers(0, 256, 4)), tuple(rng.integers(0, 2, 4)), int(rng.integers(0, 2)))
+              for _ in range(50)]
+    for ir, br, hall in cases:  # no overflow on any input, and the same words as the 32-bit program
+        d16, d32 = StaticDevices(ir, br, hall), StaticDevices(ir, br, hall)
+        assert Machine(text, d16, int_bits=16).run_until_pause() is not None
+        Machine(wide, d32, int_bits=32).run_until_pause()
+        assert d16.motors == d32.motors
 
 
 def test_static_bound_is_tight_the_worst_case_really_overflows():

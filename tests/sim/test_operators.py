@@ -43,7 +43,6 @@ OPS = st.sampled_from(["mutate", "mutate-local", "add", "remove", "cross", "offs
 def test_long_random_operator_sequences_only_produce_valid_genomes(seed, ops, rate):
     rng = np.random.default_rng(seed)
     pop = [random_genome(rng, "predator"), random_genome(rng, "predator", n_hidden=8, hall=False)]
-    pop[1] = random_genome(rng, "predator")
     for op in ops:
         i = int(rng.integers(2))
         g = pop[i]
