@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-all lint bench clean browser
+.PHONY: demo test test-load test-all lint fuzz bench clean browser
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -24,6 +24,10 @@ browser:
 
 test: $(STAMP) browser
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) -m pytest -q
+
+# The default suite with two CPU-bound processes beside it (a busy 2-core host).
+test-load: $(STAMP) browser
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) -m tests.load -n 2 -- $(PY) -m pytest -q
 
 $(VENV)/.ray-installed: $(STAMP)
 	$(PY) -m pip install --quiet -e '.[dev,ray]'

@@ -43,6 +43,9 @@ def _label(args: argparse.Namespace) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
+    from sim.lifeline import die_with_parent_if_asked
+
+    die_with_parent_if_asked()  # a child the project started for itself does not outlive its parent
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -21,3 +21,22 @@ def busy_cores(n: int = 2, seconds: float = 600.0) -> Iterator[list[subprocess.P
             p.kill()
         for p in procs:
             p.wait()
+
+
+def main(argv: list[str]) -> int:
+    """`python -m tests.load [-n N] -- CMD ...`: run CMD with N (default 2) CPU-bound processes
+    beside it, one per core, for as long as it runs; exit with CMD's status."""
+    n = 2
+    if argv[:1] == ["-n"]:
+        n, argv = int(argv[1]), argv[2:]
+    if argv[:1] == ["--"]:
+        argv = argv[1:]
+    if not argv:
+        print("usage: python -m tests.load [-n N] -- CMD ...", file=sys.stderr)
+        return 2
+    with busy_cores(n, seconds=6 * 3600):
+        return subprocess.call(argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

@@ -19,6 +19,7 @@ import math
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
 from urllib.parse import parse_qs, urlparse
@@ -164,6 +165,7 @@ def make_server(
     port: int = 0,
     extra: dict[str, bytes] | None = None,
     board_t0: dict[str, float] | None = None,
+    board_state: Callable[[], dict[str, dict[str, Any]]] | None = None,
 ) -> ThreadingHTTPServer:
     """The HTTP server (not started); `board_t0` gives each board's clock origin (host monotonic s)
     for `/state`."""
@@ -212,6 +214,9 @@ def make_server(
                     "t": time.monotonic(),
                     "robots": {n: [float(p[0]), float(p[1]), math.degrees(float(p[2]))] for n, p in poses.items()},
                     "board_t0": board_t0 or {},
+                    # what each board does now (program state and the motor words in effect), seen
+                    # without a host line, so a watchdog's silence is not broken by looking
+                    "boards": board_state() if board_state is not None else {},
                 }
                 self._send(200, json.dumps(doc).encode(), "application/json")
             elif url.path == "/place":

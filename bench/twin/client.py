@@ -48,7 +48,10 @@ class TwinProcess:
         for name, path in robots.items():
             cmd += ["--robot", f"{name}={path}" if path else name]
         cmd += list(extra_args)
-        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        from sim.lifeline import child_env
+
+        # the twin dies with this process, even if it is killed (sim.lifeline)
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=child_env())
         self.ports: dict[str, str] = {}
         self.camera = ""
         self.base = ""

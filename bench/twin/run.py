@@ -120,7 +120,9 @@ def start_twin(
     )
     twin = Twin(world, cam, boards, lab=lab)
     server = make_server(cam, port=port, extra={"lab.toml": lab_toml(lab).encode()},
-                         board_t0={n: b.t0 for n, b in boards.items()})
+                         board_t0={n: b.t0 for n, b in boards.items()},
+                         board_state=lambda: {n: {"state": b.state, "motors": list(b.out_motors)}
+                                              for n, b in boards.items()})
     twin.url = f"http://127.0.0.1:{server.server_address[1]}"
 
     def world_loop() -> None:

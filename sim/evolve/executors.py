@@ -36,6 +36,14 @@ def _setup(cfg_doc: dict[str, Any], envelopes_json: tuple[str, str]) -> None:
                        parse_envelope(envelopes_json[1], "prey envelope"))
 
 
+def _worker_init(parent: int, cfg_doc: dict[str, Any], envelopes_json: tuple[str, str]) -> None:
+    """A pool worker: exits when the run's process dies (even by SIGKILL), then sets up."""
+    from sim.lifeline import die_with_parent
+
+    die_with_parent(parent)
+    _setup(cfg_doc, envelopes_json)
+
+
 def _run_chunk_with(args: tuple[dict[str, Any], tuple[str, str]], tasks: Sequence[Task]) -> list:
     """Set the worker up for this run's settings (once per worker and run), then run the tasks."""
     key = json.dumps(args, sort_keys=True)
@@ -81,8 +89,8 @@ class LocalExecutor:
         if self.workers == 1:
             _setup(*self.args)
         else:
-            self.pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"), initializer=_setup,
-                                            initargs=self.args)
+            self.pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"),
+                                            initializer=_worker_init, initargs=(os.getpid(), *self.args))
 
     def run(self, tasks: Sequence[Task]) -> list:
         """Outcomes of the tasks, in order. `chunk_seconds` then holds each chunk's compute time."""

@@ -80,7 +80,7 @@ def test_the_watchdog_stops_the_motors_when_the_host_goes_silent(board, tmp_path
         link.ok(p.Watchdog(0.3), "WATCHDOG")
         link.ok(p.Run(), "RUN")
         assert link.info()[0] == "running"
-        time.sleep(0.6)  # silence
+        time.sleep(1.0)  # silence is the condition under test: more than 3 watchdog periods of it
         assert link.info()[0] == "idle"
 
 

@@ -124,10 +124,7 @@ def test_interrupting_a_trial_leaves_a_readable_recording(twin: TwinProcess, tmp
         stderr=subprocess.PIPE,
         text=True,
     )
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline and not (rec / "frames.csv").exists():
-        time.sleep(0.2)
-    time.sleep(3.0)
+    wait_for(lambda: frames_recorded(rec) >= 30, 60, "30 recorded frames")
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
@@ -156,12 +153,29 @@ def _killed_trial(twin: TwinProcess, rec: Path, run_s: float, *extra: str) -> No
         text=True,
     )
     meta = rec / "recording.json"
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not (meta.exists() and '"status": "running"' in meta.read_text()):
-        time.sleep(0.2)
-    time.sleep(run_s)
+    wait_for(lambda: meta.exists() and '"status": "running"' in meta.read_text(), 60, "the programs to start")
+    n0 = frames_recorded(rec)
+    wait_for(lambda: frames_recorded(rec) >= n0 + run_s * 20, 10 * run_s + 30, f"{run_s:g} s of frames")
     proc.kill()
     proc.communicate(timeout=30)
+
+
+def wait_for(cond, timeout_s: float, what: str) -> None:  # type: ignore[no-untyped-def]
+    """Poll `cond` until it holds (the condition, not a guessed duration, is what a test waits on)."""
+    deadline = time.monotonic() + timeout_s
+    while not cond():
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.05)
+
+
+def frames_recorded(rec: Path) -> int:
+    f = rec / "frames.csv"
+    return max(0, len(f.read_text().splitlines()) - 1) if f.exists() else 0
+
+
+def _watched_states(twin: TwinProcess) -> dict[str, str]:
+    """The boards' program states as the twin sees them (no host line: a watchdog stays silent)."""
+    return {n: b["state"] for n, b in twin.state()["boards"].items()}
 
 
 def _board_states(twin: TwinProcess) -> dict[str, str]:
@@ -181,7 +195,8 @@ def test_a_host_killed_mid_trial_leaves_a_recording_that_still_scores(twin: Twin
     stops the robots by itself once the host's pings end."""
     rec = tmp_path / "rec"
     _killed_trial(twin, rec, 6.0)
-    time.sleep(3.0)  # the trial's 2 s watchdog has run out; asking the board now does not revive anything
+    # the trial's 2 s watchdog runs out by itself (watched through the twin: no host line to the boards)
+    wait_for(lambda: _watched_states(twin) == {"pred": "idle", "prey": "idle"}, 30, "the watchdogs to stop the boards")
     assert _board_states(twin) == {"pred": "idle", "prey": "idle"}
     doc = json.loads((rec / "recording.json").read_text())
     assert doc["trial"]["status"] == "running" and isinstance(doc["trial"]["run_t"], float)
@@ -202,7 +217,10 @@ def test_a_host_killed_mid_trial_leaves_a_recording_that_still_scores(twin: Twin
     assert max(summary["sim"]["fitness"]["prey"]["all"]) <= 0.21 * (seconds + 0.5)
     # without the watchdog the programs run on after the host died, until somebody stops them
     _killed_trial(twin, tmp_path / "rec-nowatchdog", 1.0, "--watchdog", "0")
-    time.sleep(3.0)
+    t_kill = time.monotonic()
+    while time.monotonic() < t_kill + 3.0:  # longer than the 2 s a watchdog would have allowed
+        assert _watched_states(twin) == {"pred": "running", "prey": "running"}
+        time.sleep(0.1)
     assert _board_states(twin) == {"pred": "running", "prey": "running"}
     for name in ("pred", "prey"):
         assert run("stop", twin.ports[name]).returncode == 0
