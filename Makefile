@@ -29,6 +29,10 @@ test: $(STAMP) browser
 test-load: $(STAMP) browser
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) -m tests.load -n 2 -- $(PY) -m pytest -q
 
+# 10,000 mutated inputs per kind at every reader and the board: crashes and hangs (docs/reliability.md).
+fuzz: $(STAMP)
+	$(PY) benchmarks/fuzz.py --cases 10000
+
 $(VENV)/.ray-installed: $(STAMP)
 	$(PY) -m pip install --quiet -e '.[dev,ray]'
 	touch $@

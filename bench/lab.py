@@ -69,9 +69,19 @@ class Lab:
 
 
 def _num(source: str, path: str, v: Any, positive: bool = False) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or (positive and v <= 0):
-        raise CliError(f"{source}: field {path} = {v!r}: must be a {'positive ' if positive else ''}number")
-    return float(v)
+    def bad() -> CliError:
+        shown = repr(v) if len(repr(v)) <= 40 else repr(v)[:40] + "..."
+        return CliError(f"{source}: field {path} = {shown}: must be a {'positive ' if positive else ''}number")
+
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise bad()
+    try:
+        f = float(v)
+    except OverflowError:
+        raise bad() from None
+    if not math.isfinite(f) or abs(f) > 1e12 or (positive and f <= 0):
+        raise bad()
+    return f
 
 
 def _pair(source: str, path: str, v: Any) -> tuple[float, float]:
@@ -85,11 +95,15 @@ def read_lab(path: str | Path) -> Lab:
     p = Path(path)
     src = str(p)
     try:
-        doc = tomllib.loads(p.read_text())
+        doc = tomllib.loads(p.read_bytes().decode("utf-8"))
     except OSError as exc:
         raise CliError(f"{src}: cannot read: {exc.strerror or exc}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+    except UnicodeDecodeError as exc:
+        raise CliError(f"{src}: byte {exc.start}: not UTF-8 text") from None
+    except tomllib.TOMLDecodeError as exc:
         raise CliError(f"{src}: not valid TOML: {exc}") from None
+    except (RecursionError, ValueError) as exc:  # nesting or integers beyond what the reader takes
+        raise CliError(f"{src}: not a readable lab file ({str(exc)[:60] or type(exc).__name__})") from None
     cam = doc.get("camera")
     if not isinstance(cam, dict) or "K" not in cam:
         raise CliError(f"{src}: field camera.K is missing")

@@ -16,6 +16,7 @@ from calibration.clock import BoardClock, clock_from_json, from_arrivals
 from calibration.errors import RecordingError
 from sim.config import Obstacle  # the one obstacle type (the recording's boxes are the simulator's)
 from sim.envelope import COMMANDS
+from sim.files import BoundedJsonError, loads_bounded
 
 RECORDING_FORMAT = "gapbench.recording/1"
 FRAMES_COLUMNS = ("frame", "t")
@@ -271,6 +272,10 @@ def _csv_rows(path: Path, columns: tuple[str, ...]) -> tuple[list[list[str]], in
     return rows[1:], 1
 
 
+MAX_TIME_S = 1e9  # host clock stamps beyond 30 years are corrupt, not late
+MAX_COUNT = 2**53  # frame numbers, board milliseconds and sequence numbers
+
+
 def _frames(path: Path) -> tuple[np.ndarray, np.ndarray, int]:
     rows, _ = _csv_rows(path, FRAMES_COLUMNS)
     idx, ts, bad = [], [], 0
@@ -280,7 +285,7 @@ def _frames(path: Path) -> tuple[np.ndarray, np.ndarray, int]:
         except (ValueError, IndexError):
             bad += 1
             continue
-        if len(r) != 2 or i < 0 or not math.isfinite(t):
+        if len(r) != 2 or not 0 <= i < MAX_COUNT or not math.isfinite(t) or abs(t) > MAX_TIME_S:
             bad += 1
             continue
         idx.append(i)
@@ -316,6 +321,8 @@ def _telemetry(path: Path, names: set[str]) -> tuple[dict[str, Telemetry], int]:
             continue
         if (
             not math.isfinite(vals[0])
+            or abs(vals[0]) > MAX_TIME_S
+            or not (0 <= vals[1] < MAX_COUNT and 0 <= vals[2] < MAX_COUNT)
             or not all(0 <= v <= 255 for v in vals[3:7])
             or not all(v in (0, 1) for v in vals[7:12])
         ):
@@ -353,9 +360,9 @@ def read_recording(path: str | Path) -> Recording:
     if not meta_path.is_file():
         raise RecordingError(f"{meta_path}: file is missing")
     try:
-        meta = json.loads(meta_path.read_bytes())
-    except json.JSONDecodeError as exc:
-        raise RecordingError(f"{meta_path}:{exc.lineno}:{exc.colno}: not valid JSON: {exc.msg}") from None
+        meta = loads_bounded(meta_path.read_bytes())
+    except BoundedJsonError as exc:
+        raise RecordingError(f"{meta_path}: {exc}") from None
     except OSError as exc:
         raise RecordingError(f"{meta_path}: cannot read: {exc.strerror or exc}") from None
     doc = _Doc(str(meta_path))

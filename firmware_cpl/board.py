@@ -148,7 +148,13 @@ class Board:
             req = p.parse_request(text)
         except p.ProtocolError as exc:
             return [p.format_board(p.Err("REQUEST", str(exc)))]
-        return [p.format_board(self._answer(req))]
+        except Exception as exc:  # noqa: BLE001 - no line may kill the board
+            return [p.format_board(p.Err("REQUEST", f"unreadable ({type(exc).__name__})"))]
+        try:
+            return [p.format_board(self._answer(req))]
+        except Exception as exc:  # noqa: BLE001 - answered, and the board goes on
+            self._stop()
+            return [p.format_board(p.Err("INTERNAL", type(exc).__name__))]
 
     def _answer(self, req: p.Request) -> p.Ok | p.Err:  # noqa: C901 - one branch per request
         if isinstance(req, p.Hello):
@@ -200,6 +206,8 @@ class Board:
                 return p.Err("COMPILE", "1:1 the program is not UTF-8 text")
             except CplError as exc:
                 return p.Err("COMPILE", f"{exc.line or 1}:{exc.col or 1} {exc.message}")
+            except (RecursionError, MemoryError, ValueError, OverflowError) as exc:  # never kills the board
+                return p.Err("COMPILE", f"1:1 the program cannot be compiled ({type(exc).__name__})")
             self.stored = (text, crc, program)
             return p.Ok("COMMIT", (f"{crc:08X}",))
         if isinstance(req, p.Abort):
@@ -240,6 +248,10 @@ class Board:
                 ticks = self.machine.run_until_pause()
             except CplError as exc:
                 out.append(p.format_board(p.ProgramError(int(self.next_run_ms), exc.message)))
+                self._stop()
+                break
+            except Exception as exc:  # noqa: BLE001 - a program's fault stops it, never the board
+                out.append(p.format_board(p.ProgramError(int(self.next_run_ms), f"internal: {type(exc).__name__}")))
                 self._stop()
                 break
             if ticks is None:  # the program ended

@@ -166,6 +166,9 @@ def serve_pty(board: Board, faults: Faults, seed: int = 0, announce=print, baud:
     announce(os.ttyname(slave))
     sys.stdout.flush()
     server = Server(board, faults, seed, baud)
+    # a host that stops reading must not stall the board: what does not fit the pty's buffer is
+    # lost, as a UART's transmit FIFO would drop it
+    os.set_blocking(master, False)
     sel = selectors.DefaultSelector()
     sel.register(master, selectors.EVENT_READ)
     cut = False
@@ -173,6 +176,8 @@ def serve_pty(board: Board, faults: Faults, seed: int = 0, announce=print, baud:
         for _key, _ in sel.select(server.timeout()):
             try:
                 data = os.read(master, 4096)
+            except BlockingIOError:
+                continue
             except OSError:  # no host has the slave open
                 data = b""
                 time.sleep(0.01)
@@ -182,7 +187,7 @@ def serve_pty(board: Board, faults: Faults, seed: int = 0, announce=print, baud:
                     cut = True  # stop answering, as if the cable were pulled
         out = server.due()
         if out and not cut:
-            with contextlib.suppress(OSError):
+            with contextlib.suppress(OSError):  # BlockingIOError included: a full buffer drops it
                 os.write(master, out)
 
 

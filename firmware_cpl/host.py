@@ -68,6 +68,12 @@ class BoardLink:
             self.port = serial.serial_for_url(url, baudrate=baud, timeout=timeout)
         except (serial.SerialException, ValueError, OSError) as exc:
             raise LinkError(f"{url}: cannot open port: {exc}") from None
+        self._discard_stale()
+
+    def _discard_stale(self) -> None:
+        """Drop what arrived before this link existed: none of it answers our requests."""
+        with contextlib.suppress(serial.SerialException, OSError, AttributeError):
+            self.port.reset_input_buffer()
 
     def close(self) -> None:
         with contextlib.suppress(serial.SerialException, OSError):
@@ -90,6 +96,7 @@ class BoardLink:
                 last = str(exc)
                 continue
             self.reopened += 1
+            self._discard_stale()
             return
         raise LinkError(f"{self.url}: the port dropped ({why}) and could not be reopened after "
                         f"{max(self.reconnects, 1)} attempts: {last}")

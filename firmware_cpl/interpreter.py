@@ -6,6 +6,8 @@ arithmetic result is checked against the board's integer width at run time.
 
 from __future__ import annotations
 
+import math
+import time
 from collections.abc import Callable, Iterator
 from typing import Any
 
@@ -30,6 +32,7 @@ from firmware_cpl.syntax import (
 
 Env = list  # local variable slots
 DEFAULT_MAX_STEPS = 200_000
+DEFAULT_MAX_SECONDS = 1.0
 
 
 def _pauses(stmts: list[Node]) -> bool:
@@ -52,13 +55,15 @@ class Machine:
         int_bits: the board's integer width (the CPL int range is two's complement).
         max_steps: loop iterations allowed between two pauses before the program is
             declared stuck (a runtime error, as a real board's watchdog would).
+        max_seconds: wall-clock time allowed between two pauses (checked every 64 loop
+            iterations): a loop with a huge body is stuck long before max_steps.
 
     Raises:
         CplCompileError: unknown names/devices/words, type errors, literals out of range.
     """
 
     def __init__(self, program: Program | str, devices: Devices, *, int_bits: int = 32,
-                 max_steps: int = DEFAULT_MAX_STEPS):
+                 max_steps: int = DEFAULT_MAX_STEPS, max_seconds: float = DEFAULT_MAX_SECONDS):
         if isinstance(program, str):
             program = parse(program)
         if int_bits < 8:
@@ -69,6 +74,8 @@ class Machine:
         self.lo = -(1 << (int_bits - 1))
         self.hi = (1 << (int_bits - 1)) - 1
         self.max_steps = max_steps
+        self.max_seconds = max_seconds
+        self._deadline = math.inf
         self.slots = {name: i for i, name in enumerate(program.locals)}
         for name, value in list(program.facts.items()) + list(program.locals.items()):
             if not self.lo <= value <= self.hi:
@@ -100,6 +107,7 @@ class Machine:
         if self.finished or self._gen is None:
             return None
         self._steps = 0
+        self._deadline = time.monotonic() + self.max_seconds
         try:
             return next(self._gen)
         except StopIteration:
@@ -278,6 +286,8 @@ class Machine:
         if self._steps > self.max_steps:
             raise CplRuntimeError(f"no (send main N) pause within {self.max_steps} loop iterations",
                                   node.line, node.col)
+        if self._steps & 63 == 0 and time.monotonic() > self._deadline:
+            raise CplRuntimeError(f"no (send main N) pause within {self.max_seconds:g} s", node.line, node.col)
 
     def _plain_block(self, stmts: list[Node]) -> Callable[[Env], None]:
         fs = [self._stmt(s) for s in stmts]

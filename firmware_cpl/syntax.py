@@ -53,11 +53,17 @@ def tokenize(text: str) -> list[Tok]:
     return toks
 
 
+MAX_DEPTH = 100  # nesting of parentheses: far beyond any program (Appendix B nests 12 deep)
+MAX_INT_DIGITS = 20  # an integer literal beyond 64 bits is no program's constant
+
+
 def read_sexps(toks: list[Tok]) -> list[SExp | Tok]:
-    """Group tokens into nested lists."""
+    """Group tokens into nested lists (at most MAX_DEPTH deep, so nothing later recurses deeper)."""
     stack: list[SExp] = [SExp([], 1, 1)]
     for t in toks:
         if t.kind == "lp":
+            if len(stack) > MAX_DEPTH:
+                raise CplSyntaxError(f"nested deeper than {MAX_DEPTH} parentheses", t.line, t.col)
             stack.append(SExp([], t.line, t.col))
         elif t.kind == "rp":
             if len(stack) == 1:
@@ -65,6 +71,9 @@ def read_sexps(toks: list[Tok]) -> list[SExp | Tok]:
             done = stack.pop()
             stack[-1].items.append(done)
         else:
+            if t.kind == "int" and len(t.text.lstrip("+-")) > MAX_INT_DIGITS:
+                raise CplSyntaxError(f"integer literal of {len(t.text)} digits (at most {MAX_INT_DIGITS})",
+                                     t.line, t.col)
             stack[-1].items.append(t)
     if len(stack) > 1:
         open_ = stack[-1]

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from sim.errors import SimError
-from sim.files import write_atomic
+from sim.files import BoundedJsonError, loads_bounded, write_atomic
 
 ENVELOPE_FORMAT = "gapbench.envelope/1"
 COMMANDS = ("fastforward", "slowforward", "stop", "slowreverse", "fastreverse")
@@ -241,9 +241,9 @@ def parse_envelope(text: str | bytes, source: str = "<string>") -> Envelope:
         EnvelopeError: naming the source and the field.
     """
     try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise EnvelopeError(f"{source}:{exc.lineno}:{exc.colno}: not valid JSON: {exc.msg}") from None
+        doc = loads_bounded(text)
+    except BoundedJsonError as exc:
+        raise EnvelopeError(f"{source}: {exc}") from None
     return _Reader(source).envelope(doc)
 
 

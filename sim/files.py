@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import json
+import math
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 
 def write_atomic(path: str | Path, data: bytes) -> None:
@@ -11,3 +15,74 @@ def write_atomic(path: str | Path, data: bytes) -> None:
     tmp = p.with_name(p.name + ".tmp")
     tmp.write_bytes(data)
     tmp.replace(p)
+
+
+MAX_JSON_DEPTH = 64  # nesting of objects and arrays: far beyond any document the project reads
+MAX_NUMBER_CHARS = 40  # a number literal longer than this is no measurement
+
+
+class BoundedJsonError(ValueError):
+    """A JSON document that is not UTF-8, not JSON, too deeply nested or holds absurd numbers;
+    the message says which, with the line and column where known."""
+
+
+def _depth_ok(text: str, limit: int) -> tuple[int, int] | None:
+    """The (line, col) where nesting first exceeds `limit` (strings skipped), or None."""
+    depth, in_str, esc, line, col = 0, False, False, 1, 0
+    for ch in text:
+        col += 1
+        if ch == "\n":
+            line, col = line + 1, 0
+        if in_str:
+            if esc:
+                esc = False
+            elif ch == "\\":
+                esc = True
+            elif ch == '"':
+                in_str = False
+        elif ch == '"':
+            in_str = True
+        elif ch in "[{":
+            depth += 1
+            if depth > limit:
+                return line, col
+        elif ch in "]}":
+            depth -= 1
+    return None
+
+
+def _number(kind: type) -> Callable[[str], Any]:
+    def parse(s: str) -> object:
+        if len(s) > MAX_NUMBER_CHARS:
+            raise BoundedJsonError(f"a number of {len(s)} characters (at most {MAX_NUMBER_CHARS})")
+        v = kind(s)
+        if kind is float and not math.isfinite(v):
+            raise BoundedJsonError(f"number {s[:20]} is out of range")
+        return v
+    return parse
+
+
+def _constant(name: str) -> Any:
+    raise BoundedJsonError(f"{name} is not a JSON number")
+
+
+def loads_bounded(data: str | bytes) -> Any:
+    """`json.loads` that refuses non-UTF-8 bytes, nesting beyond MAX_JSON_DEPTH, number literals
+    longer than MAX_NUMBER_CHARS and NaN/Infinity: a bad file is a one-line error, never a
+    RecursionError, an OverflowError or a 4300-digit integer conversion."""
+    if isinstance(data, bytes):
+        try:
+            text = data.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise BoundedJsonError(f"byte {exc.start}: not UTF-8 text") from None
+    else:
+        text = data
+    where = _depth_ok(text, MAX_JSON_DEPTH)
+    if where is not None:
+        raise BoundedJsonError(f"{where[0]}:{where[1]}: nested deeper than {MAX_JSON_DEPTH} levels")
+    try:
+        return json.loads(text, parse_int=_number(int), parse_float=_number(float), parse_constant=_constant)
+    except json.JSONDecodeError as exc:
+        raise BoundedJsonError(f"{exc.lineno}:{exc.colno}: not valid JSON: {exc.msg}") from None
+    except RecursionError:
+        raise BoundedJsonError("nested too deeply") from None

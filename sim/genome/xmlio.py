@@ -74,8 +74,9 @@ class _Reader:
         if raw is None:
             self.problem(el, attr, None, "required attribute is missing")
             return lo
-        if not _INT_RE.match(raw):
-            self.problem(el, attr, raw, "must be an integer")
+        if not _INT_RE.match(raw) or len(raw) > 20:
+            self.problem(el, attr, raw[:40], "must be an integer" if len(raw) <= 20 else
+                         f"an integer of {len(raw)} characters (at most 20)")
             return lo
         value = int(raw)
         if not lo <= value <= hi:
@@ -87,6 +88,9 @@ class _Reader:
         raw = el.get(attr)
         if raw is None:
             self.problem(el, attr, None, "required attribute is missing")
+            return 0.0
+        if len(raw) > 40:
+            self.problem(el, attr, raw[:40], f"a number of {len(raw)} characters (at most 40)")
             return 0.0
         try:
             value = float(raw)
@@ -294,6 +298,10 @@ class _Reader:
             self.problem(root, "format", fmt, "unknown format (known: " + ", ".join(KNOWN_FORMATS) + ")")
             raise GenotypeError(self.problems)
         phenotype = fmt == PHENOTYPE_FORMAT
+        n_el = sum(1 for _ in root.iter())
+        if n_el > MAX_ELEMENTS:  # before any building: a document this size is no robot
+            self.problem(root, None, None, f"{n_el} elements (at most {MAX_ELEMENTS}): not a robot's genotype")
+            raise GenotypeError(self.problems)
         species = self.choice_attr(root, "species", SPECIES)
         name = root.get("name")
         self.children(root, ("Chassis", "Controller"))  # report strangers once
@@ -311,6 +319,9 @@ class _Reader:
         if self.problems:
             raise GenotypeError(self.problems)
         return Genome(species=species, chassis=chassis, controller=controller, name=name, format=fmt)
+
+
+MAX_ELEMENTS = 5000  # the thesis's robots have ~100; the evolver caps bodies at 40 bricks
 
 
 def _parser() -> etree.XMLParser:
