@@ -171,9 +171,13 @@ def serve_pty(board: Board, faults: Faults, seed: int = 0, announce=print, baud:
     os.set_blocking(master, False)
     sel = selectors.DefaultSelector()
     sel.register(master, selectors.EVENT_READ)
+    if hasattr(board, "fileno"):  # a firmware process: its answers wake the loop
+        sel.register(board.fileno(), selectors.EVENT_READ, "board")
     cut = False
     while True:
-        for _key, _ in sel.select(server.timeout()):
+        for key, _ in sel.select(server.timeout()):
+            if key.data == "board":
+                continue  # read by server.due() below
             try:
                 data = os.read(master, 4096)
             except BlockingIOError:
@@ -205,9 +209,13 @@ def serve_tcp(board: Board, host: str, port: int, faults: Faults, seed: int = 0,
         server = Server(board, dataclasses.replace(faults, disconnect_after=None) if clean else faults, seed, baud)
         sel = selectors.DefaultSelector()
         sel.register(conn, selectors.EVENT_READ)
+        if hasattr(board, "fileno"):  # a firmware process: its answers wake the loop
+            sel.register(board.fileno(), selectors.EVENT_READ, "board")
         alive = True
         while alive:
-            for _key, _ in sel.select(server.timeout()):
+            for key, _ in sel.select(server.timeout()):
+                if key.data == "board":
+                    continue
                 try:
                     data = conn.recv(4096)
                 except BlockingIOError:

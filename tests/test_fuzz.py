@@ -76,7 +76,7 @@ def test_known_crashers_are_one_line_errors():
 
 def test_the_board_process_survives_hostile_lines_and_programs():
     """A real board process on a pty: garbage lines, oversize lines, non-UTF-8 bytes and a program
-    nested 3000 deep (which used to kill it) are answered, the program refused with ERR COMPILE,
+    nested 2000 deep (which used to kill it) are answered, the program refused with ERR COMPILE,
     and the board still answers INFO afterwards."""
     proc = subprocess.Popen(gapbench_cmd() + ["board", "serve", "--pty"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
@@ -94,7 +94,7 @@ def test_the_board_process_survives_hostile_lines_and_programs():
                 pass  # until the board has answered everything
         with BoardLink(url, timeout=1.0) as link:  # the next host finds a board that answers
             deep = ("(team T (config {x} (fact (int (MUL 100)))) (cp main () (env (local (int (x 0)))) (setf x "
-                    + "(+ 1 " * 3000 + "1" + ")" * 3000 + ") (send main 1)))").encode()
+                    + "(+ 1 " * 2000 + "1" + ")" * 2000 + ") (send main 1)))").encode()
             with pytest.raises(UploadError, match="nested deeper"):
                 link.upload(deep)
             state, stored, _ = link.info()

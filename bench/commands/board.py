@@ -6,6 +6,7 @@ import argparse
 import contextlib
 import sys
 import time
+from typing import Any
 
 from bench.commands.common import input_file, int_in, nonneg_float, output_file, positive_float, positive_int
 from bench.errors import CliError
@@ -20,9 +21,19 @@ def cmd_serve(args: argparse.Namespace) -> int:
         faults = parse_faults(args.faults)
     except BoardError as exc:  # the library names the spec's field; the flag is the CLI's
         raise CliError(f"--{exc}") from None
-    sensors = ScriptedSensors(input_file(args.sensors)) if args.sensors else StaticSensors()
-    board = Board(board_id=args.board_id, int_bits=args.int_bits, tick_ms=args.tick_ms, sensors=sensors,
-                  step_cost_ms=args.step_cost_ms)
+    from firmware_cpl.runtime import ProcessBoard, default_runtime
+
+    runtime = args.runtime or default_runtime()
+    board: Any
+    if runtime == "emulator":
+        sensors = ScriptedSensors(input_file(args.sensors)) if args.sensors else StaticSensors()
+        board = Board(board_id=args.board_id, int_bits=args.int_bits, tick_ms=args.tick_ms, sensors=sensors,
+                      step_cost_ms=args.step_cost_ms)
+    else:
+        if args.step_cost_ms:
+            raise CliError(f"--step-cost-ms: only the emulator runtime models compute time (--runtime {runtime})")
+        board = ProcessBoard(runtime, board_id=args.board_id, int_bits=args.int_bits, tick_ms=args.tick_ms,
+                             sensors=input_file(args.sensors) if args.sensors else None, heap=args.heap)
     try:
         if args.tcp:
             host, _, port = args.tcp.rpartition(":")
@@ -152,6 +163,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--board-id", default="emu-1")
     p.add_argument("--int-bits", type=int_in(8, 64), default=32)
     p.add_argument("--tick-ms", type=positive_int, default=10)
+    p.add_argument("--runtime", choices=("micropython", "cpython", "emulator"), default=None,
+                   help="the board: the firmware (firmware_cpl/firmware) on the MicroPython unix port "
+                   "(the default where it is installed) or on CPython, or the Python emulator")
+    p.add_argument("--heap", metavar="SIZE", help="MicroPython heap for the firmware, e.g. 64k (default: its own)")
     p.add_argument("--step-cost-ms", type=nonneg_float, default=0.0, metavar="MS",
                    help="compute time of one program step: its motor words act this late and the next "
                    "step starts this much later (a slow board; default 0)")

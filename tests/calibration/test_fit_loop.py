@@ -65,7 +65,7 @@ def test_a_slow_board_loops_at_its_step_cost(tmp_path):
     script = tmp_path / "s.csv"
     script.write_text("\n".join(rows) + "\n")
     proc = subprocess.Popen(gapbench_cmd() + ["board", "serve", "--pty", "--sensors", str(script),
-                                              "--step-cost-ms", "30"], stdout=subprocess.PIPE,
+                                              "--step-cost-ms", "30", "--runtime", "emulator"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     try:
         url = proc.stdout.readline().strip()

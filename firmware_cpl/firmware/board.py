@@ -1,0 +1,213 @@
+# The board side of gapbench.board/1 on a HAL (hal_*.py): requests, the verified upload stored
+# atomically in flash, the real-time loop on the board's ticks, telemetry and the watchdog.
+# Runs under MicroPython (boards, the unix port) and CPython alike.
+
+import os
+
+import cpl
+import proto
+
+FW_VERSION = "gapbench-fw-1"
+COMMANDS = cpl.MOTOR_WORDS
+
+
+class Board:
+    def __init__(self, hal, board_id="fw-1", int_bits=32, tick_ms=10, max_program_bytes=16384, flash="."):
+        self.hal, self.board_id, self.int_bits, self.tick_ms = hal, board_id, int_bits, tick_ms
+        self.max_program_bytes = max_program_bytes
+        self.path = flash.rstrip("/") + "/program.cpl"
+        self.stored = None  # (crc32, compiled program): what flash holds
+        self.upload = None  # [nbytes, crc32, bytearray]
+        self.gen = None  # the running program's generator
+        self.next_run = 0
+        self.telemetry_ms = None
+        self.next_tel = 0
+        self.seq = 0
+        self.watchdog_ms = 0
+        self.last_host = 0
+        self.values = {}
+        self.sent = {"motor1": "stop", "motor2": "stop"}
+        self._load()
+
+    # --- flash -------------------------------------------------------------------------------
+    def _load(self):
+        try:
+            with open(self.path, "rb") as f:
+                data = f.read()
+        except OSError:
+            return
+        try:
+            self.stored = (proto.crc32(data), self._compile(data))
+        except Exception:  # noqa: BLE001 - an unreadable flash holds no program
+            self.stored = None
+
+    def _store(self, data):
+        tmp = self.path + ".tmp"
+        with open(tmp, "wb") as f:
+            f.write(data)
+        os.rename(tmp, self.path)  # atomic: a power loss leaves the old program or the new one
+
+    def _compile(self, data):
+        return cpl.Program(data.decode(), self.int_bits, ticks_ms=self.hal.ticks_ms)
+
+    # --- state -------------------------------------------------------------------------------
+    def state(self):
+        if self.upload is not None:
+            return "upload"
+        return "running" if self.gen is not None else "idle"
+
+    def stop(self):
+        self.gen = None
+        self.sent["motor1"] = self.sent["motor2"] = "stop"
+        self.hal.motors("stop", "stop")
+
+    # --- host lines ----------------------------------------------------------------------------
+    def line(self, raw):
+        """Answer one line (bytes with its newline): the framed answer."""
+        self.last_host = self.hal.ticks_ms()
+        try:
+            text = proto.unframe(raw)
+            head, args = proto.parse_request(text)
+            return proto.frame(self.answer(head, args))
+        except proto.Refused as r:
+            return proto.frame(("ERR %s %s" % (r.code, r.detail)).rstrip())
+        except Exception as exc:  # noqa: BLE001 - no line may kill the board
+            self.stop()
+            return proto.frame("ERR INTERNAL " + type(exc).__name__)
+
+    def answer(self, head, args):  # noqa: C901 - one branch per request
+        now = self.hal.ticks_ms()
+        if head == "HELLO":
+            return "OK HELLO %s %s %s %d %d %d" % (proto.PROTOCOL, self.board_id, FW_VERSION, self.int_bits,
+                                                  self.tick_ms, self.max_program_bytes)
+        if head == "PING":
+            return "OK PONG %d" % now
+        if head == "INFO":
+            crc = "%08X" % self.stored[0] if self.stored else "none"
+            return "OK INFO %s %s %d" % (self.state(), crc, now)
+        if head == "BEGIN":
+            if self.gen is not None:
+                raise proto.Refused("STATE", "running")
+            if args[0] > self.max_program_bytes:
+                raise proto.Refused("SIZE", str(self.max_program_bytes))
+            self.upload = [args[0], args[1], bytearray()]
+            return "OK BEGIN"
+        if head == "DATA":
+            return self._data(*args)
+        if head == "COMMIT":
+            return self._commit()
+        if head == "ABORT":
+            self.upload = None
+            return "OK ABORT"
+        if head == "RUN":
+            if self.stored is None:
+                raise proto.Refused("STATE", "no-program")
+            if self.upload is not None:
+                raise proto.Refused("STATE", "upload")
+            self.sent = {"motor1": "stop", "motor2": "stop"}
+            self.gen = self.stored[1].start(self.values.get, self._write)
+            self.next_run = now
+            return "OK RUN"
+        if head == "STOP":
+            self.stop()
+            return "OK STOP"
+        if head == "TELEMETRY":
+            self.telemetry_ms = args[0]
+            self.next_tel = now
+            return "OK TELEMETRY"
+        if head == "WATCHDOG":
+            self.watchdog_ms = int(args[0] * 1000)
+            return "OK WATCHDOG"
+        raise proto.Refused("REQUEST", "unsupported")
+
+    def _data(self, offset, payload):
+        up = self.upload
+        if up is None:
+            raise proto.Refused("STATE", "no-upload")
+        have, end = len(up[2]), offset + len(payload)
+        if end > up[0]:
+            raise proto.Refused("SIZE", str(up[0]))
+        if offset > have:
+            raise proto.Refused("OFFSET", str(have))
+        if offset < have:  # a retry of a chunk already received, or one overlapping it
+            overlap = bytes(up[2][offset:min(end, have)])
+            if overlap != payload[:len(overlap)]:
+                raise proto.Refused("OFFSET", str(have))
+            up[2].extend(payload[len(overlap):])
+        else:
+            up[2].extend(payload)
+        return "OK DATA %d" % len(up[2])
+
+    def _commit(self):
+        up = self.upload
+        if up is None:
+            raise proto.Refused("STATE", "no-upload")
+        if len(up[2]) != up[0]:
+            raise proto.Refused("INCOMPLETE", str(len(up[2])))
+        data = bytes(up[2])
+        self.upload = None
+        crc = proto.crc32(data)
+        if crc != up[1]:
+            raise proto.Refused("CHECKSUM", "%08X" % crc)
+        try:
+            prog = self._compile(data)
+        except cpl.CplFault as exc:
+            line, col = exc.pos or (1, 1)
+            raise proto.Refused("COMPILE", "%d:%d %s" % (line, col, exc.message))
+        except UnicodeError:
+            raise proto.Refused("COMPILE", "1:1 the program is not UTF-8 text")
+        except Exception as exc:  # noqa: BLE001 - recursion, memory: refused, never fatal
+            raise proto.Refused("COMPILE", "1:1 the program cannot be compiled (%s)" % type(exc).__name__)
+        self._store(data)
+        self.stored = (crc, prog)
+        return "OK COMMIT %08X" % crc
+
+    def _write(self, dev, word):
+        self.sent[dev] = word
+        if dev in ("motor1", "motor2"):
+            self.hal.motors(self.sent["motor2"], self.sent["motor1"])
+        else:
+            self.hal.light(dev, word)
+
+    # --- time ----------------------------------------------------------------------------------
+    def poll(self, now):
+        """Run the program's due steps and emit due telemetry: lines to send."""
+        out = []
+        if self.gen is not None and self.watchdog_ms > 0 and now - self.last_host > self.watchdog_ms:
+            self.stop()
+        if self.gen is not None and now >= self.next_run:
+            self.values.update(self.hal.sensors())
+            try:
+                ticks = self.stored[1].step(self.gen)
+            except cpl.CplFault as exc:
+                out.append(proto.frame("E %d %s" % (now, exc.message)))
+                self.stop()
+                ticks = None
+            except Exception as exc:  # noqa: BLE001 - a program's fault stops it, never the board
+                out.append(proto.frame("E %d internal: %s" % (now, type(exc).__name__)))
+                self.stop()
+                ticks = None
+            if ticks is None:
+                self.stop()
+            else:
+                self.next_run += max(ticks, 1) * self.tick_ms
+                if self.next_run < now - 1000:  # fell a second behind (a stall): do not catch up in a burst
+                    self.next_run = now
+        if self.telemetry_ms is not None and now >= self.next_tel:
+            v = self.hal.sensors()
+            b = [1 if v["switch%d" % i] else 0 for i in range(1, 5)]
+            out.append(proto.frame("T %d %d %d %d %d %d %d %d %d %d %d %s %s" % (
+                now, self.seq, v["infra1"], v["infra2"], v["infra3"], v["infra4"], b[0], b[1], b[2], b[3],
+                1 if v["hall1"] else 0, self.sent["motor2"], self.sent["motor1"])))
+            self.seq += 1
+            self.next_tel = max(self.next_tel + self.telemetry_ms, now - self.telemetry_ms)
+        return out
+
+    def wakeup(self, now):
+        """Milliseconds until poll has something to do (at most 50)."""
+        t = now + 50
+        if self.gen is not None:
+            t = min(t, self.next_run)
+        if self.telemetry_ms is not None:
+            t = min(t, self.next_tel)
+        return max(0, t - now)

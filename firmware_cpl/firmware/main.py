@@ -1,0 +1,68 @@
+# Board firmware entry: `micropython main.py [--board-id ID] [--int-bits N] [--tick-ms N]
+# [--sensors FILE] [--flash DIR] [--hal emulated]`. On a MicroPython board, boot.py imports
+# this module and calls run() with the board's HAL and no arguments.
+
+import sys
+
+from board import Board
+
+MAX_LINE = 512
+
+
+def serve(board, hal):
+    """The real-time loop: answer lines, run due program steps, send due telemetry."""
+    buf = bytearray()
+    while True:
+        for out in board.poll(hal.ticks_ms()):
+            hal.write(out)
+        data = hal.read(board.wakeup(hal.ticks_ms()))
+        if data is None:
+            return  # the line is gone (emulated: end of input)
+        if not data:
+            continue
+        buf.extend(data)
+        while True:
+            i = buf.find(b"\n")
+            if i < 0:
+                if len(buf) > 4 * MAX_LINE:
+                    buf = bytearray()  # garbage without a newline: drop it
+                break
+            raw = bytes(buf[:i + 1])
+            buf = buf[i + 1:]
+            if len(raw) <= 4096:
+                hal.write(board.line(raw))
+
+
+def _opts(argv):
+    opts = {"--board-id": "fw-1", "--int-bits": "32", "--tick-ms": "10", "--sensors": None, "--flash": ".",
+            "--hal": "emulated"}
+    i = 0
+    while i < len(argv):
+        if argv[i] in opts and i + 1 < len(argv):
+            opts[argv[i]] = argv[i + 1]
+            i += 2
+        else:
+            sys.stderr.write("unknown argument %s\n" % argv[i])
+            sys.exit(2)
+    return opts
+
+
+def run(argv=None, hal=None):
+    try:
+        import micropython
+
+        micropython.kbd_intr(-1)  # 0x03 on the line is data, not Ctrl-C
+    except (ImportError, AttributeError):
+        pass
+    o = _opts(sys.argv[1:] if argv is None else argv)
+    if hal is None:
+        import hal_emulated
+
+        hal = hal_emulated.Hal(o["--sensors"])
+    board = Board(hal, board_id=o["--board-id"], int_bits=int(o["--int-bits"]), tick_ms=int(o["--tick-ms"]),
+                  flash=o["--flash"])
+    serve(board, hal)
+
+
+if __name__ == "__main__":
+    run()
