@@ -89,7 +89,8 @@ def test_faults_are_the_interpreters(tmp_path):
         (tmp_path / "c.json").write_text(json.dumps([{"program": text, "rows": [[1] * 9]}]))
         r = subprocess.run([MP, str(DRIVER), str(FIRMWARE), str(tmp_path / "c.json"), str(tmp_path / "o.json")],
                            capture_output=True, text=True, timeout=60)
-        assert r.returncode != 0 and "CplFault" in r.stdout + r.stderr, (name, r.stdout[-300:])  # MicroPython prints tracebacks on stdout
+        # MicroPython prints its tracebacks on stdout
+        assert r.returncode != 0 and "CplFault" in r.stdout + r.stderr, (name, r.stdout[-300:])
 
 
 @needs_mp
