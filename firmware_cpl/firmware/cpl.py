@@ -84,272 +84,260 @@ def tokenize(text):
             raise CplFault("unexpected character %r" % c, (line, col))
 
 
-def read_lists(toks):
-    """Nested lists [pos, item...] of tokens, at most MAX_DEPTH deep."""
-    stack = [[(1, 1)]]
-    for t in toks:
-        if t[0] == "lp":
-            if len(stack) > MAX_DEPTH:
-                raise CplFault("nested deeper than %d parentheses" % MAX_DEPTH, (t[2], t[3]))
-            stack.append([(t[2], t[3])])
-        elif t[0] == "rp":
-            if len(stack) == 1:
-                raise CplFault("unbalanced ')'", (t[2], t[3]))
-            done = stack.pop()
-            stack[-1].append(done)
-        else:
-            if t[0] == "int" and len(t[1].lstrip("+-")) > MAX_INT_DIGITS:
-                raise CplFault("integer literal of %d digits (at most %d)" % (len(t[1]), MAX_INT_DIGITS),
-                               (t[2], t[3]))
-            stack[-1].append(t)
-    if len(stack) > 1:
-        raise CplFault("'(' is never closed", stack[-1][0])
-    return stack[0][1:]
+class _Compiler:
+    """One pass from the token stream to the generated source lines, checking as it goes: no token
+    list and no syntax tree are ever held (Appendix B compiles in a few KB of heap)."""
 
-
-def _pos(x):
-    return x[0] if isinstance(x, list) else (x[2], x[3])
-
-
-def _is_tok(x, kind=None):
-    return isinstance(x, tuple) and (kind is None or x[0] == kind)
-
-
-def _head(x):
-    if not isinstance(x, list) or len(x) < 2 or not _is_tok(x[1]):
-        raise CplFault("expected an operator or keyword after '('", _pos(x))
-    return x[1][1]
-
-
-def _expect(x, head, min_items):
-    if not isinstance(x, list) or len(x) < 2 or not _is_tok(x[1]) or x[1][1] != head or len(x) - 1 < min_items:
-        raise CplFault("expected (%s ...)" % head, _pos(x))
-    return x
-
-
-def _name(x, what):
-    if not _is_tok(x, "name"):
-        raise CplFault("expected " + what, _pos(x))
-    return x[1]
-
-
-def _int(x, what):
-    if not _is_tok(x, "int"):
-        raise CplFault("expected %s (an integer)" % what, _pos(x))
-    return int(x[1])
-
-
-# --- parse: expressions ("i"|"b"|"n"|"r"|"op", pos, ...) and statements ---------------------------
-def parse_expr(x):
-    if _is_tok(x):
-        if x[0] == "int":
-            return ("i", _pos(x), int(x[1]))
-        if x[0] == "name":
-            if x[1] in ("true", "false"):
-                return ("b", _pos(x), x[1] == "true")
-            return ("n", _pos(x), x[1])
-        raise CplFault("unexpected %r in an expression" % x[1], _pos(x))
-    head, args = _head(x), x[2:]
-    if head == "receive":
-        if len(args) != 1:
-            raise CplFault("(receive DEVICE) takes one device", _pos(x))
-        return ("r", _pos(x), _name(args[0], "a device name"))
-    if head in ARITH or head in LOGIC:
-        if len(args) < 2:
-            raise CplFault("(%s ...) needs at least two operands" % head, _pos(x))
-        return ("op", _pos(x), head, [parse_expr(a) for a in args])
-    if head in COMPARE:
-        if len(args) != 2:
-            raise CplFault("(%s a b) takes exactly two operands" % head, _pos(x))
-        return ("op", _pos(x), head, [parse_expr(a) for a in args])
-    if head == "not":
-        if len(args) != 1:
-            raise CplFault("(not x) takes one operand", _pos(x))
-        return ("op", _pos(x), "not", [parse_expr(args[0])])
-    raise CplFault("unknown operator %r" % head, _pos(x))
-
-
-def parse_stmt(x):
-    if not isinstance(x, list):
-        raise CplFault("expected a statement '(...)'", _pos(x))
-    head, args = _head(x), x[2:]
-    if head == "setf":
-        if len(args) != 2:
-            raise CplFault("(setf NAME expr) takes a name and an expression", _pos(x))
-        return ("set", _pos(x), _name(args[0], "a variable name"), parse_expr(args[1]))
-    if head == "send":
-        if len(args) != 2:
-            raise CplFault("(send DEVICE WORD) takes a device and a word", _pos(x))
-        dev = _name(args[0], "a device name")
-        if dev == "main":
-            ticks = _int(args[1], "a pause in board ticks")
-            if ticks < 0:
-                raise CplFault("a pause cannot be negative", _pos(args[1]))
-            return ("pause", _pos(x), ticks)
-        return ("send", _pos(x), dev, _name(args[1], "a command word"))
-    if head == "while":
-        if not args:
-            raise CplFault("(while test stmt*) needs a test", _pos(x))
-        return ("while", _pos(x), parse_expr(args[0]), [parse_stmt(s) for s in args[1:]])
-    if head == "cond":
-        if not args:
-            raise CplFault("(cond (test stmt*)+) needs at least one clause", _pos(x))
-        clauses = []
-        for c in args:
-            if not isinstance(c, list) or len(c) < 2:
-                raise CplFault("a cond clause is (test stmt*)", _pos(c))
-            clauses.append((parse_expr(c[1]), [parse_stmt(s) for s in c[2:]]))
-        return ("cond", _pos(x), clauses)
-    raise CplFault("unknown statement %r" % head, _pos(x))
-
-
-def parse(text):
-    """(facts, locals in order, body)."""
-    tops = read_lists(tokenize(text))
-    if not tops:
-        raise CplFault("empty program", (1, 1))
-    if len(tops) > 1:
-        raise CplFault("only one (team ...) form is allowed", _pos(tops[1]))
-    team = _expect(tops[0], "team", 4)
-    if len(team) != 5:
-        raise CplFault("expected (team NAME (config ...) (cp main () ...))", _pos(team))
-    _name(team[2], "a team name")
-    config = _expect(team[3], "config", 2)
-    if not _is_tok(config[2], "file"):
-        raise CplFault("expected {FILE} in config", _pos(config[2]))
-    facts = {}
-    for f in config[3:]:
-        fact = _expect(f, "fact", 2)
-        if len(fact) != 3:
-            raise CplFault("expected (fact (int (NAME INT)))", _pos(fact))
-        typ = _expect(fact[2], "int", 1)
-        for b in typ[2:]:
-            if not isinstance(b, list) or len(b) != 3:
-                raise CplFault("expected (NAME INT)", _pos(b))
-            fname = _name(b[1], "a constant name")
-            if fname in facts:
-                raise CplFault("constant %r defined twice" % fname, _pos(b))
-            facts[fname] = (_int(b[2], "the constant's value"), _pos(b))
-    cp = _expect(team[4], "cp", 4)
-    if _name(cp[2], "'main'") != "main":
-        raise CplFault("the process must be called main", _pos(cp[2]))
-    if not isinstance(cp[3], list) or len(cp[3]) != 1:
-        raise CplFault("expected an empty parameter list ()", _pos(cp[3]))
-    env = _expect(cp[4], "env", 1)
-    if len(env) != 3:
-        raise CplFault("expected (env (local (int binding*)))", _pos(env))
-    local = _expect(env[2], "local", 1)
-    if len(local) != 3:
-        raise CplFault("expected (local (int binding*))", _pos(local))
-    ints = _expect(local[2], "int", 0)
-    names, inits = [], []
-    for b in ints[2:]:
-        if not isinstance(b, list) or len(b) != 3:
-            raise CplFault("expected a binding (NAME INT)", _pos(b))
-        vname = _name(b[1], "a variable name")
-        if vname in names or vname in facts:
-            raise CplFault("name %r defined twice" % vname, _pos(b))
-        names.append(vname)
-        inits.append((_int(b[2], "an initial value"), _pos(b)))
-    return facts, names, inits, [parse_stmt(s) for s in cp[5:]]
-
-
-# --- check and generate ----------------------------------------------------------------------------
-class _Gen:
-    def __init__(self, facts, names, lo, hi):
-        self.facts, self.slots, self.lo, self.hi = facts, {n: i for i, n in enumerate(names)}, lo, hi
+    def __init__(self, text, lo, hi):
+        self.toks = tokenize(text)
+        self.look = None
+        self.opens = []  # positions of the open parentheses
+        self.lo, self.hi = lo, hi
+        self.facts, self.slots, self.inits = {}, {}, []
         self.lines = []
-        self.poss = []  # positions referenced by the generated code (P[k])
+        self.poss = []
+
+    # --- tokens ------------------------------------------------------------------------------
+    def peek(self):
+        if self.look is None:
+            self.look = next(self.toks, ("eof", "", 0, 0))
+        return self.look
+
+    def take(self):
+        t = self.peek()
+        self.look = None
+        if t[0] == "lp":
+            if len(self.opens) >= MAX_DEPTH:
+                raise CplFault("nested deeper than %d parentheses" % MAX_DEPTH, (t[2], t[3]))
+            self.opens.append((t[2], t[3]))
+        elif t[0] == "rp":
+            if not self.opens:
+                raise CplFault("unbalanced ')'", (t[2], t[3]))
+            self.opens.pop()
+        elif t[0] == "eof" and self.opens:
+            raise CplFault("'(' is never closed", self.opens[-1])
+        elif t[0] == "int" and len(t[1].lstrip("+-")) > MAX_INT_DIGITS:
+            raise CplFault("integer literal of %d digits (at most %d)" % (len(t[1]), MAX_INT_DIGITS), (t[2], t[3]))
+        return t
+
+    def open(self, head=None, what=None):
+        """`(` and its head word (checked against `head` when given); the head and its position."""
+        t = self.take()
+        if t[0] != "lp":
+            raise CplFault("expected " + (what or "(%s ...)" % head), (t[2], t[3]))
+        h = self.take()
+        if h[0] not in ("name", "op"):
+            raise CplFault("expected an operator or keyword after '('", (t[2], t[3]))
+        if head is not None and h[1] != head:
+            raise CplFault("expected (%s ...)" % head, (t[2], t[3]))
+        return h[1], (t[2], t[3])
+
+    def close(self, what):
+        t = self.take()
+        if t[0] != "rp":
+            raise CplFault(what, (t[2], t[3]))
+
+    def at_close(self):
+        return self.peek()[0] == "rp"
+
+    def name(self, what):
+        t = self.take()
+        if t[0] != "name":
+            raise CplFault("expected " + what, (t[2], t[3]))
+        return t[1], (t[2], t[3])
+
+    def integer(self, what):
+        t = self.take()
+        if t[0] != "int":
+            raise CplFault("expected %s (an integer)" % what, (t[2], t[3]))
+        return int(t[1]), (t[2], t[3])
 
     def pos(self, p):
         self.poss.append(p)
         return len(self.poss) - 1
 
-    def typ(self, e):
-        k = e[0]
-        if k == "i":
-            if not self.lo <= e[2] <= self.hi:
-                raise CplFault("literal %d does not fit the board's integers" % e[2], e[1])
-            return "int"
-        if k == "b":
-            return "bool"
-        if k == "n":
-            if e[2] not in self.slots and e[2] not in self.facts:
-                raise CplFault("unknown name %r" % e[2], e[1])
-            return "int"
-        if k == "r":
-            if e[2] not in RECEIVE:
-                raise CplFault("unknown receive device %r" % e[2], e[1])
-            return RECEIVE[e[2]]
-        types = [self.typ(a) for a in e[3]]
-        op = e[2]
-        if op in ARITH or op in COMPARE:
-            for a, t in zip(e[3], types):
-                if t != "int" and not (op == "=" and len(set(types)) == 1):
-                    raise CplFault("(%s ...) needs integers, got a boolean" % op, a[1])
-            return "int" if op in ARITH else "bool"
-        return "bool"
+    # --- program -------------------------------------------------------------------------------
+    def program(self):
+        self.open("team")
+        self.name("a team name")
+        self.open("config")
+        t = self.take()
+        if t[0] != "file":
+            raise CplFault("expected {FILE} in config", (t[2], t[3]))
+        while not self.at_close():
+            self.open("fact")
+            self.open("int")
+            while not self.at_close():
+                self._binding(self.facts, "a constant name", "the constant's value")
+            self.take()
+            self.close("expected (fact (int (NAME INT)))")
+        self.take()
+        self.open("cp")
+        nm, p = self.name("'main'")
+        if nm != "main":
+            raise CplFault("the process must be called main", p)
+        t = self.take()
+        if t[0] != "lp" or self.take()[0] != "rp":
+            raise CplFault("expected an empty parameter list ()", (t[2], t[3]))
+        self.open("env")
+        self.open("local")
+        self.open("int")
+        while not self.at_close():
+            self._binding(None, "a variable name", "an initial value")
+        self.take()
+        self.close("expected (local (int binding*))")
+        self.close("expected (env (local (int binding*)))")
+        self.lines.append("def main(L, R, W, C, D, S):")
+        n0 = len(self.lines)
+        while not self.at_close():
+            self.stmt("    ")
+        if len(self.lines) == n0:
+            self.lines.append("    pass")
+        self.take()
+        self.close("expected (team NAME (config ...) (cp main () ...))")
+        t = self.take()
+        if t[0] != "eof":
+            raise CplFault("only one (team ...) form is allowed", (t[2], t[3]))
+        self.lines.append("    if False:")
+        self.lines.append("        yield 0")
 
-    def expr(self, e):
-        k = e[0]
-        if k in ("i", "b"):
-            return repr(e[2])
-        if k == "n":
-            if e[2] in self.slots:
-                return "L[%d]" % self.slots[e[2]]
-            return repr(self.facts[e[2]][0])
-        if k == "r":
-            return "R(%r)" % e[2]
-        op, args = e[2], [self.expr(a) for a in e[3]]
-        if op in ("+", "-", "*"):
-            p, acc = self.pos(e[1]), args[0]
-            for a in args[1:]:
-                acc = "C(%s %s %s, %d)" % (acc, op, a, p)
-            return acc
-        if op == "/":
-            p, acc = self.pos(e[1]), args[0]
-            for a in args[1:]:
-                acc = "D(%s, %s, %d)" % (acc, a, p)
-            return acc
-        if op in COMPARE:
-            return "(%s %s %s)" % (args[0], "==" if op == "=" else op, args[1])
-        if op == "not":
-            return "(not %s)" % args[0]
-        return "(" + (" %s " % op).join("bool(%s)" % a for a in args) + ")"
+    def _binding(self, facts, what_name, what_value):
+        t = self.take()
+        if t[0] != "lp":
+            raise CplFault("expected (NAME INT)", (t[2], t[3]))
+        p = (t[2], t[3])
+        nm, _ = self.name(what_name)
+        v, _ = self.integer(what_value)
+        self.close("expected (NAME INT)")
+        if not self.lo <= v <= self.hi:
+            raise CplFault("%s = %d does not fit %d-bit integers" % (nm, v, self.bits()), p)
+        if facts is not None:
+            if nm in facts:
+                raise CplFault("constant %r defined twice" % nm, p)
+            facts[nm] = v
+        else:
+            if nm in self.slots or nm in self.facts:
+                raise CplFault("name %r defined twice" % nm, p)
+            self.slots[nm] = len(self.inits)
+            self.inits.append(v)
 
-    def block(self, stmts, ind):
-        if not stmts:
-            self.lines.append(ind + "pass")
-        for s in stmts:
-            self.stmt(s, ind)
+    def bits(self):
+        return getattr(self, "int_bits", 32)
 
-    def stmt(self, s, ind):
-        k = s[0]
-        if k == "set":
-            if s[2] not in self.slots:
-                raise CplFault("cannot assign %s %r" % ("constant" if s[2] in self.facts else "name", s[2]), s[1])
-            if self.typ(s[3]) != "int":
-                raise CplFault("cannot store a boolean in int variable %r" % s[2], s[3][1])
-            self.lines.append("%sL[%d] = %s" % (ind, self.slots[s[2]], self.expr(s[3])))
-        elif k == "send":
-            if s[2] not in SEND:
-                raise CplFault("unknown send device %r" % s[2], s[1])
-            if s[3] not in SEND[s[2]]:
-                raise CplFault("unknown word %r for %s (expected one of %s)" % (s[3], s[2], ", ".join(SEND[s[2]])),
-                               s[1])
-            self.lines.append("%sW(%r, %r)" % (ind, s[2], s[3]))
-        elif k == "pause":
-            self.lines.append("%syield %d" % (ind, s[2]))
-        elif k == "while":
-            self.typ(s[2])
-            self.lines.append("%swhile %s:" % (ind, self.expr(s[2])))
-            self.lines.append("%s    S(%d)" % (ind, self.pos(s[1])))
-            self.block(s[3], ind + "    ")
-        elif k == "cond":
-            for j, (test, body) in enumerate(s[2]):
-                self.typ(test)
-                self.lines.append("%s%s %s:" % (ind, "if" if j == 0 else "elif", self.expr(test)))
-                self.block(body, ind + "    ")
+    # --- expressions: (code, type) ---------------------------------------------------------------
+    def expr(self):
+        t = self.peek()
+        p = (t[2], t[3])
+        if t[0] == "int":
+            v = int(self.take()[1])
+            if not self.lo <= v <= self.hi:
+                raise CplFault("literal %d does not fit the board's integers" % v, p)
+            return repr(v), "int", p
+        if t[0] == "name":
+            nm = self.take()[1]
+            if nm in ("true", "false"):
+                return repr(nm == "true"), "bool", p
+            if nm in self.slots:
+                return "L[%d]" % self.slots[nm], "int", p
+            if nm in self.facts:
+                return repr(self.facts[nm]), "int", p
+            raise CplFault("unknown name %r" % nm, p)
+        if t[0] != "lp":
+            raise CplFault("unexpected %r in an expression" % t[1], p)
+        head, p = self.open()
+        if head == "receive":
+            dev, dp = self.name("a device name")
+            if dev not in RECEIVE:
+                raise CplFault("unknown receive device %r" % dev, dp)
+            self.close("(receive DEVICE) takes one device")
+            return "R(%r)" % dev, RECEIVE[dev], p
+        if head not in ARITH and head not in COMPARE and head not in LOGIC and head != "not":
+            raise CplFault("unknown operator %r" % head, p)
+        args = []
+        while not self.at_close():
+            args.append(self.expr())
+        self.take()
+        if head == "not":
+            if len(args) != 1:
+                raise CplFault("(not x) takes one operand", p)
+            return "(not %s)" % args[0][0], "bool", p
+        if head in COMPARE and len(args) != 2:
+            raise CplFault("(%s a b) takes exactly two operands" % head, p)
+        if len(args) < 2:
+            raise CplFault("(%s ...) needs at least two operands" % head, p)
+        if head in ARITH or head in COMPARE:
+            types = set(a[1] for a in args)
+            for a in args:
+                if a[1] != "int" and not (head == "=" and len(types) == 1):
+                    raise CplFault("(%s ...) needs integers, got a boolean" % head, a[2])
+        if head in COMPARE:
+            return "(%s %s %s)" % (args[0][0], "==" if head == "=" else head, args[1][0]), "bool", p
+        if head in LOGIC:
+            return "(" + (" %s " % head).join("bool(%s)" % a[0] for a in args) + ")", "bool", p
+        k, acc = self.pos(p), args[0][0]
+        for a in args[1:]:
+            acc = ("D(%s, %s, %d)" if head == "/" else "C(%s " + head + " %s, %d)") % (acc, a[0], k)
+        return acc, "int", p
+
+    # --- statements ------------------------------------------------------------------------------
+    def stmt(self, ind):
+        t = self.peek()
+        if t[0] != "lp":
+            raise CplFault("expected a statement '(...)'", (t[2], t[3]))
+        head, p = self.open()
+        if head == "setf":
+            nm, np_ = self.name("a variable name")
+            if nm not in self.slots:
+                raise CplFault("cannot assign %s %r" % ("constant" if nm in self.facts else "name", nm), p)
+            code, typ, ep = self.expr()
+            if typ != "int":
+                raise CplFault("cannot store a boolean in int variable %r" % nm, ep)
+            self.close("(setf NAME expr) takes a name and an expression")
+            self.lines.append("%sL[%d] = %s" % (ind, self.slots[nm], code))
+        elif head == "send":
+            dev, _ = self.name("a device name")
+            if dev == "main":
+                ticks, tp = self.integer("a pause in board ticks")
+                if ticks < 0:
+                    raise CplFault("a pause cannot be negative", tp)
+                self.lines.append("%syield %d" % (ind, ticks))
+            else:
+                word, _ = self.name("a command word")
+                if dev not in SEND:
+                    raise CplFault("unknown send device %r" % dev, p)
+                if word not in SEND[dev]:
+                    raise CplFault("unknown word %r for %s (expected one of %s)" % (word, dev, ", ".join(SEND[dev])), p)
+                self.lines.append("%sW(%r, %r)" % (ind, dev, word))
+            self.close("(send DEVICE WORD) takes a device and a word")
+        elif head == "while":
+            if self.at_close():
+                raise CplFault("(while test stmt*) needs a test", p)
+            code, _, _ = self.expr()
+            self.lines.append("%swhile %s:" % (ind, code))
+            self.lines.append("%s    S(%d)" % (ind, self.pos(p)))
+            while not self.at_close():
+                self.stmt(ind + "    ")
+            self.take()
+        elif head == "cond":
+            if self.at_close():
+                raise CplFault("(cond (test stmt*)+) needs at least one clause", p)
+            first = True
+            while not self.at_close():
+                t = self.take()
+                if t[0] != "lp" or self.at_close():
+                    raise CplFault("a cond clause is (test stmt*)", (t[2], t[3]))
+                code, _, _ = self.expr()
+                self.lines.append("%s%s %s:" % (ind, "if" if first else "elif", code))
+                n0 = len(self.lines)
+                while not self.at_close():
+                    self.stmt(ind + "    ")
+                if len(self.lines) == n0:
+                    self.lines.append(ind + "    pass")
+                self.take()
+                first = False
+            self.take()
+        else:
+            raise CplFault("unknown statement %r" % head, p)
 
 
 def _collect():
@@ -366,28 +354,20 @@ class Program:
 
     def __init__(self, text, int_bits=32, max_steps=200000, max_ms=1000, ticks_ms=None):
         lo, hi = -(1 << (int_bits - 1)), (1 << (int_bits - 1)) - 1
-        facts, names, inits, body = parse(text)
-        for name, (v, p) in list(facts.items()):
-            if not lo <= v <= hi:
-                raise CplFault("%s = %d does not fit %d-bit integers" % (name, v, int_bits), p)
-        for name, (v, p) in zip(names, inits):
-            if not lo <= v <= hi:
-                raise CplFault("%s = %d does not fit %d-bit integers" % (name, v, int_bits), p)
-        g = _Gen(facts, names, lo, hi)
-        g.lines.append("def main(L, R, W, C, D, S):")
-        g.block(body, "    ")
-        g.lines.append("    if False:")
-        g.lines.append("        yield 0")
-        body = None
-        source = "\n".join(g.lines) + "\n"
-        g.lines = None
+        c = _Compiler(text, lo, hi)
+        c.int_bits = int_bits
+        c.program()
+        self.poss, self.inits = c.poss, c.inits
+        lines = c.lines
+        c = None
+        _collect()  # the pass's garbage goes before the one large allocation (the source)
+        source = "\n".join(lines)
+        lines = None
         _collect()
         scope = {}
         exec(source, scope)
         self.main = scope["main"]
         self.source = source
-        self.poss = g.poss
-        self.inits = [v for v, _ in inits]
         self.lo, self.hi, self.int_bits = lo, hi, int_bits
         self.max_steps, self.max_ms = max_steps, max_ms
         self.ticks_ms = ticks_ms

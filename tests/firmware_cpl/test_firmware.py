@@ -96,7 +96,7 @@ def test_faults_are_the_interpreters(tmp_path):
 @needs_mp
 def test_no_heap_growth_while_running(tmp_path):
     """Appendix B for 50,000 steps: the heap in use after a collection is what it was after the
-    first 100 steps (measured: 33.7 KB, +96 bytes once, at 20,000 and at 200,000 steps alike)."""
+    first 100 steps (measured: about 32 KB in use, +96 bytes once, at 20,000 and at 200,000 steps alike)."""
     r = subprocess.run([MP, "-X", "heapsize=256k", str(DRIVER), str(FIRMWARE), "loop",
                         str(DATA / "appendix-b.cpl"), "50000"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
