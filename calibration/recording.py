@@ -362,7 +362,7 @@ def read_recording(path: str | Path) -> Recording:
     try:
         meta = loads_bounded(meta_path.read_bytes())
     except BoundedJsonError as exc:
-        raise RecordingError(f"{meta_path}: {exc}") from None
+        raise RecordingError(exc.located(str(meta_path))) from None
     except OSError as exc:
         raise RecordingError(f"{meta_path}: cannot read: {exc.strerror or exc}") from None
     doc = _Doc(str(meta_path))

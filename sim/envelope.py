@@ -243,7 +243,7 @@ def parse_envelope(text: str | bytes, source: str = "<string>") -> Envelope:
     try:
         doc = loads_bounded(text)
     except BoundedJsonError as exc:
-        raise EnvelopeError(f"{source}: {exc}") from None
+        raise EnvelopeError(exc.located(source)) from None
     return _Reader(source).envelope(doc)
 
 

@@ -23,7 +23,17 @@ MAX_NUMBER_CHARS = 40  # a number literal longer than this is no measurement
 
 class BoundedJsonError(ValueError):
     """A JSON document that is not UTF-8, not JSON, too deeply nested or holds absurd numbers;
-    the message says which, with the line and column where known."""
+    the message says which; `where` is (line, col) when known."""
+
+    def __init__(self, message: str, where: tuple[int, int] | None = None):
+        super().__init__(message)
+        self.message, self.where = message, where
+
+    def located(self, source: str) -> str:
+        """`source:line:col: message` (or `source: message`)."""
+        if self.where is None:
+            return f"{source}: {self.message}"
+        return f"{source}:{self.where[0]}:{self.where[1]}: {self.message}"
 
 
 def _depth_ok(text: str, limit: int) -> tuple[int, int] | None:
@@ -79,10 +89,10 @@ def loads_bounded(data: str | bytes) -> Any:
         text = data
     where = _depth_ok(text, MAX_JSON_DEPTH)
     if where is not None:
-        raise BoundedJsonError(f"{where[0]}:{where[1]}: nested deeper than {MAX_JSON_DEPTH} levels")
+        raise BoundedJsonError(f"nested deeper than {MAX_JSON_DEPTH} levels", where)
     try:
         return json.loads(text, parse_int=_number(int), parse_float=_number(float), parse_constant=_constant)
     except json.JSONDecodeError as exc:
-        raise BoundedJsonError(f"{exc.lineno}:{exc.colno}: not valid JSON: {exc.msg}") from None
+        raise BoundedJsonError(f"not valid JSON: {exc.msg}", (exc.lineno, exc.colno)) from None
     except RecursionError:
         raise BoundedJsonError("nested too deeply") from None

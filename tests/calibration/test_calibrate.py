@@ -145,7 +145,7 @@ def test_unfitted_aspects_come_from_the_prior_and_are_listed(small: Path, tmp_pa
 def test_robot_selection_and_margin_are_checked(small: Path, protocols, calibration) -> None:  # type: ignore[no-untyped-def]
     with pytest.raises(RecordingError, match="no robot named 'hunter'"):
         calibrate([str(small)], robot="hunter")
-    with pytest.raises(RecordingError, match="margin"):
+    with pytest.raises(CalibrationError, match="margin"):
         calibrate([str(small)], margin=-0.1)
     wide = calibrate([str(p) for p, _ in protocols.values()], robot="pred", margin=0.2, tracks=calibration.tracks)
     assert wide.envelope.robot == "pred"
