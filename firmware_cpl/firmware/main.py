@@ -1,6 +1,7 @@
 # Board firmware entry: `micropython main.py [--board-id ID] [--int-bits N] [--tick-ms N]
-# [--sensors FILE] [--flash DIR] [--hal emulated]`. On a MicroPython board, boot.py imports
-# this module and calls run() with the board's HAL and no arguments.
+# [--sensors FILE] [--flash DIR] [--hal emulated|rp2040|esp32|ev3dev]`. On a MicroPython board
+# main.py runs at boot with no arguments: the board's HAL comes from hal.txt in the flash root
+# (one word: rp2040 or esp32), written when the firmware is installed.
 
 import sys
 
@@ -55,10 +56,28 @@ def run(argv=None, hal=None):
     except (ImportError, AttributeError):
         pass
     o = _opts(sys.argv[1:] if argv is None else argv)
+    if argv is None and len(sys.argv) <= 1:  # booted on a board: the installed HAL choice
+        try:
+            with open("hal.txt") as f:
+                o["--hal"] = f.read().strip() or "emulated"
+        except OSError:
+            pass
     if hal is None:
-        import hal_emulated
+        if o["--hal"] == "emulated":
+            import hal_emulated
 
-        hal = hal_emulated.Hal(o["--sensors"])
+            hal = hal_emulated.Hal(o["--sensors"])
+        elif o["--hal"] in ("rp2040", "esp32"):
+            import hal_machine
+
+            hal = hal_machine.Hal(o["--hal"])
+        elif o["--hal"] == "ev3dev":
+            import hal_ev3dev
+
+            hal = hal_ev3dev.Hal()
+        else:
+            sys.stderr.write("unknown HAL %s (emulated, rp2040, esp32, ev3dev)\n" % o["--hal"])
+            sys.exit(2)
     board = Board(hal, board_id=o["--board-id"], int_bits=int(o["--int-bits"]), tick_ms=int(o["--tick-ms"]),
                   flash=o["--flash"])
     serve(board, hal)

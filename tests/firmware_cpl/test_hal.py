@@ -1,0 +1,78 @@
+"""The firmware's hardware HALs, on stand-ins for the hardware.
+
+Truth: the documented wiring tables (docs/firmware.md, hal_machine.CONFIGS, hal_ev3dev.CONFIG)
+and the H-bridge convention (forward: PWM on the first pin, reverse: on the second, duty from
+the DUTY table); the `machine` stand-in only records what the HAL did to the pins."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from firmware_cpl.runtime import FIRMWARE, micropython_exe
+
+HERE = Path(__file__).parent
+MP = micropython_exe()
+
+
+@pytest.mark.skipif(MP is None, reason="no micropython executable")
+@pytest.mark.parametrize("board", ["rp2040", "esp32"])
+def test_machine_hal_reads_the_pins_and_drives_the_bridges(board):
+    r = subprocess.run([MP, str(HERE / "mp_hal_check.py"), str(FIRMWARE), str(HERE / "fake_machine"), board],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stdout + r.stderr
+    doc = json.loads(r.stdout)
+    s = doc["sensors"]
+    assert s["infra1"] == 200 and s["switch1"] is True and s["switch2"] is False and s["hall1"] is False
+    duties: dict[int, int] = {}
+    outs: dict[int, int] = {}
+    for entry in doc["log"]:
+        if entry[0] == "duty":
+            duties[entry[1]] = entry[2]
+        elif entry[0] == "out":
+            outs[entry[1]] = entry[2]
+    cfg = {"rp2040": {"ml": (10, 11), "mr": (12, 13), "light3": 16},
+           "esp32": {"ml": (16, 17), "mr": (18, 19), "light3": 23}}[board]
+    # IR1 > 100: left (motor2) fastforward = full duty forward, right (motor1) slowreverse = 55 % reverse
+    assert duties[cfg["ml"][0]] == 65535 and duties[cfg["ml"][1]] == 0
+    assert duties[cfg["mr"][0]] == 0 and duties[cfg["mr"][1]] == int(0.55 * 65535)
+    assert outs[cfg["light3"]] == 1
+
+
+def test_ev3dev_hal_on_a_sysfs_tree(tmp_path):
+    """ev3dev's sysfs classes as directories: the HAL finds devices by address, scales the IR
+    proximity 0..100 to 0..255, reads touch sensors and sets signed duty cycles."""
+    root = tmp_path / "sys"
+    for i, addr in enumerate(("ev3-ports:outB", "ev3-ports:outC")):
+        d = root / "tacho-motor" / f"motor{i}"
+        d.mkdir(parents=True)
+        (d / "address").write_text(addr + "\n")
+        (d / "command").write_text("")
+        (d / "duty_cycle_sp").write_text("0")
+    for i, (addr, val) in enumerate((("ev3-ports:in1", "50"), ("ev3-ports:in2", "100"), ("ev3-ports:in3", "1"),
+                                     ("ev3-ports:in4", "0"))):
+        d = root / "lego-sensor" / f"sensor{i}"
+        d.mkdir(parents=True)
+        (d / "address").write_text(addr)
+        (d / "value0").write_text(val)
+    code = f"""
+import sys, json
+sys.path.insert(0, {str(FIRMWARE)!r})
+import hal_ev3dev
+h = hal_ev3dev.Hal({{"root": {str(root)!r}, "light": ()}})
+s = h.sensors()
+h.motors("fastforward", "slowreverse")
+print(json.dumps(s))
+"""
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                       stdin=subprocess.DEVNULL)
+    assert r.returncode == 0, r.stderr
+    s = json.loads(r.stdout)
+    assert s["infra1"] == 128 and s["infra2"] == 255 and s["switch1"] is True and s["hall1"] is False
+    assert (root / "tacho-motor" / "motor0" / "command").read_text() == "run-direct"
+    assert (root / "tacho-motor" / "motor0" / "duty_cycle_sp").read_text() == "100"
+    assert (root / "tacho-motor" / "motor1" / "duty_cycle_sp").read_text() == "-55"
