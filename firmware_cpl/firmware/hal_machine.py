@@ -117,8 +117,8 @@ class Hal:
         ev = self.poller.poll(timeout_ms)
         while ev:
             ch = sys.stdin.buffer.read(1)
-            if not ch:
-                break
+            if not ch:  # end of input (a board's stdio never ends; a test's does)
+                return None if not got else bytes(got)
             got.extend(ch)
             if len(got) >= 256:
                 break

@@ -76,3 +76,44 @@ print(json.dumps(s))
     assert (root / "tacho-motor" / "motor0" / "command").read_text() == "run-direct"
     assert (root / "tacho-motor" / "motor0" / "duty_cycle_sp").read_text() == "100"
     assert (root / "tacho-motor" / "motor1" / "duty_cycle_sp").read_text() == "-55"
+
+
+@pytest.mark.skipif(MP is None, reason="no micropython executable")
+def test_a_bundle_boots_on_micropython_and_answers(tmp_path):
+    """`gapbench firmware bundle --board rp2040`: the precompiled modules boot as a board boots
+    them (main.py with no arguments, the HAL from hal.txt), here on the `machine` stand-in, and
+    answer HELLO and INFO over the serial line."""
+    import shutil
+
+    from firmware_cpl import protocol as p
+
+    from ..conftest import gapbench_cmd
+
+    out = tmp_path / "bundle"
+    r = subprocess.run(gapbench_cmd() + ["firmware", "bundle", "--board", "rp2040", "--out", str(out)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert {f.name for f in out.iterdir()} == {"proto.mpy", "cpl.mpy", "board.mpy", "hal_machine.mpy", "main.py",
+                                               "hal.txt"}
+    shutil.copy(HERE / "fake_machine" / "machine.py", out / "machine.py")
+    lines = p.format_request(p.Hello()) + p.format_request(p.Info())
+    r = subprocess.run([MP, "-X", "heapsize=192k", "main.py"], cwd=out, input=lines, capture_output=True, timeout=60)
+    got = [p.parse_board(p.unframe(line + b"\n")) for line in r.stdout.splitlines()]
+    assert isinstance(got[0], p.Ok) and got[0].fields[0] == p.PROTOCOL and got[1].fields[:2] == ("idle", "none")
+
+
+def test_install_errors_are_one_line(tmp_path):
+    from ..conftest import gapbench_cmd
+
+    r = subprocess.run(gapbench_cmd() + ["firmware", "install", str(tmp_path / "no-such-port"), "--board", "esp32"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 1 and r.stderr.count("\n") == 1 and "mpremote" in r.stderr
+    r = subprocess.run(gapbench_cmd() + ["firmware", "install", str(tmp_path / "nowhere"), "--board", "ev3dev"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 1 and "not a directory" in r.stderr
+    (tmp_path / "brick").mkdir()
+    r = subprocess.run(gapbench_cmd() + ["firmware", "install", str(tmp_path / "brick"), "--board", "ev3dev"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    brick = tmp_path / "brick"
+    assert (brick / "hal_ev3dev.py").exists() and (brick / "hal.txt").read_text() == "ev3dev\n"
