@@ -134,13 +134,14 @@ class BoardLink:
         return None
 
     def request(self, req: p.Request, expect: str, retries: int | None = None,
-                resend_on_drop: bool = True) -> p.Ok | p.Err:
+                resend_on_drop: bool = True, extension: bool = False) -> p.Ok | p.Err:
         """Send a request and return its answer (`OK <expect>` or an `ERR` other than CRC).
 
         Re-sends after a timeout or an `ERR CRC` (the board saw a corrupted line), at most
         `retries` times. A dropped port is reopened; the request is then sent again when
         `resend_on_drop` (requests that are safe to repeat), else LinkDropped is raised so the
-        caller can start its exchange over (an upload restarts from HELLO).
+        caller can start its exchange over (an upload restarts from HELLO). For an `extension`
+        request (not in the contract), `ERR REQUEST` is the answer: a board without it.
 
         Raises:
             LinkError: no usable answer after all retries, or the port could not be reopened.
@@ -160,7 +161,7 @@ class BoardLink:
                     self.port.flush()
                 except (serial.SerialException, OSError) as exc:
                     raise self.dropped(exc) from None
-                ans = self._answer(expect)
+                ans = self._answer(expect, extension)
             except LinkDropped:
                 drops += 1
                 if not resend_on_drop or drops > self.reconnects:
@@ -172,7 +173,7 @@ class BoardLink:
         raise LinkError(f"{self.url}: no answer to {p.request_text(req).split(' ')[0]} after "
                         f"{retries + 1} attempts ({self.timeout:g} s each)")
 
-    def _answer(self, expect: str) -> p.Ok | p.Err | None:
+    def _answer(self, expect: str, extension: bool = False) -> p.Ok | p.Err | None:
         """The answer to the request just sent, or None when it must be sent again."""
         deadline = time.monotonic() + self.timeout
         while True:
@@ -183,7 +184,7 @@ class BoardLink:
                 if self.on_line:
                     self.on_line(ans)
                 continue
-            if isinstance(ans, p.Err) and ans.code in ("CRC", "REQUEST"):
+            if isinstance(ans, p.Err) and (ans.code == "CRC" or (ans.code == "REQUEST" and not extension)):
                 return None  # our line arrived garbled: send again
             if isinstance(ans, p.Ok) and ans.what != expect:
                 continue  # a late answer to an earlier attempt

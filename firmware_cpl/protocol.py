@@ -153,9 +153,14 @@ class Watchdog:
     seconds: float  # 0: off
 
 
-Request = Hello | Begin | Data | Commit | Abort | Run | Stop | Info | Telemetry | Ping | Watchdog
+@dataclass(frozen=True)
+class SelfTest:
+    """`SELFTEST` (extension, docs/board.md): an idle board reads its sensors and runs each motor."""
+
+
+Request = Hello | Begin | Data | Commit | Abort | Run | Stop | Info | Telemetry | Ping | Watchdog | SelfTest
 _SIMPLE = {"HELLO": Hello, "COMMIT": Commit, "ABORT": Abort, "RUN": Run, "STOP": Stop, "INFO": Info,
-           "PING": Ping}
+           "PING": Ping, "SELFTEST": SelfTest}
 
 
 def request_text(req: Request) -> str:

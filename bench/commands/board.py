@@ -67,6 +67,20 @@ def cmd_upload(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_selftest(args: argparse.Namespace) -> int:
+    from firmware_cpl import protocol as p
+
+    with _link(args) as link:
+        ans = link.request(p.SelfTest(), "SELFTEST", extension=True)
+    if isinstance(ans, p.Err):
+        why = "the board's firmware has no self-test" if ans.code == "REQUEST" else f"ERR {ans.code} {ans.detail}"
+        raise CliError(f"{args.port}: {why}".rstrip())
+    fields = dict(f.split("=", 1) for f in ans.fields if "=" in f)
+    print(f"{args.port}: IR ranges {fields.get('ir')}, brushes {fields.get('brush')}, left wheel "
+          f"{fields.get('left')}, right wheel {fields.get('right')}")
+    return 0 if fields.get("left") == fields.get("right") == "moved" else 1
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from firmware_cpl import protocol as p
 
@@ -183,6 +197,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--period-ms", type=positive_int, default=100)
     p.add_argument("--duration", type=positive_float, help="stop after this many seconds")
     p.set_defaults(func=cmd_monitor, cmd_label="board monitor")
+    p = bsub.add_parser("selftest", help="ask an idle board to read its sensors and run each wheel (the robot moves)")
+    _port_options(p)
+    p.set_defaults(func=cmd_selftest, cmd_label="board selftest", timeout=5.0, retries=1)
     p = sub.add_parser("upload", help="upload a CPL program and confirm the board stored it")
     _port_options(p)
     p.add_argument("program", metavar="PROGRAM.cpl")

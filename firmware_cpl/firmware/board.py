@@ -11,6 +11,12 @@ FW_VERSION = "gapbench-fw-1"
 COMMANDS = cpl.MOTOR_WORDS
 
 
+def _sleeper():
+    import time
+
+    return time.sleep_ms if hasattr(time, "sleep_ms") else (lambda ms: time.sleep(ms / 1000))
+
+
 class Board:
     def __init__(self, hal, board_id="fw-1", int_bits=32, tick_ms=10, max_program_bytes=16384, flash="."):
         self.hal, self.board_id, self.int_bits, self.tick_ms = hal, board_id, int_bits, tick_ms
@@ -115,10 +121,42 @@ class Board:
             self.telemetry_ms = args[0]
             self.next_tel = now
             return "OK TELEMETRY"
+        if head == "SELFTEST":
+            return self._selftest()
         if head == "WATCHDOG":
             self.watchdog_ms = int(args[0] * 1000)
             return "OK WATCHDOG"
         raise proto.Refused("REQUEST", "unsupported")
+
+    def _selftest(self):
+        """Sensors read 5 times 20 ms apart (each IR's range of readings, each switch's state),
+        then each wheel run forward for 300 ms with the Hall sensor watched: `moved` when it
+        reported motion during the run, `still` when it did not, and the motors stopped after.
+        Only an idle board does it (the robot moves)."""
+        if self.gen is not None or self.upload is not None:
+            raise proto.Refused("STATE", self.state())
+        sleep = _sleeper()
+        lo, hi, sw = [255] * 4, [0] * 4, [0] * 4
+        for _ in range(5):
+            v = self.hal.sensors()
+            for i in range(4):
+                r = v["infra%d" % (i + 1)]
+                lo[i], hi[i] = min(lo[i], r), max(hi[i], r)
+                if v["switch%d" % (i + 1)]:
+                    sw[i] = 1
+            sleep(20)
+        wheels = []
+        for left, right in (("slowforward", "stop"), ("stop", "slowforward")):
+            self.hal.motors(left, right)
+            moved = False
+            for _ in range(15):
+                sleep(20)
+                if not self.hal.sensors()["hall1"]:  # the Hall sensor says "not stuck"
+                    moved = True
+            self.hal.motors("stop", "stop")
+            wheels.append("moved" if moved else "still")
+        ir = ",".join("%d-%d" % (lo[i], hi[i]) for i in range(4))
+        return "OK SELFTEST ir=%s brush=%s left=%s right=%s" % (ir, "".join(str(b) for b in sw), wheels[0], wheels[1])
 
     def _data(self, offset, payload):
         up = self.upload

@@ -86,7 +86,7 @@ def _hex32(word, what):
         raise Refused("REQUEST", what + " must be 8 hex digits")
 
 
-SIMPLE = ("HELLO", "COMMIT", "ABORT", "RUN", "STOP", "INFO", "PING")
+SIMPLE = ("HELLO", "COMMIT", "ABORT", "RUN", "STOP", "INFO", "PING", "SELFTEST")
 
 
 def parse_request(text):

@@ -246,3 +246,27 @@ def test_fault_matrix_many_uploads(faults):
     finally:
         proc.kill()
         proc.wait()
+
+
+@pytest.mark.parametrize(("hall", "verdict", "code"), [(0, "moved", 0), (1, "still", 1)])
+def test_selftest_reads_the_sensors_and_watches_the_wheels(tmp_path, hall, verdict, code):
+    """SELFTEST (the firmware's extension): the IR ranges and switches come from the scripted
+    sensors; a wheel counts as moved when the Hall sensor reports motion while it runs. The Python
+    emulator, which has no self-test, is refused in one line."""
+    script = tmp_path / "s.csv"
+    script.write_text(f"t_ms,ir1,ir2,ir3,ir4,b1,b2,b3,b4,hall\n0,10,20,30,40,1,0,0,1,{hall}\n")
+    proc, url = serve("--pty", "--sensors", str(script))
+    try:
+        r = run("board", "selftest", url)
+        assert r.returncode == code, r.stderr
+        assert "IR ranges 10-10,20-20,30-30,40-40, brushes 1001" in r.stdout and f"left wheel {verdict}" in r.stdout
+    finally:
+        proc.kill()
+        proc.wait()
+    proc, url = serve("--pty", "--runtime", "emulator")
+    try:
+        r = run("board", "selftest", url)
+        assert r.returncode == 1 and "has no self-test" in r.stderr and r.stderr.count("\n") == 1
+    finally:
+        proc.kill()
+        proc.wait()
