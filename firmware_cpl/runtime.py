@@ -7,6 +7,7 @@ lines come back asynchronously, so the wire faults (`--faults`) apply around it 
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import subprocess
@@ -47,10 +48,11 @@ class ProcessBoard:
     """A firmware process behind the serving loop's board interface."""
 
     def __init__(self, runtime: str, *, board_id: str = "fw-1", int_bits: int = 32, tick_ms: int = 10,
-                 sensors: Path | None = None, flash: Path | None = None, heap: str | None = None):
+                 sensors: Path | None = None, flash: Path | None = None, heap: str | None = None,
+                 extra_args: tuple[str, ...] = ()):
         self.flash = flash or Path(tempfile.mkdtemp(prefix="gapbench-flash-"))
         args = ["--board-id", board_id, "--int-bits", str(int_bits), "--tick-ms", str(tick_ms),
-                "--flash", str(self.flash)]
+                "--flash", str(self.flash), *extra_args]
         if sensors is not None:
             args += ["--sensors", str(sensors)]
         self.cmd = firmware_command(runtime, args, heap)
@@ -113,3 +115,49 @@ class ProcessBoard:
         if self.proc is not None:
             self.proc.kill()
             self.proc.wait()
+
+
+SENSOR_RECORD = 30  # bytes of one sensor record on a twin board's link (hal_twin.RECORD)
+
+
+class TwinFirmwareBoard(ProcessBoard):
+    """A reality twin's board running the firmware: the twin feeds it its robot's readings and
+    reads back its motor words over two FIFOs (firmware/hal_twin.py)."""
+
+    def __init__(self, runtime: str, board_id: str, heap: str | None = None):
+        self.link = Path(tempfile.mkdtemp(prefix="gapbench-link-"))
+        os.mkfifo(self.link / "sensors")
+        os.mkfifo(self.link / "motors")
+        # opened read-write, so neither end ever blocks waiting for the other
+        self.sfd = os.open(self.link / "sensors", os.O_RDWR | os.O_NONBLOCK)
+        self.mfd = os.open(self.link / "motors", os.O_RDWR | os.O_NONBLOCK)
+        self.mbuf = b""
+        self.words = ("stop", "stop")
+        super().__init__(runtime, board_id=board_id, heap=heap, extra_args=("--hal", "twin", "--link", str(self.link)))
+
+    def feed(self, readings: tuple[tuple[int, ...], tuple[int, ...], int]) -> None:
+        """The robot's current readings (ir, brush, hall) for the board's next sample."""
+        ir, brush, hall = readings
+        text = f"S {ir[0]:3d} {ir[1]:3d} {ir[2]:3d} {ir[3]:3d} {brush[0]} {brush[1]} {brush[2]} {brush[3]} {hall}"
+        rec = text.ljust(SENSOR_RECORD - 1) + "\n"
+        with contextlib.suppress(BlockingIOError):  # a board that stopped reading keeps what it has
+            os.write(self.sfd, rec.encode())
+
+    @property
+    def motors(self) -> tuple[str, str]:
+        """(left, right) motor words in effect (the newest the firmware reported)."""
+        with contextlib.suppress(BlockingIOError):
+            self.mbuf += os.read(self.mfd, 4096)
+        while b"\n" in self.mbuf:
+            line, self.mbuf = self.mbuf.split(b"\n", 1)
+            parts = line.decode(errors="replace").split()
+            if len(parts) == 3 and parts[0] == "M":
+                self.words = (parts[1], parts[2])
+        return self.words
+
+    def close(self) -> None:
+        super().close()
+        for fd in (self.sfd, self.mfd):
+            with contextlib.suppress(OSError):
+                os.close(fd)
+        shutil.rmtree(self.link, ignore_errors=True)

@@ -83,6 +83,7 @@ def cmd_twin_up(args: argparse.Namespace) -> int:
         stamp_frames=args.stamp_frames,
         lens=LensSpec() if args.camera_model == "lens" else None,
         reality_model=args.reality_model,
+        board_runtime=args.board_runtime,
     )
     return run_until_stopped(twin, lab_out, say)
 
@@ -251,6 +252,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     up.add_argument("--camera-model", choices=("synth", "lens"), default="synth",
                     help="synth: the synthetic renderer (pinhole, no distortion); lens: an independent camera with "
                          "lens distortion, exposure blur and uneven light (bench/twin/lens.py)")
+    up.add_argument("--board-runtime", choices=("emulator", "micropython", "cpython"), default="emulator",
+                    help="the twin's boards: the Python emulator (default), or the board firmware on the "
+                    "MicroPython unix port or on CPython, fed each robot's readings")
     up.add_argument("--reality-model", choices=("engine", "independent"), default="engine",
                     help="engine: robots move in the simulator's MuJoCo model and sense by its beams; independent: "
                          "a world sharing no code with the simulator or the fits (bench/twin/independent.py)")

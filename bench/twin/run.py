@@ -24,6 +24,7 @@ from bench.twin.world import TwinRobot, TwinWorld
 from calibration.synth import SynthCamera, arena_markers, scene_camera
 from firmware_cpl.board import Board
 from firmware_cpl.emulator import Faults, serve_pty
+from firmware_cpl.runtime import TwinFirmwareBoard
 from sim.envelope import Envelope
 
 WORLD_HZ = 100.0
@@ -55,6 +56,9 @@ class Twin:
     def close(self) -> None:
         self.stop.set()
         self.camera.stop.set()
+        for b in self.boards.values():
+            if hasattr(b, "close"):  # a firmware process
+                b.close()
 
 
 def default_starts(names: list[str], arena_cm: tuple[float, float]) -> dict[str, tuple[float, float, float]]:
@@ -78,6 +82,7 @@ def start_twin(
     stamp_frames: bool = False,
     lens: LensSpec | None = None,
     reality_model: str = "engine",
+    board_runtime: str = "emulator",
 ) -> Twin:
     """Build and start the twin's threads (world, camera, HTTP, one pty server per board)."""
     names = list(genomes)
@@ -95,11 +100,16 @@ def start_twin(
         world = TwinWorld(reality, robots, arena_cm, seed=seed)
     cam_cfg = camera or SynthCamera(latency_s=CAMERA_LATENCY_S)
     cam = TwinCamera(world, cam_cfg, stamp_frames=stamp_frames, lens=lens)
-    boards = {}
+    boards: dict[str, Any] = {}
+    firmware: dict[str, TwinFirmwareBoard] = {}
     for n in names:
-        # unmodelled.board_step_cost_s: the compute time of one program step on the reality's board
-        cost_ms = 1000.0 * float(reality.unmodelled.get("board_step_cost_s", 0.0))
-        b = Board(board_id=f"twin-{n}", sensors=TwinSensors(world, n), step_cost_ms=cost_ms)
+        b: Any
+        if board_runtime == "emulator":
+            # unmodelled.board_step_cost_s: the compute time of one program step on the reality's board
+            cost_ms = 1000.0 * float(reality.unmodelled.get("board_step_cost_s", 0.0))
+            b = Board(board_id=f"twin-{n}", sensors=TwinSensors(world, n), step_cost_ms=cost_ms)
+        else:  # the board firmware a user flashes, fed this robot's readings (firmware_cpl.runtime)
+            b = firmware[n] = TwinFirmwareBoard(board_runtime, board_id=f"twin-{n}")
         boards[n] = b
         world.robots[n].motors = lambda b=b: b.motors
     K = scene_camera(cam.scene).K if lens is None else lens.K
@@ -122,13 +132,15 @@ def start_twin(
     server = make_server(cam, port=port, extra={"lab.toml": lab_toml(lab).encode()},
                          board_t0={n: b.t0 for n, b in boards.items()},
                          board_state=lambda: {n: {"state": b.state, "motors": list(b.out_motors)}
-                                              for n, b in boards.items()})
+                                              for n, b in boards.items() if n not in firmware})
     twin.url = f"http://127.0.0.1:{server.server_address[1]}"
 
     def world_loop() -> None:
         period = 1.0 / WORLD_HZ
         while not twin.stop.is_set():
             world.step(time.monotonic())
+            for n, fb in firmware.items():
+                fb.feed(world.readings(n))
             time.sleep(period)
 
     ports: dict[str, str] = {}

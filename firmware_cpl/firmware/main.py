@@ -10,12 +10,26 @@ from board import Board
 MAX_LINE = 512
 
 
+def board_error(now, exc):
+    import proto
+
+    return proto.frame("E %d internal: %s" % (now, type(exc).__name__))
+
+
 def serve(board, hal):
     """The real-time loop: answer lines, run due program steps, send due telemetry."""
     buf = bytearray()
     while True:
-        for out in board.poll(hal.ticks_ms()):
-            hal.write(out)
+        try:
+            for out in board.poll(hal.ticks_ms()):
+                hal.write(out)
+        except Exception as exc:  # noqa: BLE001 - a HAL fault stops the program, never the firmware
+            board.gen = None
+            try:
+                hal.motors("stop", "stop")
+            except Exception:  # noqa: BLE001
+                pass
+            hal.write(board_error(hal.ticks_ms(), exc))
         data = hal.read(board.wakeup(hal.ticks_ms()))
         if data is None:
             return  # the line is gone (emulated: end of input)
@@ -36,7 +50,7 @@ def serve(board, hal):
 
 def _opts(argv):
     opts = {"--board-id": "fw-1", "--int-bits": "32", "--tick-ms": "10", "--sensors": None, "--flash": ".",
-            "--hal": "emulated"}
+            "--hal": "emulated", "--link": None}
     i = 0
     while i < len(argv):
         if argv[i] in opts and i + 1 < len(argv):
@@ -71,6 +85,10 @@ def run(argv=None, hal=None):
             import hal_machine
 
             hal = hal_machine.Hal(o["--hal"])
+        elif o["--hal"] == "twin":
+            import hal_twin
+
+            hal = hal_twin.Hal(o["--link"])
         elif o["--hal"] == "ev3dev":
             import hal_ev3dev
 

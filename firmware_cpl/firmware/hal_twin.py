@@ -1,0 +1,42 @@
+# The HAL of a twin's board: the serial line on stdin/stdout as in hal_emulated, the sensors and
+# motors over two FIFOs the reality twin made (`--link DIR`: DIR/sensors carries fixed-length
+# records `S ir1 ir2 ir3 ir4 b1 b2 b3 b4 hall`, newest last; DIR/motors takes `M left right`
+# lines whenever the words change).
+
+import select
+
+import hal_emulated
+
+RECORD = 30  # bytes per sensor record, newline included
+
+
+class Hal(hal_emulated.Hal):
+    def __init__(self, link):
+        hal_emulated.Hal.__init__(self, None)
+        self.sin = open(link + "/sensors", "rb")
+        self.mout = open(link + "/motors", "wb")
+        self.sp = select.poll()
+        self.sp.register(self.sin, select.POLLIN)
+        self.last = hal_emulated.ZERO
+
+    def sensors(self):
+        rec = None
+        while self.sp.poll(0):
+            got = self.sin.read(RECORD)
+            if not got or len(got) < RECORD:
+                break
+            rec = got
+        if rec is not None:
+            v = [int(x) for x in rec.split()[1:]]
+            self.last = {"infra1": v[0], "infra2": v[1], "infra3": v[2], "infra4": v[3], "switch1": v[4] != 0,
+                         "switch2": v[5] != 0, "switch3": v[6] != 0, "switch4": v[7] != 0, "hall1": v[8] != 0}
+        return self.last
+
+    def read(self, timeout_ms):
+        self.sensors()  # drain the link on every turn of the loop, so the newest record is near
+        return hal_emulated.Hal.read(self, timeout_ms)
+
+    def motors(self, left, right):
+        if (left, right) != self.words:
+            self.words = (left, right)
+            self.mout.write(("M %s %s\n" % (left, right)).encode())  # unbuffered on the unix port
