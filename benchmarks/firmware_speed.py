@@ -81,7 +81,7 @@ def main() -> int:
         big = mp_loop(mp, mods, "4m", 50000)
         assert big is not None
         smallest = None
-        for kb in (64, 96, 128, 160, 192, 224, 256):
+        for kb in (64, 80, 96, 112, 128, 160, 192, 224, 256):
             got = mp_loop(mp, mods, f"{kb}k", 2000)
             if got is not None:
                 smallest = (kb, got)

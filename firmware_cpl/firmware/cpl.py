@@ -84,6 +84,32 @@ def tokenize(text):
             raise CplFault("unexpected character %r" % c, (line, col))
 
 
+class _Out:
+    """The generated source, written into one buffer allocated before compiling starts (while the
+    heap is still in one piece): no list of line strings and no large join at the end."""
+
+    def __init__(self, capacity):
+        self.buf = bytearray(capacity)
+        self.n = 0
+        self.count = 0
+
+    def append(self, line):
+        b = line.encode()
+        end = self.n + len(b) + 1
+        if end > len(self.buf):  # rare: grow (one reallocation)
+            self.buf.extend(bytearray(max(end - len(self.buf), len(self.buf) // 2)))
+        self.buf[self.n:end - 1] = b
+        self.buf[end - 1] = 10
+        self.n = end
+        self.count += 1
+
+    def __len__(self):
+        return self.count
+
+    def source(self):
+        return memoryview(self.buf)[:self.n]
+
+
 class _Compiler:
     """One pass from the token stream to the generated source lines, checking as it goes: no token
     list and no syntax tree are ever held (Appendix B compiles in a few KB of heap)."""
@@ -94,7 +120,7 @@ class _Compiler:
         self.opens = []  # positions of the open parentheses
         self.lo, self.hi = lo, hi
         self.facts, self.slots, self.inits = {}, {}, []
-        self.lines = []
+        self.lines = _Out(len(text) + len(text) // 2 + 256)
         self.poss = []
 
     # --- tokens ------------------------------------------------------------------------------
@@ -358,16 +384,14 @@ class Program:
         c.int_bits = int_bits
         c.program()
         self.poss, self.inits = c.poss, c.inits
-        lines = c.lines
+        out = c.lines
         c = None
-        _collect()  # the pass's garbage goes before the one large allocation (the source)
-        source = "\n".join(lines)
-        lines = None
         _collect()
         scope = {}
-        exec(source, scope)
+        exec(out.source(), scope)  # MicroPython compiles from the buffer itself (CPython: bytes)
         self.main = scope["main"]
-        self.source = source
+        self.source_bytes = out.n  # the generated source is not kept: it is compiled
+        out = None
         self.lo, self.hi, self.int_bits = lo, hi, int_bits
         self.max_steps, self.max_ms = max_steps, max_ms
         self.ticks_ms = ticks_ms
