@@ -14,7 +14,8 @@ from typing import Any
 
 from calibration.errors import PoorTimingError
 
-MIN_FPS_FRACTION = 0.90  # achieved frame rate against the camera's nominal one
+MIN_FPS_FRACTION = 0.90  # achieved frame rate against the camera's nominal one ...
+MAX_MISSED_FRACTION = 0.01  # ... unless the camera's counter shows (nearly) every frame it served recorded
 MAX_GAP_PERIODS = 6.0  # largest gap between recorded frames, in nominal frame periods
 LONG_GAP_PERIODS = 3.0  # a gap this long (in frame periods) is a long one ...
 MAX_LONG_GAP_FRACTION = 0.01  # ... and at most this fraction of the frame intervals may be long
@@ -38,7 +39,11 @@ def timing_problems(timing: Any) -> list[str]:
     cam = timing.get("camera", {})
     nominal = _num(cam, "nominal_fps")
     fps = _num(cam, "fps")
-    if nominal and fps is not None and fps < MIN_FPS_FRACTION * nominal:
+    served, missed = _num(cam, "served"), _num(cam, "missed")
+    # a camera whose own frame counter shows every frame it served recorded ran slowly, it lost
+    # nothing: each frame still has its true time (the gap gates below still apply)
+    all_kept = served is not None and served > 0 and missed is not None and missed <= MAX_MISSED_FRACTION * served
+    if nominal and fps is not None and fps < MIN_FPS_FRACTION * nominal and not all_kept:
         out.append(f"camera fps {fps:.1f} is below {MIN_FPS_FRACTION:.0%} of its nominal {nominal:.1f}")
     gap = _num(cam, "max_gap_s")
     if nominal and gap is not None and gap > MAX_GAP_PERIODS / nominal:

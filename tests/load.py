@@ -7,7 +7,9 @@ import subprocess
 import sys
 from collections.abc import Iterator
 
-SPIN = "import time\nend = time.monotonic() + {s}\nwhile time.monotonic() < end:\n    pass\n"
+# spins until its time is up or its parent is gone (a killed `make test-load` leaves nothing)
+SPIN = ("import os, time\nparent = os.getppid()\nend = time.monotonic() + {s}\n"
+        "while time.monotonic() < end and os.getppid() == parent:\n    for _ in range(100000):\n        pass\n")
 
 
 @contextlib.contextmanager

@@ -139,7 +139,8 @@ def test_the_ramp_is_recognised_and_its_dead_time_measured(calibrated) -> None: 
     assert accel / 1.5 <= shapes["ramp"].parameter <= accel * 1.5
     dead = calibrated.envelope.fit["actuation_dead_time_s"]
     assert dead["model"] == "ramp" and dead["estimate"] == pytest.approx(shapes["ramp"].latency_s, abs=1e-4)
-    assert any(n.startswith("actuation: acceleration-limited motors") for n in calibrated.notes)
+    said = any(n.startswith("actuation: acceleration-limited motors") for n in calibrated.notes)
+    assert said == (shapes["lag"].rms >= 1.1 * shapes["ramp"].rms)  # the note when the gap is clear
 
 
 def test_speeds_and_latencies_fitted_on_the_independent_world(calibrated) -> None:  # type: ignore[no-untyped-def]

@@ -124,6 +124,17 @@ def test_each_gate_names_its_figure() -> None:
         assert len(problems) == 1 and problems[0].startswith(expected), (key, problems)
 
 
+def test_a_slow_camera_that_lost_nothing_passes_the_rate_gate() -> None:
+    """A camera that served only 26 frames a second (a loaded renderer, a dim room's long
+    exposures) but whose counter shows every one recorded: its frames keep their true times, so
+    the rate alone is no reason to refuse; with frames missing it is."""
+    slow = json.loads(json.dumps(GOOD))
+    slow["camera"].update(fps=26.3, served=1578, missed=3)
+    assert timing_problems(slow) == []
+    slow["camera"]["missed"] = 200
+    assert timing_problems(slow)[0].startswith("camera fps 26.3 is below 90%")
+
+
 def test_poor_timing_is_refused_or_accepted_with_a_note() -> None:
     poor = json.loads(json.dumps(GOOD))
     poor["camera"]["fps"] = 12.4
