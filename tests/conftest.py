@@ -31,6 +31,19 @@ def shared_dir() -> Path:
     return SHARED
 
 
+def skip_if_refused_for_timing(stderr: str) -> None:
+    """On a host too busy for the twin's real-time camera (e.g. `make test-load`: two CPU-bound
+    processes on two cores beside the twin's renderer), the bench refuses recordings whose
+    timing fails the gates, in one line naming the figure: the specified behaviour, checked
+    here, after which a test of accuracy has nothing to measure and is skipped with the figure."""
+    import pytest
+
+    lines = stderr.strip().splitlines()
+    if lines and "field trial.timing" in lines[-1]:
+        assert lines[-1].startswith("gapbench ") and "cannot be trusted" in lines[-1], lines[-1]
+        pytest.skip(f"the host was too busy for the twin's real-time camera: {lines[-1][-160:]}")
+
+
 def gapbench_cmd() -> list[str]:
     """The console script of this environment (run as a real subprocess in CLI tests)."""
     exe = Path(sys.executable).with_name("gapbench")

@@ -8,7 +8,7 @@ import subprocess
 from calibration.recording import read_recording
 from sim.envelope import read_envelope
 
-from ..conftest import gapbench_cmd, render_in_chromium
+from ..conftest import gapbench_cmd, render_in_chromium, skip_if_refused_for_timing
 
 
 def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
@@ -16,6 +16,8 @@ def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
     r = subprocess.run(
         gapbench_cmd() + ["demo", "--out", str(out), "--quick"], capture_output=True, text=True, timeout=600
     )
+    if r.returncode != 0:
+        skip_if_refused_for_timing(r.stderr)
     assert r.returncode == 0, r.stderr[-2000:]
     assert "[demo] calibration trial ir-approach" in r.stdout and "gen 15/15" in r.stdout + r.stderr
     summary = json.loads((out / "summary.json").read_text())

@@ -125,7 +125,13 @@ def calibrated(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-unt
     shutil.copy(DATA / "standard-prey-20.xml", bodies["prey"])
     plan = replace(QUICK, reality_model="independent")
     recs = _calibration(out, "thesis-like", bodies, plan, seed=3)
-    return calibrate([str(r) for r in recs])
+    from calibration.errors import PoorTimingError
+
+    try:
+        return calibrate([str(r) for r in recs])
+    except PoorTimingError as exc:  # a host too busy for the twin's camera: the refusal is the contract
+        assert "field trial.timing" in str(exc) and "cannot be trusted" in str(exc)
+        pytest.skip(f"the host was too busy for the twin's real-time camera: {str(exc)[-160:]}")
 
 
 def test_the_ramp_is_recognised_and_its_dead_time_measured(calibrated) -> None:  # type: ignore[no-untyped-def]
