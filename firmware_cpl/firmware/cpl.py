@@ -114,7 +114,9 @@ class _Compiler:
     """One pass from the token stream to the generated source lines, checking as it goes: no token
     list and no syntax tree are ever held (Appendix B compiles in a few KB of heap)."""
 
-    def __init__(self, text, lo, hi):
+    def __init__(self, text, int_bits):
+        self.int_bits = int_bits
+        lo, hi = -(1 << (int_bits - 1)), (1 << (int_bits - 1)) - 1
         self.toks = tokenize(text)
         self.look = None
         self.opens = []  # positions of the open parentheses
@@ -236,7 +238,7 @@ class _Compiler:
         v, _ = self.integer(what_value)
         self.close("expected (NAME INT)")
         if not self.lo <= v <= self.hi:
-            raise CplFault("%s = %d does not fit %d-bit integers" % (nm, v, self.bits()), p)
+            raise CplFault("%s = %d does not fit %d-bit integers" % (nm, v, self.int_bits), p)
         if facts is not None:
             if nm in facts:
                 raise CplFault("constant %r defined twice" % nm, p)
@@ -247,8 +249,6 @@ class _Compiler:
             self.slots[nm] = len(self.inits)
             self.inits.append(v)
 
-    def bits(self):
-        return getattr(self, "int_bits", 32)
 
     # --- expressions: (code, type) ---------------------------------------------------------------
     def expr(self):
@@ -380,8 +380,7 @@ class Program:
 
     def __init__(self, text, int_bits=32, max_steps=200000, max_ms=1000, ticks_ms=None):
         lo, hi = -(1 << (int_bits - 1)), (1 << (int_bits - 1)) - 1
-        c = _Compiler(text, lo, hi)
-        c.int_bits = int_bits
+        c = _Compiler(text, int_bits)
         c.program()
         self.poss, self.inits = c.poss, c.inits
         out = c.lines
