@@ -237,3 +237,54 @@ def robot_spec(name: str, lab_robot: LabRobot, genome: Any | None, genotype_name
         sensors=sensors,
         genotype=genotype_name,
     )
+
+
+def _code(line: str) -> str:
+    """A TOML line without its strings and comment, for counting brackets."""
+    out, quote = [], ""
+    for ch in line:
+        if quote:
+            if ch == quote:
+                quote = ""
+            continue
+        if ch in "\"'":
+            quote = ch
+            continue
+        if ch == "#":
+            break
+        out.append(ch)
+    return "".join(out)
+
+
+def set_camera_keys(text: str, values: dict[str, str], source: str = "lab.toml") -> str:
+    """`text` (a lab file) with the `[camera]` keys in `values` (key -> TOML value text) set: each
+    old assignment of those keys removed (multi-line arrays too), the new ones placed right under
+    the table's header, everything else (other keys, tables, comments) kept as it was. A file
+    without a `[camera]` table gets one at the top."""
+    lines = text.splitlines(keepends=True)
+    new = [f"{k} = {v}\n" for k, v in values.items()]
+    header = next((i for i, ln in enumerate(lines) if _code(ln).strip() == "[camera]"), None)
+    if header is None:
+        out = "[camera]\n" + "".join(new) + ("\n" if text.strip() else "") + text
+    else:
+        keep = lines[: header + 1]
+        depth, dropping, i = 0, False, header + 1
+        while i < len(lines):
+            code = _code(lines[i])
+            if depth == 0 and code.lstrip().startswith("["):
+                break  # the next table
+            if depth == 0:
+                key = code.split("=", 1)[0].strip() if "=" in code else None
+                dropping = key in values
+            depth = max(0, depth + code.count("[") - code.count("]"))
+            if not dropping:
+                keep.append(lines[i])
+            i += 1
+        out = "".join(lines[: header + 1] + new + keep[header + 1:] + lines[i:])
+    try:
+        doc = tomllib.loads(out)
+    except tomllib.TOMLDecodeError as exc:  # the old file's own fault: refuse rather than guess
+        raise CliError(f"{source}: cannot update its [camera] table: {exc}") from None
+    if not isinstance(doc.get("camera"), dict) or any(k not in doc["camera"] for k in values):
+        raise CliError(f"{source}: cannot update its [camera] table")
+    return out

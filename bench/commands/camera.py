@@ -1,0 +1,100 @@
+"""Lab setup commands: the calibration board, camera intrinsics, printed markers, camera latency,
+and the live lab check."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from bench.commands.common import output_file, positive_float
+from bench.errors import CliError
+from sim.files import write_atomic
+
+
+def _spec(args: argparse.Namespace):  # -> BoardSpec
+    from bench.printables import BoardSpec, parse_squares
+
+    spec = BoardSpec(squares=parse_squares(args.squares), square_mm=args.square_mm, marker_mm=args.marker_mm,
+                     dictionary=args.dictionary)
+    spec.check()
+    return spec
+
+
+def cmd_board(args: argparse.Namespace) -> int:
+    from bench.printables import board_pdf
+
+    out = output_file(args.out)
+    data, paper = board_pdf(_spec(args))
+    write_atomic(out, data)
+    w, h = _spec(args).size_mm
+    print(f"{out}: ChArUco board {w:g} x {h:g} mm on {paper}; print at 100 % and check the scale bar")
+    return 0
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    from bench.camcal import calibrate_source, camera_toml
+    from bench.lab import read_lab, set_camera_keys
+
+    if args.out is None and args.lab is None:
+        raise CliError("give --out CAMERA.toml, --lab LAB.toml, or both")
+    out = output_file(args.out) if args.out else None
+    lab_path = Path(args.lab) if args.lab else None
+    if lab_path is not None:
+        read_lab(lab_path)  # refuse a broken lab file before the work
+    cam = calibrate_source(args.source, _spec(args), max_frames=args.max_frames)
+    text = camera_toml(cam)
+    if out is not None:
+        write_atomic(out, text.encode())
+    if lab_path is not None:
+        values = {ln.split(" = ", 1)[0]: ln.split(" = ", 1)[1].split("  #")[0]
+                  for ln in text.splitlines()[1:]}
+        updated = set_camera_keys(lab_path.read_text(encoding="utf-8"), values, str(lab_path))
+        write_atomic(lab_path, updated.encode())
+        read_lab(lab_path)
+    K = cam["K"]
+    print(f"{out or lab_path}: fx {K[0][0]:.1f} fy {K[1][1]:.1f} cx {K[0][2]:.1f} cy {K[1][2]:.1f} px, "
+          f"k1 {cam['dist'][0]:+.4f}, rms {cam['rms_px']:.3f} px over {cam['views']} views "
+          f"({cam['views_dropped']} dropped), coverage {cam['coverage']:.0%}")
+    return 0
+
+
+def cmd_markers(args: argparse.Namespace) -> int:
+    from bench.lab import read_lab
+    from bench.printables import markers_pdf
+
+    out = output_file(args.out)
+    lab = read_lab(args.lab)
+    data, pages = markers_pdf(lab, args.paper, args.lab)
+    write_atomic(out, data)
+    n = len(lab.arena_markers) + len(lab.robots)
+    print(f"{out}: {n} markers on {pages} {args.paper} pages (the last is the arena layout); print at 100 %")
+    return 0
+
+
+def add_board_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--squares", default="7x5", metavar="COLSxROWS", help="squares across x down (default 7x5)")
+    p.add_argument("--square-mm", type=positive_float, default=40.0, help="side of a square (mm, default 40)")
+    p.add_argument("--marker-mm", type=positive_float, default=30.0, help="side of a marker (mm, default 30)")
+    p.add_argument("--dictionary", default="DICT_5X5_100", help="ArUco dictionary (default DICT_5X5_100)")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    cam = sub.add_parser("camera", help="set up the overhead camera: board, intrinsics, latency")
+    csub = cam.add_subparsers(dest="camera_command", metavar="COMMAND", parser_class=type(cam))
+    csub.required = True
+    b = csub.add_parser("board", help="write a printable ChArUco calibration board (PDF, true scale)")
+    add_board_args(b)
+    b.add_argument("--out", required=True, metavar="BOARD.pdf")
+    b.set_defaults(func=cmd_board, cmd_label="camera board")
+    c = csub.add_parser("calibrate", help="camera intrinsics (K, dist) from footage of the ChArUco board")
+    c.add_argument("source", metavar="SOURCE", help="video file, device index, URL, or folder of images")
+    add_board_args(c)
+    c.add_argument("--out", metavar="CAMERA.toml", help="write the [camera] table here")
+    c.add_argument("--lab", metavar="LAB.toml", help="update this lab file's [camera] in place (the rest is kept)")
+    c.add_argument("--max-frames", type=int, default=None, help="frames to read from a live source (default 900)")
+    c.set_defaults(func=cmd_calibrate, cmd_label="camera calibrate")
+    m = sub.add_parser("markers", help="print every floor and robot marker of a lab file at true size (PDF)")
+    m.add_argument("--lab", required=True, metavar="LAB.toml")
+    m.add_argument("--out", required=True, metavar="MARKERS.pdf")
+    m.add_argument("--paper", choices=("a4", "letter"), default="a4")
+    m.set_defaults(func=cmd_markers, cmd_label="markers")
