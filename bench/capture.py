@@ -57,6 +57,16 @@ class Frame:
     t: float  # host monotonic time of the grab (or the driver's buffer time, see the module doc)
     source_seq: int | None = None
     source_t: float | None = None
+    exposure_t: float | None = None  # the camera's stamp of the moment the frame shows (X-Exposure), if it sends one
+
+
+def _stamp(text: str | None) -> float | None:
+    """A part header's time stamp (s), None when absent or not a finite number."""
+    try:
+        v = float(text) if text is not None else None
+    except ValueError:
+        return None
+    return v if v is not None and math.isfinite(v) else None
 
 
 class MjpegHttpSource:
@@ -115,13 +125,8 @@ class MjpegHttpSource:
             data = bytes(buf)
         t = time.monotonic()
         seq = headers.get("x-frame")
-        stamp = headers.get("x-timestamp")
-        try:
-            st = float(stamp) if stamp is not None else None
-        except ValueError:
-            st = None
-        return Frame(data, t, int(seq) if seq is not None and seq.isdigit() else None,
-                     st if st is not None and math.isfinite(st) else None)
+        st, ex = _stamp(headers.get("x-timestamp")), _stamp(headers.get("x-exposure"))
+        return Frame(data, t, int(seq) if seq is not None and seq.isdigit() else None, st, ex)
 
     def interrupt(self) -> None:
         """Wake a read blocked on the socket (from another thread)."""

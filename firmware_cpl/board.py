@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import math
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -90,6 +91,8 @@ class Board:
         self.clock = clock
         self.t0 = clock()
         self.stored: tuple[str, int, Program] | None = None  # text, crc32, program: survives resets
+        self.lights = "00000000"  # light1..8 as they are now (not cleared by a reset of the monitor)
+        self.light_log: deque[tuple[int, str]] = deque([(0, self.lights)], maxlen=4096)  # (board ms, lights)
         self.reset()
 
     # --- state -----------------------------------------------------------------------------------
@@ -99,13 +102,16 @@ class Board:
         self.machine: Machine | None = None
         self.devices = StaticDevices()
         self.out_motors: tuple[str, str] = ("stop", "stop")  # the words in effect at the motors
-        self.pending: list[tuple[float, tuple[str, str]]] = []  # words still being computed: (due ms, words)
+        # words still being computed: (due ms, motor words, lights)
+        self.pending: list[tuple[float, tuple[str, str], str]] = []
         self.next_run_ms: float = 0
         self.telemetry_ms: int | None = None
         self.next_telemetry_ms = 0
         self.seq = 0
         self.watchdog_s = 0.0
         self.last_host = self.clock()
+        self.report_lights = False  # LIGHTS ON (extension): an L line at every change of the lights
+        self.events: list[bytes] = []
 
     def now_ms(self) -> int:
         """Milliseconds since the board started."""
@@ -132,7 +138,29 @@ class Board:
 
     def _apply_due(self, now: float) -> None:
         while self.pending and self.pending[0][0] <= now:
-            self.out_motors = self.pending.pop(0)[1]
+            _, self.out_motors, lights = self.pending.pop(0)
+            self._set_lights(lights)
+
+    def _lights_sent(self) -> str:
+        sent = self.devices.sent
+        return "".join("1" if sent.get(f"light{i}") == "on" else "0" for i in range(1, 9))
+
+    def _set_lights(self, lights: str) -> None:
+        """The lights change now: logged at this board time (when they are seen) and reported."""
+        if lights == self.lights:
+            return
+        ms = self.now_ms()
+        self.lights = lights
+        self.light_log.append((ms, lights))
+        if self.report_lights:
+            self.events.append(p.format_board(p.LightLine(ms, lights)))
+
+    def lights_at(self, board_ms: float) -> str:
+        """The lights as they were at a board time (the newest change at or before it)."""
+        for ms, lights in reversed(self.light_log):
+            if ms <= board_ms:
+                return lights
+        return self.light_log[0][1]
 
     # --- host lines ------------------------------------------------------------------------------
     def receive(self, line: bytes) -> list[bytes]:
@@ -232,6 +260,11 @@ class Board:
         if isinstance(req, p.Watchdog):
             self.watchdog_s = req.seconds
             return p.Ok("WATCHDOG")
+        if isinstance(req, p.Lights):
+            self.report_lights = req.on
+            if req.on:  # where they stand now, before any change
+                self.events.append(p.format_board(p.LightLine(self.now_ms(), self.lights)))
+            return p.Ok("LIGHTS")
         return p.Err("REQUEST", "unsupported")
 
     # --- time ------------------------------------------------------------------------------------
@@ -258,9 +291,10 @@ class Board:
                 self._stop()
                 break
             if self.step_cost_ms > 0:
-                self.pending.append((self.next_run_ms + self.step_cost_ms, self.devices.motors))
+                self.pending.append((self.next_run_ms + self.step_cost_ms, self.devices.motors, self._lights_sent()))
             else:
                 self.out_motors = self.devices.motors
+                self._set_lights(self._lights_sent())
             self.next_run_ms += max(ticks, 1) * self.tick_ms + self.step_cost_ms
         self._apply_due(now)
         if self.telemetry_ms is not None and self.next_telemetry_ms <= now:
@@ -269,10 +303,14 @@ class Board:
             out.append(p.format_board(p.TelemetryLine(now, self.seq, ir, brush, hall, left, right)))
             self.seq += 1
             self.next_telemetry_ms = max(self.next_telemetry_ms + self.telemetry_ms, now - self.telemetry_ms)
+        if self.events:
+            out, self.events = self.events + out, []
         return out
 
     def next_wakeup_ms(self) -> int | None:
         """When poll() has something to do next (board ms), or None."""
+        if self.events:
+            return self.now_ms()
         times = []
         if self.machine is not None:
             times.append(math.ceil(self.next_run_ms))

@@ -180,7 +180,7 @@ class BoardLink:
             ans = self.read_line(deadline)
             if ans is None:
                 return None  # timeout: send again
-            if isinstance(ans, (p.TelemetryLine, p.ProgramError)):
+            if isinstance(ans, (p.TelemetryLine, p.ProgramError, p.LightLine)):
                 if self.on_line:
                     self.on_line(ans)
                 continue

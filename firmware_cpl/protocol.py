@@ -158,7 +158,14 @@ class SelfTest:
     """`SELFTEST` (extension, docs/board.md): an idle board reads its sensors and runs each motor."""
 
 
-Request = Hello | Begin | Data | Commit | Abort | Run | Stop | Info | Telemetry | Ping | Watchdog | SelfTest
+@dataclass(frozen=True)
+class Lights:
+    """`LIGHTS ON|OFF` (extension, docs/board.md): report every change of the lights as an `L` line."""
+
+    on: bool
+
+
+Request = Hello | Begin | Data | Commit | Abort | Run | Stop | Info | Telemetry | Ping | Watchdog | SelfTest | Lights
 _SIMPLE = {"HELLO": Hello, "COMMIT": Commit, "ABORT": Abort, "RUN": Run, "STOP": Stop, "INFO": Info,
            "PING": Ping, "SELFTEST": SelfTest}
 
@@ -173,6 +180,8 @@ def request_text(req: Request) -> str:
         return "TELEMETRY OFF" if req.period_ms is None else f"TELEMETRY {req.period_ms}"
     if isinstance(req, Watchdog):
         return f"WATCHDOG {req.seconds:g}"
+    if isinstance(req, Lights):
+        return "LIGHTS ON" if req.on else "LIGHTS OFF"
     for word, cls in _SIMPLE.items():
         if isinstance(req, cls):
             return word
@@ -220,6 +229,8 @@ def parse_request(text: str) -> Request:
         return Data(_int(args[0], "DATA offset"), payload)
     if head == "TELEMETRY" and len(args) == 1:
         return Telemetry(None if args[0] == "OFF" else _int(args[0], "TELEMETRY period", 1))
+    if head == "LIGHTS" and len(args) == 1 and args[0] in ("ON", "OFF"):
+        return Lights(args[0] == "ON")
     if head == "WATCHDOG" and len(args) == 1:
         try:
             seconds = float(args[0])
@@ -266,7 +277,20 @@ class ProgramError:
     message: str
 
 
-BoardLine = Ok | Err | TelemetryLine | ProgramError
+@dataclass(frozen=True)
+class LightLine:
+    """`L <board-ms> <lights>` (extension, after `LIGHTS ON`): the lights changed at that board
+    time; `lights` is eight characters 0/1, light1 first."""
+
+    board_ms: int
+    lights: str
+
+    def on(self, n: int) -> bool:
+        """Whether light n (1..8) is on."""
+        return self.lights[n - 1] == "1"
+
+
+BoardLine = Ok | Err | TelemetryLine | ProgramError | LightLine
 
 
 def board_text(line: BoardLine) -> str:
@@ -280,6 +304,8 @@ def board_text(line: BoardLine) -> str:
         return "T " + " ".join(str(v) for v in vals) + f" {line.motor_left} {line.motor_right}"
     if isinstance(line, ProgramError):
         return f"E {line.board_ms} {line.message}"
+    if isinstance(line, LightLine):
+        return f"L {line.board_ms} {line.lights}"
     raise ProtocolError(f"not a board line: {line!r}")
 
 
@@ -310,6 +336,10 @@ def parse_board(text: str) -> BoardLine:
                 raise ProtocolError(f"unknown motor word {w!r}")
         return TelemetryLine(n[0], n[1], (n[2], n[3], n[4], n[5]), (n[6], n[7], n[8], n[9]), n[10],
                              words[12], words[13])
+    if words[0] == "L" and len(words) == 3:
+        if not re.fullmatch(r"[01]{8}", words[2]):
+            raise ProtocolError(f"light states must be 8 characters 0/1, got {words[2][:12]!r}")
+        return LightLine(_int(words[1], "light time"), words[2])
     if words[0] == "E" and len(words) >= 2:
         return ProgramError(_int(words[1], "error time"), " ".join(words[2:]))
     raise ProtocolError(f"unknown board line {text[:40]!r}")

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from bench.commands.common import output_file, positive_float
+from bench.commands.common import int_in, output_file, positive_float
 from bench.errors import CliError
 from sim.files import write_atomic
 
@@ -71,6 +71,33 @@ def cmd_markers(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_latency(args: argparse.Namespace) -> int:
+    import json
+
+    from bench.lab import read_lab, set_camera_keys
+    from bench.latency import measure
+
+    lab_path = Path(args.lab)
+    read_lab(lab_path)  # a broken lab file is refused before the robot moves
+    out = output_file(args.json) if args.json else None
+    say = (lambda _m: None) if args.quiet else print
+    res = measure(args.camera, args.port, seconds=args.seconds, light=args.light, say=say)
+    if out is not None:
+        write_atomic(out, (json.dumps(res, indent=1) + "\n").encode())
+    if not args.dry_run:
+        text = set_camera_keys(lab_path.read_text(encoding="utf-8"),
+                               {"latency_s": f"{res['latency_s']:.5f}", "latency_sd_s": f"{res['latency_sd_s']:.5f}"},
+                               str(lab_path))
+        write_atomic(lab_path, text.encode())
+        read_lab(lab_path)
+    lo, hi = res["ci95_s"]
+    where = "(not written) " if args.dry_run else f"{lab_path}: "
+    print(f"{where}camera latency {1000 * res['latency_s']:.1f} ms "
+          f"(95 % {1000 * lo:.1f}-{1000 * hi:.1f}), spread {1000 * res['latency_sd_s']:.1f} ms, from "
+          f"{res['changes']} light changes over {res['frames']} frames")
+    return 0
+
+
 def add_board_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--squares", default="7x5", metavar="COLSxROWS", help="squares across x down (default 7x5)")
     p.add_argument("--square-mm", type=positive_float, default=40.0, help="side of a square (mm, default 40)")
@@ -93,6 +120,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--lab", metavar="LAB.toml", help="update this lab file's [camera] in place (the rest is kept)")
     c.add_argument("--max-frames", type=int, default=None, help="frames to read from a live source (default 900)")
     c.set_defaults(func=cmd_calibrate, cmd_label="camera calibrate")
+    lt = csub.add_parser("latency", help="measure the camera's latency from a robot's blinking light")
+    lt.add_argument("--camera", required=True, metavar="SOURCE", help="the overhead camera (device, URL)")
+    lt.add_argument("--lab", required=True, metavar="LAB.toml", help="its [camera] latency_s, latency_sd_s are set")
+    lt.add_argument("--port", required=True, metavar="PORT_URL", help="the board of a robot in view")
+    lt.add_argument("--light", type=int_in(1, 8), default=1, help="which light blinks (default 1)")
+    lt.add_argument("--seconds", type=positive_float, default=20.0, help="how long to record (default 20)")
+    lt.add_argument("--json", metavar="FILE", help="also write every figure as JSON")
+    lt.add_argument("--dry-run", action="store_true", help="measure only; leave the lab file as it is")
+    lt.add_argument("--quiet", action="store_true")
+    lt.set_defaults(func=cmd_latency, cmd_label="camera latency")
     m = sub.add_parser("markers", help="print every floor and robot marker of a lab file at true size (PDF)")
     m.add_argument("--lab", required=True, metavar="LAB.toml")
     m.add_argument("--out", required=True, metavar="MARKERS.pdf")

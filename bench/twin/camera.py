@@ -42,6 +42,9 @@ from calibration.synth import (
 )
 
 BOUNDARY = "gapbenchframe"
+LIGHT_AT_CM = (-12.5, 0.0)  # the robots' lamp (light1), in the robot's frame: on the tail, clear of the marker
+LIGHT_RADIUS_CM = 1.2
+LAMP_OFF, LAMP_ON = 35.0, 255.0  # grey levels of the lamp's disc
 COUNTER_BITS = 24
 COUNTER_BLOCK_PX = 8
 
@@ -97,18 +100,53 @@ class TwinCamera:
             dictionary,
         )
         self.stop = threading.Event()
+        # each robot's lights at a host time (a string of 8 '0'/'1', light1 first); start_twin sets it
+        self.lights: dict[str, Callable[[float], str]] = {}
 
     def render(self, t: float) -> np.ndarray:
         if self.lens is not None:  # the exposure ends at t; the frame shows its middle
             spec = self.lens.spec
             n = max(spec.blur_samples, 1)
             at = [t - self.hidden_latency - spec.exposure_s * (1 - k / max(n - 1, 1)) for k in range(n)]
-            return self.lens.render([self.world.poses_at(a) for a in at])
-        poses = self.world.poses_at(t - self.hidden_latency)
-        img = render_frame(self.bg, self.scene, self.cam, poses, self.textures, set(), {})
-        if self.scene.camera.blur_sigma > 0:
-            img = cv2.GaussianBlur(img, (0, 0), self.scene.camera.blur_sigma)
-        return cv2.add(img, self.noise[self.count % len(self.noise)])
+            img = self.lens.render([self.world.poses_at(a) for a in at])
+        else:
+            at = [t - self.hidden_latency]
+            img = render_frame(self.bg, self.scene, self.cam, self.world.poses_at(at[0]), self.textures, set(), {})
+            if self.scene.camera.blur_sigma > 0:
+                img = cv2.GaussianBlur(img, (0, 0), self.scene.camera.blur_sigma)
+            img = cv2.add(img, self.noise[self.count % len(self.noise)])
+        self._lamps(img, at)
+        return img
+
+    def _project(self, pts: np.ndarray) -> np.ndarray:
+        """Arena points (n, 3) to pixels through this camera (the lens camera's own model if any)."""
+        if self.lens is None:
+            return self.cam.project(pts)
+        lens = self.lens
+        rvec, _ = cv2.Rodrigues(lens.R)
+        px, _ = cv2.projectPoints(pts.reshape(-1, 1, 3), rvec, -lens.R @ lens.C, lens.spec.K, np.array(lens.spec.dist))
+        return px.reshape(-1, 2)
+
+    def _lamps(self, img: np.ndarray, at: list[float]) -> None:
+        """Each robot's lamp (light1) as a disc on its tail, lit for the part of the exposure `at`
+        (host times sampled over it) that its board had the light on."""
+        if not self.lights:
+            return
+        poses = self.world.poses_at(at[len(at) // 2])
+        for name, lights_at in self.lights.items():
+            pose = poses.get(name)
+            if pose is None:
+                continue
+            lit = sum(lights_at(a)[0] == "1" for a in at) / len(at)
+            c, s_ = math.cos(pose[2]), math.sin(pose[2])
+            x = pose[0] + c * LIGHT_AT_CM[0] - s_ * LIGHT_AT_CM[1]
+            y = pose[1] + s_ * LIGHT_AT_CM[0] + c * LIGHT_AT_CM[1]
+            z = self.world.robots[name].spec.marker_height_cm
+            px = self._project(np.array([[x, y, z], [x + LIGHT_RADIUS_CM, y, z]]))
+            r = float(np.hypot(*(px[1] - px[0])))
+            level = LAMP_OFF + lit * (LAMP_ON - LAMP_OFF)
+            centre = (int(round(px[0][0] * 16)), int(round(px[0][1] * 16)))
+            cv2.circle(img, centre, int(round(r * 16)), (level, level, level), -1, cv2.LINE_AA, shift=4)
 
     def _publish(self, exposure: float, jpeg: bytes) -> None:
         with self.cond:

@@ -112,6 +112,8 @@ def start_twin(
             b = firmware[n] = TwinFirmwareBoard(board_runtime, board_id=f"twin-{n}")
         boards[n] = b
         world.robots[n].motors = lambda b=b: b.motors
+        if board_runtime == "emulator":  # its lights, for the camera to show (the board logs their changes)
+            cam.lights[n] = lambda t, b=b: b.lights_at((t - b.t0) * 1000.0)
     K = scene_camera(cam.scene).K if lens is None else lens.K
     dist = [0.0] * 5 if lens is None else list(lens.dist)
     # a lens camera's frame shows the middle of its exposure, half an exposure before it ends

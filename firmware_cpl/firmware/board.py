@@ -33,6 +33,9 @@ class Board:
         self.last_host = 0
         self.values = {}
         self.sent = {"motor1": "stop", "motor2": "stop"}
+        self.lights = bytearray(b"00000000")  # light1..8 as the program last set them
+        self.report_lights = False  # LIGHTS ON: an L line at every change
+        self.events = []  # L lines waiting for the next poll
         self._load()
 
     # --- flash -------------------------------------------------------------------------------
@@ -126,6 +129,11 @@ class Board:
         if head == "WATCHDOG":
             self.watchdog_ms = int(args[0] * 1000)
             return "OK WATCHDOG"
+        if head == "LIGHTS":
+            self.report_lights = args[0]
+            if args[0]:  # where they stand now, so that the host knows the state before any change
+                self.events.append(proto.frame("L %d %s" % (now, self.lights.decode())))
+            return "OK LIGHTS"
         raise proto.Refused("REQUEST", "unsupported")
 
     def _selftest(self):
@@ -206,11 +214,18 @@ class Board:
             self.hal.motors(self.sent["motor2"], self.sent["motor1"])
         else:
             self.hal.light(dev, word)
+            i = int(dev[5:]) - 1
+            bit = 49 if word == "on" else 48  # "1" / "0"
+            if 0 <= i < 8 and self.lights[i] != bit:
+                self.lights[i] = bit
+                if self.report_lights:
+                    self.events.append(proto.frame("L %d %s" % (self.hal.ticks_ms(), self.lights.decode())))
 
     # --- time ----------------------------------------------------------------------------------
     def poll(self, now):
         """Run the program's due steps and emit due telemetry: lines to send."""
-        out = []
+        out = self.events
+        self.events = []
         if self.gen is not None and self.watchdog_ms > 0 and now - self.last_host > self.watchdog_ms:
             self.stop()
         if self.gen is not None and now >= self.next_run:
@@ -231,6 +246,9 @@ class Board:
                 self.next_run += max(ticks, 1) * self.tick_ms
                 if self.next_run < now - 1000:  # fell a second behind (a stall): do not catch up in a burst
                     self.next_run = now
+        if self.events:  # lights changed during this step
+            out.extend(self.events)
+            self.events = []
         if self.telemetry_ms is not None and now >= self.next_tel:
             v = self.hal.sensors()
             b = [1 if v["switch%d" % i] else 0 for i in range(1, 5)]
@@ -243,6 +261,8 @@ class Board:
 
     def wakeup(self, now):
         """Milliseconds until poll has something to do (at most 50)."""
+        if self.events:
+            return 0
         t = now + 50
         if self.gen is not None:
             t = min(t, self.next_run)

@@ -109,6 +109,8 @@ def parse_request(text):
         return head, (_int(args[0], "DATA offset"), payload)
     if head == "TELEMETRY" and len(args) == 1:
         return head, (None if args[0] == "OFF" else _int(args[0], "TELEMETRY period", 1, 3600000),)
+    if head == "LIGHTS" and len(args) == 1 and args[0] in ("ON", "OFF"):
+        return head, (args[0] == "ON",)
     if head == "WATCHDOG" and len(args) == 1:
         try:
             s = float(args[0])

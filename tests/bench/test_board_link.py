@@ -270,3 +270,44 @@ def test_selftest_reads_the_sensors_and_watches_the_wheels(tmp_path, hall, verdi
     finally:
         proc.kill()
         proc.wait()
+
+
+@pytest.mark.parametrize("runtime", ["default", "emulator"])
+def test_lights_reports_every_change_with_its_board_time(runtime):
+    """LIGHTS ON (the extension `camera latency` uses), on the firmware and on the Python
+    emulator: the first L line gives the lights as they stand, then one per change, alternating,
+    spaced by the blink program's pauses (BLINK_TICKS x 10 ms, within 6 ms); LIGHTS OFF stops them.
+    Truth: the program text's own pauses."""
+    from bench.latency import BLINK_TICKS, blink_program
+
+    proc, url = serve("--pty", *(() if runtime == "default" else ("--runtime", "emulator")))
+    lines: list[p.LightLine] = []
+    try:
+        with BoardLink(url, timeout=1.0, on_line=lambda ln: lines.append(ln) if isinstance(ln, p.LightLine)
+                       else None) as link:
+            link.upload(blink_program(1).encode())
+            assert isinstance(link.request(p.Lights(True), "LIGHTS", extension=True), p.Ok)
+            link.ok(p.Run(), "RUN")
+            end = time.monotonic() + 2.5
+            while time.monotonic() < end:
+                ln = link.read_line(end)
+                if isinstance(ln, p.LightLine):
+                    lines.append(ln)
+            link.ok(p.Stop(), "STOP")
+            link.request(p.Lights(False), "LIGHTS", extension=True)
+            n = len(lines)
+            t = time.monotonic() + 0.5
+            while time.monotonic() < t:
+                link.read_line(t)
+            assert len(lines) == n  # no more after LIGHTS OFF
+    finally:
+        proc.kill()
+        proc.wait()
+    assert lines[0].lights == "00000000"
+    changes = lines[1:]
+    assert len(changes) >= 8
+    states = [c.on(1) for c in changes]
+    assert states[::2] == [True] * len(states[::2]) and states[1::2] == [False] * len(states[1::2])
+    gaps = [b.board_ms - a.board_ms for a, b in zip(changes, changes[1:])]
+    for k, g in enumerate(gaps):
+        assert abs(g - 10 * BLINK_TICKS[k % len(BLINK_TICKS)]) <= 6, (k, gaps)
