@@ -10,6 +10,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -59,6 +60,11 @@ class Twin:
         for b in self.boards.values():
             if hasattr(b, "close"):  # a firmware process
                 b.close()
+
+
+def _lights_at_host(board: Board, t: float) -> str:
+    """The emulator board's lights at host monotonic time t (its clock counts from board.t0)."""
+    return board.lights_at((t - board.t0) * 1000.0)
 
 
 def default_starts(names: list[str], arena_cm: tuple[float, float]) -> dict[str, tuple[float, float, float]]:
@@ -112,8 +118,8 @@ def start_twin(
             b = firmware[n] = TwinFirmwareBoard(board_runtime, board_id=f"twin-{n}")
         boards[n] = b
         world.robots[n].motors = lambda b=b: b.motors
-        if board_runtime == "emulator":  # its lights, for the camera to show (the board logs their changes)
-            cam.lights[n] = lambda t, b=b: b.lights_at((t - b.t0) * 1000.0)
+        if isinstance(b, Board):  # its lights, for the camera to show (the board logs their changes)
+            cam.lights[n] = partial(_lights_at_host, b)
     K = scene_camera(cam.scene).K if lens is None else lens.K
     dist = [0.0] * 5 if lens is None else list(lens.dist)
     # a lens camera's frame shows the middle of its exposure, half an exposure before it ends
