@@ -98,6 +98,33 @@ def cmd_latency(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_lab_check(args: argparse.Namespace) -> int:
+    from bench.commands.common import output_dir
+    from bench.lab import read_lab, tomllib
+    from bench.labcheck import grab, picture, run_checks, verdict, write_report
+
+    lab = read_lab(args.lab)
+    report = output_dir(args.report, "report directory") if args.report else None
+    try:
+        w, h = (float(v) for v in args.arena.split(","))
+    except ValueError:
+        raise CliError(f"--arena = {args.arena!r}: must be W,H in cm") from None
+    if not (w > 0 and h > 0):
+        raise CliError(f"--arena = {args.arena!r}: must be W,H in cm")
+    live = not Path(args.camera).is_file()
+    g = grab(args.camera, args.seconds, lab.dictionary)
+    doc = tomllib.loads(Path(args.lab).read_text(encoding="utf-8"))
+    checks, fig = run_checks(lab, g, (w, h), live, doc, args.camera)
+    line = verdict(checks)
+    for c in checks:
+        print(f"{c.status:4}  {c.name}: {c.text}")
+    if report is not None:
+        page = write_report(report, checks, fig, picture(lab, g, fig, (w, h)), line)
+        print(f"report: {page}")
+    print(line)
+    return 1 if line.startswith("NOT READY") else 0
+
+
 def add_board_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--squares", default="7x5", metavar="COLSxROWS", help="squares across x down (default 7x5)")
     p.add_argument("--square-mm", type=positive_float, default=40.0, help="side of a square (mm, default 40)")
@@ -130,6 +157,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     lt.add_argument("--dry-run", action="store_true", help="measure only; leave the lab file as it is")
     lt.add_argument("--quiet", action="store_true")
     lt.set_defaults(func=cmd_latency, cmd_label="camera latency")
+    lab = sub.add_parser("lab", help="check the lab before trials")
+    lsub = lab.add_subparsers(dest="lab_command", metavar="COMMAND", parser_class=type(lab))
+    lsub.required = True
+    lc = lsub.add_parser("check", help="live check of camera, markers, arena coverage and timing")
+    lc.add_argument("--camera", required=True, metavar="SOURCE", help="the overhead camera (device, URL, or a file)")
+    lc.add_argument("--lab", required=True, metavar="LAB.toml")
+    lc.add_argument("--seconds", type=positive_float, default=5.0, help="how long to watch (default 5)")
+    lc.add_argument("--arena", default="325,280", metavar="W,H", help="inner arena size in cm (default 325,280)")
+    lc.add_argument("--report", metavar="DIR", help="write report.html and a picture of the arena coverage here")
+    lc.set_defaults(func=cmd_lab_check, cmd_label="lab check")
     m = sub.add_parser("markers", help="print every floor and robot marker of a lab file at true size (PDF)")
     m.add_argument("--lab", required=True, metavar="LAB.toml")
     m.add_argument("--out", required=True, metavar="MARKERS.pdf")

@@ -1,0 +1,83 @@
+"""`gapbench lab check` on the twin's live camera.
+
+Truth: the twin's world is built as its lab file says (the marker layout, the camera that looks
+at it), so the check must pass on that file; a lab file changed in one known way (one floor
+marker placed 25 cm from where it really is, a robot whose marker is not in the arena, a
+calibration made at another image size) must fail or warn on exactly that check.
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from bench.twin.client import TwinProcess
+
+
+@pytest.fixture(scope="module")
+def twin(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
+    lab = tmp_path_factory.mktemp("labcheck") / "lab.toml"
+    with TwinProcess(reality="thesis-like", robots={"pred": None, "prey": None}, lab_out=lab) as tw:
+        yield tw
+
+
+def check(twin: TwinProcess, lab: Path, *extra: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "bench.cli", "lab", "check", "--camera", twin.camera, "--lab",
+                           str(lab), "--seconds", "3", *extra], capture_output=True, text=True, timeout=120)
+
+
+def status(out: str, name: str) -> str:
+    m = re.search(rf"^(pass|warn|fail)\s+{re.escape(name)}:", out, re.M)
+    assert m, out
+    return m.group(1)
+
+
+def test_the_twin_as_its_lab_file_says_is_ready(twin: TwinProcess, tmp_path: Path) -> None:
+    """Every floor marker seen, the pose fits within a pixel, both robots seen, frame timing
+    passes; one verdict line (the last), exit 0, and an HTML report with its picture."""
+    r = check(twin, twin.lab, "--report", str(tmp_path / "rep"))
+    assert r.returncode == 0, r.stdout + r.stderr
+    for name in ("floor markers", "marker layout", "camera pose", "robot pred", "robot prey", "frame timing",
+                 "latency"):
+        assert status(r.stdout, name) == "pass", (name, r.stdout)
+    assert r.stdout.strip().splitlines()[-1].startswith("READY")
+    page = (tmp_path / "rep" / "report.html").read_text()
+    assert "Lab check" in page and "coverage.jpg" in page
+    assert (tmp_path / "rep" / "coverage.jpg").stat().st_size > 10_000
+
+
+def test_a_misplaced_marker_and_a_wrong_image_size_fail(twin: TwinProcess, tmp_path: Path) -> None:
+    """Floor marker 1 written 25 cm off and a calibration image size the camera does not give:
+    the pose check fails naming marker 1, intrinsics fail, the verdict is NOT READY, exit 1."""
+    text = twin.lab.read_text()
+    lab = tmp_path / "lab.toml"
+    m = re.search(r"\{ id = 1, center_cm = \[([-\d.]+), ([-\d.]+)\]", text)
+    assert m
+    moved = text.replace(m.group(0), f"{{ id = 1, center_cm = [{float(m.group(1)) + 25.0}, {m.group(2)}]")
+    moved = moved.replace("[camera]\n", "[camera]\nimage_size = [640, 480]\nrms_px = 0.2\n", 1)
+    lab.write_text(moved)
+    r = check(twin, lab)
+    assert r.returncode == 1
+    assert status(r.stdout, "camera pose") in ("fail", "warn")
+    assert status(r.stdout, "marker layout") == "fail"
+    layout = next(ln for ln in r.stdout.splitlines() if "marker layout" in ln)
+    assert "id 1 is at" in layout and layout.count(" is at ") == 1, layout  # the moved one, and only it
+    assert re.search(r"2[3-7]\.\d cm off", layout), layout
+    assert status(r.stdout, "intrinsics") == "fail" and "640x480" in r.stdout
+    assert r.stdout.strip().splitlines()[-1].startswith("NOT READY")
+
+
+def test_a_robot_out_of_view_warns_and_bad_arguments_are_one_line(twin: TwinProcess, tmp_path: Path) -> None:
+    text = twin.lab.read_text() + "\n[robots.ghost]\nmarker_id = 33\nmarker_size_cm = 10\n"
+    lab = tmp_path / "lab.toml"
+    lab.write_text(text)
+    r = check(twin, lab)
+    assert status(r.stdout, "robot ghost") == "warn" and "not in view" in r.stdout
+    r = check(twin, lab, "--arena", "wide")
+    assert r.returncode != 0 and len(r.stderr.strip().splitlines()) == 1 and "--arena" in r.stderr
+    r = check(twin, tmp_path / "missing.toml")
+    assert r.returncode != 0 and len(r.stderr.strip().splitlines()) == 1 and "missing.toml" in r.stderr
