@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-load test-all lint fuzz bench clean browser
+.PHONY: demo test test-load test-all lint fuzz bench clean browser pictures
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -40,8 +40,12 @@ $(VENV)/.ray-installed: $(STAMP)
 test-all: $(VENV)/.ray-installed browser
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) -m pytest -q -m ''
 
+# The pictures of docs/lab-setup.md, made by the lab-setup tools on the virtual bench.
+pictures: $(STAMP)
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) docs/make_pictures.py
+
 lint: $(STAMP)
-	$(VENV)/bin/ruff check sim firmware_cpl calibration bench tests benchmarks
+	$(VENV)/bin/ruff check sim firmware_cpl calibration bench tests benchmarks docs
 	$(VENV)/bin/mypy
 
 clean:

@@ -215,9 +215,10 @@ def _record(source: Any, stop: threading.Event, out: dict[str, Any]) -> None:
 
 
 def measure(camera: str, port: str, *, seconds: float = 20.0, light: int = 1,
-            say: Any = print) -> dict[str, Any]:
+            say: Any = print) -> tuple[dict[str, Any], dict[str, Any]]:
     """Upload the blink program to the board on `port`, record the camera for `seconds` while it
-    runs, and estimate the latency (see the module doc)."""
+    runs, and estimate the latency (see the module doc). Returns the figures and the series
+    behind them (for `plot`)."""
     from bench.capture import open_source
     from calibration.clock import fit_clock
     from firmware_cpl import protocol as p
@@ -305,4 +306,48 @@ def measure(camera: str, port: str, *, seconds: float = 20.0, light: int = 1,
     })
     if got["exposure_latency"]:  # the camera stamps its exposures (the twin does): a cross-check
         result["camera_stamped_latency_s"] = round(float(np.median(got["exposure_latency"])), 5)
-    return result
+    series = {"t": t, "level": level, "threshold": thr, "change_t": change_t,
+              "change_on": np.array([on for _, on in edges])}
+    return result, series
+
+
+def plot(series: dict[str, Any], result: dict[str, Any], path: Any, span_s: float = 3.0) -> None:
+    """The lamp's brightness frame by frame over `span_s` seconds, the board's light state as it
+    reported it, and that state shifted by the measured latency (what the camera should show)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t, level = series["t"], series["level"]
+    t0 = float(t[0]) + 1.0
+    sel = (t >= t0) & (t <= t0 + span_s)
+    ct, con = series["change_t"], series["change_on"]
+    lo, hi = float(level.min()), float(level.max())
+
+    def steps(shift: float) -> tuple[np.ndarray, np.ndarray]:
+        before = np.flatnonzero(ct + shift < t0)
+        xs, ys = [t0], [hi if len(before) and con[before[-1]] else lo]
+        for e, on in zip(ct, con):
+            x = float(e) + shift
+            if t0 <= x <= t0 + span_s:
+                xs += [x, x]
+                ys += [ys[-1], hi if on else lo]
+        xs.append(t0 + span_s)
+        ys.append(ys[-1])
+        return np.array(xs) - t0, np.array(ys)
+
+    fig, ax = plt.subplots(figsize=(8, 3.2), dpi=100)
+    ax.plot(t[sel] - t0, level[sel], "o", ms=3, color="k", label="lamp brightness, per frame (grab time)")
+    x, y = steps(0.0)
+    ax.plot(x, y, color="tab:orange", lw=1, label="light as the board reported it")
+    x, y = steps(result["latency_s"])
+    ax.plot(x, y, color="tab:blue", lw=1.5, ls="--",
+            label=f"shifted by the latency, {1000 * result['latency_s']:.0f} ms")
+    ax.axhline(series["threshold"], color="grey", lw=0.5)
+    ax.set_xlabel("s")
+    ax.set_ylabel("grey level")
+    ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)

@@ -81,7 +81,12 @@ def cmd_latency(args: argparse.Namespace) -> int:
     read_lab(lab_path)  # a broken lab file is refused before the robot moves
     out = output_file(args.json) if args.json else None
     say = (lambda _m: None) if args.quiet else print
-    res = measure(args.camera, args.port, seconds=args.seconds, light=args.light, say=say)
+    plot_out = output_file(args.plot) if args.plot else None
+    res, series = measure(args.camera, args.port, seconds=args.seconds, light=args.light, say=say)
+    if plot_out is not None:
+        from bench.latency import plot
+
+        plot(series, res, plot_out)
     if out is not None:
         write_atomic(out, (json.dumps(res, indent=1) + "\n").encode())
     if not args.dry_run:
@@ -154,6 +159,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     lt.add_argument("--light", type=int_in(1, 8), default=1, help="which light blinks (default 1)")
     lt.add_argument("--seconds", type=positive_float, default=20.0, help="how long to record (default 20)")
     lt.add_argument("--json", metavar="FILE", help="also write every figure as JSON")
+    lt.add_argument("--plot", metavar="FILE.png", help="a picture of the lamp's brightness against the board's "
+                    "reports")
     lt.add_argument("--dry-run", action="store_true", help="measure only; leave the lab file as it is")
     lt.add_argument("--quiet", action="store_true")
     lt.set_defaults(func=cmd_latency, cmd_label="camera latency")

@@ -51,13 +51,18 @@ def test_the_twin_as_its_lab_file_says_is_ready(twin: TwinProcess, tmp_path: Pat
 
 
 def test_a_misplaced_marker_and_a_wrong_image_size_fail(twin: TwinProcess, tmp_path: Path) -> None:
-    """Floor marker 1 written 25 cm off and a calibration image size the camera does not give:
-    the pose check fails naming marker 1, intrinsics fail, the verdict is NOT READY, exit 1."""
+    """Floor marker 1 written 25 cm off, marker 2 written smaller than it is printed, and a
+    calibration image size the camera does not give: the layout check names exactly those two
+    markers (with the true offset and size), intrinsics fail, NOT READY, exit 1."""
     text = twin.lab.read_text()
     lab = tmp_path / "lab.toml"
     m = re.search(r"\{ id = 1, center_cm = \[([-\d.]+), ([-\d.]+)\]", text)
     assert m
     moved = text.replace(m.group(0), f"{{ id = 1, center_cm = [{float(m.group(1)) + 25.0}, {m.group(2)}]")
+    m2 = re.search(r"(\{ id = 2, center_cm = \[[-\d.]+, [-\d.]+\], size_cm = )([-\d.]+)", moved)
+    assert m2
+    true_size = float(m2.group(2))
+    moved = moved.replace(m2.group(0), m2.group(1) + str(true_size * 0.8))  # the file says 80 % of the print
     moved = moved.replace("[camera]\n", "[camera]\nimage_size = [640, 480]\nrms_px = 0.2\n", 1)
     lab.write_text(moved)
     r = check(twin, lab)
@@ -67,6 +72,9 @@ def test_a_misplaced_marker_and_a_wrong_image_size_fail(twin: TwinProcess, tmp_p
     layout = next(ln for ln in r.stdout.splitlines() if "marker layout" in ln)
     assert "id 1 is at" in layout and layout.count(" is at ") == 1, layout  # the moved one, and only it
     assert re.search(r"2[3-7]\.\d cm off", layout), layout
+    size = re.search(r"id 2 measures ([\d.]+) cm", layout)
+    assert size and abs(float(size.group(1)) - true_size) < 0.05 * true_size, layout
+    assert layout.count(" measures ") == 1, layout
     assert status(r.stdout, "intrinsics") == "fail" and "640x480" in r.stdout
     assert r.stdout.strip().splitlines()[-1].startswith("NOT READY")
 

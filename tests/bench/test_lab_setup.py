@@ -189,6 +189,23 @@ def test_calibrate_recovers_known_intrinsics(footage: tuple[Lens, Path, Path], t
     assert cam["coverage"] >= 0.5
 
 
+def test_the_calibration_is_a_fixed_point_of_opencvs_optimiser(footage: tuple[Lens, Path, Path]) -> None:
+    """Converged, not stopped short: one more calibrateCamera pass started from the result
+    lowers the RMS by less than one part in 10^5. Truth: OpenCV's own optimiser."""
+    from bench.camcal import _calibrate, choose_views, find_views
+    from bench.printables import BoardSpec
+
+    _, _, folder = footage
+    frames = [(k, cv2.imread(str(f), cv2.IMREAD_GRAYSCALE)) for k, f in enumerate(sorted(folder.iterdir()))]
+    spec = BoardSpec(squares=(7, 5), square_mm=40.0, marker_mm=30.0, dictionary="DICT_5X5_100")
+    views, size = find_views(frames, spec)
+    chosen = choose_views(views, size)
+    rms, K, dist, _, _ = _calibrate(chosen, size)
+    again = cv2.calibrateCamera([v.obj for v in chosen], [v.img for v in chosen], size, K.copy(), dist.copy(),
+                                flags=cv2.CALIB_USE_INTRINSIC_GUESS)[0]
+    assert again >= rms * (1 - 1e-5)
+
+
 def test_calibrate_updates_lab_file_in_place(footage: tuple[Lens, Path, Path], tmp_path: Path) -> None:
     """From a folder of images into an existing lab file: the [camera] K and dist are replaced,
     everything else (latency, fps, comments, the other tables) is kept as it was."""
@@ -237,3 +254,16 @@ def test_calibrate_refuses_thin_footage(footage: tuple[Lens, Path, Path], tmp_pa
     assert len(r.stderr.strip().splitlines()) == 1 and "covered" in r.stderr
     r = gapbench("camera", "calibrate", str(folder), *BOARD_ARGS[:6], "--dictionary", "DICT_9X9", "--out", str(out))
     assert r.returncode != 0 and "--dictionary" in r.stderr and not out.exists()
+
+
+def test_set_camera_keys_replaces_only_its_keys() -> None:
+    """A multi-line K replaced, an unknown key and comments kept, the next table untouched, and a
+    file without [camera] given one; truth: tomllib's reading of the result."""
+    from bench.lab import set_camera_keys
+
+    text = "# top\n[camera]\nK = [\n  [1, 0, 2],\n  [0, 1, 3],\n  [0, 0, 1],\n]  # old\nmine = 'x [y]'\n\n[markers]\nk = 1\n"
+    out = tomllib.loads(set_camera_keys(text, {"K": "[[5, 0, 6], [0, 5, 7], [0, 0, 1]]", "rms_px": "0.2"}))
+    assert out["camera"] == {"K": [[5, 0, 6], [0, 5, 7], [0, 0, 1]], "rms_px": 0.2, "mine": "x [y]"}
+    assert out["markers"] == {"k": 1}
+    bare = set_camera_keys("[markers]\nk = 1\n", {"latency_s": "0.08"})
+    assert tomllib.loads(bare) == {"camera": {"latency_s": 0.08}, "markers": {"k": 1}}
