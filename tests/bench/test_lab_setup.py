@@ -261,7 +261,8 @@ def test_set_camera_keys_replaces_only_its_keys() -> None:
     file without [camera] given one; truth: tomllib's reading of the result."""
     from bench.lab import set_camera_keys
 
-    text = "# top\n[camera]\nK = [\n  [1, 0, 2],\n  [0, 1, 3],\n  [0, 0, 1],\n]  # old\nmine = 'x [y]'\n\n[markers]\nk = 1\n"
+    text = ("# top\n[camera]\nK = [\n  [1, 0, 2],\n  [0, 1, 3],\n  [0, 0, 1],\n]  # old\nmine = 'x [y]'\n"
+            "\n[markers]\nk = 1\n")
     out = tomllib.loads(set_camera_keys(text, {"K": "[[5, 0, 6], [0, 5, 7], [0, 0, 1]]", "rms_px": "0.2"}))
     assert out["camera"] == {"K": [[5, 0, 6], [0, 5, 7], [0, 0, 1]], "rms_px": 0.2, "mine": "x [y]"}
     assert out["markers"] == {"k": 1}
