@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from bench.errors import CliError
-from bench.gap_stats import set_figures
+from bench.gap_stats import cross_play, set_figures
 from bench.twin.run import DEFAULT_ARENA_CM as ARENA_CM
 
 
@@ -323,15 +323,30 @@ def run_demo(*, out: Path, seed: int, quick: bool, reality: str = "thesis-like",
     perfect = perfect_preset()
     sets = {"fitted": fitted, "perfect": perfect}
     results = {}
+    champions = {}
     for name, env in sets.items():
         run_dir = _evolve(out, name, env, plan, seed)
-        champs = _champions(run_dir, out, name)
+        champs = champions[name] = _champions(run_dir, out, name)
         results[name] = _bench(out, reality_file, name, champs, env, plan, seed)
         r = results[name]
         _say(
             f"'{name}' controllers: transfer ratio predator {r['transfer_ratio']['predator']}, prey "
             f"{r['transfer_ratio']['prey']}, total {r['transfer_ratio_total']}{_null_note(r)}"
         )
+    cross_sets = {}
+    for key, (pred_set, prey_set) in (("cross_fitted_predator", ("fitted", "perfect")),
+                                      ("cross_perfect_predator", ("perfect", "fitted"))):
+        champs = {"predator": champions[pred_set]["predator"], "prey": champions[prey_set]["prey"]}
+        _say(f"cross-play: the {pred_set} predator against the {prey_set} prey, from the same starts")
+        # the simulated side of these scores uses the fitted envelope: the best model of the bench
+        cross_sets[key] = _bench(out, reality_file, key.replace("_", "-"), champs, fitted, plan, seed)
+    play = cross_play({"fitted": results["fitted"]["per_trial"], "perfect": results["perfect"]["per_trial"],
+                       **{k: v["per_trial"] for k, v in cross_sets.items()}}, seed=seed)
+    for sp in ("predator", "prey"):
+        c = play[sp]
+        _say(f"cross-play {sp}: fitted champion {c['fitted']['mean']:.3f}, perfect champion "
+             f"{c['perfect']['mean']:.3f} on the bench against the same opponents "
+             f"(difference {c['difference']['mean']:+.3f}, 95 % {c['difference']['ci95']})")
     summary = {
         "reality": reality,
         "quick": quick,
@@ -340,6 +355,9 @@ def run_demo(*, out: Path, seed: int, quick: bool, reality: str = "thesis-like",
         "fitted_envelope": key_values(fitted),
         "reality_profile": reality_key_values(real),
         "controllers": results,
+        "cross_play": play,
+        "cross_sets": {k: {"trials": v["trials"], "bench_fitness": v["bench_fitness"], "per_trial": v["per_trial"]}
+                       for k, v in cross_sets.items()},
         "elapsed_s": round(time.monotonic() - t0, 1),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")

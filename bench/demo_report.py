@@ -77,6 +77,25 @@ def write_demo_report(out: Path, summary: dict[str, Any], fitted: Envelope, real
     )
     unmod = html.escape(", ".join(f"{k} = {v}" for k, v in reality.unmodelled.items())) or "none"
     links = "".join(f'<li><a href="{t}">{t}</a></li>' for r in ctl.values() for t in r["trials"])
+    links += "".join(f'<li><a href="{t}">{t}</a></li>' for r in summary.get("cross_sets", {}).values()
+                     for t in r["trials"])
+    cross: dict[str, Any] = summary.get("cross_play") or {}
+    cross_rows = ""
+    for sp in ("predator", "prey") if cross else ():
+        c = cross[sp]
+        vs = c["by_opponent"]
+        cross_rows += (f"<tr><td>{sp}</td><td>{c['fitted']['mean']:.3f} ({_span(c['fitted']['ci95'])})</td>"
+                       f"<td>{c['perfect']['mean']:.3f} ({_span(c['perfect']['ci95'])})</td>"
+                       f"<td>{c['difference']['mean']:+.3f} ({_span(c['difference']['ci95'])})</td>"
+                       f"<td>{vs['fitted']['fitted']:.3f} / {vs['fitted']['perfect']:.3f}</td>"
+                       f"<td>{vs['perfect']['fitted']:.3f} / {vs['perfect']['perfect']:.3f}</td></tr>")
+    cross_html = "" if not cross else f"""<h2>Cross-play on the bench</h2>
+<p>Each species' fitted and perfect champion against the same opponents (the other species' fitted and perfect
+champions), from the same starts: {cross["trials_per_pairing"]} trial(s) per pairing. Bench fitness, mean with a
+95 % bootstrap interval over starts; the difference is paired start by start.</p>
+<table><tr><th>species</th><th>fitted champion</th><th>perfect champion</th><th>fitted - perfect</th>
+<th>vs fitted opponent (fitted / perfect)</th><th>vs perfect opponent (fitted / perfect)</th></tr>
+{cross_rows}</table>"""
     page = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>gapbench demo report</title>
 <style>{REPORT_STYLE}</style>
@@ -104,6 +123,7 @@ simulation (the perfect world) has a point band.</p>
 <table><tr><th>evolved with</th><th>bench catches</th><th>simulated catch rate</th><th>Brier score</th>
 <th>95 % interval</th><th>as simulated: 95 % band</th><th>p</th></tr>
 {catch_rows}</table>
+{cross_html}
 <p>Trial reports:</p><ul>{links}</ul>
 <h2>Fitted envelope vs the reality profile</h2>
 <p>Calibration report: <a href="calibration/report.html">calibration/report.html</a>. The reality's unmodelled

@@ -147,3 +147,52 @@ def sim_null(scores: Sequence[dict[str, Any]], observed: tuple[np.ndarray, np.nd
         "catch_brier": {"band95": _band95(briers), "p": round(float(np.mean(briers >= brier - 1e-9)), 4)},
         "resamples": resamples,
     }
+
+
+# the four pairings of the two sets' champions: (predator's set, prey's set) -> the trials' key
+PAIRINGS = {("fitted", "fitted"): "fitted", ("perfect", "perfect"): "perfect",
+            ("fitted", "perfect"): "cross_fitted_predator", ("perfect", "fitted"): "cross_perfect_predator"}
+
+
+SETS = ("fitted", "perfect")
+
+
+def _champion_fitness(per_trial: dict[str, Sequence[dict[str, Any]]], n: int, species: str, own: str) -> np.ndarray:
+    """(n, 2): the bench fitness of `species`' champion of set `own` against each opponent set
+    (SETS order), start by start."""
+    cols = []
+    for opp in SETS:
+        key = PAIRINGS[(own, opp) if species == "predator" else (opp, own)]
+        cols.append([float(t["bench"][species]) for t in per_trial[key][:n]])
+    return np.array(cols, float).T
+
+
+def cross_play(per_trial: dict[str, Sequence[dict[str, Any]]], *, resamples: int = 2000,
+               seed: int = 0) -> dict[str, Any]:
+    """Each species' fitted and perfect champion on the bench against the same opponents.
+
+    `per_trial` holds the `per_trial` lists of `set_figures` for the four pairings (PAIRINGS),
+    trial k of each from the same start poses. For a species, its fitted champion's bench
+    fitness is taken against both opponents (the other species' fitted and perfect champions)
+    and so is its perfect champion's, start by start: the comparison is paired. Means, their
+    difference (fitted - perfect) and 95 % percentile bootstrap intervals resampling starts.
+    """
+    n = min(len(v) for v in per_trial.values())
+    if n == 0:
+        raise ValueError("cross-play needs at least one trial of each pairing")
+    idx = np.random.default_rng(seed).integers(0, n, (resamples, n))
+
+    def entry(v: np.ndarray) -> dict[str, Any]:
+        return {"mean": round(float(v.mean()), 4), "ci95": _band95(v[idx].mean(axis=(1, 2)))}
+
+    out: dict[str, Any] = {"trials_per_pairing": n, "resamples": resamples}
+    for sp in SPECIES:
+        f, p = _champion_fitness(per_trial, n, sp, "fitted"), _champion_fitness(per_trial, n, sp, "perfect")
+        out[sp] = {
+            "fitted": entry(f),
+            "perfect": entry(p),
+            "difference": entry(f - p),
+            "by_opponent": {opp: {"fitted": round(float(f[:, j].mean()), 4),
+                                  "perfect": round(float(p[:, j].mean()), 4)} for j, opp in enumerate(SETS)},
+        }
+    return out

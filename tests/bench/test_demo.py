@@ -55,10 +55,24 @@ def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
     # the perfect world is deterministic: its own band is a point, at 1 for the ratios and 0 for the Brier score
     null = summary["controllers"]["perfect"]["sim_null"]
     assert null["transfer_ratio_total"]["band95"] == [1.0, 1.0] and null["catch_brier"]["band95"] == [0.0, 0.0]
-    for rec in (out / "recordings").iterdir():
-        read_recording(rec)
     page = out / "report.html"
     text = page.read_text()
+    # cross-play: each species' champions against the same opponents, from the trials' own scores
+    play = summary["cross_play"]
+    own = {k: summary["controllers"][k]["per_trial"] for k in ("fitted", "perfect")}
+    cross = {k: v["per_trial"] for k, v in summary["cross_sets"].items()}
+    pairs = {("fitted", "fitted"): own["fitted"], ("perfect", "perfect"): own["perfect"],
+             ("fitted", "perfect"): cross["cross_fitted_predator"],
+             ("perfect", "fitted"): cross["cross_perfect_predator"]}
+    for sp in ("predator", "prey"):
+        for champ in ("fitted", "perfect"):
+            mine = [t["bench"][sp] for opp in ("fitted", "perfect")
+                    for t in pairs[(champ, opp) if sp == "predator" else (opp, champ)]]
+            assert abs(play[sp][champ]["mean"] - sum(mine) / len(mine)) < 1e-3
+            assert len(play[sp][champ]["ci95"]) == 2
+    assert "Cross-play on the bench" in text
+    for rec in (out / "recordings").iterdir():
+        read_recording(rec)
     assert "Controllers: simulation vs bench" in text and "calibration/report.html" in text
     assert "as simulated: 95 % band" in text
     assert "Brier score" in text and f"{summary['controllers']['fitted']['catch_brier']:.3f}" in text

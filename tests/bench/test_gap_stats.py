@@ -98,3 +98,25 @@ def test_a_deterministic_simulation_has_a_point_band_and_without_contests_there_
     assert unlisted_band["p"] == pytest.approx(listed_band["p"], abs=0.02)
     assert listed_band["band95"][1] > 0.3  # a stand-in catch is foretold at 0 (the other three contests)
     assert set_figures([_score((1.0, 1.0), (1.0, 1.0), False, 0.0)])["sim_null"] is None  # no contests listed
+
+
+def test_cross_play_compares_each_species_against_the_same_opponents():
+    """Analytic: four pairings with known bench fitness per start; each champion's mean is over
+    both opponents, the difference is paired, and a constant difference has a point interval."""
+    from bench.gap_stats import cross_play
+
+    def trials(pred, prey):
+        return [{"bench": {"predator": pred + k, "prey": prey - k}} for k in range(3)]
+
+    # (predator set, prey set): FF, PP, FP (fitted predator vs perfect prey), PF
+    per = {"fitted": trials(0.6, 0.5), "perfect": trials(0.4, 0.3), "cross_fitted_predator": trials(0.7, 0.2),
+           "cross_perfect_predator": trials(0.3, 0.6)}
+    out = cross_play(per, resamples=500, seed=1)
+    # predator: fitted over FF and FP, perfect over PF and PP (the same two opponents)
+    assert abs(out["predator"]["fitted"]["mean"] - (0.6 + 0.7) / 2 - 1) < 1e-9
+    assert abs(out["predator"]["perfect"]["mean"] - (0.3 + 0.4) / 2 - 1) < 1e-9
+    # prey: fitted over FF and PF, perfect over FP and PP
+    assert abs(out["prey"]["fitted"]["mean"] - ((0.5 + 0.6) / 2 - 1)) < 1e-9
+    assert abs(out["prey"]["perfect"]["mean"] - ((0.2 + 0.3) / 2 - 1)) < 1e-9
+    assert out["predator"]["difference"]["ci95"] == [0.3, 0.3]  # the same difference at every start
+    assert out["predator"]["by_opponent"]["perfect"] == {"fitted": 1.7, "perfect": 1.4}
