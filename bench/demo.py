@@ -35,6 +35,7 @@ class DemoPlan:
     sim_trials: int
     camera_model: str = "synth"  # the twin's camera: synth, or lens (bench/twin/lens.py)
     reality_model: str = "engine"  # the twin's world: engine, or independent (bench/twin/independent.py)
+    rounds: int = 1  # refinement rounds: recalibrate from every recording so far, evolve on (bench/refine.py)
 
 
 QUICK = DemoPlan(
@@ -148,7 +149,8 @@ def _calibration(out: Path, reality: str, bodies: dict[str, Path], plan: DemoPla
     return recs
 
 
-def _evolve(out: Path, name: str, envelope: Any, plan: DemoPlan, seed: int) -> Path:
+def _evolve(out: Path, name: str, envelope: Any, plan: DemoPlan, seed: int, after: Path | None = None) -> Path:
+    """Evolve one set (`after`: go on from that run's last population)."""
     from bench.commands.evolve import ProgressBar
     from sim.evolve.config import read_evolve_config
     from sim.evolve.run import evolve
@@ -160,7 +162,12 @@ def _evolve(out: Path, name: str, envelope: Any, plan: DemoPlan, seed: int) -> P
         shutil.rmtree(run_dir)
     run_dir.parent.mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()
-    info = evolve(cfg, run_dir, (envelope, envelope), workers=plan.workers, progress=ProgressBar())
+    initial = None
+    if after is not None:
+        from bench.refine import last_population
+
+        _, initial = last_population(after)
+    info = evolve(cfg, run_dir, (envelope, envelope), workers=plan.workers, progress=ProgressBar(), initial=initial)
     _say(
         f"evolution '{name}': {plan.generations} generations of {plan.population} + {plan.population} in "
         f"{time.monotonic() - t0:.0f} s ({info.contests} contests) -> {run_dir}"
@@ -243,7 +250,8 @@ def _bench(
             )
             scores.append(sm)
     figures = set_figures(scores, seed=seed)
-    return {**figures, "trials": [f"scores/{name}-{k}/report.html" for k in range(plan.trials)]}
+    return {**figures, "trials": [f"scores/{name}-{k}/report.html" for k in range(plan.trials)],
+            "recordings": [f"recordings/contest-{name}-{k}" for k in range(plan.trials)]}
 
 
 def _null_note(r: dict[str, Any]) -> str:
@@ -285,12 +293,58 @@ def reality_key_values(real: Any) -> dict[str, Any]:
     return kv
 
 
+def _round_row(r: int, results: dict[str, Any], play: dict[str, Any], change: dict[str, Any] | None,
+               recordings: int) -> dict[str, Any]:
+    """summary.json's `rounds` entry: prediction quality, bench fitness and the envelope's change."""
+
+    def p_values(res: dict[str, Any]) -> dict[str, Any]:
+        null = res.get("sim_null") or {}
+        return {
+            "transfer_ratio": {sp: (null.get("transfer_ratio", {}).get(sp) or {}).get("p")
+                               for sp in ("predator", "prey")},
+            "transfer_ratio_total": (null.get("transfer_ratio_total") or {}).get("p"),
+            "catch_brier": (null.get("catch_brier") or {}).get("p"),
+        }
+
+    return {
+        "round": r,
+        "recordings": recordings,
+        "envelope_change": change,
+        "catch_brier": {k: v["catch_brier"] for k, v in results.items()},
+        "band_p": {k: p_values(v) for k, v in results.items()},
+        "bench_fitness": {k: v["bench_fitness"] for k, v in results.items()},
+        "cross_play": {sp: {"fitted": play[sp]["fitted"]["mean"], "perfect": play[sp]["perfect"]["mean"]}
+                       for sp in ("predator", "prey")},
+    }
+
+
+def _play(out: Path, reality_file: str, champions: dict[str, dict[str, Path]], fitted: Any, plan: DemoPlan,
+          seed: int, results: dict[str, Any], suffix: str) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Cross-play: the fitted predator against the perfect prey and the other way round."""
+    cross_sets = {}
+    for key, (pred_set, prey_set) in (("cross_fitted_predator", ("fitted", "perfect")),
+                                      ("cross_perfect_predator", ("perfect", "fitted"))):
+        champs = {"predator": champions[pred_set]["predator"], "prey": champions[prey_set]["prey"]}
+        _say(f"cross-play: the {pred_set} predator against the {prey_set} prey, from the same starts")
+        # the simulated side of these scores uses the fitted envelope: the best model of the bench
+        cross_sets[key] = _bench(out, reality_file, key.replace("_", "-") + suffix, champs, fitted, plan, seed)
+    play = cross_play({"fitted": results["fitted"]["per_trial"], "perfect": results["perfect"]["per_trial"],
+                       **{k: v["per_trial"] for k, v in cross_sets.items()}}, seed=seed)
+    for sp in ("predator", "prey"):
+        c = play[sp]
+        _say(f"cross-play {sp}: fitted champion {c['fitted']['mean']:.3f}, perfect champion "
+             f"{c['perfect']['mean']:.3f} on the bench against the same opponents "
+             f"(difference {c['difference']['mean']:+.3f}, 95 % {c['difference']['ci95']})")
+    return play, cross_sets
+
+
 def run_demo(*, out: Path, seed: int, quick: bool, reality: str = "thesis-like",
              overrides: dict[str, Any] | None = None) -> int:
     """The whole job; returns the exit status. `overrides` changes fields of the plan (e.g. generations)."""
     from bench.adequacy import replay, verdicts
     from bench.demo_report import write_demo_report
     from bench.realities import read_reality, reality_path
+    from bench.refine import envelope_change
     from calibration.calibrate import calibrate
     from calibration.report import write_report
     from sim.envelope import perfect_preset, write_envelope
@@ -306,47 +360,53 @@ def run_demo(*, out: Path, seed: int, quick: bool, reality: str = "thesis-like",
     _say(f"virtual bench with reality '{reality}' ({'quick' if quick else 'full'} run) -> {out}")
     bodies = _genomes(out, seed)
     recs = _calibration(out, reality_file, bodies, plan, seed)
-    _say("calibrating from the three recordings (tracking, fits)")
-    cal = calibrate([str(r) for r in recs])
-    write_envelope(cal.envelope, out / "envelope.json")
-    divergence = replay(cal)
-    said = verdicts(divergence)
-    write_report(cal, out / "calibration", ([d.row() for d in divergence], said))
-    for line in said:
-        _say(f"warning: {line}")
-    fitted = cal.envelope
-    _say(
-        f"fitted envelope -> {out / 'envelope.json'} (report {out / 'calibration' / 'report.html'}): actuation "
-        f"latency {fitted.actuation_latency_s.estimate * 1000:.0f} ms, IR latency "
-        f"{fitted.ir_latency_s.estimate * 1000:.0f} ms, IR range {fitted.ir_max_range_cm.estimate:.1f} cm"
-    )
     perfect = perfect_preset()
-    sets = {"fitted": fitted, "perfect": perfect}
-    results = {}
-    champions = {}
-    for name, env in sets.items():
-        run_dir = _evolve(out, name, env, plan, seed)
-        champs = champions[name] = _champions(run_dir, out, name)
-        results[name] = _bench(out, reality_file, name, champs, env, plan, seed)
-        r = results[name]
+    rounds: list[dict[str, Any]] = []
+    runs: dict[str, Path] = {}
+    previous = None
+    for rnd in range(1, plan.rounds + 1):
+        suffix = "" if rnd == 1 else f"-round{rnd}"
+        if rnd == 1:
+            _say("calibrating from the three recordings (tracking, fits)")
+            cal = calibrate([str(r) for r in recs])
+        else:  # every recording so far, the last round's envelope as the prior for what they do not show
+            _say(f"round {rnd}: recalibrating from all {len(recs)} recordings so far")
+            cal = calibrate([str(r) for r in recs], prior=previous, allow_prior=True)
+        write_envelope(cal.envelope, out / "envelope.json")
+        if plan.rounds > 1:
+            (out / "rounds").mkdir(exist_ok=True)
+            write_envelope(cal.envelope, out / "rounds" / f"envelope-{rnd}.json")
+        divergence = replay(cal)
+        said = verdicts(divergence)
+        write_report(cal, out / f"calibration{suffix}", ([d.row() for d in divergence], said))
+        for line in said:
+            _say(f"warning: {line}")
+        fitted = cal.envelope
+        change = None if previous is None else envelope_change(previous, fitted)
         _say(
-            f"'{name}' controllers: transfer ratio predator {r['transfer_ratio']['predator']}, prey "
-            f"{r['transfer_ratio']['prey']}, total {r['transfer_ratio_total']}{_null_note(r)}"
+            f"fitted envelope -> {out / 'envelope.json'} (report {out / f'calibration{suffix}' / 'report.html'}): "
+            f"actuation latency {fitted.actuation_latency_s.estimate * 1000:.0f} ms, IR latency "
+            f"{fitted.ir_latency_s.estimate * 1000:.0f} ms, IR range {fitted.ir_max_range_cm.estimate:.1f} cm"
+            + ("" if change is None else f"; moved {change['mean']} on average, most in {change['largest']}")
         )
-    cross_sets = {}
-    for key, (pred_set, prey_set) in (("cross_fitted_predator", ("fitted", "perfect")),
-                                      ("cross_perfect_predator", ("perfect", "fitted"))):
-        champs = {"predator": champions[pred_set]["predator"], "prey": champions[prey_set]["prey"]}
-        _say(f"cross-play: the {pred_set} predator against the {prey_set} prey, from the same starts")
-        # the simulated side of these scores uses the fitted envelope: the best model of the bench
-        cross_sets[key] = _bench(out, reality_file, key.replace("_", "-"), champs, fitted, plan, seed)
-    play = cross_play({"fitted": results["fitted"]["per_trial"], "perfect": results["perfect"]["per_trial"],
-                       **{k: v["per_trial"] for k, v in cross_sets.items()}}, seed=seed)
-    for sp in ("predator", "prey"):
-        c = play[sp]
-        _say(f"cross-play {sp}: fitted champion {c['fitted']['mean']:.3f}, perfect champion "
-             f"{c['perfect']['mean']:.3f} on the bench against the same opponents "
-             f"(difference {c['difference']['mean']:+.3f}, 95 % {c['difference']['ci95']})")
+        sets = {"fitted": fitted, "perfect": perfect}
+        results = {}
+        champions = {}
+        for name, env in sets.items():
+            run_dir = _evolve(out, name + suffix, env, plan, seed + rnd - 1, after=runs.get(name))
+            runs[name] = run_dir
+            champs = champions[name] = _champions(run_dir, out, name + suffix)
+            results[name] = _bench(out, reality_file, name + suffix, champs, env, plan, seed)
+            r = results[name]
+            _say(
+                f"'{name}' controllers: transfer ratio predator {r['transfer_ratio']['predator']}, prey "
+                f"{r['transfer_ratio']['prey']}, total {r['transfer_ratio_total']}{_null_note(r)}"
+            )
+        play, cross_sets = _play(out, reality_file, champions, fitted, plan, seed, results, suffix)
+        new = [out / t for res in (*results.values(), *cross_sets.values()) for t in res["recordings"]]
+        rounds.append(_round_row(rnd, results, play, change, len(recs)))
+        recs = recs + new
+        previous = fitted
     summary = {
         "reality": reality,
         "quick": quick,
@@ -358,6 +418,7 @@ def run_demo(*, out: Path, seed: int, quick: bool, reality: str = "thesis-like",
         "cross_play": play,
         "cross_sets": {k: {"trials": v["trials"], "bench_fitness": v["bench_fitness"], "per_trial": v["per_trial"]}
                        for k, v in cross_sets.items()},
+        "rounds": rounds,
         "elapsed_s": round(time.monotonic() - t0, 1),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")

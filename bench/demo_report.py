@@ -43,6 +43,35 @@ def _null(entry: dict[str, Any] | None) -> str:
     return f"<td>{_span(entry['band95'])}</td><td>{entry['p']:.3f}</td>"
 
 
+def _rounds_html(rounds: list[dict[str, Any]]) -> str:
+    """The refinement rounds: prediction quality, bench fitness and how far the envelope moved."""
+    if len(rounds) < 2:
+        return ""
+
+    def p(v: Any) -> str:
+        return "-" if v is None else f"{v:.3f}"
+
+    rows = "".join(
+        f"<tr><td>{r['round']}</td><td>{r['recordings']}</td>"
+        f"<td>{'-' if r['envelope_change'] is None else r['envelope_change']['mean']}</td>"
+        f"<td>{'-' if r['envelope_change'] is None else html.escape(str(r['envelope_change']['largest']))}</td>"
+        f"<td>{r['catch_brier']['fitted']:.3f}</td><td>{r['catch_brier']['perfect']:.3f}</td>"
+        f"<td>{p(r['band_p']['fitted']['transfer_ratio_total'])}</td>"
+        f"<td>{sum(r['bench_fitness']['fitted'].values()):.3f}</td>"
+        f"<td>{r['cross_play']['predator']['fitted']:.3f} / {r['cross_play']['predator']['perfect']:.3f}</td>"
+        f"<td>{r['cross_play']['prey']['fitted']:.3f} / {r['cross_play']['prey']['perfect']:.3f}</td></tr>"
+        for r in rounds
+    )
+    return f"""<h2>Refinement rounds</h2>
+<p>Each round after the first recalibrates from every recording so far (the calibration scripts and all contest
+trials) and evolves both sets on from their last populations. The envelope's change is the mean, over the aspects,
+of how far each estimate moved in units of the previous interval's width.</p>
+<table><tr><th>round</th><th>recordings calibrated</th><th>envelope change</th><th>moved most</th>
+<th>Brier fitted</th><th>Brier perfect</th><th>fitted total ratio p as simulated</th><th>fitted bench fitness
+(both)</th><th>cross-play predator fitted / perfect</th><th>cross-play prey fitted / perfect</th></tr>
+{rows}</table>"""
+
+
 def write_demo_report(out: Path, summary: dict[str, Any], fitted: Envelope, reality: Envelope) -> Path:
     _plot(out, summary)
     ctl = summary["controllers"]
@@ -124,6 +153,7 @@ simulation (the perfect world) has a point band.</p>
 <th>95 % interval</th><th>as simulated: 95 % band</th><th>p</th></tr>
 {catch_rows}</table>
 {cross_html}
+{_rounds_html(summary.get("rounds") or [])}
 <p>Trial reports:</p><ul>{links}</ul>
 <h2>Fitted envelope vs the reality profile</h2>
 <p>Calibration report: <a href="calibration/report.html">calibration/report.html</a>. The reality's unmodelled

@@ -134,6 +134,46 @@ def _default_reality() -> Envelope:
     return read_reality("thesis-like")
 
 
+def cmd_refine(args: argparse.Namespace) -> int:
+    """Recalibrate from every recording so far with the run's envelope as the prior, and say how
+    far the envelope moved and how to evolve on from the run's last population."""
+    from bench.refine import envelope_change, last_population, run_envelope
+    from calibration.calibrate import calibrate
+    from sim.envelope import write_envelope
+    from sim.evolve.store import STORE_NAME
+
+    run = output_dir(args.run, "run directory")
+    if not (run / STORE_NAME).exists():
+        raise CliError(f"{run}: no run store ({STORE_NAME}) here: give the RUN_DIR of `gapbench evolve`")
+    old = run_envelope(run)
+    gen, _ = last_population(run)
+    recs = [str(recording_dir(p)) for p in args.recordings]
+    out = output_file(args.out)
+    report_dir(args.report)
+    with poor_timing_hint():
+        cal = calibrate(recs, prior=old, margin=args.margin, accept_poor_timing=args.accept_poor_timing,
+                        allow_prior=args.allow_prior)
+    change = envelope_change(old, cal.envelope)
+    write_envelope(cal.envelope, out)
+    if args.report:
+        from bench.adequacy import replay, verdicts
+        from calibration.report import write_report
+
+        divergence = replay(cal)
+        page = write_report(cal, args.report, ([d.row() for d in divergence], verdicts(divergence)))
+        print(f"report: {page}")
+    if args.json:
+        from sim.files import write_atomic
+
+        doc = {"run": str(run), "last_generation": gen, "recordings": recs, "envelope": str(out), "change": change}
+        write_atomic(output_file(args.json), (json.dumps(doc, indent=1) + "\n").encode())
+    big = f", most in {change['largest']} ({change['max']:.2f})" if change["largest"] else ""
+    print(f"{out}: recalibrated from {len(recs)} recordings; the envelope moved {change['mean']} on average "
+          f"(in interval widths){big}")
+    print(f"evolve on from generation {gen} of {run}: gapbench evolve --from {run} --envelope {out} --out NEXT_RUN_DIR")
+    return 0
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     from calibration.protocols import PROTOCOLS
 
@@ -170,6 +210,20 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "prior, with a note, instead of refusing")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_calibrate)
+
+    p = sub.add_parser(
+        "refine", help="recalibrate from all recordings so far for the next round of evolution from a run"
+    )
+    p.add_argument("run", metavar="RUN_DIR", help="the run evolved with the current envelope")
+    p.add_argument("recordings", nargs="+", metavar="REC_DIR", help="every recording so far (scripts and contests)")
+    p.add_argument("--out", required=True, metavar="ENVELOPE.json")
+    p.add_argument("--margin", type=float, default=0.05)
+    p.add_argument("--report", metavar="DIR", help="write the calibration report here")
+    p.add_argument("--json", metavar="FILE", help="the envelope's change per aspect, as JSON")
+    p.add_argument("--accept-poor-timing", action="store_true", help=ACCEPT_HELP)
+    p.add_argument("--allow-prior", action="store_true", help="take aspects that fail the sanity checks from the run's "
+                   "envelope instead of refusing")
+    p.set_defaults(func=cmd_refine, cmd_label="refine")
 
     p = sub.add_parser(
         "synth-recording",

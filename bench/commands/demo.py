@@ -12,7 +12,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
     overrides = {"population": args.population, "generations": args.generations, "trials": args.trials,
                  "sim_trials": args.sim_trials, "workers": args.workers, "camera_model": args.camera_model,
-                 "reality_model": args.reality_model}
+                 "reality_model": args.reality_model, "rounds": args.rounds}
     out = output_dir(args.out, "demo directory")
     return run_demo(out=out, seed=args.seed, quick=args.quick, reality=args.reality, overrides=overrides)
 
@@ -33,6 +33,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--trials", type=positive_int, help="contest trials on the bench per controller set (full: 2)")
     p.add_argument("--sim-trials", type=positive_int, help="simulated contests per bench trial (full: 10)")
     p.add_argument("--workers", type=positive_int, help="evolution worker processes (full: 2)")
+    p.add_argument("--rounds", type=positive_int, help="refinement rounds (default 1): each recalibrates from every "
+                   "recording so far and evolves on from the last population (docs/reality-gap.md)")
     p.add_argument("--camera-model", choices=("synth", "lens"), default=None,
                    help="the twin's camera: synth (default) or lens (distortion, blur, uneven light)")
     p.add_argument("--reality-model", choices=("engine", "independent"), default=None,

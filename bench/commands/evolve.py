@@ -115,13 +115,35 @@ def cmd_evolve(args: argparse.Namespace) -> int:
     from sim.evolve.run import evolve
 
     out = output_dir(args.out, "run directory")
+    initial = None
     if args.resume:
+        if args.from_run:
+            raise CliError("--from starts a new run; --resume continues one: give one of them")
         _check_resume(args, out)
         cfg, envs = None, None
     else:
-        if args.config is None:
+        if args.from_run:  # the next round: another run's last population, by default its configuration
+            from bench.refine import last_population
+            from sim.evolve.run import stored_config
+            from sim.evolve.store import STORE_NAME, RunStore
+
+            src = Path(args.from_run)
+            if not (src / STORE_NAME).is_file():
+                raise CliError(f"--from {src}: no run store ({STORE_NAME}) there")
+            _, initial = last_population(src)
+            if args.config is None:
+                store = RunStore(src)
+                try:
+                    base, _ = stored_config(store)
+                finally:
+                    store.close()
+            n = len(initial["predator"])
+            if args.population is not None and args.population != n:
+                raise CliError(f"--population {args.population}: the population --from {src} has {n} per species")
+            args.population = n
+        elif args.config is None:
             raise CliError("--config FILE|PRESET is required for a new run (presets: thesis-exp1, thesis-exp2)")
-        cfg = read_evolve_config(args.config)
+        cfg = base if args.config is None else read_evolve_config(args.config)
         changes = {k: getattr(args, k) for k in ("seed", "population", "generations") if getattr(args, k) is not None}
         if changes:
             cfg = dataclasses.replace(cfg, **changes)
@@ -133,7 +155,8 @@ def cmd_evolve(args: argparse.Namespace) -> int:
             raise CliError(f"{out}: exists and is not a directory")
     bar = None if args.quiet else ProgressBar()
     info = evolve(cfg, out, envs, resume=args.resume, generations=args.generations if args.resume else None,
-                  executor=args.executor, workers=args.workers, address=args.ray_address, progress=bar)
+                  executor=args.executor, workers=args.workers, address=args.ray_address, progress=bar,
+                  initial=initial)
     if info.first_generation > info.last_generation:
         print(f"{out}: all {info.last_generation + 1} generations were already done")
     else:
@@ -272,6 +295,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--executor", choices=("local", "ray"), default="local")
     p.add_argument("--ray-address", metavar="ADDR", help="an existing Ray cluster (default: a local instance)")
     p.add_argument("--resume", action="store_true", help="continue the run in RUN_DIR from its last generation")
+    p.add_argument("--from", dest="from_run", metavar="RUN_DIR", help="start from that run's last population (the "
+                   "next round of `gapbench refine`; its configuration unless --config is given)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_evolve, cmd_label="evolve")
 

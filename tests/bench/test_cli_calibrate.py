@@ -98,3 +98,30 @@ def test_bad_input_gives_one_line_and_a_nonzero_exit(rec: Path, tmp_path: Path, 
     assert needle in err
     assert len(err.splitlines()) == 1 and "Traceback" not in err
     assert not (tmp_path / "env.json").exists() and not (tmp_path / "t.csv").exists()
+
+
+def test_refine_recalibrates_with_the_runs_envelope_as_prior(rec: Path, tmp_path: Path) -> None:
+    """`gapbench refine RUN REC...`: the run's envelope (the thesis preset here) is the prior, the
+    new envelope is written, and the change is measured against the run's envelope: the aspects
+    the recording fits (motor speeds, actuation) moved, those it cannot (IR, taken from the
+    prior) did not. Truth: envelope_change of the two files, recomputed here."""
+    from bench.refine import envelope_change
+    from sim.envelope import thesis_preset
+
+    cfg = tmp_path / "exp.toml"
+    cfg.write_text("[evolve]\npopulation = 4\ngenerations = 1\nseed = 2\n[contest]\nsteps = 40\n")
+    r = run("evolve", "--config", str(cfg), "--out", str(tmp_path / "run"), "--workers", "1", "--quiet")
+    assert r.returncode == 0, r.stderr
+    out = tmp_path / "env.json"
+    r = run("refine", str(tmp_path / "run"), str(rec), "--out", str(out), "--json", str(tmp_path / "change.json"),
+            "--allow-prior")
+    assert r.returncode == 0, r.stderr
+    assert "gapbench evolve --from" in r.stdout
+    doc = json.loads((tmp_path / "change.json").read_text())
+    assert doc["last_generation"] == 0
+    want = envelope_change(thesis_preset(), read_envelope(out))
+    assert doc["change"] == json.loads(json.dumps(want))
+    per = doc["change"]["per_aspect"]
+    assert per["ir.max_range_cm"] == 0.0 and per["motor_speed_cm_s.left.fastforward"] > 0
+    r = run("refine", str(tmp_path), str(rec), "--out", str(tmp_path / "x.json"))
+    assert r.returncode != 0 and len(r.stderr.strip().splitlines()) == 1 and "run store" in r.stderr

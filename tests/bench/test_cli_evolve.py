@@ -91,3 +91,22 @@ def test_resume_accepts_the_original_options_and_refuses_new_ones(run_dir):
     other.write_text("[evolve]\npopulation = 4\ngenerations = 3\nseed = 2\n[contest]\nsteps = 80\n")
     r = run("evolve", "--config", str(other), "--out", str(run_dir), "--resume")
     assert r.returncode == 1 and "in field contest.steps" in r.stderr and r.stderr.count("\n") == 1
+
+
+def test_evolve_from_starts_with_the_last_population_of_another_run(run_dir, tmp_path):
+    """`evolve --from` (the refinement loop's next round): the new run's generation 0 is the old
+    run's last generation, genome for genome (their hashes), with the old run's configuration;
+    --from with --resume, or a population of another size, is a one-line error."""
+    nxt = tmp_path / "next"
+    r = run("evolve", "--from", str(run_dir), "--out", str(nxt), "--generations", "1", "--workers", "1", "--quiet")
+    assert r.returncode == 0, r.stderr
+    old = json.loads(run("runs", "show", str(run_dir), "--json", "--all").stdout)
+    new = json.loads(run("runs", "show", str(nxt), "--json", "--all").stdout)
+    last = old["generations"][-1]
+    first = new["generations"][0]
+    for species in ("predator", "prey"):
+        assert first["hashes"][species] == last["hashes"][species]
+    r = run("evolve", "--from", str(run_dir), "--out", str(nxt), "--resume")
+    assert r.returncode != 0 and len(r.stderr.strip().splitlines()) == 1 and "--from" in r.stderr
+    r = run("evolve", "--from", str(run_dir), "--out", str(tmp_path / "n2"), "--population", "6")
+    assert r.returncode != 0 and len(r.stderr.strip().splitlines()) == 1 and "--population" in r.stderr

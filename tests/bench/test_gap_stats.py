@@ -120,3 +120,25 @@ def test_cross_play_compares_each_species_against_the_same_opponents():
     assert abs(out["prey"]["perfect"]["mean"] - ((0.2 + 0.3) / 2 - 1)) < 1e-9
     assert out["predator"]["difference"]["ci95"] == [0.3, 0.3]  # the same difference at every start
     assert out["predator"]["by_opponent"]["perfect"] == {"fitted": 1.7, "perfect": 1.4}
+
+
+def test_envelope_change_in_interval_widths():
+    """Analytic: an envelope against itself moved 0; one aspect moved by one interval width (or
+    the floor, 10 ms, for the preset's point at 0) moves 1 and is the largest; a point interval
+    is measured against 5 % of its estimate."""
+    import dataclasses
+
+    from bench.refine import envelope_change
+    from sim.envelope import Interval, thesis_preset
+
+    env = thesis_preset()
+    same = envelope_change(env, env)
+    assert same["max"] == 0.0 and same["mean"] == 0.0
+    iv = env.actuation_latency_s
+    step = max(iv.high - iv.low, 0.05 * abs(iv.estimate), 0.01)  # 10 ms: the floor for times
+    moved = dataclasses.replace(env, actuation_latency_s=Interval(iv.estimate + step, iv.low, iv.high + step))
+    ch = envelope_change(env, moved)
+    assert ch["largest"] == "actuation_latency_s" and abs(ch["max"] - 1.0) < 1e-3
+    point = dataclasses.replace(env, ir_max_range_cm=Interval(40.0, 40.0, 40.0))
+    ch = envelope_change(point, dataclasses.replace(point, ir_max_range_cm=Interval(42.0, 42.0, 42.0)))
+    assert abs(ch["per_aspect"]["ir.max_range_cm"] - 1.0) < 1e-3  # 2 cm against 5 % of 40 cm
