@@ -288,3 +288,19 @@ def set_camera_keys(text: str, values: dict[str, str], source: str = "lab.toml")
     if not isinstance(doc.get("camera"), dict) or any(k not in doc["camera"] for k in values):
         raise CliError(f"{source}: cannot update its [camera] table")
     return out
+
+
+def update_camera(path: str | Path, values: dict[str, str]) -> None:
+    """Set `values` (key -> TOML value text) in the lab file's `[camera]` (set_camera_keys): the
+    new file is checked by `read_lab` before it replaces the old one, so a failure leaves the
+    old file as it was."""
+    p = Path(path)
+    text = set_camera_keys(p.read_text(encoding="utf-8"), values, str(p))
+    tmp = p.with_name(p.name + ".new")
+    tmp.write_text(text, encoding="utf-8")
+    try:
+        read_lab(tmp)
+    except CliError as exc:
+        tmp.unlink(missing_ok=True)
+        raise CliError(f"{p}: the updated [camera] would not be valid: {str(exc).split(': ', 1)[-1]}") from None
+    tmp.replace(p)

@@ -3,7 +3,8 @@
 - one loop iteration (program step) of Appendix B on the firmware under the MicroPython unix
   port, against the host interpreter (firmware_cpl.interpreter on CPython) in the same run;
 - the smallest MicroPython heap that compiles and runs Appendix B (modules precompiled with
-  mpy-cross, as a board would hold them), the heap in use while it runs, and its growth;
+  mpy-cross, as a board would hold them), the heap in use while it runs, and its growth; the
+  same for a program three times Appendix B's size (its loop body repeated: a larger network);
 - a verified upload of Appendix B at 115200 baud to `board serve --runtime micropython`.
 
     python benchmarks/firmware_speed.py
@@ -41,10 +42,26 @@ def host_us_per_step(n: int = 20000) -> float:
     return (time.perf_counter() - t0) / n * 1e6
 
 
-def mp_loop(mp: str, modules: Path, heap: str, n: int) -> dict | None:
-    r = subprocess.run([mp, "-X", f"heapsize={heap}", str(DRIVER), str(modules), "loop", str(APPENDIX_B), str(n)],
+def mp_loop(mp: str, modules: Path, heap: str, n: int, program: Path = APPENDIX_B) -> dict | None:
+    r = subprocess.run([mp, "-X", f"heapsize={heap}", str(DRIVER), str(modules), "loop", str(program), str(n)],
                        capture_output=True, text=True, timeout=600)
     return json.loads(r.stdout) if r.returncode == 0 else None
+
+
+def tripled(tmp: Path) -> Path:
+    """Appendix B with its loop body three times over (about 12 KB of CPL)."""
+    t = APPENDIX_B.read_text()
+    i, j = t.index("(while true") + len("(while true"), t.rindex("(send main")
+    out = tmp / "tripled.cpl"
+    out.write_text(t[:j] + t[i:j] * 3 + t[j:])
+    return out
+
+
+def smallest_heap(mp: str, modules: Path, program: Path) -> int | None:
+    for kb in (64, 80, 96, 112, 128, 160, 192, 224, 256, 320, 384, 512):
+        if mp_loop(mp, modules, f"{kb}k", 200, program) is not None:
+            return kb
+    return None
 
 
 def precompiled(tmp: Path) -> Path:
@@ -86,6 +103,9 @@ def main() -> int:
             if got is not None:
                 smallest = (kb, got)
                 break
+        big_program = tripled(Path(d))
+        big_kb = smallest_heap(mp, mods, big_program)
+        big_size = big_program.stat().st_size
     up = upload_seconds()
     print(f"Appendix B, one program step: firmware on MicroPython {big['us_per_step']:.1f} us, host interpreter on "
           f"CPython {host:.1f} us (ratio {big['us_per_step'] / host:.2f}); goal <= 300 us")
@@ -93,6 +113,8 @@ def main() -> int:
         print(f"smallest heap that compiles and runs it: {smallest[0]} KB (tried 64, 96, ... 256 KB); "
               f"in use while running: {big['after'] / 1024:.1f} KB")
     print(f"heap growth over {big['steps']} steps: {big['after'] - big['before']} bytes")
+    print(f"a program three times Appendix B's size ({big_size} bytes): smallest heap "
+          f"{big_kb if big_kb else '> 512'} KB")
     print(f"verified upload of Appendix B at 115200 baud: {up:.2f} s; goal <= 1 s")
     return 0
 

@@ -33,7 +33,7 @@ def cmd_board(args: argparse.Namespace) -> int:
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
     from bench.camcal import calibrate_source, camera_toml
-    from bench.lab import read_lab, set_camera_keys
+    from bench.lab import read_lab, update_camera
 
     if args.out is None and args.lab is None:
         raise CliError("give --out CAMERA.toml, --lab LAB.toml, or both")
@@ -46,11 +46,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     if out is not None:
         write_atomic(out, text.encode())
     if lab_path is not None:
-        values = {ln.split(" = ", 1)[0]: ln.split(" = ", 1)[1].split("  #")[0]
-                  for ln in text.splitlines()[1:]}
-        updated = set_camera_keys(lab_path.read_text(encoding="utf-8"), values, str(lab_path))
-        write_atomic(lab_path, updated.encode())
-        read_lab(lab_path)
+        update_camera(lab_path, {ln.split(" = ", 1)[0]: ln.split(" = ", 1)[1].split("  #")[0]
+                                 for ln in text.splitlines()[1:]})
     K = cam["K"]
     print(f"{out or lab_path}: fx {K[0][0]:.1f} fy {K[1][1]:.1f} cx {K[0][2]:.1f} cy {K[1][2]:.1f} px, "
           f"k1 {cam['dist'][0]:+.4f}, rms {cam['rms_px']:.3f} px over {cam['views']} views "
@@ -74,7 +71,7 @@ def cmd_markers(args: argparse.Namespace) -> int:
 def cmd_latency(args: argparse.Namespace) -> int:
     import json
 
-    from bench.lab import read_lab, set_camera_keys
+    from bench.lab import read_lab, update_camera
     from bench.latency import measure
 
     lab_path = Path(args.lab)
@@ -90,11 +87,7 @@ def cmd_latency(args: argparse.Namespace) -> int:
     if out is not None:
         write_atomic(out, (json.dumps(res, indent=1) + "\n").encode())
     if not args.dry_run:
-        text = set_camera_keys(lab_path.read_text(encoding="utf-8"),
-                               {"latency_s": f"{res['latency_s']:.5f}", "latency_sd_s": f"{res['latency_sd_s']:.5f}"},
-                               str(lab_path))
-        write_atomic(lab_path, text.encode())
-        read_lab(lab_path)
+        update_camera(lab_path, {"latency_s": f"{res['latency_s']:.5f}", "latency_sd_s": f"{res['latency_sd_s']:.5f}"})
     lo, hi = res["ci95_s"]
     where = "(not written) " if args.dry_run else f"{lab_path}: "
     print(f"{where}camera latency {1000 * res['latency_s']:.1f} ms "

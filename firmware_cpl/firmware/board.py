@@ -17,6 +17,22 @@ def _sleeper():
     return time.sleep_ms if hasattr(time, "sleep_ms") else (lambda ms: time.sleep(ms / 1000))
 
 
+def _collect():
+    try:
+        import gc
+
+        gc.collect()
+    except ImportError:
+        pass
+
+
+def _remove(path):
+    try:
+        os.remove(path)
+    except OSError:
+        pass
+
+
 class Board:
     def __init__(self, hal, board_id="fw-1", int_bits=32, tick_ms=10, max_program_bytes=16384, flash="."):
         self.hal, self.board_id, self.int_bits, self.tick_ms = hal, board_id, int_bits, tick_ms
@@ -42,22 +58,19 @@ class Board:
     def _load(self):
         try:
             with open(self.path, "rb") as f:
-                data = f.read()
+                crc = proto.crc32(f.read())
         except OSError:
             return
         try:
-            self.stored = (proto.crc32(data), self._compile(data))
+            self.stored = (crc, self._compile(self.path))
         except Exception:  # noqa: BLE001 - an unreadable flash holds no program
             self.stored = None
 
-    def _store(self, data):
-        tmp = self.path + ".tmp"
-        with open(tmp, "wb") as f:
-            f.write(data)
-        os.rename(tmp, self.path)  # atomic: a power loss leaves the old program or the new one
-
-    def _compile(self, data):
-        return cpl.Program(data.decode(), self.int_bits, ticks_ms=self.hal.ticks_ms)
+    def _compile(self, path):
+        """Compile the program in file `path` (read there, so that no other copy of its text is
+        alive while MicroPython compiles the generated code)."""
+        _collect()
+        return cpl.Program.load(path, self.int_bits, ticks_ms=self.hal.ticks_ms)
 
     # --- state -------------------------------------------------------------------------------
     def state(self):
@@ -190,21 +203,29 @@ class Board:
             raise proto.Refused("STATE", "no-upload")
         if len(up[2]) != up[0]:
             raise proto.Refused("INCOMPLETE", str(len(up[2])))
-        data = bytes(up[2])
         self.upload = None
-        crc = proto.crc32(data)
+        crc = proto.crc32(up[2])
         if crc != up[1]:
             raise proto.Refused("CHECKSUM", "%08X" % crc)
+        # the new program goes to a file beside the stored one and is compiled from there; only a
+        # program that compiles replaces the stored one (a rename: atomic)
+        tmp = self.path + ".new"
+        with open(tmp, "wb") as f:
+            f.write(up[2])
+        up = None
         try:
-            prog = self._compile(data)
+            prog = self._compile(tmp)
         except cpl.CplFault as exc:
+            _remove(tmp)
             line, col = exc.pos or (1, 1)
             raise proto.Refused("COMPILE", "%d:%d %s" % (line, col, exc.message))
         except UnicodeError:
+            _remove(tmp)
             raise proto.Refused("COMPILE", "1:1 the program is not UTF-8 text")
         except Exception as exc:  # noqa: BLE001 - recursion, memory: refused, never fatal
+            _remove(tmp)
             raise proto.Refused("COMPILE", "1:1 the program cannot be compiled (%s)" % type(exc).__name__)
-        self._store(data)
+        os.rename(tmp, self.path)  # atomic: a power loss leaves the old program or the new one
         self.stored = (crc, prog)
         return "OK COMMIT %08X" % crc
 

@@ -5,6 +5,8 @@
 # zero, `and`/`or` short-circuiting, a pause of 0 counting as one tick.
 
 MAX_DEPTH = 100
+OUTLINE_MIN = 160  # bytes of generated code: shorter runs stay in place (a call costs more than it saves)
+OUTLINE_MAX = 350  # a longer run is cut into helpers of about this size
 MAX_INT_DIGITS = 20
 MOTOR_WORDS = ("fastforward", "slowforward", "stop", "slowreverse", "fastreverse")
 LIGHT_WORDS = ("on", "off")
@@ -89,11 +91,14 @@ class _Out:
     heap is still in one piece): no list of line strings and no large join at the end."""
 
     def __init__(self, capacity):
-        self.buf = bytearray(capacity)
+        self.capacity = capacity
+        self.buf = None  # allocated at the first line, after the bindings' tables have grown
         self.n = 0
         self.count = 0
 
     def append(self, line):
+        if self.buf is None:
+            self.buf = bytearray(self.capacity)
         b = line.encode()
         end = self.n + len(b) + 1
         if end > len(self.buf):  # rare: grow (one reallocation)
@@ -122,8 +127,12 @@ class _Compiler:
         self.opens = []  # positions of the open parentheses
         self.lo, self.hi = lo, hi
         self.facts, self.slots, self.inits = {}, {}, []
-        self.lines = _Out(len(text) + len(text) // 2 + 256)
+        # with runs outlined into helpers, main's own source stays small
+        self.lines = _Out(512)
         self.poss = []
+        self.scope = {}  # the helper functions, and then main, are compiled into it
+        self.helpers = 0
+        self.yields = 0
 
     # --- tokens ------------------------------------------------------------------------------
     def peek(self):
@@ -181,8 +190,62 @@ class _Compiler:
         return int(t[1]), (t[2], t[3])
 
     def pos(self, p):
-        self.poss.append(p)
+        self.poss.append(p[0] * 65536 + p[1])  # a small int: no object on the heap per position
         return len(self.poss) - 1
+
+    # --- blocks: runs of statements without a pause become helper functions ------------------------
+    def block(self, ind):
+        """The statements up to the closing parenthesis, at indentation `ind`. A run of them that
+        never pauses is moved into a helper function, compiled at once on its own (MicroPython's
+        compiler then never holds the syntax tree of the whole program: the heap it needs is that
+        of the largest run), and the run is replaced by one call of it."""
+        start = None  # where the pending run of pause-free statements begins in the buffer
+        while not self.at_close():
+            s0, y0 = self.lines.n, self.yields
+            self.stmt(ind)
+            if self.yields == y0:
+                if start is None:
+                    start = s0
+                if self.lines.n - start >= OUTLINE_MAX:
+                    self.outline(start, self.lines.n, ind)
+                    start = None
+            else:
+                if start is not None and s0 - start >= OUTLINE_MIN:
+                    self.outline(start, s0, ind)
+                start = None
+        if start is not None and self.lines.n - start >= OUTLINE_MIN:
+            self.outline(start, self.lines.n, ind)
+
+    def outline(self, a, b, ind):
+        """Move buffer bytes [a, b) (whole lines at indentation `ind`) into helper F<k>, compile it,
+        and put a call of it in their place."""
+        out = self.lines
+        k = self.helpers
+        self.helpers += 1
+        cut = len(ind)
+        head = b"def F%d(L, R, W, C, D, S):\n" % k
+        src = bytearray(len(head) + (b - a) + 8 * (b - a) // 20 + 16)  # room for re-indenting, once
+        src[:len(head)] = head
+        m = len(head)
+        i = a
+        while i < b:
+            j = out.buf.find(b"\n", i, b)
+            line = out.buf[i + cut:j + 1]
+            if m + 4 + len(line) > len(src):
+                src.extend(bytearray(m + 4 + len(line) - len(src) + 64))
+            src[m:m + 4] = b"    "
+            src[m + 4:m + 4 + len(line)] = line
+            m += 4 + len(line)
+            i = j + 1
+        exec(memoryview(src)[:m], self.scope)
+        src = None
+        tail = bytes(out.buf[b:out.n])
+        out.n = a
+        out.count -= 1
+        out.append("%sF%d(L, R, W, C, D, S)" % (ind, k))
+        if tail:
+            out.buf[out.n:out.n + len(tail)] = tail
+            out.n += len(tail)
 
     # --- program -------------------------------------------------------------------------------
     def program(self):
@@ -217,8 +280,7 @@ class _Compiler:
         self.close("expected (env (local (int binding*)))")
         self.lines.append("def main(L, R, W, C, D, S):")
         n0 = len(self.lines)
-        while not self.at_close():
-            self.stmt("    ")
+        self.block("    ")
         if len(self.lines) == n0:
             self.lines.append("    pass")
         self.take()
@@ -327,6 +389,7 @@ class _Compiler:
                 if ticks < 0:
                     raise CplFault("a pause cannot be negative", tp)
                 self.lines.append("%syield %d" % (ind, ticks))
+                self.yields += 1
             else:
                 word, _ = self.name("a command word")
                 if dev not in SEND:
@@ -341,8 +404,7 @@ class _Compiler:
             code, _, _ = self.expr()
             self.lines.append("%swhile %s:" % (ind, code))
             self.lines.append("%s    S(%d)" % (ind, self.pos(p)))
-            while not self.at_close():
-                self.stmt(ind + "    ")
+            self.block(ind + "    ")
             self.take()
         elif head == "cond":
             if self.at_close():
@@ -355,8 +417,7 @@ class _Compiler:
                 code, _, _ = self.expr()
                 self.lines.append("%s%s %s:" % (ind, "if" if first else "elif", code))
                 n0 = len(self.lines)
-                while not self.at_close():
-                    self.stmt(ind + "    ")
+                self.block(ind + "    ")
                 if len(self.lines) == n0:
                     self.lines.append(ind + "    pass")
                 self.take()
@@ -364,6 +425,11 @@ class _Compiler:
             self.take()
         else:
             raise CplFault("unknown statement %r" % head, p)
+
+
+def _at(code):
+    """(line, col) of a position stored by _Compiler.pos."""
+    return code >> 16, code & 0xFFFF
 
 
 def _collect():
@@ -378,15 +444,18 @@ def _collect():
 class Program:
     """A compiled program: `start(read, write)` gives a fresh generator of its pauses."""
 
-    def __init__(self, text, int_bits=32, max_steps=200000, max_ms=1000, ticks_ms=None):
+    def __init__(self, text, int_bits=32, max_steps=200000, max_ms=1000, ticks_ms=None, path=None):
         lo, hi = -(1 << (int_bits - 1)), (1 << (int_bits - 1)) - 1
+        if path is not None:  # read here: this frame holds the only reference to the text
+            with open(path, "rb") as f:
+                text = f.read().decode()
         c = _Compiler(text, int_bits)
+        text = None  # the compiler's token stream holds it until it is done
         c.program()
         self.poss, self.inits = c.poss, c.inits
-        out = c.lines
+        out, scope = c.lines, c.scope
         c = None
         _collect()
-        scope = {}
         exec(out.source(), scope)  # MicroPython compiles from the buffer itself (CPython: bytes)
         self.main = scope["main"]
         self.source_bytes = out.n  # the generated source is not kept: it is compiled
@@ -397,21 +466,27 @@ class Program:
         self.steps = 0
         self.t0 = 0
 
+    @classmethod
+    def load(cls, path, int_bits=32, max_steps=200000, max_ms=1000, ticks_ms=None):
+        """The program in file `path`: its text is read here and dropped before the generated code
+        is compiled, so that no caller holds a copy of it meanwhile."""
+        return cls(None, int_bits, max_steps, max_ms, ticks_ms, path=path)
+
     def start(self, read, write):
         lo, hi, poss, bits = self.lo, self.hi, self.poss, self.int_bits
 
         def C(v, p):
             if v > hi or v < lo:
-                raise CplFault("integer overflow: %d exceeds the %d-bit range" % (v, bits), poss[p])
+                raise CplFault("integer overflow: %d exceeds the %d-bit range" % (v, bits), _at(poss[p]))
             return v
 
         def D(a, d, p):
             if d == 0:
-                raise CplFault("division by zero", poss[p])
+                raise CplFault("division by zero", _at(poss[p]))
             q = abs(a) // abs(d)
             v = q if (a >= 0) == (d > 0) else -q
             if v > hi:
-                raise CplFault("integer overflow: quotient %d exceeds the %d-bit range" % (v, bits), poss[p])
+                raise CplFault("integer overflow: quotient %d exceeds the %d-bit range" % (v, bits), _at(poss[p]))
             return v
 
         prog = self
@@ -419,9 +494,9 @@ class Program:
         def S(p):
             prog.steps += 1
             if prog.steps > prog.max_steps:
-                raise CplFault("no (send main N) pause within %d loop iterations" % prog.max_steps, poss[p])
+                raise CplFault("no (send main N) pause within %d loop iterations" % prog.max_steps, _at(poss[p]))
             if prog.ticks_ms is not None and prog.steps & 63 == 0 and prog.ticks_ms() - prog.t0 > prog.max_ms:
-                raise CplFault("no (send main N) pause within %d ms" % prog.max_ms, poss[p])
+                raise CplFault("no (send main N) pause within %d ms" % prog.max_ms, _at(poss[p]))
 
         return self.main(list(self.inits), read, write, C, D, S)
 

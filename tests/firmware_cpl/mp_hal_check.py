@@ -8,6 +8,7 @@ sys.path.insert(0, sys.argv[1])
 sys.path.insert(0, sys.argv[2])
 import hal_machine  # noqa: E402
 import machine  # noqa: E402
+import cpl  # noqa: E402
 from board import Board  # noqa: E402
 
 PROG = """(team T (config {x} (fact (int (MUL 100)))) (cp main () (env (local (int (x 0))))
@@ -26,7 +27,7 @@ machine.INPUTS[cfg["switch"][0]] = 0  # switch 1 closed (active low)
 machine.INPUTS[cfg["hall"]] = 1
 s = hal.sensors()
 b = Board(hal, flash="/tmp")
-b.stored = (0, b._compile(PROG.encode()))
+b.stored = (0, cpl.Program(PROG, 32, ticks_ms=hal.ticks_ms))
 b.answer("RUN", ())
 machine.LOG.clear()
 b.poll(b.next_run)

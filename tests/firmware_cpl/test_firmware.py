@@ -102,3 +102,34 @@ def test_no_heap_growth_while_running(tmp_path):
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
     assert doc["after"] - doc["before"] <= 256, doc
+
+
+@needs_mp
+def test_a_large_program_compiles_in_a_heap_of_its_largest_run(tmp_path):
+    """Appendix B with its loop body three times over (about 12 KB of CPL) compiles and runs
+    within a 192 KB MicroPython heap: each run of pause-free statements is compiled on its own,
+    so the compiler never holds the whole program's syntax tree (compiled as one function, it
+    needed 384 KB). Its motor words equal Appendix B's own for the same readings (the body
+    repeated computes the same thing three times). Truth: the interpreter on the host."""
+    t = (DATA / "appendix-b.cpl").read_text()
+    i, j = t.index("(while true") + len("(while true"), t.rindex("(send main")
+    big = tmp_path / "tripled.cpl"
+    big.write_text(t[:j] + t[i:j] * 3 + t[j:])
+    r = subprocess.run([MP, "-X", "heapsize=192k", str(DRIVER), str(FIRMWARE), "loop", str(big), "200"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout[-500:] + r.stderr[-500:]
+    rng = np.random.default_rng(7)
+    rows = [[int(v) for v in rng.integers(0, 256, 4)] + [int(v) for v in rng.integers(0, 2, 5)] for _ in range(20)]
+    cases = tmp_path / "cases.json"
+    cases.write_text(json.dumps([{"program": big.read_text(), "rows": rows}]))
+    out = tmp_path / "out.json"
+    r = subprocess.run([MP, "-X", "heapsize=192k", str(DRIVER), str(FIRMWARE), str(cases), str(out)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout[-500:]
+    got = json.loads(out.read_text())[0]
+    dev = StaticDevices()
+    host = Machine(t, dev)  # Appendix B itself
+    for row, (pause, left, right) in zip(rows, got, strict=True):
+        dev.set(tuple(row[:4]), tuple(row[4:8]), row[8])
+        assert host.run_until_pause() == pause
+        assert dev.motors == (left, right)
