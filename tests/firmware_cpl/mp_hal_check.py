@@ -6,9 +6,9 @@ import sys
 
 sys.path.insert(0, sys.argv[1])
 sys.path.insert(0, sys.argv[2])
+import cpl  # noqa: E402
 import hal_machine  # noqa: E402
 import machine  # noqa: E402
-import cpl  # noqa: E402
 from board import Board  # noqa: E402
 
 PROG = """(team T (config {x} (fact (int (MUL 100)))) (cp main () (env (local (int (x 0))))
