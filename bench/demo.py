@@ -44,7 +44,7 @@ QUICK = DemoPlan(
     generations=15,
     workers=1,
     trials=1,
-    trial_seconds=20.0,
+    trial_seconds=15.0,
     sim_trials=6,
 )
 FULL = DemoPlan(
@@ -363,6 +363,7 @@ def run_demo(*, out: Path, seed: int, quick: bool, reality: str = "thesis-like",
     perfect = perfect_preset()
     rounds: list[dict[str, Any]] = []
     runs: dict[str, Path] = {}
+    tracked: dict[str, Any] = {}  # recording -> its tracks: a recording is tracked once over the rounds
     previous = None
     for rnd in range(1, plan.rounds + 1):
         suffix = "" if rnd == 1 else f"-round{rnd}"
@@ -370,8 +371,13 @@ def run_demo(*, out: Path, seed: int, quick: bool, reality: str = "thesis-like",
             _say("calibrating from the three recordings (tracking, fits)")
             cal = calibrate([str(r) for r in recs])
         else:  # every recording so far, the last round's envelope as the prior for what they do not show
+            from calibration.recording import read_recording
+            from calibration.track import track_recording
+
             _say(f"round {rnd}: recalibrating from all {len(recs)} recordings so far")
-            cal = calibrate([str(r) for r in recs], prior=previous, allow_prior=True)
+            tracks = [tracked.get(str(r)) or track_recording(read_recording(r)) for r in recs]
+            cal = calibrate([str(r) for r in recs], prior=previous, allow_prior=True, tracks=tracks)
+        tracked.update({str(r.path): t for r, t in zip(cal.recordings, cal.tracks, strict=True)})
         write_envelope(cal.envelope, out / "envelope.json")
         if plan.rounds > 1:
             (out / "rounds").mkdir(exist_ok=True)
