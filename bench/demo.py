@@ -44,7 +44,7 @@ QUICK = DemoPlan(
     generations=15,
     workers=1,
     trials=1,
-    trial_seconds=15.0,
+    trial_seconds=12.0,
     sim_trials=6,
 )
 FULL = DemoPlan(

@@ -12,14 +12,18 @@ from ..conftest import gapbench_cmd, render_in_chromium, skip_if_refused_for_tim
 
 
 def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
+    """Two rounds of the loop: the second recalibrates from the scripts and every contest trial
+    of the first and evolves on; every figure is checked against the trials' own score files."""
     out = tmp_path / "demo"
     r = subprocess.run(
-        gapbench_cmd() + ["demo", "--out", str(out), "--quick"], capture_output=True, text=True, timeout=600
+        gapbench_cmd() + ["demo", "--out", str(out), "--quick", "--rounds", "2"], capture_output=True, text=True,
+        timeout=900,
     )
     if r.returncode != 0:
         skip_if_refused_for_timing(r.stderr)
     assert r.returncode == 0, r.stderr[-2000:]
     assert "[demo] calibration trial ir-approach" in r.stdout and "gen 15/15" in r.stdout + r.stderr
+    assert "[demo] round 2: recalibrating from all 7 recordings so far" in r.stdout
     summary = json.loads((out / "summary.json").read_text())
     # the fitted envelope is near the thesis-like reality behind the twin (through serial, camera, tracking)
     fitted, real = summary["fitted_envelope"], summary["reality_profile"]
@@ -30,7 +34,7 @@ def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
         want = real["motor_fastforward_cm_s"][w]
         assert abs(fitted["motor_fastforward_cm_s"][w] - want) <= 0.05 * want
     env = read_envelope(out / "envelope.json")
-    assert env.fit and len(env.fit["recordings"]) == 3
+    assert env.fit and len(env.fit["recordings"]) == 7  # the last round's: scripts and contests
     # the refresh is resolved, so the fitted envelope carries the sample-and-hold model for the simulator
     # (summary.json gives the reality's truths for the extensions, typed in the profile)
     assert real["ir_delay_s"] == 0.15 and real["ir_refresh_s"] == 0.1 and real["ir_latency_s"] == 0.2
@@ -71,6 +75,18 @@ def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
             assert abs(play[sp][champ]["mean"] - sum(mine) / len(mine)) < 1e-3
             assert len(play[sp][champ]["ci95"]) == 2
     assert "Cross-play on the bench" in text
+    # the refinement rounds: round 2 calibrated from the 3 scripts and round 1's 4 contest trials
+    rounds = summary["rounds"]
+    assert [x["round"] for x in rounds] == [1, 2] and [x["recordings"] for x in rounds] == [3, 7]
+    assert rounds[0]["envelope_change"] is None and rounds[1]["envelope_change"]["mean"] is not None
+    env2 = read_envelope(out / "rounds" / "envelope-2.json")
+    assert len(env2.fit["recordings"]) == 7 and any("contest-" in p for p in env2.fit["recordings"])
+    from bench.refine import envelope_change
+
+    want = envelope_change(read_envelope(out / "rounds" / "envelope-1.json"), env2)
+    assert abs(rounds[1]["envelope_change"]["mean"] - want["mean"]) < 1e-3
+    assert rounds[1]["catch_brier"]["fitted"] == summary["controllers"]["fitted"]["catch_brier"]
+    assert "Refinement rounds" in text
     for rec in (out / "recordings").iterdir():
         read_recording(rec)
     assert "Controllers: simulation vs bench" in text and "calibration/report.html" in text
