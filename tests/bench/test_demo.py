@@ -83,7 +83,14 @@ def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
     assert len(env2.fit["recordings"]) == 7 and any("contest-" in p for p in env2.fit["recordings"])
     from bench.refine import envelope_change
 
-    want = envelope_change(read_envelope(out / "rounds" / "envelope-1.json"), env2)
+    env1 = read_envelope(out / "rounds" / "envelope-1.json")
+    # the contests fed the fits: more motor segments and IR samples, and the control loop, which
+    # only controllers' recordings show (the scripts hold each command for seconds)
+    assert env2.fit["samples"]["motor"] > env1.fit["samples"]["motor"]
+    assert env2.fit["samples"]["ir"] > env1.fit["samples"]["ir"]
+    assert "control_loop" in env2.fit and "control_loop" not in env1.fit
+    assert abs(env2.control_period_s.estimate - 0.1) < 0.01  # the genomes' 100 ms loop
+    want = envelope_change(env1, env2)
     assert abs(rounds[1]["envelope_change"]["mean"] - want["mean"]) < 1e-3
     assert rounds[1]["catch_brier"]["fitted"] == summary["controllers"]["fitted"]["catch_brier"]
     assert "Refinement rounds" in text
