@@ -242,38 +242,42 @@ def measure(camera: str, port: str, *, seconds: float = 20.0, light: int = 1,
     src = open_source(camera)
     stop = threading.Event()
     got: dict[str, Any] = {}
-    with BoardLink(port, timeout=1.0, on_line=on_line) as link:
-        info = link.hello()
-        ans = link.request(p.Lights(True), "LIGHTS", extension=True)
-        if isinstance(ans, p.Err):
-            raise LatencyError(f"{port}: the board ({info.board_id} {info.fw_version}) does not report its lights "
-                               f"(LIGHTS: ERR {ans.code}); install the current firmware (gapbench firmware install)")
-        res = link.upload(blink_program(light).encode())
-        say(f"{port}: blink program uploaded ({res.nbytes} bytes, CRC-32 {res.crc32:08X}); recording {seconds:g} s")
-        for _ in range(12):
-            ping(link)
-        cam = threading.Thread(target=record_frames, args=(src, stop, got), daemon=True, name="latency-camera")
-        cam.start()
-        try:
-            link.ok(p.Run(), "RUN")
-            end = time.monotonic() + seconds
-            next_ping = time.monotonic() + PING_S
-            while time.monotonic() < end and "error" not in got:
-                line = link.read_line(min(next_ping, end))
-                if line is not None:
-                    on_line(line)
-                if time.monotonic() >= next_ping:
-                    ping(link)
-                    next_ping = time.monotonic() + PING_S
-        finally:
-            stop.set()
-            link.request(p.Stop(), "STOP", retries=3)
-            link.request(p.Lights(False), "LIGHTS", extension=True, retries=3)
+    try:
+        with BoardLink(port, timeout=1.0, on_line=on_line) as link:
+            info = link.hello()
+            ans = link.request(p.Lights(True), "LIGHTS", extension=True)
+            if isinstance(ans, p.Err):
+                raise LatencyError(f"{port}: the board ({info.board_id} {info.fw_version}) does not report its "
+                                   f"lights (LIGHTS: ERR {ans.code}); install the current firmware "
+                                   "(gapbench firmware install)")
+            res = link.upload(blink_program(light).encode())
+            say(f"{port}: blink program uploaded ({res.nbytes} bytes, CRC-32 {res.crc32:08X}); recording {seconds:g} s")
             for _ in range(12):
                 ping(link)
-            src.interrupt()
-            cam.join(timeout=10.0)
-            src.close()
+            cam = threading.Thread(target=record_frames, args=(src, stop, got), daemon=True, name="latency-camera")
+            cam.start()
+            try:
+                link.ok(p.Run(), "RUN")
+                end = time.monotonic() + seconds
+                next_ping = time.monotonic() + PING_S
+                while time.monotonic() < end and "error" not in got:
+                    line = link.read_line(min(next_ping, end))
+                    if line is not None:
+                        on_line(line)
+                    if time.monotonic() >= next_ping:
+                        ping(link)
+                        next_ping = time.monotonic() + PING_S
+            finally:
+                stop.set()
+                link.request(p.Stop(), "STOP", retries=3)
+                link.request(p.Lights(False), "LIGHTS", extension=True, retries=3)
+                for _ in range(12):
+                    ping(link)
+                src.interrupt()
+                cam.join(timeout=10.0)
+    finally:
+        src.close()
+
     if "error" in got:
         raise got["error"]
     if "t" not in got or len(got["t"]) < LOCATE_FRAMES // 2:

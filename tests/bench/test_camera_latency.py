@@ -73,7 +73,7 @@ def test_latency_of_the_twin_camera_within_10_ms(tmp_path: Path, model: str) -> 
     assert cam["latency_sd_s"] == pytest.approx(res["latency_sd_s"], abs=1e-5)
 
 
-def test_a_board_without_lights_reporting_and_no_lamp_are_one_line_errors(tmp_path: Path) -> None:
+def test_no_lamp_in_view_is_a_one_line_error(tmp_path: Path) -> None:
     """A camera that never shows the lamp (a video file of a still scene): one line, non-zero,
     and the lab file untouched."""
     import cv2
