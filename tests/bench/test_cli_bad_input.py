@@ -78,6 +78,19 @@ def cases(f: dict[str, Path]) -> list[list[str]]:
         ["demo", "--reality", str(f["huge.json"]), "--out", str(f["root"] / "demo")],
         ["guide", str(PRED), "--out", under],
         ["mjcf", str(PRED), "--out", under],
+        ["camera", "board", "--out", under],
+        ["camera", "board", "--out", str(f["root"] / "b.pdf"), "--squares", "7by5"],
+        ["camera", "board", "--out", str(f["root"] / "b.pdf"), "--dictionary", "DICT_NONE"],
+        ["camera", "calibrate", str(f["root"] / "missing.avi"), "--out", str(f["root"] / "c.toml")],
+        ["camera", "calibrate", str(f["dir"]), "--out", str(f["root"] / "c.toml")],
+        ["camera", "calibrate", str(f["file"]), "--out", str(f["root"] / "c.toml")],
+        ["camera", "calibrate", str(f["dir"]), "--lab", str(f["lab.toml"])],
+        ["camera", "latency", "--camera", "0", "--lab", str(f["lab.toml"]), "--port", "/dev/null"],
+        ["markers", "--lab", str(f["lab.toml"]), "--out", str(f["root"] / "m.pdf")],
+        ["markers", "--lab", str(f["binary.json"]), "--out", under],
+        ["lab", "check", "--camera", "0", "--lab", str(f["root"] / "missing.toml")],
+        ["refine", str(f["dir"]), str(f["dir"]), "--out", str(f["root"] / "e.json")],
+        ["evolve", "--from", str(f["dir"]), "--out", str(f["root"] / "run")],
     ]
 
 
@@ -90,3 +103,5 @@ def test_bad_invocations_are_one_line_errors(files):
             bad.append((args, r.returncode, r.stderr[-400:]))
     assert not bad, "\n".join(f"{a}: exit {c}: {e}" for a, c, e in bad)
     assert not (files["root"] / "run").exists() and not (files["root"] / "demo" / "summary.json").exists()
+    for name in ("b.pdf", "c.toml", "m.pdf", "e.json"):  # nothing half-written
+        assert not (files["root"] / name).exists(), name
