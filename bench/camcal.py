@@ -13,6 +13,7 @@ far above the others' (a misdetection, a blurred frame) are dropped and the cali
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -73,8 +74,17 @@ def _frames(source: str, max_frames: int | None) -> tuple[list[tuple[int, np.nda
         else:
             step = 1
         limit = max_frames or (10**9 if is_file else LIVE_FRAMES)
+        bar = None
+        if not is_file:  # a live camera: the user is moving the board and wants to see it go
+            from bench.progress import Bar
+
+            print(f"camera {source}: reading {limit} frames; move the board through the whole picture",
+                  file=sys.stderr)
+            bar = Bar("calibration footage")
         k = 0
         while k < limit:
+            if bar is not None and k % 15 == 0:
+                bar(k, limit)
             fr = cam.read()
             if fr is None:
                 break
