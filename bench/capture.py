@@ -178,6 +178,41 @@ class OpenCvSource:
         self.cap.release()
 
 
+class FrameQueue:
+    """Frames grabbed on their own thread (the timestamp taken at the read, as a trial takes it)
+    and handed to one consumer through a bounded queue: a busy consumer delays the processing,
+    never the timestamps. A frame that finds the queue full is dropped and counted. Grabbing
+    ends at `stop`, after `seconds` (if given) or when the camera gives no more; `get()` then
+    returns None."""
+
+    def __init__(self, source: Any, *, name: str, stop: threading.Event | None = None,
+                 seconds: float | None = None, maxsize: int = 300):
+        self.q: queue.Queue[Frame | None] = queue.Queue(maxsize=maxsize)
+        self.stop = stop or threading.Event()
+        self.dropped = 0
+        self.thread = threading.Thread(target=self._run, args=(source, seconds), daemon=True, name=name)
+        self.thread.start()
+
+    def _run(self, source: Any, seconds: float | None) -> None:
+        end = math.inf if seconds is None else time.monotonic() + seconds
+        while not self.stop.is_set() and time.monotonic() < end:
+            fr = source.read()
+            if fr is None:
+                break
+            try:
+                self.q.put_nowait(fr)
+            except queue.Full:
+                self.dropped += 1
+        self.q.put(None)
+
+    def get(self) -> Frame | None:
+        return self.q.get()
+
+    def close(self, timeout_s: float = 5.0) -> None:
+        self.stop.set()
+        self.thread.join(timeout=timeout_s)
+
+
 def open_source(text: str, timeout_s: float = 5.0) -> MjpegHttpSource | OpenCvSource:
     """A camera: a device index, an MJPEG URL over HTTP, or anything OpenCV opens."""
     if text.isdigit():

@@ -18,9 +18,6 @@ from __future__ import annotations
 
 import html
 import math
-import queue
-import threading
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -60,7 +57,7 @@ class Grab:
 
 def grab(source: str, seconds: float, dictionary: str) -> Grab:
     """`seconds` of the camera: grab times on one thread, marker detection on another."""
-    from bench.capture import CaptureError, open_source
+    from bench.capture import CaptureError, FrameQueue, open_source
     from calibration.track import _detector
 
     try:
@@ -68,27 +65,11 @@ def grab(source: str, seconds: float, dictionary: str) -> Grab:
     except CaptureError as exc:
         raise CliError(str(exc)) from None
     g = Grab()
-    q: queue.Queue[Any] = queue.Queue(maxsize=600)
-    stop = threading.Event()
-
-    def reader() -> None:
-        end = time.monotonic() + seconds
-        while time.monotonic() < end and not stop.is_set():
-            fr = cam.read()
-            if fr is None:
-                break
-            try:
-                q.put_nowait(fr)
-            except queue.Full:
-                g.dropped += 1
-        q.put(None)
-
-    th = threading.Thread(target=reader, daemon=True, name="labcheck-grab")
-    th.start()
+    frames = FrameQueue(cam, name="labcheck-grab", seconds=seconds, maxsize=600)
     det = _detector(dictionary)
     try:
         while True:
-            fr = q.get()
+            fr = frames.get()
             if fr is None:
                 break
             data = fr.data
@@ -105,8 +86,8 @@ def grab(source: str, seconds: float, dictionary: str) -> Grab:
             if len(g.sightings[-1]) > g.still_markers:
                 g.still, g.still_markers = img, len(g.sightings[-1])
     finally:
-        stop.set()
-        th.join(timeout=5.0)
+        frames.close()
+        g.dropped = frames.dropped
         cam.close()
     if not g.t:
         raise CliError(f"camera {source}: no frames in {seconds:g} s")

@@ -18,7 +18,6 @@ is taken out.
 from __future__ import annotations
 
 import math
-import queue
 import threading
 import time
 from dataclasses import dataclass
@@ -161,28 +160,25 @@ def record_frames(source: Any, stop: threading.Event, out: dict[str, Any]) -> No
 
 
 def _record(source: Any, stop: threading.Event, out: dict[str, Any]) -> None:
-    q: queue.Queue[Any] = queue.Queue(maxsize=300)
+    from bench.capture import FrameQueue
 
-    def grab() -> None:
-        while not stop.is_set():
-            fr = source.read()
-            if fr is None:
-                break
-            try:
-                q.put_nowait(fr)
-            except queue.Full:
-                out["dropped"] = out.get("dropped", 0) + 1
-        q.put(None)
-
-    th = threading.Thread(target=grab, daemon=True, name="latency-grab")
-    th.start()
-    kept: list[tuple[float, np.ndarray]] = []
+    frames = FrameQueue(source, name="latency-grab", stop=stop)
+    kept: list[tuple[float, np.ndarray]] = []  # whole frames, until the lamp is found in them
     times: list[float] = []
     levels: list[float] = []
     exposure: list[float] = []
     mask = None
+
+    def locate() -> np.ndarray:
+        found, box = locate_lamp([g for _, g in kept])
+        out["roi"] = box
+        times.extend(t for t, _ in kept)
+        levels.extend(float(g[found].mean()) for _, g in kept)
+        kept.clear()
+        return found
+
     while True:
-        fr = q.get()
+        fr = frames.get()
         if fr is None:
             break
         data = fr.data
@@ -194,23 +190,15 @@ def _record(source: Any, stop: threading.Event, out: dict[str, Any]) -> None:
             exposure.append(fr.t - fr.exposure_t)
         if mask is None:
             kept.append((fr.t, img))
-            if len(kept) < LOCATE_FRAMES:
-                continue
-            mask, box = locate_lamp([g for _, g in kept])
-            out["roi"] = box
-            for t, g in kept:
-                times.append(t)
-                levels.append(float(g[mask].mean()))
-            kept = []
+            if len(kept) >= LOCATE_FRAMES:
+                mask = locate()
             continue
         times.append(fr.t)
         levels.append(float(img[mask].mean()))
-    th.join(timeout=2.0)
+    frames.close(timeout_s=2.0)
     if mask is None and kept:
-        mask, box = locate_lamp([g for _, g in kept])
-        out["roi"] = box
-        times += [t for t, _ in kept]
-        levels += [float(g[mask].mean()) for _, g in kept]
+        mask = locate()
+    out["dropped"] = frames.dropped
     out["t"], out["level"], out["exposure_latency"] = times, levels, exposure
 
 

@@ -7,6 +7,8 @@ import select
 import sys
 import time
 
+import proto
+
 try:
     _ticks, _diff = time.ticks_ms, time.ticks_diff  # MicroPython
 except AttributeError:  # CPython
@@ -63,17 +65,7 @@ class Hal:
 
     def read(self, timeout_ms):
         """Bytes that arrived within timeout_ms (b"" when none; None at end of input)."""
-        got = bytearray()
-        ev = self.poller.poll(timeout_ms)
-        while ev:
-            c = self.inp.read(1)
-            if not c:
-                return None if not got else bytes(got)
-            got.extend(c)
-            if len(got) >= 256:
-                break
-            ev = self.poller.poll(0)
-        return bytes(got)
+        return proto.read_ready(self.poller, self.inp, timeout_ms)
 
     def write(self, data):
         self.out.write(data)

@@ -9,6 +9,7 @@ import sys
 import time
 
 import machine
+import proto
 
 # duty (fraction of full speed, signed) per motor word; the envelope calibrates what they give
 DUTY = {"fastforward": 1.0, "slowforward": 0.55, "stop": 0.0, "slowreverse": -0.55, "fastreverse": -1.0}
@@ -113,17 +114,7 @@ class Hal:
                     return b""
                 time.sleep_ms(1)
             return self.uart.read(self.uart.any()) or b""
-        got = bytearray()
-        ev = self.poller.poll(timeout_ms)
-        while ev:
-            ch = sys.stdin.buffer.read(1)
-            if not ch:  # end of input (a board's stdio never ends; a test's does)
-                return None if not got else bytes(got)
-            got.extend(ch)
-            if len(got) >= 256:
-                break
-            ev = self.poller.poll(0)
-        return bytes(got)
+        return proto.read_ready(self.poller, sys.stdin.buffer, timeout_ms)
 
     def write(self, data):
         if self.uart is not None:

@@ -120,3 +120,19 @@ def parse_request(text):
             raise Refused("REQUEST", "WATCHDOG seconds out of range")
         return head, (s,)
     raise Refused("REQUEST", "unknown request")
+
+
+def read_ready(poller, stream, timeout_ms):
+    """The bytes `stream` has within timeout_ms (at most 256; b"" when none, None at end of input),
+    read one at a time while `poller` says more are ready (a HAL's serial line on stdio)."""
+    got = bytearray()
+    ev = poller.poll(timeout_ms)
+    while ev:
+        ch = stream.read(1)
+        if not ch:  # end of input (a board's stdio never ends; a test's does)
+            return None if not got else bytes(got)
+        got.extend(ch)
+        if len(got) >= 256:
+            break
+        ev = poller.poll(0)
+    return bytes(got)
