@@ -89,3 +89,35 @@ def test_a_robot_out_of_view_warns_and_bad_arguments_are_one_line(twin: TwinProc
     assert r.returncode != 0 and len(r.stderr.strip().splitlines()) == 1 and "--arena" in r.stderr
     r = check(twin, tmp_path / "missing.toml")
     assert r.returncode != 0 and len(r.stderr.strip().splitlines()) == 1 and "missing.toml" in r.stderr
+
+
+def test_on_the_lens_camera_the_pose_and_coverage_match_the_lens(tmp_path: Path) -> None:
+    """The twin's lens camera (bench/twin/lens.py: its own ray casting through the distorting
+    lens, sharing no rendering code with the pose fit): the camera height the check reports is
+    the lens's own (LensSpec.height_cm) within 2 %, and the floor coverage it reports is the
+    fraction of a 5 cm arena grid that the lens's true pose and intrinsics put inside the image,
+    within 1 point. Truth: the LensSpec the twin renders with."""
+    import cv2
+    import numpy as np
+
+    from bench.twin.lens import LensCamera, LensSpec
+
+    lab = tmp_path / "lab.toml"
+    with TwinProcess(reality="thesis-like", robots={"pred": None}, lab_out=lab,
+                     extra_args=("--camera-model", "lens")) as tw:
+        r = check(tw, lab)
+    spec = LensSpec()
+    m = re.search(r"camera (\d+) cm above the floor", r.stdout)
+    assert m, r.stdout
+    assert abs(float(m.group(1)) - spec.height_cm) <= 0.02 * spec.height_cm
+    cover = re.search(r"([\d.]+)% of the 325 x 280 cm arena in view on the floor", r.stdout)
+    assert cover, r.stdout
+    lens = LensCamera(spec, (325.0, 280.0), (), {}, "DICT_4X4_50")
+    X, Y = np.meshgrid(np.arange(0, 325.1, 5.0), np.arange(0, 280.1, 5.0))
+    pts = np.stack([X.ravel(), Y.ravel(), np.zeros(X.size)], axis=1)
+    px, _ = cv2.projectPoints(pts, cv2.Rodrigues(lens.R)[0], -lens.R @ lens.C, spec.K, np.array(spec.dist))
+    px = px.reshape(-1, 2)
+    edge = 8
+    inside = ((px[:, 0] >= edge) & (px[:, 0] <= spec.width - edge) & (px[:, 1] >= edge)
+              & (px[:, 1] <= spec.height - edge)).mean()
+    assert abs(float(cover.group(1)) - 100 * inside) <= 1.0, (cover.group(1), inside)
