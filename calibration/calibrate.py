@@ -18,7 +18,7 @@ from calibration.fit_motion import (
     fit_motor_speeds,
     make_run,
 )
-from calibration.fit_sensors import BrushFit, IrFit, fit_brush, fit_ir, wilson
+from calibration.fit_sensors import SQUARE_ON_DEG, BrushFit, IrFit, fit_brush, fit_ir, wilson
 from calibration.protocols import PROTOCOLS
 from calibration.recording import Recording, read_recording
 from calibration.sanity import find_problems, from_prior
@@ -234,8 +234,12 @@ def _ir(
     b_lo, b_hi = ir.latency_boot
     if np.isfinite(b_lo):  # the estimate's own uncertainty (channel stretches resampled) widens it
         lo, hi = lo - (ir.latency_s - b_lo), hi + (b_hi - ir.latency_s)
-    rng_lo = min(ir.per_sensor_range, default=ir.max_range_cm)
-    rng_hi = max(ir.per_sensor_range, default=ir.max_range_cm)
+    # the simulator's beam has one range for every angle and sensor: the interval spans the
+    # cut-offs of every sensor and of walls met at every angle, the estimate is walls met square on
+    walls = [b.range_cm for b in ir.range_by_incidence if b.surface == "wall" and np.isfinite(b.range_cm)]
+    rng_lo = min(ir.per_sensor_range + walls, default=ir.max_range_cm)
+    rng_hi = max(ir.per_sensor_range + walls, default=ir.max_range_cm)
+    notes.extend(range_notes(ir))
     rows = tuple(
         ResponseRow(
             round(d, 2), *(lambda iv: (iv.estimate, iv.low, iv.high))(_widen(lo_, est, hi_, margin, 0.0, 255.0))
@@ -265,6 +269,21 @@ def _ir(
         "latency interval from the channels' bootstrap only"
     )
     return replace(env, ir_delay_s=None, ir_refresh_s=None), ir
+
+
+def range_notes(ir: IrFit) -> list[str]:
+    """What the IR range rests on, when it is not simply every reading pooled: too few readings of
+    walls met square on, or a cut-off that moves with the angle of incidence."""
+    if not np.isfinite(ir.square_on_range_cm):
+        return [f"ir.max_range_cm: too few readings of walls met square on (< {SQUARE_ON_DEG:g} deg) near the "
+                f"cut-off; the range ({ir.max_range_cm:.1f} cm) pools every angle and surface"]
+    walls = [b for b in ir.range_by_incidence if b.surface == "wall" and np.isfinite(b.range_cm)]
+    far = min(walls, key=lambda b: b.range_cm)
+    if far.range_cm >= 0.9 * ir.square_on_range_cm:
+        return []
+    return [f"ir.max_range_cm: the cut-off comes nearer with the angle of incidence ({ir.square_on_range_cm:.1f} cm "
+            f"square on, {far.range_cm:.1f} cm at {far.lo_deg:g}-{far.hi_deg:g} deg, by the beam's "
+            f"{ir.range_measure}): the simulator's beam has one range for every angle, so the interval spans them"]
 
 
 def _brush(env: Envelope, runs: list[RobotRun], margin: float) -> tuple[Envelope, BrushFit | None]:

@@ -9,13 +9,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from calibration.fit_motion import RobotRun, _refine
-from calibration.geometry import IR_CONE_HALF_ANGLE_DEG, beam_distances, brush_touching
+from calibration.geometry import IR_CONE_HALF_ANGLE_DEG, beam_axis_hits, beam_distances, brush_touching
 from calibration.recording import SensorMount
 
 IR_LATENCY_GRID_S = np.round(np.arange(0.0, 0.6001, 0.01), 4)
 BRUSH_LATENCY_GRID_S = np.round(np.arange(0.0, 0.4001, 0.01), 4)
 BLOCK_S = 2.0  # the IR latency's bootstrap resamples stretches of each channel this long
 FAR_CM = 400.0  # nothing hit within the arena: a distance beyond any range
+SQUARE_ON_DEG = 20.0  # a wall met at less than this angle of incidence is met square on (the range's definition)
+INCIDENCE_BINS_DEG = (0.0, 20.0, 40.0, 60.0, 90.0)
+MIN_EDGE_READINGS = 10  # readings on each side of a range, within RANGE_WINDOW_CM of it, to place it
+RANGE_WINDOW_CM = 15.0
 
 
 def _poses_at(run: RobotRun, t: np.ndarray) -> dict[str, np.ndarray]:
@@ -36,6 +40,9 @@ class IrChannel:
     t: np.ndarray
     raw: np.ndarray
     distance: np.ndarray = field(default_factory=lambda: np.zeros(0))  # at the fitted latency
+    axis_distance: np.ndarray = field(default_factory=lambda: np.zeros(0))  # the beam axis's, at the fitted latency
+    incidence_deg: np.ndarray = field(default_factory=lambda: np.zeros(0))  # where the axis meets (NaN: nothing)
+    robot_hit: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))  # the axis meets another robot
 
 
 def _tracked(run: RobotRun, st: np.ndarray, lead: float) -> np.ndarray:
@@ -90,6 +97,23 @@ class IrFit:
     channels: list[IrChannel]
     samples: int
     latency_boot: tuple[float, float] = (math.nan, math.nan)  # 5-95 % over channel stretches resampled
+    square_on_range_cm: float = math.nan  # the cut-off for walls met square on (NaN: too few readings near it)
+    pooled_range_cm: float = math.nan  # the cut-off over every angle and surface, by the cone's distance
+    range_by_incidence: list[RangeBin] = field(default_factory=list)
+    range_measure: str = "cone"  # the beam distance the range is by: "cone" or "axis" (choose_range)
+
+
+@dataclass(frozen=True)
+class RangeBin:
+    """Where readings of one kind of surface, met at angles of incidence in [lo, hi), stop: the
+    cut-off by the beam axis's distance, with the readings behind it."""
+
+    surface: str  # "wall" (walls and obstacles) or "robot"
+    lo_deg: float
+    hi_deg: float
+    range_cm: float  # NaN: too few readings on either side of it
+    readings: int
+    near: tuple[int, int]  # readings within RANGE_WINDOW_CM of it: seen (inside), zero (beyond)
 
 
 def _max_range(distance: np.ndarray, raw: np.ndarray) -> float:
@@ -104,6 +128,65 @@ def _max_range(distance: np.ndarray, raw: np.ndarray) -> float:
     i = int(np.argmin(err))
     nxt = d[i + 1] if i + 1 < len(d) else d[i]
     return float((d[i] + nxt) / 2)
+
+
+def _placed_range(d: np.ndarray, raw: np.ndarray) -> tuple[float, tuple[int, int]]:
+    """A cut-off and the readings that place it (seen inside it, zeros beyond it, each within
+    RANGE_WINDOW_CM); NaN when either side has fewer than MIN_EDGE_READINGS."""
+    if len(d) < 2 * MIN_EDGE_READINGS:
+        return math.nan, (int((raw > 0).sum()), int((raw == 0).sum()))
+    r = _max_range(d, raw)
+    seen = int(((d <= r) & (d > r - RANGE_WINDOW_CM) & (raw > 0)).sum())
+    zero = int(((d > r) & (d < r + RANGE_WINDOW_CM) & (raw == 0)).sum())
+    ok = seen >= MIN_EDGE_READINGS and zero >= MIN_EDGE_READINGS
+    return (r if ok else math.nan), (seen, zero)
+
+
+def range_by_incidence(chans: list[IrChannel], measure: str) -> tuple[float, list[RangeBin]]:
+    """The range of walls met square on (the profile's and the thesis's meaning of "range"), and
+    the cut-off per angle of incidence and surface, with distances by `measure`: "cone" (the
+    nearest of the beam's rays, the simulator's beam) or "axis" (the beam's axis)."""
+    d = np.concatenate([c.distance if measure == "cone" else c.axis_distance for c in chans])
+    ang = np.concatenate([c.incidence_deg for c in chans])
+    robot = np.concatenate([c.robot_hit for c in chans])
+    raw = np.concatenate([c.raw for c in chans])
+    bins = []
+    for surface, sel in (("wall", ~robot), ("robot", robot)):
+        edges = INCIDENCE_BINS_DEG if surface == "wall" else (0.0, 90.0)
+        for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+            m = sel & (ang >= lo) & (ang < hi)
+            r, near = _placed_range(d[m], raw[m])
+            if m.any():
+                bins.append(RangeBin(surface, lo, hi, r, int(m.sum()), near))
+    square = (~robot) & (ang < SQUARE_ON_DEG)
+    r, _ = _placed_range(d[square], raw[square])
+    return r, bins
+
+
+def angle_slope(bins: list[RangeBin]) -> float:
+    """How much the walls' cut-off moves with the angle of incidence: the least-squares slope
+    (cm per 10 degrees) over the placed bins, weighted by their readings near the cut-off; NaN
+    with fewer than two."""
+    b = [x for x in bins if x.surface == "wall" and np.isfinite(x.range_cm)]
+    if len(b) < 2:
+        return math.nan
+    x = np.array([(v.lo_deg + v.hi_deg) / 20 for v in b])
+    y = np.array([v.range_cm for v in b])
+    w = np.array([float(min(v.near)) for v in b])
+    xm, ym = np.average(x, weights=w), np.average(y, weights=w)
+    return float(np.sum(w * (x - xm) * (y - ym)) / max(np.sum(w * (x - xm) ** 2), 1e-12))
+
+
+def choose_range(chans: list[IrChannel]) -> tuple[str, float, list[RangeBin]]:
+    """The square-on range by the beam measure under which the cut-off depends least on the angle
+    of incidence. Where the world's beam is a cone with one range (the simulator's), the cone's
+    distance gives the same cut-off at every angle and the axis's grows with it; where the return
+    falls with the angle (a reflectance), neither is flat, and the axis, which meets a wall square
+    on first, moves less. Ties and too few placed angles keep the cone."""
+    fits = {m: range_by_incidence(chans, m) for m in ("cone", "axis")}
+    slope = {m: abs(angle_slope(fits[m][1])) for m in fits}
+    pick = "axis" if np.isfinite(fits["axis"][0]) and slope["axis"] < slope["cone"] else "cone"
+    return (pick, *fits[pick])
 
 
 def _refresh(channels: list[IrChannel]) -> float:
@@ -179,9 +262,14 @@ def fit_ir(runs: list[RobotRun], bin_cm: float = 5.0, half_angle: float = IR_CON
     boot = _bootstrap(grid, np.array(units), np.array(unit_w)) if units else (math.nan, math.nan)
     for run, sensor, ch in chans:
         ch.distance = _distances(run, sensor, ch.t - lat, half_angle)
+        axis, cos_i, ch.robot_hit = beam_axis_hits(run.rec, run.robot, sensor, _poses_at(run, ch.t - lat))
+        ch.axis_distance = np.where(np.isfinite(axis), axis, FAR_CM)
+        ch.incidence_deg = np.degrees(np.arccos(np.clip(cos_i, 0.0, 1.0)))
     d = np.concatenate([c[2].distance for c in chans])
     raw = np.concatenate([c[2].raw for c in chans])
-    rng = _max_range(d, raw)
+    pooled = _max_range(d, raw)
+    measure, square, by_angle = choose_range([c[2] for c in chans])
+    rng = square if np.isfinite(square) else pooled
     per_range = [_max_range(c[2].distance, c[2].raw) for c in chans if (c[2].raw == 0).any()]
     rows = []
     edges = np.arange(0.0, rng + bin_cm, bin_cm)
@@ -206,7 +294,7 @@ def fit_ir(runs: list[RobotRun], bin_cm: float = 5.0, half_angle: float = IR_CON
         )
     return IrFit(
         grid, obj, lat, per_sensor, _refresh([c[2] for c in chans]), rng, per_range, rows, [c[2] for c in chans], n,
-        boot,
+        boot, square, pooled, by_angle, measure,
     )
 
 

@@ -90,13 +90,9 @@ def static_segments(rec: Recording) -> np.ndarray:
     return np.concatenate(parts, axis=0)
 
 
-def raycast(org: np.ndarray, d: np.ndarray, seg: np.ndarray) -> np.ndarray:
-    """Distance along unit rays (n, 2) from origins (n, 2) to the nearest segment; inf if none.
-
-    `seg` is (m, 4) shared by every ray, or (n, m, 4) one set per ray (x0, y0, x1, y1).
-    """
-    if seg.shape[-2] == 0:
-        return np.full(len(org), np.inf)
+def _ray_params(org: np.ndarray, d: np.ndarray, seg: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Distance along each ray (n) to each segment (m): (n, m), inf where it misses; and the cross
+    product of ray and segment (n, m) and the segment vectors ((1 or n), m, 2)."""
     a = seg[..., 0:2] if seg.ndim == 3 else seg[None, :, 0:2]
     e = (seg[..., 2:4] if seg.ndim == 3 else seg[None, :, 2:4]) - a
     o = org[:, None, :]
@@ -107,7 +103,33 @@ def raycast(org: np.ndarray, d: np.ndarray, seg: np.ndarray) -> np.ndarray:
         t = (ao[..., 0] * e[..., 1] - ao[..., 1] * e[..., 0]) / den
         u = (ao[..., 0] * dd[..., 1] - ao[..., 1] * dd[..., 0]) / den
     ok = (np.abs(den) > 1e-12) & (t >= 0) & (u >= 0) & (u <= 1)
-    return np.where(ok, t, np.inf).min(axis=1)
+    return np.where(ok, t, np.inf), den, e
+
+
+def raycast(org: np.ndarray, d: np.ndarray, seg: np.ndarray) -> np.ndarray:
+    """Distance along unit rays (n, 2) from origins (n, 2) to the nearest segment; inf if none.
+
+    `seg` is (m, 4) shared by every ray, or (n, m, 4) one set per ray (x0, y0, x1, y1).
+    """
+    if seg.shape[-2] == 0:
+        return np.full(len(org), np.inf)
+    return _ray_params(org, d, seg)[0].min(axis=1)
+
+
+def raycast_hit(org: np.ndarray, d: np.ndarray, seg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Like `raycast`, and the |cosine| of the angle of incidence on the segment each ray meets
+    (the angle between the ray and the segment's normal; NaN where it meets none)."""
+    n = len(org)
+    if seg.shape[-2] == 0:
+        return np.full(n, np.inf), np.full(n, np.nan)
+    t, den, e = _ray_params(org, d, seg)
+    rows = np.arange(n)
+    j = np.argmin(t, axis=1)
+    dist = t[rows, j]
+    ej = e[rows, j] if e.shape[0] == n else e[0, j]
+    # |ray x segment| / |segment| = |sin| of the angle between them = |cos| of the incidence
+    cos_i = np.abs(den[rows, j]) / np.maximum(np.hypot(ej[:, 0], ej[:, 1]), 1e-12)
+    return dist, np.where(np.isfinite(dist), cos_i, np.nan)
 
 
 def footprints_at(spec_fp: tuple[tuple[float, float], ...], poses: np.ndarray) -> np.ndarray:
@@ -172,6 +194,24 @@ def beam_distances(
     if others is not None:
         out = np.minimum(out, raycast(o, dd, others))
     return out.reshape(n, k).min(axis=1)
+
+
+def beam_axis_hits(
+    rec: Recording, robot: str, sensor: SensorMount, poses: dict[str, np.ndarray]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """What the beam's axis meets at each row of `poses[robot]`: its distance (inf = nothing), the
+    |cosine| of the angle of incidence there, and whether it is another robot (not a wall or an
+    obstacle). The cone's nearest ray (`beam_distances`) says how far; this says at what angle."""
+    org, d = sensor_rays(sensor, poses[robot], 0.0)
+    p, u = org[:, 0, :], d[:, 0, :]
+    dist, cos_i = raycast_hit(p, u, static_segments(rec))
+    robot_hit = np.zeros(len(p), bool)
+    others = _others(rec, robot, poses, 1)
+    if others is not None:
+        rd, rc = raycast_hit(p, u, others)
+        robot_hit = rd < dist
+        dist, cos_i = np.where(robot_hit, rd, dist), np.where(robot_hit, rc, cos_i)
+    return dist, cos_i, robot_hit
 
 
 def brush_touching(rec: Recording, robot: str, sensor: SensorMount, poses: dict[str, np.ndarray]) -> np.ndarray:

@@ -13,6 +13,7 @@ import numpy as np
 
 from calibration.calibrate import Calibration
 from calibration.fit_motion import commanded, wheel_speeds
+from calibration.fit_sensors import RANGE_WINDOW_CM
 from calibration.overlay import stills
 from calibration.sanity import MAX_SPEED_CM_S
 from sim.envelope import COMMANDS, WHEELS, Envelope, Interval, response_bounds
@@ -238,8 +239,16 @@ def residuals(cal: Calibration) -> list[tuple[str, str, int]]:
             lo, hi = response_bounds(env, d[inside])
             out.append(("ir.response", f"RMS {np.sqrt(np.mean((raw[inside] - (lo + hi) / 2) ** 2)):.1f} "
                         "(reading - band centre, inside the range)", int(inside.sum())))
-        wrong = int(((d <= rng) != (raw > 0)).sum())
-        out.append(("ir.max_range_cm", f"{wrong / len(d):.1%} of readings on the wrong side of the range", len(d)))
+        da = np.concatenate([c.distance if cal.ir.range_measure == "cone" else c.axis_distance
+                             for c in cal.ir.channels])
+        wrong = int(((da <= rng) != (raw > 0)).sum())
+        out.append(("ir.max_range_cm", f"{wrong / len(d):.1%} of readings on the wrong side of the range "
+                    f"(by the beam's {cal.ir.range_measure})", len(d)))
+        for b in cal.ir.range_by_incidence:
+            fig = f"{b.range_cm:.1f} cm" if np.isfinite(b.range_cm) else "not placed"
+            out.append((f"ir cut-off, {b.surface}s at {b.lo_deg:g}-{b.hi_deg:g} deg",
+                        f"{fig} ({b.near[0]} seen inside, {b.near[1]} zero beyond, within "
+                        f"{RANGE_WINDOW_CM:g} cm)", b.readings))
     if cal.brush is not None:
         k = int(np.argmin(np.abs(cal.brush.latency_grid - cal.brush.latency_s)))
         out.append(("brush", f"{cal.brush.mismatch[k] / max(cal.brush.samples, 1):.1%} of readings disagree "

@@ -5,9 +5,8 @@ acceleration limit after the dead time, walls that stop a robot, a reading that 
 profile's response times the cosine of incidence, a switch that closes when the wire's tip is
 past the wall). Second part: the fits (calibration/) run on recordings the twin made in this
 world, whose motion and sensing share no code with the simulator or the fits, and are checked
-against the profile's numbers. Issue 18's IR range goal is not met on this world (marked xfail,
-strict, so a fix shows); its IR latency and dead-time goals are met only in some runs, so
-those checks are looser than the goals and say so.
+against the profile's numbers. Its IR latency and dead-time goals are met only in some runs,
+so those checks are looser than the goals and say so.
 """
 
 from __future__ import annotations
@@ -170,10 +169,20 @@ def test_speeds_and_latencies_fitted_on_the_independent_world(calibrated) -> Non
     assert abs(env.brush_p_miss.estimate - REALITY.brush_p_miss.estimate) < 0.05
 
 
-@pytest.mark.xfail(strict=True, reason="issue 18: on this world the IR range comes out 38.6-40.7 cm against 45 "
-                   "(slanted walls and robots reflect less and are cut off nearer)")
 def test_ir_range_on_the_independent_world(calibrated) -> None:  # type: ignore[no-untyped-def]
-    assert calibrated.envelope.ir_max_range_cm.estimate == pytest.approx(REALITY.ir_max_range_cm.estimate, rel=0.05)
+    """This world's return falls with the cosine of incidence, so slanted walls are cut off
+    nearer; the range is the profile's for a wall met square on (45 cm), within 5 % (the goal).
+    Pooled over every angle the cut-off came out 37.9-40.7 cm. The interval spans the nearer
+    cut-offs, and the calibration says why."""
+    env, ir = calibrated.envelope, calibrated.ir
+    truth = REALITY.ir_max_range_cm.estimate
+    assert env.ir_max_range_cm.estimate == pytest.approx(truth, rel=0.05)
+    assert ir.range_measure == "axis"
+    slanted = [b.range_cm for b in ir.range_by_incidence
+               if b.surface == "wall" and b.lo_deg >= 40 and np.isfinite(b.range_cm)]
+    assert slanted and max(slanted) < 0.9 * truth
+    assert env.ir_max_range_cm.low <= min(slanted)
+    assert any(n.startswith("ir.max_range_cm: the cut-off comes nearer with the angle") for n in calibrated.notes)
 
 
 def test_ir_latency_on_the_independent_world(calibrated) -> None:  # type: ignore[no-untyped-def]

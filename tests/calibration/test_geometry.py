@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -14,6 +15,7 @@ from calibration.geometry import (
     marker_from_robot,
     marker_pose,
     raycast,
+    raycast_hit,
     robot_from_marker,
     wrap,
 )
@@ -62,6 +64,20 @@ def test_raycast_distances_to_walls() -> None:
     # per-ray segment sets: a segment behind the origin is not hit
     per = np.array([[[0, -5, 0, 5]], [[20, 0, 20, 30]], [[0, 0, 1, 1]]], float)
     assert np.allclose(raycast(org, d, per), [np.inf, np.inf, np.inf])
+
+
+@given(st.floats(-85, 85), st.floats(5, 60))
+def test_raycast_hit_gives_the_angle_of_incidence(theta: float, dist: float) -> None:
+    """Analytic: a ray leaving `dist` cm from a wall at `theta` degrees to the wall's normal meets
+    it after dist / cos(theta), at incidence cos(theta), whichever way the segment is drawn."""
+    for seg in ([[100.0, -1e4, 100.0, 1e4]], [[100.0, 1e4, 100.0, -1e4]]):
+        org = np.array([[100.0 - dist, 0.0]])
+        d = np.array([[math.cos(math.radians(theta)), math.sin(math.radians(theta))]])
+        t, cos_i = raycast_hit(org, d, np.array(seg))
+        assert t[0] == pytest.approx(dist / math.cos(math.radians(theta)), rel=1e-9)
+        assert cos_i[0] == pytest.approx(math.cos(math.radians(theta)), abs=1e-9)
+    t, cos_i = raycast_hit(np.array([[0.0, 0.0]]), np.array([[-1.0, 0.0]]), np.array([[100.0, -1.0, 100.0, 1.0]]))
+    assert t[0] == np.inf and np.isnan(cos_i[0])
 
 
 def test_brush_touches_a_wall_within_its_length_only() -> None:

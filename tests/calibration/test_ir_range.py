@@ -1,0 +1,69 @@
+"""The IR range by angle of incidence (calibration.fit_sensors.choose_range).
+
+Truth: two analytic worlds built here from their definitions, not from the fits' geometry.
+Readings are placed at axis distances and angles of incidence drawn at random; what each
+world's detector does with them is written out below.
+- *Cone world* (the simulator's beam): a reading is seen when the nearest of the beam's rays
+  (axis and edges 10 degrees off) is within 45 cm. The edge ray nearest a wall's normal meets
+  a wall at axis incidence t after axis * cos(t) / cos(t - 10) (for t > 10).
+- *Reflectance world*: the return is R(d) * cos(t) with R falling linearly from 255 at 0 to
+  100 at 45 cm; seen when it is at least R(45).
+In both the range for a wall met square on is 45 cm.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from calibration.fit_sensors import IrChannel, choose_range
+
+HALF = 10.0
+
+
+def _cone_distance(axis: np.ndarray, ang: np.ndarray) -> np.ndarray:
+    off = np.maximum(np.radians(ang) - math.radians(HALF), 0.0)
+    return axis * np.cos(np.radians(ang)) / np.cos(off)
+
+
+def _channel(world: str, n: int = 6000, seed: int = 0) -> IrChannel:
+    rng = np.random.default_rng(seed)
+    axis = rng.uniform(5.0, 90.0, n)
+    ang = rng.uniform(0.0, 70.0, n)
+    cone = _cone_distance(axis, ang)
+    if world == "cone":
+        seen = cone <= 45.0
+    else:
+        resp = lambda d: 255.0 - (255.0 - 100.0) * d / 45.0  # noqa: E731
+        seen = resp(axis) * np.cos(np.radians(ang)) >= resp(45.0)
+    raw = np.where(seen, 120, 0).astype(np.int64)
+    ch = IrChannel("r", "IR1", np.arange(n) * 0.1, raw)
+    ch.distance, ch.axis_distance, ch.incidence_deg = cone, axis, ang
+    ch.robot_hit = np.zeros(n, bool)
+    return ch
+
+
+@pytest.mark.parametrize("world, measure", [("cone", "cone"), ("reflectance", "axis")])
+def test_the_square_on_range_in_either_world(world: str, measure: str) -> None:
+    """The measure under which the cut-off moves least with the angle is picked, and the walls met
+    square on give 45 cm within 2 % (the fits' pooled cut-off in the reflectance world is nearer)."""
+    got, square, bins = choose_range([_channel(world)])
+    assert got == measure
+    assert square == pytest.approx(45.0, rel=0.02)
+    walls = {b.lo_deg: b.range_cm for b in bins if b.surface == "wall"}
+    if world == "cone":  # one range at every angle
+        assert all(abs(r - 45.0) < 1.5 for r in walls.values() if np.isfinite(r)), walls
+    else:  # R(d) * cos(50 deg) = R(45) at d = 28.9 cm: at 40-60 deg the cut-off is far nearer than 45
+        assert walls[40.0] < 0.85 * 45.0, walls
+
+
+def test_too_few_readings_near_the_cut_off_leave_the_range_unplaced() -> None:
+    """Readings only far inside and far beyond 45 cm: no square-on range is claimed (NaN)."""
+    ch = _channel("cone", n=400)
+    keep = (ch.distance < 25) | (ch.distance > 70)
+    for f in ("t", "raw", "distance", "axis_distance", "incidence_deg", "robot_hit"):
+        setattr(ch, f, getattr(ch, f)[keep])
+    _, square, _ = choose_range([ch])
+    assert math.isnan(square)
