@@ -5,7 +5,9 @@
 - the smallest MicroPython heap that compiles and runs Appendix B (modules precompiled with
   mpy-cross, as a board would hold them), the heap in use while it runs, and its growth; the
   same for a program three times Appendix B's size (its loop body repeated: a larger network);
-- a verified upload of Appendix B at 115200 baud to `board serve --runtime micropython`.
+- a verified upload of Appendix B at 115200 baud to `board serve --runtime micropython`;
+- the smallest heap in which the whole firmware (`board serve --runtime micropython --heap H`)
+  takes the verified upload of Appendix B as its first request and runs it.
 
     python benchmarks/firmware_speed.py
 """
@@ -87,6 +89,28 @@ def upload_seconds(baud: int = 115200) -> float:
         proc.wait()
 
 
+def firmware_fits(heap: str) -> bool:
+    """The whole firmware in a heap of `heap`: Appendix B uploaded (the first request) and RUN."""
+    from firmware_cpl import protocol as p
+    from firmware_cpl.host import UploadError
+
+    proc = subprocess.Popen([sys.executable, "-m", "bench.cli", "board", "serve", "--pty", "--runtime", "micropython",
+                             "--heap", heap], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, cwd=ROOT)
+    try:
+        assert proc.stdout is not None
+        url = proc.stdout.readline().strip()
+        with BoardLink(url, timeout=2.0) as link:
+            link.upload(APPENDIX_B.read_bytes())
+            link.ok(p.Run(), "RUN")
+            time.sleep(0.5)
+            return link.info()[0] == "running"
+    except UploadError:
+        return False
+    finally:
+        proc.kill()
+        proc.wait()
+
+
 def main() -> int:
     mp = micropython_exe()
     if mp is None:
@@ -107,6 +131,7 @@ def main() -> int:
         big_kb = smallest_heap(mp, mods, big_program)
         big_size = big_program.stat().st_size
     up = upload_seconds()
+    whole = next((kb for kb in (64, 72, 80, 88, 96, 112, 128, 160, 192, 256) if firmware_fits(f"{kb}k")), None)
     print(f"Appendix B, one program step: firmware on MicroPython {big['us_per_step']:.1f} us, host interpreter on "
           f"CPython {host:.1f} us (ratio {big['us_per_step'] / host:.2f}); goal <= 300 us")
     if smallest:
@@ -116,6 +141,8 @@ def main() -> int:
     print(f"a program three times Appendix B's size ({big_size} bytes): smallest heap "
           f"{big_kb if big_kb else '> 512'} KB")
     print(f"verified upload of Appendix B at 115200 baud: {up:.2f} s; goal <= 1 s")
+    print(f"the whole firmware takes and runs Appendix B in a heap of {whole if whole else '> 256'} KB "
+          "(tried 64, 72, ... 256 KB; goal 64 KB)")
     return 0
 
 

@@ -39,7 +39,7 @@ class Board:
         self.max_program_bytes = max_program_bytes
         self.path = flash.rstrip("/") + "/program.cpl"
         self.stored = None  # (crc32, compiled program): what flash holds
-        self.upload = None  # [nbytes, crc32, bytearray]
+        self.upload = None  # [nbytes, expected crc32, bytes received, their crc32]: the bytes are in self.path + ".new"
         self.gen = None  # the running program's generator
         self.next_run = 0
         self.telemetry_ms = None
@@ -57,8 +57,7 @@ class Board:
     # --- flash -------------------------------------------------------------------------------
     def _load(self):
         try:
-            with open(self.path, "rb") as f:
-                crc = proto.crc32(f.read())
+            crc = proto.file_crc32(self.path)
         except OSError:
             return
         try:
@@ -112,13 +111,18 @@ class Board:
                 raise proto.Refused("STATE", "running")
             if args[0] > self.max_program_bytes:
                 raise proto.Refused("SIZE", str(self.max_program_bytes))
-            self.upload = [args[0], args[1], bytearray()]
+            # the bytes go to flash as they come (a board's RAM need not hold the program's text)
+            with open(self.path + ".new", "wb"):
+                pass
+            self.upload = [args[0], args[1], 0, 0]
             return "OK BEGIN"
         if head == "DATA":
             return self._data(*args)
         if head == "COMMIT":
             return self._commit()
         if head == "ABORT":
+            if self.upload is not None:
+                _remove(self.path + ".new")
             self.upload = None
             return "OK ABORT"
         if head == "RUN":
@@ -183,35 +187,40 @@ class Board:
         up = self.upload
         if up is None:
             raise proto.Refused("STATE", "no-upload")
-        have, end = len(up[2]), offset + len(payload)
+        have, end = up[2], offset + len(payload)
         if end > up[0]:
             raise proto.Refused("SIZE", str(up[0]))
         if offset > have:
             raise proto.Refused("OFFSET", str(have))
+        tmp = self.path + ".new"
         if offset < have:  # a retry of a chunk already received, or one overlapping it
-            overlap = bytes(up[2][offset:min(end, have)])
+            with open(tmp, "rb") as f:
+                f.seek(offset)
+                overlap = f.read(min(end, have) - offset)
             if overlap != payload[:len(overlap)]:
                 raise proto.Refused("OFFSET", str(have))
-            up[2].extend(payload[len(overlap):])
-        else:
-            up[2].extend(payload)
-        return "OK DATA %d" % len(up[2])
+            payload = payload[len(overlap):]
+        if payload:
+            with open(tmp, "ab") as f:
+                f.write(payload)
+            up[2] += len(payload)
+            up[3] = proto.crc32(payload, up[3])
+        return "OK DATA %d" % up[2]
 
     def _commit(self):
         up = self.upload
         if up is None:
             raise proto.Refused("STATE", "no-upload")
-        if len(up[2]) != up[0]:
-            raise proto.Refused("INCOMPLETE", str(len(up[2])))
+        if up[2] != up[0]:
+            raise proto.Refused("INCOMPLETE", str(up[2]))
         self.upload = None
-        crc = proto.crc32(up[2])
-        if crc != up[1]:
-            raise proto.Refused("CHECKSUM", "%08X" % crc)
-        # the new program goes to a file beside the stored one and is compiled from there; only a
-        # program that compiles replaces the stored one (a rename: atomic)
         tmp = self.path + ".new"
-        with open(tmp, "wb") as f:
-            f.write(up[2])
+        crc = up[3]
+        if crc != up[1]:
+            _remove(tmp)
+            raise proto.Refused("CHECKSUM", "%08X" % crc)
+        # the new program is in a file beside the stored one and is compiled from there; only a
+        # program that compiles replaces the stored one (a rename: atomic)
         up = None
         try:
             prog = self._compile(tmp)

@@ -34,16 +34,38 @@ def _name_char(c):
     return c.isalpha() or c.isdigit() or c == "_"
 
 
-def tokenize(text):
+def _lines(text, path):
+    """The program's lines, each with its newline: from `text`, or read from the file `path` a
+    line at a time (the board never holds the whole text, whose one block a fragmented heap may
+    not have room for)."""
+    if path is not None:
+        with open(path) as f:
+            while True:
+                ln = f.readline()
+                if not ln:
+                    return
+                yield ln
+    i, n = 0, len(text)
+    while i < n:
+        j = text.find("\n", i)
+        j = n if j < 0 else j + 1
+        yield text[i:j]
+        i = j
+
+
+def tokenize(text, path=None):
     """(kind, text, line, col) one at a time (no token list: a board's heap is small); kinds lp
-    rp file int name op."""
-    i, n, line, start = 0, len(text), 1, 0
+    rp file int name op. Tokens never span lines."""
+    for line, ln in enumerate(_lines(text, path), 1):
+        yield from _line_tokens(ln, line)
+
+
+def _line_tokens(text, line):
+    i, n = 0, len(text)
     while i < n:
         c = text[i]
-        col = i - start + 1
-        if c == "\n":
-            line, start, i = line + 1, i + 1, i + 1
-        elif c in " \t\r":
+        col = i + 1
+        if c in " \t\r\n":
             i += 1
         elif c == ";":
             while i < n and text[i] != "\n":
@@ -115,24 +137,56 @@ class _Out:
         return memoryview(self.buf)[:self.n]
 
 
+class _Names:
+    """Names to small ints (0..65535), in one bytearray: entries 0x00 name 0x01 low high, found by
+    a search. A dict would keep every name's string object where its token was read, and those
+    small objects, scattered among the freed tokens, leave the heap in pieces too small for the
+    compiler's next block."""
+
+    def __init__(self):
+        self.buf = bytearray(256)
+        self.n = 0
+
+    def get(self, nm):
+        """The name's number, or -1."""
+        key = b"\0" + nm.encode() + b"\1"
+        i = self.buf.find(key, 0, self.n)
+        if i < 0:
+            return -1
+        j = i + len(key)
+        return self.buf[j] | (self.buf[j + 1] << 8)
+
+    def __contains__(self, nm):
+        return self.get(nm) >= 0
+
+    def add(self, nm, v):
+        e = b"\0" + nm.encode() + b"\1" + bytes((v & 255, v >> 8))
+        if self.n + len(e) > len(self.buf):
+            self.buf.extend(bytearray(max(len(e), len(self.buf) // 2)))
+        self.buf[self.n:self.n + len(e)] = e
+        self.n += len(e)
+
+
 class _Compiler:
     """One pass from the token stream to the generated source lines, checking as it goes: no token
     list and no syntax tree are ever held (Appendix B compiles in a few KB of heap)."""
 
-    def __init__(self, text, int_bits):
+    def __init__(self, text, int_bits, path=None):
         self.int_bits = int_bits
         lo, hi = -(1 << (int_bits - 1)), (1 << (int_bits - 1)) - 1
-        self.toks = tokenize(text)
+        self.toks = tokenize(text, path)
         self.look = None
         self.opens = []  # positions of the open parentheses
         self.lo, self.hi = lo, hi
-        self.facts, self.slots, self.inits = {}, {}, []
+        self.facts, self.slots, self.inits = _Names(), _Names(), []
+        self.fact_values = []
         # with runs outlined into helpers, main's own source stays small
         self.lines = _Out(512)
         self.poss = []
         self.scope = {}  # the helper functions, and then main, are compiled into it
         self.helpers = 0
         self.yields = 0
+        self.hsrc = None  # the helpers' source buffer: allocated once, at the first helper, and reused
 
     # --- tokens ------------------------------------------------------------------------------
     def peek(self):
@@ -224,7 +278,13 @@ class _Compiler:
         self.helpers += 1
         cut = len(ind)
         head = b"def F%d(L, R, W, C, D, S):\n" % k
-        src = bytearray(len(head) + (b - a) + 8 * (b - a) // 20 + 16)  # room for re-indenting, once
+        need = len(head) + (b - a) + 8 * (b - a) // 20 + 16  # room for re-indenting
+        if self.hsrc is None or len(self.hsrc) < need:
+            # one buffer for every helper: a fresh one each time would need a contiguous block the
+            # compiler's leftovers may no longer leave
+            self.hsrc = None
+            self.hsrc = bytearray(max(need, 2 * OUTLINE_MAX + 256))
+        src = self.hsrc
         src[:len(head)] = head
         m = len(head)
         i = a
@@ -238,7 +298,6 @@ class _Compiler:
             m += 4 + len(line)
             i = j + 1
         exec(memoryview(src)[:m], self.scope)
-        src = None
         tail = bytes(out.buf[b:out.n])
         out.n = a
         out.count -= 1
@@ -304,11 +363,12 @@ class _Compiler:
         if facts is not None:
             if nm in facts:
                 raise CplFault("constant %r defined twice" % nm, p)
-            facts[nm] = v
+            facts.add(nm, len(self.fact_values))
+            self.fact_values.append(v)
         else:
             if nm in self.slots or nm in self.facts:
                 raise CplFault("name %r defined twice" % nm, p)
-            self.slots[nm] = len(self.inits)
+            self.slots.add(nm, len(self.inits))
             self.inits.append(v)
 
 
@@ -325,10 +385,12 @@ class _Compiler:
             nm = self.take()[1]
             if nm in ("true", "false"):
                 return repr(nm == "true"), "bool", p
-            if nm in self.slots:
-                return "L[%d]" % self.slots[nm], "int", p
-            if nm in self.facts:
-                return repr(self.facts[nm]), "int", p
+            k = self.slots.get(nm)
+            if k >= 0:
+                return "L[%d]" % k, "int", p
+            k = self.facts.get(nm)
+            if k >= 0:
+                return repr(self.fact_values[k]), "int", p
             raise CplFault("unknown name %r" % nm, p)
         if t[0] != "lp":
             raise CplFault("unexpected %r in an expression" % t[1], p)
@@ -375,13 +437,14 @@ class _Compiler:
         head, p = self.open()
         if head == "setf":
             nm, np_ = self.name("a variable name")
-            if nm not in self.slots:
+            k = self.slots.get(nm)
+            if k < 0:
                 raise CplFault("cannot assign %s %r" % ("constant" if nm in self.facts else "name", nm), p)
             code, typ, ep = self.expr()
             if typ != "int":
                 raise CplFault("cannot store a boolean in int variable %r" % nm, ep)
             self.close("(setf NAME expr) takes a name and an expression")
-            self.lines.append("%sL[%d] = %s" % (ind, self.slots[nm], code))
+            self.lines.append("%sL[%d] = %s" % (ind, k, code))
         elif head == "send":
             dev, _ = self.name("a device name")
             if dev == "main":
@@ -446,12 +509,12 @@ class Program:
 
     def __init__(self, text, int_bits=32, max_steps=200000, max_ms=1000, ticks_ms=None, path=None):
         lo, hi = -(1 << (int_bits - 1)), (1 << (int_bits - 1)) - 1
-        if path is not None:  # read here: this frame holds the only reference to the text
-            with open(path, "rb") as f:
-                text = f.read().decode()
-        c = _Compiler(text, int_bits)
+        c = _Compiler(text, int_bits, path)  # from a file: read a line at a time as it compiles
         text = None  # the compiler's token stream holds it until it is done
-        c.program()
+        try:
+            c.program()
+        finally:
+            c.toks.close()  # a fault midway: the file is closed now, not when the collector finds it
         self.poss, self.inits = c.poss, c.inits
         out, scope = c.lines, c.scope
         c = None

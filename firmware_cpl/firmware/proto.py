@@ -2,6 +2,7 @@
 # Lines are `text *XXXX\n` with CRC-16/CCITT-FALSE of the text (spec/board-protocol.md).
 
 import binascii
+from array import array
 
 PROTOCOL = "gapbench.board/1"
 MAX_LINE = 512
@@ -9,12 +10,12 @@ MAX_DATA = 192
 
 
 def _table():
-    t = []
+    t = array("H", bytes(512))  # 512 bytes; a list of 256 ints would take 2 KB of a 64-bit heap
     for byte in range(256):
         crc = byte << 8
         for _ in range(8):
             crc = ((crc << 1) ^ 0x1021) if crc & 0x8000 else (crc << 1)
-        t.append(crc & 0xFFFF)
+        t[byte] = crc & 0xFFFF
     return t
 
 
@@ -28,8 +29,20 @@ def crc16(data):
     return crc
 
 
-def crc32(data):
-    return binascii.crc32(data) & 0xFFFFFFFF
+def crc32(data, crc=0):
+    """CRC-32 of `data`, continuing from `crc` (the CRC of what came before it)."""
+    return binascii.crc32(data, crc) & 0xFFFFFFFF
+
+
+def file_crc32(path, chunk=256):
+    """CRC-32 of a file read a chunk at a time."""
+    crc = 0
+    with open(path, "rb") as f:
+        while True:
+            b = f.read(chunk)
+            if not b:
+                return crc
+            crc = crc32(b, crc)
 
 
 def frame(text):

@@ -45,8 +45,7 @@ def run_cases(path, out):
 def loop(path, n):
     import gc
     import time
-    with open(path) as f:
-        prog = cpl.Program(f.read())
+    prog = cpl.Program.load(path)  # as the board compiles an upload: from its file
     vals = values([120, 30, 200, 5, 1, 0, 0, 1, 0])
     sent = {}
 

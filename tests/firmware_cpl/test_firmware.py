@@ -95,13 +95,56 @@ def test_faults_are_the_interpreters(tmp_path):
 
 @needs_mp
 def test_no_heap_growth_while_running(tmp_path):
-    """Appendix B for 50,000 steps: the heap in use after a collection is what it was after the
-    first 100 steps (measured: about 32 KB in use, +96 bytes once, at 20,000 and at 200,000 steps alike)."""
-    r = subprocess.run([MP, "-X", "heapsize=256k", str(DRIVER), str(FIRMWARE), "loop",
+    """Appendix B compiled from its file and run for 50,000 steps in a 64 KB heap (the issue's
+    figure), with the compiler module precompiled as a board holds it: the heap in use after a
+    collection is what it was after the first 100 steps (measured: about 32 KB in use, +96 bytes
+    once, at 20,000 and at 200,000 steps alike)."""
+    from firmware_cpl.runtime import precompiled_firmware
+
+    mods = precompiled_firmware()
+    if mods is None:
+        pytest.skip("no mpy-cross")
+    r = subprocess.run([MP, "-X", "heapsize=64k", str(DRIVER), str(mods), "loop",
                         str(DATA / "appendix-b.cpl"), "50000"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
     assert doc["after"] - doc["before"] <= 256, doc
+
+
+@needs_mp
+def test_the_whole_firmware_takes_and_runs_appendix_b_in_a_small_heap():
+    """`board serve --runtime micropython --heap 96k`: the firmware (protocol, board, compiler,
+    emulated HAL, precompiled) takes the verified upload of Appendix B, compiles it and runs it,
+    and the stored program survives a failed second upload. The upload is written to flash as it
+    comes and the compiler reads the file a line at a time, so the program's text is never whole
+    in RAM. Measured on this 64-bit port: 72-80 KB suffice, depending on the requests before the
+    upload (MicroPython's collector never moves objects, so the order of allocations matters);
+    the test leaves a margin. Before, with the modules compiled from source at import, the text
+    buffered and the names kept as strings, the firmware did not start in 64 KB."""
+    import time
+
+    from firmware_cpl import protocol as p
+    from firmware_cpl.host import BoardLink, UploadError
+    from tests.conftest import gapbench_cmd
+
+    proc = subprocess.Popen(gapbench_cmd() + ["board", "serve", "--pty", "--runtime", "micropython", "--heap", "96k"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        url = proc.stdout.readline().strip()
+        assert url, proc.stderr.read()
+        prog = (DATA / "appendix-b.cpl").read_bytes()
+        with BoardLink(url, timeout=2.0) as link:
+            assert link.upload(prog).crc32 == p.crc32(prog)
+            with pytest.raises(UploadError, match="refused the program"):
+                link.upload(prog.replace(b"motor1", b"motor9"))
+            link.ok(p.Run(), "RUN")
+            time.sleep(1.0)
+            state, crc, _ = link.info()
+            assert state == "running" and crc == p.crc32(prog)
+            link.ok(p.Stop(), "STOP")
+    finally:
+        proc.kill()
+        proc.wait()
 
 
 @needs_mp
