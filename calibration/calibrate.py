@@ -228,9 +228,10 @@ def _ir(
         return env, None
     tel_period = _telemetry_period(runs)
     resolved = ir.refresh_s > 1.5 * tel_period  # a resolved sample-and-hold period: ages spread over it
-    lo, hi = ir.latency_s, ir.latency_s
-    if resolved:
-        lo, hi = ir.latency_s - ir.refresh_s / 2, ir.latency_s + ir.refresh_s / 2
+    # the ages of the samples spread over the refresh period; one shorter than the telemetry can
+    # resolve may still be up to a telemetry period long, and the interval must cover the ages
+    spread = ir.refresh_s if resolved else tel_period
+    lo, hi = ir.latency_s - spread / 2, ir.latency_s + spread / 2
     b_lo, b_hi = ir.latency_boot
     if np.isfinite(b_lo):  # the estimate's own uncertainty (channel stretches resampled) widens it
         lo, hi = lo - (ir.latency_s - b_lo), hi + (b_hi - ir.latency_s)
@@ -265,8 +266,8 @@ def _ir(
         ), ir
     # the fitted latency stands alone; a prior's sample-and-hold timing does not apply
     notes.append(
-        f"ir refresh not resolved (telemetry every {tel_period * 1000:.0f} ms): "
-        "latency interval from the channels' bootstrap only"
+        f"ir refresh not resolved (telemetry every {tel_period * 1000:.0f} ms): the latency interval spans half "
+        "a telemetry period each side of the estimate (sample ages within one refresh), and the channels' bootstrap"
     )
     return replace(env, ir_delay_s=None, ir_refresh_s=None), ir
 
@@ -278,8 +279,8 @@ def range_notes(ir: IrFit) -> list[str]:
         return [f"ir.max_range_cm: too few readings of walls met square on (< {SQUARE_ON_DEG:g} deg) near the "
                 f"cut-off; the range ({ir.max_range_cm:.1f} cm) pools every angle and surface"]
     walls = [b for b in ir.range_by_incidence if b.surface == "wall" and np.isfinite(b.range_cm)]
-    far = min(walls, key=lambda b: b.range_cm)
-    if far.range_cm >= 0.9 * ir.square_on_range_cm:
+    far = min(walls, key=lambda b: b.range_cm, default=None)
+    if far is None or far.range_cm >= 0.9 * ir.square_on_range_cm:
         return []
     return [f"ir.max_range_cm: the cut-off comes nearer with the angle of incidence ({ir.square_on_range_cm:.1f} cm "
             f"square on, {far.range_cm:.1f} cm at {far.lo_deg:g}-{far.hi_deg:g} deg, by the beam's "

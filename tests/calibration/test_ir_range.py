@@ -67,3 +67,29 @@ def test_too_few_readings_near_the_cut_off_leave_the_range_unplaced() -> None:
         setattr(ch, f, getattr(ch, f)[keep])
     _, square, _ = choose_range([ch])
     assert math.isnan(square)
+
+
+def test_an_unresolved_refresh_still_gives_an_interval_over_the_sample_ages(monkeypatch) -> None:
+    """A sensor refreshing every 20 ms read by telemetry every 25 ms: the refresh cannot be seen,
+    and the true sample ages are spread evenly over [delay, delay + 20 ms] (here delay 20 ms, as
+    the benign profile). With the latency estimate 5 ms early and a narrow bootstrap, the
+    interval must still cover >= 90 % of those ages (the bootstrap's alone covered 40 % on the
+    independent world). Truth: the sample-and-hold definition; the fit is stubbed out."""
+    from types import SimpleNamespace
+
+    from calibration import calibrate as cal
+    from calibration.fit_sensors import IrFit
+    from sim.envelope import thesis_preset
+
+    delay, refresh = 0.020, 0.020
+    est = delay + refresh / 2 - 0.005
+    fit = IrFit(np.zeros(1), np.zeros(1), est, [est], 0.0, 45.0, [45.0], [(10.0, 100.0, 90.0, 110.0, 50)], [], 500,
+                (est, est + 0.005), 45.0, 45.0, [], "cone")
+    monkeypatch.setattr(cal, "fit_ir", lambda runs: fit)
+    runs = [SimpleNamespace(sample_t=np.arange(0.0, 20.0, 0.025))]
+    notes: list[str] = []
+    env, _ = cal._ir(thesis_preset(), thesis_preset(), runs, 0.0, notes)  # type: ignore[arg-type]
+    iv = env.ir_latency_s
+    covered = (min(iv.high, delay + refresh) - max(iv.low, delay)) / refresh
+    assert covered >= 0.9, iv
+    assert any(n.startswith("ir refresh not resolved") for n in notes)
