@@ -162,7 +162,7 @@ class TwinFirmwareBoard(ProcessBoard):
     """A reality twin's board running the firmware: the twin feeds it its robot's readings and
     reads back its motor words over two FIFOs (firmware/hal_twin.py)."""
 
-    def __init__(self, runtime: str, board_id: str, heap: str | None = None):
+    def __init__(self, runtime: str, board_id: str, heap: str | None = None, step_cost_ms: float = 0.0):
         self.link = Path(tempfile.mkdtemp(prefix="gapbench-link-"))
         os.mkfifo(self.link / "sensors")
         os.mkfifo(self.link / "motors")
@@ -171,7 +171,11 @@ class TwinFirmwareBoard(ProcessBoard):
         self.mfd = os.open(self.link / "motors", os.O_RDWR | os.O_NONBLOCK)
         self.mbuf = b""
         self.words = ("stop", "stop")
-        super().__init__(runtime, board_id=board_id, heap=heap, extra_args=("--hal", "twin", "--link", str(self.link)))
+        self.state = "idle"  # as the firmware last reported it
+        self.light_log: list[tuple[float, str]] = [(0.0, "00000000")]  # (host monotonic s, light1..8)
+        cost = ("--step-cost-ms", f"{step_cost_ms:g}") if step_cost_ms > 0 else ()
+        super().__init__(runtime, board_id=board_id, heap=heap,
+                         extra_args=("--hal", "twin", "--link", str(self.link), *cost))
 
     def feed(self, readings: tuple[tuple[int, ...], tuple[int, ...], int]) -> None:
         """The robot's current readings (ir, brush, hall) for the board's next sample."""
@@ -181,17 +185,39 @@ class TwinFirmwareBoard(ProcessBoard):
         with contextlib.suppress(BlockingIOError):  # a board that stopped reading keeps what it has
             os.write(self.sfd, rec.encode())
 
-    @property
-    def motors(self) -> tuple[str, str]:
-        """(left, right) motor words in effect (the newest the firmware reported)."""
+    def _drain(self) -> None:
+        """Take in what the firmware reported: motor words, lights (timed as they are read: the
+        twin reads every world step) and its state."""
         with contextlib.suppress(BlockingIOError):
             self.mbuf += os.read(self.mfd, 4096)
+        now = time.monotonic()
         while b"\n" in self.mbuf:
             line, self.mbuf = self.mbuf.split(b"\n", 1)
             parts = line.decode(errors="replace").split()
             if len(parts) == 3 and parts[0] == "M":
                 self.words = (parts[1], parts[2])
+            elif len(parts) == 2 and parts[0] == "L" and len(parts[1]) == 8:
+                self.light_log.append((now, parts[1]))
+                del self.light_log[:-4000]
+            elif len(parts) == 2 and parts[0] == "B":
+                self.state = parts[1]
+
+    @property
+    def motors(self) -> tuple[str, str]:
+        """(left, right) motor words in effect (the newest the firmware reported)."""
+        self._drain()
         return self.words
+
+    @property
+    def out_motors(self) -> tuple[str, str]:
+        return self.motors
+
+    def lights_at(self, t: float) -> str:
+        """The lights at host monotonic time t (the newest change read at or before it)."""
+        for ts, bits in reversed(self.light_log):
+            if ts <= t:
+                return bits
+        return self.light_log[0][1]
 
     def close(self) -> None:
         super().close()

@@ -64,6 +64,7 @@ def cmd_twin_up(args: argparse.Namespace) -> int:
     w, h = size_pair(args.arena, "--arena")
     lab_out = output_file(args.lab_out) if args.lab_out else None
     from bench.twin.run import default_starts
+    from firmware_cpl.runtime import default_runtime
 
     poses = default_starts(list(genomes), (w, h))
     poses.update(starts)
@@ -83,7 +84,7 @@ def cmd_twin_up(args: argparse.Namespace) -> int:
         stamp_frames=args.stamp_frames,
         lens=LensSpec() if args.camera_model == "lens" else None,
         reality_model=args.reality_model,
-        board_runtime=args.board_runtime,
+        board_runtime=args.board_runtime or default_runtime(),
     )
     return run_until_stopped(twin, lab_out, say)
 
@@ -252,9 +253,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     up.add_argument("--camera-model", choices=("synth", "lens"), default="synth",
                     help="synth: the synthetic renderer (pinhole, no distortion); lens: an independent camera with "
                          "lens distortion, exposure blur and uneven light (bench/twin/lens.py)")
-    up.add_argument("--board-runtime", choices=("emulator", "micropython", "cpython"), default="emulator",
-                    help="the twin's boards: the Python emulator (default), or the board firmware on the "
-                    "MicroPython unix port or on CPython, fed each robot's readings")
+    up.add_argument("--board-runtime", choices=("emulator", "micropython", "cpython"), default=None,
+                    help="the twin's boards: the board firmware a user flashes, fed each robot's readings, on the "
+                    "MicroPython unix port (the default where it is installed) or on CPython (the default "
+                    "elsewhere); or the Python emulator")
     up.add_argument("--reality-model", choices=("engine", "independent"), default="engine",
                     help="engine: robots move in the simulator's MuJoCo model and sense by its beams; independent: "
                          "a world sharing no code with the simulator or the fits (bench/twin/independent.py)")

@@ -30,10 +30,10 @@ def cmd_serve(args: argparse.Namespace) -> int:
         board = Board(board_id=args.board_id, int_bits=args.int_bits, tick_ms=args.tick_ms, sensors=sensors,
                       step_cost_ms=args.step_cost_ms)
     else:
-        if args.step_cost_ms:
-            raise CliError(f"--step-cost-ms: only the emulator runtime models compute time (--runtime {runtime})")
+        cost = ("--step-cost-ms", f"{args.step_cost_ms:g}") if args.step_cost_ms else ()
         board = ProcessBoard(runtime, board_id=args.board_id, int_bits=args.int_bits, tick_ms=args.tick_ms,
-                             sensors=input_file(args.sensors) if args.sensors else None, heap=args.heap)
+                             sensors=input_file(args.sensors) if args.sensors else None, heap=args.heap,
+                             extra_args=cost)
     try:
         if args.tcp:
             host, _, port = args.tcp.rpartition(":")

@@ -110,16 +110,16 @@ def start_twin(
     firmware: dict[str, TwinFirmwareBoard] = {}
     for n in names:
         b: Any
+        # unmodelled.board_step_cost_s: the compute time of one program step on the reality's board
+        cost_ms = 1000.0 * float(reality.unmodelled.get("board_step_cost_s", 0.0))
         if board_runtime == "emulator":
-            # unmodelled.board_step_cost_s: the compute time of one program step on the reality's board
-            cost_ms = 1000.0 * float(reality.unmodelled.get("board_step_cost_s", 0.0))
             b = Board(board_id=f"twin-{n}", sensors=TwinSensors(world, n), step_cost_ms=cost_ms)
         else:  # the board firmware a user flashes, fed this robot's readings (firmware_cpl.runtime)
-            b = firmware[n] = TwinFirmwareBoard(board_runtime, board_id=f"twin-{n}")
+            b = firmware[n] = TwinFirmwareBoard(board_runtime, board_id=f"twin-{n}", step_cost_ms=cost_ms)
         boards[n] = b
         world.robots[n].motors = lambda b=b: b.motors
-        if isinstance(b, Board):  # its lights, for the camera to show (the board logs their changes)
-            cam.lights[n] = partial(_lights_at_host, b)
+        # its lights, for the camera to show (the board logs their changes)
+        cam.lights[n] = partial(_lights_at_host, b) if isinstance(b, Board) else b.lights_at
     K = scene_camera(cam.scene).K if lens is None else lens.K
     dist = [0.0] * 5 if lens is None else list(lens.dist)
     # a lens camera's frame shows the middle of its exposure, half an exposure before it ends
@@ -140,7 +140,7 @@ def start_twin(
     server = make_server(cam, port=port, extra={"lab.toml": lab_toml(lab).encode()},
                          board_t0={n: b.t0 for n, b in boards.items()},
                          board_state=lambda: {n: {"state": b.state, "motors": list(b.out_motors)}
-                                              for n, b in boards.items() if n not in firmware})
+                                              for n, b in boards.items()})
     twin.url = f"http://127.0.0.1:{server.server_address[1]}"
 
     def world_loop() -> None:

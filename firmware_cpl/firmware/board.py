@@ -34,8 +34,15 @@ def _remove(path):
 
 
 class Board:
-    def __init__(self, hal, board_id="fw-1", int_bits=32, tick_ms=10, max_program_bytes=16384, flash="."):
+    def __init__(self, hal, board_id="fw-1", int_bits=32, tick_ms=10, max_program_bytes=16384, flash=".",
+                 step_cost_ms=0):
         self.hal, self.board_id, self.int_bits, self.tick_ms = hal, board_id, int_bits, tick_ms
+        # a slower board's compute time, for a twin: each step's words act this long after the step
+        # starts, and the next step waits for it too (a real board's own time is real: 0)
+        self.step_cost_ms = int(step_cost_ms)  # whole ms: the loop's times stay small ints
+        self.pending = []  # (due ms, [(device, word)]) of steps whose compute time is not over
+        self.step_writes = []
+        self.reported = None  # the state the HAL was last told of (a twin's board view)
         self.max_program_bytes = max_program_bytes
         self.path = flash.rstrip("/") + "/program.cpl"
         self.stored = None  # (crc32, compiled program): what flash holds
@@ -48,7 +55,8 @@ class Board:
         self.watchdog_ms = 0
         self.last_host = 0
         self.values = {}
-        self.sent = {"motor1": "stop", "motor2": "stop"}
+        self.sent = {"motor1": "stop", "motor2": "stop"}  # the program's last words
+        self.applied = {"motor1": "stop", "motor2": "stop"}  # the words at the motors (telemetry)
         self.lights = bytearray(b"00000000")  # light1..8 as the program last set them
         self.report_lights = False  # LIGHTS ON: an L line at every change
         self.events = []  # L lines waiting for the next poll
@@ -79,7 +87,10 @@ class Board:
 
     def stop(self):
         self.gen = None
+        self.pending = []
+        self.step_writes = []
         self.sent["motor1"] = self.sent["motor2"] = "stop"
+        self.applied["motor1"] = self.applied["motor2"] = "stop"
         self.hal.motors("stop", "stop")
 
     # --- host lines ----------------------------------------------------------------------------
@@ -240,8 +251,15 @@ class Board:
 
     def _write(self, dev, word):
         self.sent[dev] = word
+        if self.step_cost_ms > 0:  # acts when this step's compute time is over (poll)
+            self.step_writes.append((dev, word))
+            return
+        self._apply(dev, word)
+
+    def _apply(self, dev, word):
         if dev in ("motor1", "motor2"):
-            self.hal.motors(self.sent["motor2"], self.sent["motor1"])
+            self.applied[dev] = word
+            self.hal.motors(self.applied["motor2"], self.applied["motor1"])
         else:
             self.hal.light(dev, word)
             i = int(dev[5:]) - 1
@@ -273,9 +291,21 @@ class Board:
             if ticks is None:
                 self.stop()
             else:
-                self.next_run += max(ticks, 1) * self.tick_ms
+                if self.step_cost_ms > 0:
+                    self.pending.append((self.next_run + self.step_cost_ms, self.step_writes))
+                    self.step_writes = []
+                self.next_run += max(ticks, 1) * self.tick_ms + self.step_cost_ms
                 if self.next_run < now - 1000:  # fell a second behind (a stall): do not catch up in a burst
                     self.next_run = now
+        while self.pending and self.pending[0][0] <= now:
+            for dev, word in self.pending.pop(0)[1]:
+                self._apply(dev, word)
+        st = self.state()
+        if st != self.reported:
+            self.reported = st
+            tell = getattr(self.hal, "board_state", None)
+            if tell is not None:
+                tell(st)
         if self.events:  # lights changed during this step
             out.extend(self.events)
             self.events = []
@@ -284,7 +314,7 @@ class Board:
             b = [1 if v["switch%d" % i] else 0 for i in range(1, 5)]
             out.append(proto.frame("T %d %d %d %d %d %d %d %d %d %d %d %s %s" % (
                 now, self.seq, v["infra1"], v["infra2"], v["infra3"], v["infra4"], b[0], b[1], b[2], b[3],
-                1 if v["hall1"] else 0, self.sent["motor2"], self.sent["motor1"])))
+                1 if v["hall1"] else 0, self.applied["motor2"], self.applied["motor1"])))
             self.seq += 1
             self.next_tel = max(self.next_tel + self.telemetry_ms, now - self.telemetry_ms)
         return out
@@ -296,6 +326,8 @@ class Board:
         t = now + 50
         if self.gen is not None:
             t = min(t, self.next_run)
+        if self.pending:
+            t = min(t, self.pending[0][0])
         if self.telemetry_ms is not None:
             t = min(t, self.next_tel)
         return max(0, t - now)

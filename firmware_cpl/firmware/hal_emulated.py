@@ -37,7 +37,8 @@ class Hal:
         self.row = 0
         self.words = ("stop", "stop")
         self.lights = {}
-        self.inp = sys.stdin.buffer
+        # CPython's buffered stdin would keep bytes the poller cannot see: read its raw stream
+        self.inp = getattr(sys.stdin.buffer, "raw", sys.stdin.buffer)
         self.out = sys.stdout.buffer
         self.poller = select.poll()
         self.poller.register(sys.stdin, select.POLLIN)

@@ -50,7 +50,7 @@ def serve(board, hal):
 
 def _opts(argv):
     opts = {"--board-id": "fw-1", "--int-bits": "32", "--tick-ms": "10", "--sensors": None, "--flash": ".",
-            "--hal": "emulated", "--link": None}
+            "--hal": "emulated", "--link": None, "--step-cost-ms": "0"}
     i = 0
     while i < len(argv):
         if argv[i] in opts and i + 1 < len(argv):
@@ -97,7 +97,7 @@ def run(argv=None, hal=None):
             sys.stderr.write("unknown HAL %s (emulated, rp2040, esp32, ev3dev)\n" % o["--hal"])
             sys.exit(2)
     board = Board(hal, board_id=o["--board-id"], int_bits=int(o["--int-bits"]), tick_ms=int(o["--tick-ms"]),
-                  flash=o["--flash"])
+                  flash=o["--flash"], step_cost_ms=int(float(o["--step-cost-ms"]) + 0.5))
     serve(board, hal)
 
 

@@ -6,6 +6,7 @@ import csv
 import subprocess
 import time
 
+import numpy as np
 import pytest
 
 from firmware_cpl import protocol as p
@@ -311,3 +312,38 @@ def test_lights_reports_every_change_with_its_board_time(runtime):
     gaps = [b.board_ms - a.board_ms for a, b in zip(changes, changes[1:])]
     for k, g in enumerate(gaps):
         assert abs(g - 10 * BLINK_TICKS[k % len(BLINK_TICKS)]) <= 6, (k, gaps)
+
+
+BLINK = """; motor1 flips every tick
+(team Flip (config {stdcpl.cnf} (fact (int (MUL 100)))) (cp main () (env (local (int (x 0))))
+  (while true (send motor1 fastforward) (send main 1) (send motor1 stop) (send main 1))))
+"""
+
+
+@pytest.mark.parametrize("runtime", ["emulator", "micropython"])
+def test_a_slow_boards_step_cost_slows_the_loop(runtime, tmp_path):
+    """`--step-cost-ms 40` on 10 ms ticks: each step takes its tick plus 40 ms of compute time,
+    so the motor word the telemetry shows flips every 50 ms instead of every 10 (the contract,
+    docs/board.md). The emulator and the firmware implement it separately; both must agree."""
+    from firmware_cpl.runtime import micropython_exe
+
+    if runtime == "micropython" and micropython_exe() is None:
+        pytest.skip("no micropython executable")
+    proc, url = serve("--pty", "--runtime", runtime, "--step-cost-ms", "40")
+    try:
+        prog = tmp_path / "flip.cpl"
+        prog.write_text(BLINK)
+        assert run("upload", url, str(prog)).returncode == 0
+        assert run("run", url).returncode == 0
+        out = tmp_path / "telemetry.csv"
+        r = run("board", "monitor", url, "--duration", "2.0", "--period-ms", "10", "--out", str(out))
+        assert r.returncode == 0, r.stderr
+        rows = list(csv.DictReader(out.open()))
+        flips = [int(b["board_ms"]) for a, b in zip(rows, rows[1:], strict=False)
+                 if a["motor_right"] != b["motor_right"]]
+        assert len(flips) >= 20, flips
+        period = float(np.median(np.diff(flips)))
+        assert 40 <= period <= 60, (period, flips[:20])
+    finally:
+        proc.kill()
+        proc.wait()
