@@ -26,7 +26,8 @@ from tests.conftest import DATA
 
 def test_walls_and_obstacles_are_at_the_same_distance_to_both_beam_models() -> None:
     gp, gq = read_genome(DATA / "standard-predator-20.xml"), read_genome(DATA / "standard-prey-20.xml")
-    spec = {"pred": robot_spec("pred", LabRobot(marker_id=10), gp), "prey": robot_spec("prey", LabRobot(marker_id=11), gq)}
+    spec = {"pred": robot_spec("pred", LabRobot(marker_id=10), gp),
+            "prey": robot_spec("prey", LabRobot(marker_id=11), gq)}
     box = Obstacle(center_cm=(160.0, 140.0), size_cm=(40.0, 25.0), yaw_deg=30.0)
     world = TwinWorld(read_reality("thesis-like"),
                       [TwinRobot(spec["pred"], np.array([60.0, 60.0, 0.0]), genome=gp),
