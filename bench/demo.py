@@ -12,6 +12,8 @@ import dataclasses
 import json
 import shutil
 import time
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -98,6 +100,32 @@ def _genomes(out: Path, seed: int) -> dict[str, Path]:
     return paths
 
 
+TIMING_REPEATS = 2  # a trial whose timing fails the gates (a busy host) is run again at most this often
+
+
+def _repeating(label: str, rec: Path, place: Callable[[], None], run: Callable[[], Any]) -> tuple[Any, int]:
+    """Run a trial; while its frame or telemetry timing fails the gates (calibration.timing), keep
+    the recording aside (`NAME.poor-timing-K`), put the robots back and run it again, at most
+    TIMING_REPEATS times. Returns the last result and the number of repeats. A last attempt that
+    still fails is returned as it is: reading it then refuses it, naming the figure."""
+    for attempt in range(TIMING_REPEATS + 1):
+        if attempt:
+            place()
+        if rec.exists():
+            shutil.rmtree(rec)
+        res = run()
+        problems = (res.timing or {}).get("problems") or []
+        if not res.ok or not problems or attempt == TIMING_REPEATS:
+            return res, attempt
+        aside = rec.with_name(f"{rec.name}.poor-timing-{attempt + 1}")
+        if aside.exists():
+            shutil.rmtree(aside)
+        rec.rename(aside)
+        _say(f"{label}: its timing cannot be trusted ({problems[0]}); kept as {aside.name}, running it again "
+             f"({attempt + 1} of at most {TIMING_REPEATS})")
+    raise AssertionError("unreachable")
+
+
 def _calibration(out: Path, reality: str, bodies: dict[str, Path], plan: DemoPlan, seed: int) -> list[Path]:
     from bench.lab import read_lab
     from bench.trial import TrialRobot, run_trial, script_program
@@ -132,16 +160,10 @@ def _calibration(out: Path, reality: str, bodies: dict[str, Path], plan: DemoPla
                 for n, p in robots.items()
             ]
             _say(f"calibration trial {proto}: {length:.0f} s on the twin -> {rec}")
-            res = run_trial(
-                trial_robots,
-                lab=lab,
-                camera=twin.camera,
-                arena_cm=ARENA_CM,
-                duration_s=length,
-                out=rec,
-                kind="calibration",
-                protocol=proto,
-                say=_say,
+            res, _ = _repeating(
+                f"calibration trial {proto}", rec, partial(twin.place, PLACEMENTS[proto]),
+                partial(run_trial, trial_robots, lab=lab, camera=twin.camera, arena_cm=ARENA_CM, duration_s=length,
+                        out=rec, kind="calibration", protocol=proto, say=_say),
             )
             if not res.ok:
                 raise CliError(f"calibration trial {proto} failed: {'; '.join(res.notes)}")
@@ -208,6 +230,7 @@ def _bench(
     robots = {"pred": champs["predator"], "prey": champs["prey"]}
     genomes = {n: read_genome(p) for n, p in robots.items()}
     scores = []
+    repeats = 0
     with TwinProcess(reality=reality, robots=robots, lab_out=out / f"lab-{name}.toml", seed=seed,
                      extra_args=("--camera-model", plan.camera_model, "--reality-model", plan.reality_model)) as twin:
         lab = read_lab(twin.lab)
@@ -227,17 +250,12 @@ def _bench(
                 for n in robots
             ]
             _say(f"contest trial '{name}' {k + 1}/{plan.trials}: {plan.trial_seconds:.0f} s on the twin -> {rec}")
-            res = run_trial(
-                trial_robots,
-                lab=lab,
-                camera=twin.camera,
-                arena_cm=ARENA_CM,
-                duration_s=plan.trial_seconds,
-                out=rec,
-                kind="contest",
-                protocol="contest",
-                say=_say,
+            res, again = _repeating(
+                f"contest trial '{name}' {k + 1}", rec, partial(twin.place, contest_starts(k)),
+                partial(run_trial, trial_robots, lab=lab, camera=twin.camera, arena_cm=ARENA_CM,
+                        duration_s=plan.trial_seconds, out=rec, kind="contest", protocol="contest", say=_say),
             )
+            repeats += again
             if not res.ok:
                 raise CliError(f"contest trial {name} {k} failed: {'; '.join(res.notes)}")
             s = score_recording(rec, envelope=envelope, sim_trials=plan.sim_trials, seed=seed + 1000 * k)
@@ -251,7 +269,7 @@ def _bench(
             scores.append(sm)
     figures = set_figures(scores, seed=seed)
     return {**figures, "trials": [f"scores/{name}-{k}/report.html" for k in range(plan.trials)],
-            "recordings": [f"recordings/contest-{name}-{k}" for k in range(plan.trials)]}
+            "recordings": [f"recordings/contest-{name}-{k}" for k in range(plan.trials)], "timing_repeats": repeats}
 
 
 def _null_note(r: dict[str, Any]) -> str:
@@ -422,8 +440,8 @@ def run_demo(*, out: Path, seed: int, quick: bool, reality: str = "thesis-like",
         "reality_profile": reality_key_values(real),
         "controllers": results,
         "cross_play": play,
-        "cross_sets": {k: {"trials": v["trials"], "bench_fitness": v["bench_fitness"], "per_trial": v["per_trial"]}
-                       for k, v in cross_sets.items()},
+        "cross_sets": {k: {"trials": v["trials"], "bench_fitness": v["bench_fitness"], "per_trial": v["per_trial"],
+                           "timing_repeats": v["timing_repeats"]} for k, v in cross_sets.items()},
         "rounds": rounds,
         "elapsed_s": round(time.monotonic() - t0, 1),
     }

@@ -1,0 +1,57 @@
+"""A demo trial whose timing fails the gates is run again (bench.demo._repeating).
+
+Truth: the contract in its docstring, checked on stand-in trials that write a recording folder and
+report their timing problems as `bench.trial.run_trial` does (TrialResult.timing["problems"])."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from bench.demo import TIMING_REPEATS, _repeating
+from bench.trial import TrialResult
+
+
+def _trial(rec: Path, outcomes: list[list[str]]):  # type: ignore[no-untyped-def]
+    calls = {"run": 0, "place": 0}
+
+    def run() -> TrialResult:
+        k = calls["run"]
+        calls["run"] += 1
+        rec.mkdir()
+        (rec / "attempt.txt").write_text(str(k))
+        return TrialResult(rec, 100, {}, [], 0.0, 1.0, True, timing={"problems": outcomes[min(k, len(outcomes) - 1)]})
+
+    def place() -> None:
+        calls["place"] += 1
+
+    return run, place, calls
+
+
+def test_a_trial_with_poor_timing_is_run_again_and_kept_aside(tmp_path: Path) -> None:
+    rec = tmp_path / "contest-fitted-0"
+    run, place, calls = _trial(rec, [["camera max frame gap 211 ms exceeds 6 frame periods"], []])
+    res, again = _repeating("contest trial 'fitted' 1", rec, place, run)
+    assert again == 1 and calls == {"run": 2, "place": 1}
+    assert (rec / "attempt.txt").read_text() == "1" and res.timing["problems"] == []
+    assert (tmp_path / "contest-fitted-0.poor-timing-1" / "attempt.txt").read_text() == "0"
+
+
+def test_repeats_stop_after_the_limit_and_the_last_attempt_stands(tmp_path: Path) -> None:
+    rec = tmp_path / "calibration-bump"
+    run, place, calls = _trial(rec, [["robot pred: telemetry loss 9.0% exceeds 5%"]])
+    res, again = _repeating("calibration trial bump", rec, place, run)
+    assert again == TIMING_REPEATS and calls["run"] == TIMING_REPEATS + 1
+    assert res.timing["problems"] and (rec / "attempt.txt").read_text() == str(TIMING_REPEATS)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["calibration-bump"] + [
+        f"calibration-bump.poor-timing-{k}" for k in range(1, TIMING_REPEATS + 1)]
+
+
+def test_a_failed_trial_is_not_repeated(tmp_path: Path) -> None:
+    rec = tmp_path / "contest-perfect-3"
+
+    def run() -> TrialResult:
+        rec.mkdir()
+        return TrialResult(rec, 0, {}, ["board gone"], None, None, False, timing={"problems": ["no frames"]})
+
+    res, again = _repeating("contest trial 'perfect' 4", rec, lambda: None, run)
+    assert again == 0 and not res.ok
