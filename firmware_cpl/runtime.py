@@ -172,7 +172,10 @@ class TwinFirmwareBoard(ProcessBoard):
         self.mbuf = b""
         self.words = ("stop", "stop")
         self.state = "idle"  # as the firmware last reported it
-        self.light_log: list[tuple[float, str]] = [(0.0, "00000000")]  # (host monotonic s, light1..8)
+        self.light_log: list[tuple[int, str]] = [(-(1 << 62), "00000000")]  # (board ms, light1..8)
+        # host monotonic s at board ms 0: the earliest any line could have been written, i.e. the
+        # least (arrival - board time) over the lines so far (they arrive within a world step)
+        self.clock_offset: float | None = None
         cost = ("--step-cost-ms", f"{step_cost_ms:g}") if step_cost_ms > 0 else ()
         super().__init__(runtime, board_id=board_id, heap=heap,
                          extra_args=("--hal", "twin", "--link", str(self.link), *cost))
@@ -194,13 +197,18 @@ class TwinFirmwareBoard(ProcessBoard):
         while b"\n" in self.mbuf:
             line, self.mbuf = self.mbuf.split(b"\n", 1)
             parts = line.decode(errors="replace").split()
-            if len(parts) == 3 and parts[0] == "M":
-                self.words = (parts[1], parts[2])
-            elif len(parts) == 2 and parts[0] == "L" and len(parts[1]) == 8:
-                self.light_log.append((now, parts[1]))
+            if len(parts) < 3 or not parts[1].isdigit():
+                continue
+            ms = int(parts[1])
+            off = now - ms / 1000.0
+            self.clock_offset = off if self.clock_offset is None else min(self.clock_offset, off)
+            if len(parts) == 4 and parts[0] == "M":
+                self.words = (parts[2], parts[3])
+            elif len(parts) == 3 and parts[0] == "L" and len(parts[2]) == 8:
+                self.light_log.append((ms, parts[2]))
                 del self.light_log[:-4000]
-            elif len(parts) == 2 and parts[0] == "B":
-                self.state = parts[1]
+            elif len(parts) == 3 and parts[0] == "B":
+                self.state = parts[2]
 
     @property
     def motors(self) -> tuple[str, str]:
@@ -213,9 +221,13 @@ class TwinFirmwareBoard(ProcessBoard):
         return self.motors
 
     def lights_at(self, t: float) -> str:
-        """The lights at host monotonic time t (the newest change read at or before it)."""
-        for ts, bits in reversed(self.light_log):
-            if ts <= t:
+        """The lights at host monotonic time t: the newest change at or before it on the board's
+        clock (placed on the host's by `clock_offset`)."""
+        if self.clock_offset is None:
+            return self.light_log[-1][1]
+        board_ms = (t - self.clock_offset) * 1000.0
+        for ms, bits in reversed(self.light_log):
+            if ms <= board_ms:
                 return bits
         return self.light_log[0][1]
 

@@ -1,8 +1,9 @@
 # The HAL of a twin's board: the serial line on stdin/stdout as in hal_emulated, the sensors and
 # motors over two FIFOs the reality twin made (`--link DIR`: DIR/sensors carries fixed-length
-# records `S ir1 ir2 ir3 ir4 b1 b2 b3 b4 hall`, newest last; DIR/motors takes `M left right`
-# lines whenever the words change, `L light1..8 as 0/1` when a light changes and `B state` when
-# the board's state does, for the twin's camera and its board view).
+# records `S ir1 ir2 ir3 ir4 b1 b2 b3 b4 hall`, newest last; DIR/motors takes `M ms left right`
+# lines whenever the words change, `L ms light1..8 as 0/1` when a light changes and `B ms state`
+# when the board's state does, for the twin's camera and its board view; ms is the board clock,
+# which the twin places on its own from the lines' arrival).
 
 import select
 
@@ -41,14 +42,14 @@ class Hal(hal_emulated.Hal):
     def motors(self, left, right):
         if (left, right) != self.words:
             self.words = (left, right)
-            self.mout.write(("M %s %s\n" % (left, right)).encode())  # unbuffered on the unix port
+            self.mout.write(("M %d %s %s\n" % (self.ticks_ms(), left, right)).encode())  # unbuffered on the unix port
 
     def light(self, dev, word):
         hal_emulated.Hal.light(self, dev, word)
         i = int(dev[5:]) - 1
         if 0 <= i < 8:
             self.bits[i] = 49 if word == "on" else 48
-            self.mout.write(b"L " + bytes(self.bits) + b"\n")
+            self.mout.write(("L %d " % self.ticks_ms()).encode() + bytes(self.bits) + b"\n")
 
     def board_state(self, state):
-        self.mout.write(("B %s\n" % state).encode())
+        self.mout.write(("B %d %s\n" % (self.ticks_ms(), state)).encode())
