@@ -197,7 +197,7 @@ class TwinFirmwareBoard(ProcessBoard):
         while b"\n" in self.mbuf:
             line, self.mbuf = self.mbuf.split(b"\n", 1)
             parts = line.decode(errors="replace").split()
-            if len(parts) < 3 or not parts[1].isdigit():
+            if len(parts) < 2 or not parts[1].isdigit():
                 continue
             ms = int(parts[1])
             off = now - ms / 1000.0

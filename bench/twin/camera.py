@@ -202,11 +202,11 @@ def make_server(
     host: str = "127.0.0.1",
     port: int = 0,
     extra: dict[str, bytes] | None = None,
-    board_t0: dict[str, float] | None = None,
+    board_t0: Callable[[], dict[str, float]] | dict[str, float] | None = None,
     board_state: Callable[[], dict[str, dict[str, Any]]] | None = None,
 ) -> ThreadingHTTPServer:
     """The HTTP server (not started); `board_t0` gives each board's clock origin (host monotonic s)
-    for `/state`."""
+    for `/state`, or a function giving them as they are known at the time asked."""
     files = extra or {}
 
     class Handler(BaseHTTPRequestHandler):
@@ -251,7 +251,7 @@ def make_server(
                 doc = {
                     "t": time.monotonic(),
                     "robots": {n: [float(p[0]), float(p[1]), math.degrees(float(p[2]))] for n, p in poses.items()},
-                    "board_t0": board_t0 or {},
+                    "board_t0": (board_t0() if callable(board_t0) else board_t0) or {},
                     # what each board does now (program state and the motor words in effect), seen
                     # without a host line, so a watchdog's silence is not broken by looking
                     "boards": board_state() if board_state is not None else {},

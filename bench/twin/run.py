@@ -67,6 +67,13 @@ def _lights_at_host(board: Board, t: float) -> str:
     return board.lights_at((t - board.t0) * 1000.0)
 
 
+def _clock_origin(board: Any) -> float:
+    """A board's clock origin on the host's monotonic clock: the emulator's own; a firmware
+    board's as placed from its link's lines (its process start until the first line came)."""
+    off = getattr(board, "clock_offset", None)
+    return float(board.t0 if off is None else off)
+
+
 def default_starts(names: list[str], arena_cm: tuple[float, float]) -> dict[str, tuple[float, float, float]]:
     """Robots spread along the arena's middle line, facing each other."""
     w, h = arena_cm
@@ -138,7 +145,7 @@ def start_twin(
     )
     twin = Twin(world, cam, boards, lab=lab)
     server = make_server(cam, port=port, extra={"lab.toml": lab_toml(lab).encode()},
-                         board_t0={n: b.t0 for n, b in boards.items()},
+                         board_t0=lambda: {n: _clock_origin(b) for n, b in boards.items()},
                          board_state=lambda: {n: {"state": b.state, "motors": list(b.out_motors)}
                                               for n, b in boards.items()})
     twin.url = f"http://127.0.0.1:{server.server_address[1]}"

@@ -2,8 +2,8 @@
 # motors over two FIFOs the reality twin made (`--link DIR`: DIR/sensors carries fixed-length
 # records `S ir1 ir2 ir3 ir4 b1 b2 b3 b4 hall`, newest last; DIR/motors takes `M ms left right`
 # lines whenever the words change, `L ms light1..8 as 0/1` when a light changes and `B ms state`
-# when the board's state does, for the twin's camera and its board view; ms is the board clock,
-# which the twin places on its own from the lines' arrival).
+# when the board's state does, for the twin's camera and its board view, and `C ms` four times a
+# second; ms is the board clock, which the twin places on its own from the lines' arrival).
 
 import select
 
@@ -21,6 +21,7 @@ class Hal(hal_emulated.Hal):
         self.sp.register(self.sin, select.POLLIN)
         self.last = hal_emulated.ZERO
         self.bits = bytearray(b"00000000")
+        self.clock_sent = -1000
 
     def sensors(self):
         rec = None
@@ -37,7 +38,11 @@ class Hal(hal_emulated.Hal):
 
     def read(self, timeout_ms):
         self.sensors()  # drain the link on every turn of the loop, so the newest record is near
-        return hal_emulated.Hal.read(self, timeout_ms)
+        now = self.ticks_ms()
+        if now - self.clock_sent >= 250:  # the board clock, for the twin to place it on its own
+            self.clock_sent = now
+            self.mout.write(("C %d\n" % now).encode())
+        return hal_emulated.Hal.read(self, min(timeout_ms, 250))
 
     def motors(self, left, right):
         if (left, right) != self.words:
