@@ -38,6 +38,7 @@ class DemoPlan:
     camera_model: str = "synth"  # the twin's camera: synth, or lens (bench/twin/lens.py)
     reality_model: str = "engine"  # the twin's world: engine, or independent (bench/twin/independent.py)
     rounds: int = 1  # refinement rounds: recalibrate from every recording so far, evolve on (bench/refine.py)
+    board_runtime: str | None = None  # the twin's boards (twin up --board-runtime); None: the twin's default
 
 
 QUICK = DemoPlan(
@@ -100,6 +101,11 @@ def _genomes(out: Path, seed: int) -> dict[str, Path]:
     return paths
 
 
+def _twin_args(plan: DemoPlan) -> tuple[str, ...]:
+    runtime = ("--board-runtime", plan.board_runtime) if plan.board_runtime else ()
+    return ("--camera-model", plan.camera_model, "--reality-model", plan.reality_model, *runtime)
+
+
 TIMING_REPEATS = 2  # a trial whose timing fails the gates (a busy host) is run again at most this often
 
 
@@ -136,7 +142,7 @@ def _calibration(out: Path, reality: str, bodies: dict[str, Path], plan: DemoPla
     recs = []
     robots = {"pred": bodies["predator"], "prey": bodies["prey"]}
     with TwinProcess(reality=reality, robots=robots, lab_out=out / "lab-calibration.toml", seed=seed,
-                     extra_args=("--camera-model", plan.camera_model, "--reality-model", plan.reality_model)) as twin:
+                     extra_args=_twin_args(plan)) as twin:
         _say(
             f"twin up (reality {reality}): boards on {twin.ports['pred']} and {twin.ports['prey']}, "
             f"camera {twin.camera}"
@@ -232,7 +238,7 @@ def _bench(
     scores = []
     repeats = 0
     with TwinProcess(reality=reality, robots=robots, lab_out=out / f"lab-{name}.toml", seed=seed,
-                     extra_args=("--camera-model", plan.camera_model, "--reality-model", plan.reality_model)) as twin:
+                     extra_args=_twin_args(plan)) as twin:
         lab = read_lab(twin.lab)
         for k in range(plan.trials):
             twin.place(contest_starts(k))

@@ -114,7 +114,10 @@ def test_a_brush_closes_when_its_tip_is_past_the_wall() -> None:
 # --- calibration on recordings of this world -----------------------------------------------------
 @pytest.fixture(scope="module")
 def calibrated(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
-    """The demo's calibration step (its quick script lengths) on the twin with this world."""
+    """The demo's calibration step (its quick script lengths) on the twin with this world, its
+    boards the emulator: it samples the world at each step's time, so the true sample ages are the
+    profile's exactly (a firmware board reads its readings over the twin's link, which adds up to a
+    world step, and more on a busy host)."""
     from bench.demo import QUICK, _calibration
     from calibration.calibrate import calibrate
 
@@ -122,7 +125,7 @@ def calibrated(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-unt
     bodies = {"predator": out / "predator.xml", "prey": out / "prey.xml"}
     shutil.copy(DATA / "standard-predator-20.xml", bodies["predator"])
     shutil.copy(DATA / "standard-prey-20.xml", bodies["prey"])
-    plan = replace(QUICK, reality_model="independent")
+    plan = replace(QUICK, reality_model="independent", board_runtime="emulator")
     recs = _calibration(out, "thesis-like", bodies, plan, seed=3)
     from calibration.errors import PoorTimingError
 
