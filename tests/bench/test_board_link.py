@@ -57,15 +57,20 @@ def test_upload_is_confirmed_and_a_bad_program_leaves_the_old_one(board, tmp_pat
     assert r.returncode == 1 and "refused the program: " in r.stderr and r.stderr.count("\n") == 1
 
 
-def test_a_running_program_drives_the_motors_and_telemetry_shows_it(board, tmp_path):
-    prog = tmp_path / "move.cpl"
-    prog.write_text(MOVE)
-    assert run("upload", board, str(prog)).returncode == 0
-    assert run("run", board).returncode == 0
+def _run_and_monitor(url, tmp_path, program, seconds, period_ms):
+    """Upload `program` with the CLI, run it, and return `board monitor`'s telemetry rows."""
+    prog = tmp_path / "prog.cpl"
+    prog.write_text(program)
+    assert run("upload", url, str(prog)).returncode == 0
+    assert run("run", url).returncode == 0
     out = tmp_path / "telemetry.csv"
-    r = run("board", "monitor", board, "--duration", "1.0", "--period-ms", "50", "--out", str(out))
+    r = run("board", "monitor", url, "--duration", f"{seconds}", "--period-ms", f"{period_ms}", "--out", str(out))
     assert r.returncode == 0, r.stderr
-    rows = list(csv.DictReader(out.open()))
+    return list(csv.DictReader(out.open()))
+
+
+def test_a_running_program_drives_the_motors_and_telemetry_shows_it(board, tmp_path):
+    rows = _run_and_monitor(board, tmp_path, MOVE, seconds=1.0, period_ms=50)
     assert len(rows) >= 10 and [int(x["seq"]) for x in rows] == list(range(int(rows[0]["seq"]),
                                                                           int(rows[0]["seq"]) + len(rows)))
     assert {(x["motor_left"], x["motor_right"]) for x in rows[2:]} == {("fastforward", "slowreverse")}
@@ -331,14 +336,7 @@ def test_a_slow_boards_step_cost_slows_the_loop(runtime, tmp_path):
         pytest.skip("no micropython executable")
     proc, url = serve("--pty", "--runtime", runtime, "--step-cost-ms", "40")
     try:
-        prog = tmp_path / "flip.cpl"
-        prog.write_text(BLINK)
-        assert run("upload", url, str(prog)).returncode == 0
-        assert run("run", url).returncode == 0
-        out = tmp_path / "telemetry.csv"
-        r = run("board", "monitor", url, "--duration", "2.0", "--period-ms", "10", "--out", str(out))
-        assert r.returncode == 0, r.stderr
-        rows = list(csv.DictReader(out.open()))
+        rows = _run_and_monitor(url, tmp_path, BLINK, seconds=2.0, period_ms=10)
         flips = [int(b["board_ms"]) for a, b in zip(rows, rows[1:], strict=False)
                  if a["motor_right"] != b["motor_right"]]
         assert len(flips) >= 20, flips
