@@ -18,7 +18,7 @@ from firmware_cpl.errors import BoardError
 from firmware_cpl.runtime import FIRMWARE
 
 BOARDS = ("rp2040", "esp32", "ev3dev")
-COMMON = ("proto.py", "cpl.py", "board.py")
+COMMON = ("proto.py", "cplrun.py", "cpl.py", "board.py")
 HAL_FILE = {"rp2040": "hal_machine.py", "esp32": "hal_machine.py", "ev3dev": "hal_ev3dev.py"}
 
 

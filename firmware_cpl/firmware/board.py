@@ -4,11 +4,11 @@
 
 import os
 
-import cpl
+import cplrun
 import proto
 
 FW_VERSION = "gapbench-fw-1"
-COMMANDS = cpl.MOTOR_WORDS
+COMMANDS = cplrun.MOTOR_WORDS
 
 
 def _sleeper():
@@ -77,7 +77,7 @@ class Board:
         """Compile the program in file `path` (read there, so that no other copy of its text is
         alive while MicroPython compiles the generated code)."""
         _collect()
-        return cpl.Program.load(path, self.int_bits, ticks_ms=self.hal.ticks_ms)
+        return cplrun.Program.load(path, self.int_bits, ticks_ms=self.hal.ticks_ms)
 
     # --- state -------------------------------------------------------------------------------
     def state(self):
@@ -235,7 +235,7 @@ class Board:
         up = None
         try:
             prog = self._compile(tmp)
-        except cpl.CplFault as exc:
+        except cplrun.CplFault as exc:
             _remove(tmp)
             line, col = exc.pos or (1, 1)
             raise proto.Refused("COMPILE", "%d:%d %s" % (line, col, exc.message))
@@ -280,7 +280,7 @@ class Board:
             self.values.update(self.hal.sensors())
             try:
                 ticks = self.stored[1].step(self.gen)
-            except cpl.CplFault as exc:
+            except cplrun.CplFault as exc:
                 out.append(proto.frame("E %d %s" % (now, exc.message)))
                 self.stop()
                 ticks = None

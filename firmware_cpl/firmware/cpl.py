@@ -1,14 +1,17 @@
 # CPL on the board: parse, check and compile a program into MicroPython source (one generator
 # function that yields its pauses), compiled once at COMMIT so a tick runs bytecode, never an
-# AST walk. The semantics are spec/cpl.md's, as firmware_cpl.interpreter implements them on the
-# host: checked two's complement arithmetic of the board's width, division truncating toward
-# zero, `and`/`or` short-circuiting, a pause of 0 counting as one tick.
+# AST walk. This module is the compiler only: cplrun imports it for a compile and drops it
+# after, so its code is on the heap only while a program compiles. The semantics are
+# spec/cpl.md's, as firmware_cpl.interpreter implements them on the host: checked two's
+# complement arithmetic of the board's width, division truncating toward zero, `and`/`or`
+# short-circuiting, a pause of 0 counting as one tick.
+
+from cplrun import MOTOR_WORDS, CplFault, Program  # noqa: F401 - Program: for callers importing cpl
 
 MAX_DEPTH = 100
 OUTLINE_MIN = 160  # bytes of generated code: shorter runs stay in place (a call costs more than it saves)
 OUTLINE_MAX = 350  # a longer run is cut into helpers of about this size
 MAX_INT_DIGITS = 20
-MOTOR_WORDS = ("fastforward", "slowforward", "stop", "slowreverse", "fastreverse")
 LIGHT_WORDS = ("on", "off")
 RECEIVE = {"infra1": "int", "infra2": "int", "infra3": "int", "infra4": "int",
            "switch1": "bool", "switch2": "bool", "switch3": "bool", "switch4": "bool", "hall1": "bool"}
@@ -20,16 +23,6 @@ COMPARE = ("<", ">", "<=", ">=", "=")
 LOGIC = ("and", "or")
 
 
-class CplFault(Exception):
-    """A compile or run-time fault; `pos` is (line, col) when known."""
-
-    def __init__(self, message, pos=None):
-        super().__init__(message)
-        self.message = message
-        self.pos = pos
-
-
-# --- tokens and lists ---------------------------------------------------------------------------
 def _name_char(c):
     return c.isalpha() or c.isdigit() or c == "_"
 
@@ -490,9 +483,20 @@ class _Compiler:
             raise CplFault("unknown statement %r" % head, p)
 
 
-def _at(code):
-    """(line, col) of a position stored by _Compiler.pos."""
-    return code >> 16, code & 0xFFFF
+def compile_program(text, int_bits, path=None):
+    """(main generator function, positions, initial values, generated source bytes) of the program
+    in `text`, or in file `path` (read a line at a time as it compiles)."""
+    c = _Compiler(text, int_bits, path)
+    text = None  # the compiler's token stream holds it until it is done
+    try:
+        c.program()
+    finally:
+        c.toks.close()  # a fault midway: the file is closed now, not when the collector finds it
+    poss, inits, out, scope = c.poss, c.inits, c.lines, c.scope
+    c = None
+    _collect()
+    exec(out.source(), scope)  # MicroPython compiles from the buffer itself (CPython: bytes)
+    return scope["main"], poss, inits, out.n  # the generated source is not kept: it is compiled
 
 
 def _collect():
@@ -502,73 +506,3 @@ def _collect():
         gc.collect()
     except ImportError:
         pass
-
-
-class Program:
-    """A compiled program: `start(read, write)` gives a fresh generator of its pauses."""
-
-    def __init__(self, text, int_bits=32, max_steps=200000, max_ms=1000, ticks_ms=None, path=None):
-        lo, hi = -(1 << (int_bits - 1)), (1 << (int_bits - 1)) - 1
-        c = _Compiler(text, int_bits, path)  # from a file: read a line at a time as it compiles
-        text = None  # the compiler's token stream holds it until it is done
-        try:
-            c.program()
-        finally:
-            c.toks.close()  # a fault midway: the file is closed now, not when the collector finds it
-        self.poss, self.inits = c.poss, c.inits
-        out, scope = c.lines, c.scope
-        c = None
-        _collect()
-        exec(out.source(), scope)  # MicroPython compiles from the buffer itself (CPython: bytes)
-        self.main = scope["main"]
-        self.source_bytes = out.n  # the generated source is not kept: it is compiled
-        out = None
-        self.lo, self.hi, self.int_bits = lo, hi, int_bits
-        self.max_steps, self.max_ms = max_steps, max_ms
-        self.ticks_ms = ticks_ms
-        self.steps = 0
-        self.t0 = 0
-
-    @classmethod
-    def load(cls, path, int_bits=32, max_steps=200000, max_ms=1000, ticks_ms=None):
-        """The program in file `path`: its text is read here and dropped before the generated code
-        is compiled, so that no caller holds a copy of it meanwhile."""
-        return cls(None, int_bits, max_steps, max_ms, ticks_ms, path=path)
-
-    def start(self, read, write):
-        lo, hi, poss, bits = self.lo, self.hi, self.poss, self.int_bits
-
-        def C(v, p):
-            if v > hi or v < lo:
-                raise CplFault("integer overflow: %d exceeds the %d-bit range" % (v, bits), _at(poss[p]))
-            return v
-
-        def D(a, d, p):
-            if d == 0:
-                raise CplFault("division by zero", _at(poss[p]))
-            q = abs(a) // abs(d)
-            v = q if (a >= 0) == (d > 0) else -q
-            if v > hi:
-                raise CplFault("integer overflow: quotient %d exceeds the %d-bit range" % (v, bits), _at(poss[p]))
-            return v
-
-        prog = self
-
-        def S(p):
-            prog.steps += 1
-            if prog.steps > prog.max_steps:
-                raise CplFault("no (send main N) pause within %d loop iterations" % prog.max_steps, _at(poss[p]))
-            if prog.ticks_ms is not None and prog.steps & 63 == 0 and prog.ticks_ms() - prog.t0 > prog.max_ms:
-                raise CplFault("no (send main N) pause within %d ms" % prog.max_ms, _at(poss[p]))
-
-        return self.main(list(self.inits), read, write, C, D, S)
-
-    def step(self, gen):
-        """Run to the next pause: its ticks, or None when the program ended."""
-        self.steps = 0
-        if self.ticks_ms is not None:
-            self.t0 = self.ticks_ms()
-        try:
-            return next(gen)
-        except StopIteration:
-            return None

@@ -7,7 +7,7 @@ import json
 import sys
 
 sys.path.insert(0, sys.argv[1])
-import cpl  # noqa: E402
+import cplrun as cpl  # noqa: E402 - the board's runtime: it imports the compiler for a compile and drops it
 
 NAMES = ("infra1", "infra2", "infra3", "infra4", "switch1", "switch2", "switch3", "switch4", "hall1")
 
@@ -62,7 +62,8 @@ def loop(path, n):
         prog.step(gen)
     us = time.ticks_diff(time.ticks_us(), t0)
     gc.collect()
-    print(json.dumps({"before": before, "after": gc.mem_alloc(), "us_per_step": us / n, "steps": n}))
+    print(json.dumps({"before": before, "after": gc.mem_alloc(), "us_per_step": us / n, "steps": n,
+                      "compiler_resident": "cpl" in sys.modules}))
 
 
 if sys.argv[2] == "loop":

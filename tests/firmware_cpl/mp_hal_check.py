@@ -6,7 +6,7 @@ import sys
 
 sys.path.insert(0, sys.argv[1])
 sys.path.insert(0, sys.argv[2])
-import cpl  # noqa: E402
+import cplrun as cpl  # noqa: E402
 import hal_machine  # noqa: E402
 import machine  # noqa: E402
 from board import Board  # noqa: E402

@@ -96,9 +96,11 @@ def test_faults_are_the_interpreters(tmp_path):
 @needs_mp
 def test_no_heap_growth_while_running(tmp_path):
     """Appendix B compiled from its file and run for 50,000 steps in a 64 KB heap (the issue's
-    figure), with the compiler module precompiled as a board holds it: the heap in use after a
-    collection is what it was after the first 100 steps (measured: about 32 KB in use, +96 bytes
-    once, at 20,000 and at 200,000 steps alike)."""
+    figure), with the modules precompiled as a board holds them: the heap in use after a
+    collection is what it was after the first 100 steps (measured: +96 bytes once, at 20,000 and
+    at 200,000 steps alike). The compiler is imported for the compile and dropped after, so what
+    runs holds only the run-time module and the program: 17.4 KB in use, against 32 KB when the
+    compiler stayed (MicroPython's own gc.mem_alloc is the measure)."""
     from firmware_cpl.runtime import precompiled_firmware
 
     mods = precompiled_firmware()
@@ -109,6 +111,7 @@ def test_no_heap_growth_while_running(tmp_path):
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
     assert doc["after"] - doc["before"] <= 256, doc
+    assert not doc["compiler_resident"] and doc["before"] < 24_000, doc
 
 
 @needs_mp

@@ -93,8 +93,8 @@ def test_a_bundle_boots_on_micropython_and_answers(tmp_path):
     r = subprocess.run(gapbench_cmd() + ["firmware", "bundle", "--board", "rp2040", "--out", str(out)],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
-    assert {f.name for f in out.iterdir()} == {"proto.mpy", "cpl.mpy", "board.mpy", "hal_machine.mpy", "main.py",
-                                               "hal.txt"}
+    assert {f.name for f in out.iterdir()} == {"proto.mpy", "cplrun.mpy", "cpl.mpy", "board.mpy", "hal_machine.mpy",
+                                               "main.py", "hal.txt"}
     shutil.copy(HERE / "fake_machine" / "machine.py", out / "machine.py")
     lines = p.format_request(p.Hello()) + p.format_request(p.Info())
     r = subprocess.run([MP, "-X", "heapsize=192k", "main.py"], cwd=out, input=lines, capture_output=True, timeout=60)
