@@ -120,8 +120,8 @@ def test_the_whole_firmware_takes_and_runs_appendix_b_in_a_small_heap():
     emulated HAL, precompiled) takes the verified upload of Appendix B, compiles it and runs it,
     and the stored program survives a failed second upload. The upload is written to flash as it
     comes and the compiler reads the file a line at a time, so the program's text is never whole
-    in RAM. Measured on this 64-bit port: 72-80 KB suffice, depending on the requests before the
-    upload (MicroPython's collector never moves objects, so the order of allocations matters);
+    in RAM. Measured on this 64-bit port: 80 KB suffice for a first upload, 88 KB for three in
+    turn (MicroPython's collector never moves objects, so the order of allocations matters);
     the test leaves a margin. Before, with the modules compiled from source at import, the text
     buffered and the names kept as strings, the firmware did not start in 64 KB."""
     import time
