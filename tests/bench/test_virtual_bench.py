@@ -123,6 +123,9 @@ def test_interrupting_a_trial_leaves_a_readable_recording(twin: TwinProcess, tmp
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        # Ctrl-C's default action: a suite started in the background of a non-interactive shell
+        # (`nohup make test &`) passes SIGINT on ignored, and Python then keeps it ignored
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     wait_for(lambda: frames_recorded(rec) >= 30, 60, "30 recorded frames")
     proc.send_signal(signal.SIGINT)
