@@ -53,7 +53,10 @@ def response(profile: str, trials: int, rng: np.random.Generator) -> dict[str, f
             lag = max(p[1], 1e-4)
             return np.asarray(p[2] + speed * (s - lag * (1 - np.exp(-s / lag))))
 
-        fit = least_squares(lambda p: (model(p) - xa)[use], [real.actuation_latency_s.estimate, 0.03, xa[0]],
+        def resid(p: np.ndarray, xa: np.ndarray = xa, use: np.ndarray = use) -> np.ndarray:
+            return np.asarray((model(p) - xa)[use])
+
+        fit = least_squares(resid, [real.actuation_latency_s.estimate, 0.03, xa[0]],
                             bounds=([0, 0, -1e9], [1, 1, 1e9]))
         rows.append(fit.x[:2])
     a = np.array(rows)
