@@ -159,3 +159,27 @@ def test_the_twin_drives_its_robots_as_the_simulator_does() -> None:
     moved = max(float(np.hypot(*(res.poses[-1, k, :2] - res.poses[0, k, :2]))) for k in range(2))
     assert moved > 50.0  # the robots went somewhere
     assert res.caught and gaps_a.max() < 1e-6, gaps_a.max()  # the same physics, step for step, up to the catch
+
+
+def test_the_camera_sees_poses_between_the_world_steps() -> None:
+    """`poses_at` (what the twin's camera renders) interpolates between the world's steps and
+    carries on past the newest, so a frame shows the world at its own time, not the last step's.
+    Truth: a robot moving at a constant 30 cm/s and turning at 2 rad/s through yaw = pi, sampled
+    every 10 ms, whose pose at any time is known in closed form."""
+    from collections import deque
+
+    from bench.twin.timeline import EXTRAPOLATE_S, _pose_at
+
+    def truth(t: float) -> np.ndarray:
+        yaw = (math.pi - 0.3 + 2.0 * t + math.pi) % (2 * math.pi) - math.pi
+        return np.array([10.0 + 30.0 * t, 5.0, yaw])
+
+    hist = deque((k * 0.01, truth(k * 0.01)) for k in range(31))  # 0 .. 0.30 s, crossing yaw = pi at 0.15 s
+    for t in (0.004, 0.155, 0.2999, 0.31, 0.33):
+        got = _pose_at(hist, t, hist[-1][1])
+        want = truth(t)
+        assert abs(got[0] - want[0]) < 1e-9, t
+        assert abs((got[2] - want[2] + math.pi) % (2 * math.pi) - math.pi) < 1e-9, t
+    far = _pose_at(hist, 0.30 + 10 * EXTRAPOLATE_S, hist[-1][1])  # carried on at most EXTRAPOLATE_S
+    assert abs(far[0] - truth(0.30 + EXTRAPOLATE_S)[0]) < 1e-9
+    assert np.allclose(_pose_at(hist, -1.0, hist[-1][1]), truth(0.0))
