@@ -1,15 +1,26 @@
-"""Plane geometry of the arena (cm): marker corners, poses, walls and footprints as segments, ray casts."""
+"""Geometry of the arena (cm): marker corners, poses, walls and footprints as segments, ray casts.
+
+Walls and obstacles are met in the plane (they are taller than any beam goes in range). The
+other robot is met as the simulator meets it when the recording names both robots' genotypes:
+its 3-D parts, by the cone's 3-D rays from the sensor's height (`sim.beams`, the engine's own
+ray tests). Without them it is its footprint outline, cast in the plane.
+"""
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
+from calibration.errors import RecordingError
 from calibration.recording import Obstacle, Recording, RobotSpec, SensorMount
+from sim.config import ContestConfig
 
 # The simulator's IR beam is a cone; in the plane its rays are the axis and the two edges.
-IR_CONE_HALF_ANGLE_DEG = 10.0
+IR_CONE_HALF_ANGLE_DEG = ContestConfig().ir_cone_half_angle_deg
+IR_CONE_RAYS = ContestConfig().ir_cone_rays
 
 
 def marker_corners(center: tuple[float, float], size: float, yaw_deg: float) -> np.ndarray:
@@ -167,13 +178,95 @@ def sensor_rays(sensor: SensorMount, poses: np.ndarray, half_angle_deg: float) -
     return org, np.stack([np.cos(ang), np.sin(ang)], axis=-1)
 
 
-def _others(rec: Recording, robot: str, poses: dict[str, np.ndarray], k: int) -> np.ndarray | None:
-    """The other robots' footprint segments per row, repeated for k rays: (n * k, m, 4)."""
-    segs = [footprints_at(spec.footprint_cm, poses[o]) for o, spec in rec.robots.items() if o != robot and o in poses]
+@dataclass(frozen=True)
+class Body:
+    """A robot's 3-D body from its genotype: parts in its frame (m, `sim.beams.robot_parts`) and
+    each sensor's mounting height (cm)."""
+
+    boxes: np.ndarray
+    cyl: np.ndarray
+    sph: np.ndarray
+    sensor_z_cm: dict[str, float]
+
+
+_BODIES: dict[tuple[str, str], Body] = {}
+
+
+def body(rec: Recording, name: str) -> Body | None:
+    """The robot's body from the genotype its recording names (None when it names none)."""
+    geno = rec.robots[name].genotype
+    if geno is None:
+        return None
+    path = (Path(rec.path) / geno).resolve()
+    key = (str(path), str(path.stat().st_mtime_ns) if path.exists() else "")
+    if key not in _BODIES:
+        from sim.beams import robot_parts
+        from sim.errors import SimError
+        from sim.genome import read_genome
+        from sim.phenotype import phenotype
+
+        try:
+            ph = phenotype(read_genome(path))
+        except (SimError, OSError) as exc:
+            raise RecordingError(f"{Path(rec.path) / 'recording.json'}: field robots.{name}.genotype = "
+                                 f"{geno!r}: {exc}") from None
+        boxes, _, cyl, sph = robot_parts(ph)
+        _BODIES[key] = Body(np.ascontiguousarray(boxes, float), np.ascontiguousarray(cyl, float).reshape(-1, 5),
+                            np.ascontiguousarray(sph, float).reshape(-1, 4),
+                            {sn.id: sn.position[2] for sn in ph.sensors})
+    return _BODIES[key]
+
+
+def _others(rec: Recording, robot: str, poses: dict[str, np.ndarray], k: int,
+            skip: frozenset[str] = frozenset()) -> np.ndarray | None:
+    """The other robots' footprint segments per row, repeated for k rays: (n * k, m, 4) (not
+    those in `skip`, which are met as bodies)."""
+    segs = [footprints_at(spec.footprint_cm, poses[o]) for o, spec in rec.robots.items()
+            if o != robot and o in poses and o not in skip]
     if not segs:
         return None
     seg = np.concatenate(segs, axis=1)
     return np.repeat(seg, k, axis=0)
+
+
+def _bodies(rec: Recording, robot: str, sensor: SensorMount,
+            poses: dict[str, np.ndarray]) -> tuple[float, dict[str, Body]] | None:
+    """The sensor's height and the other robots met as bodies, when the recording gives the
+    sensing robot's body (with this sensor) and theirs."""
+    own = body(rec, robot)
+    if own is None or sensor.id not in own.sensor_z_cm:
+        return None
+    others = {o: b for o in rec.robots if o != robot and o in poses and (b := body(rec, o)) is not None}
+    return (own.sensor_z_cm[sensor.id], others) if others else None
+
+
+def cast_bodies(sensor: SensorMount, z_cm: float, own: np.ndarray, others: dict[str, tuple[Body, np.ndarray]],
+                offsets: np.ndarray) -> np.ndarray:
+    """Distance (cm, inf = missed) of each row's nearest ray to the other robots' parts: the
+    sensor at (x, y, z) on the robot at poses `own` (n, 3), rays at [yaw, pitch] `offsets` from
+    its direction, each other robot at its poses (n, 3). As the engine casts them."""
+    from sim.beams import CM, cast_local
+
+    n = len(own)
+    c, s = np.cos(own[:, 2]), np.sin(own[:, 2])
+    px, py = sensor.pos_cm
+    ox, oy = own[:, 0] + c * px - s * py, own[:, 1] + s * px + c * py
+    yaw = own[:, 2:3] + math.radians(sensor.yaw_deg) + offsets[None, :, 0]  # (n, R)
+    pitch = np.broadcast_to(offsets[None, :, 1], yaw.shape)
+    best = np.full(n, np.inf)
+    for b, pose in others.values():
+        ok = np.isfinite(pose).all(axis=1) & np.isfinite(own).all(axis=1)
+        cq, sq = np.cos(pose[:, 2:3]), np.sin(pose[:, 2:3])
+        rx, ry = (ox - pose[:, 0])[:, None], (oy - pose[:, 1])[:, None]
+        dx, dy = np.cos(pitch) * np.cos(yaw), np.cos(pitch) * np.sin(yaw)
+        lx = np.broadcast_to(cq * rx + sq * ry, yaw.shape)  # the sensor in the other robot's frame
+        ly = np.broadcast_to(-sq * rx + cq * ry, yaw.shape)
+        org = np.stack([lx, ly, np.full(yaw.shape, z_cm)], -1) * CM
+        vec = np.stack([cq * dx + sq * dy, -sq * dx + cq * dy, np.sin(pitch)], -1)
+        d = cast_local(np.ascontiguousarray(org.reshape(-1, 3)), np.ascontiguousarray(vec.reshape(-1, 3)),
+                       b.boxes, b.cyl, b.sph).reshape(yaw.shape).min(axis=1) / CM
+        best = np.where(ok, np.minimum(best, d), best)
+    return best
 
 
 def beam_distances(
@@ -184,42 +277,64 @@ def beam_distances(
     half_angle_deg: float = IR_CONE_HALF_ANGLE_DEG,
 ) -> np.ndarray:
     """IR beam distance (cm, inf = nothing) at each row of `poses[robot]` (n, 3): the nearest of
-    the cone's rays to a wall, an obstacle or another robot's footprint (posed at the same rows)."""
+    the cone's rays to a wall, an obstacle or another robot (posed at the same rows): its 3-D
+    parts when the recording gives both bodies (`cast_bodies`), else its footprint."""
+    from sim.beams import cone_offsets
+
     own = poses[robot]
     org, d = sensor_rays(sensor, own, half_angle_deg)
     n, k, _ = org.shape
     o, dd = org.reshape(-1, 2), d.reshape(-1, 2)
     out = raycast(o, dd, static_segments(rec))
-    others = _others(rec, robot, poses, k)
+    met = _bodies(rec, robot, sensor, poses)
+    others = _others(rec, robot, poses, k, frozenset(met[1]) if met else frozenset())
     if others is not None:
         out = np.minimum(out, raycast(o, dd, others))
-    return out.reshape(n, k).min(axis=1)
+    out = out.reshape(n, k).min(axis=1)
+    if met is not None:
+        offsets = cone_offsets(half_angle_deg, IR_CONE_RAYS if half_angle_deg > 0 else 1)
+        out = np.minimum(out, cast_bodies(sensor, met[0], own, {o: (b, poses[o]) for o, b in met[1].items()},
+                                          offsets))
+    return out
 
 
 def beam_axis_hits(
     rec: Recording, robot: str, sensor: SensorMount, poses: dict[str, np.ndarray]
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """What the beam's axis meets at each row of `poses[robot]`: its distance (inf = nothing), the
-    |cosine| of the angle of incidence there, and whether it is another robot (not a wall or an
-    obstacle). The cone's nearest ray (`beam_distances`) says how far; this says at what angle."""
+    |cosine| of the angle of incidence there (NaN on another robot's 3-D parts, whose faces it
+    does not track), and whether it is another robot (not a wall or an obstacle). The cone's
+    nearest ray (`beam_distances`) says how far; this says at what angle."""
     org, d = sensor_rays(sensor, poses[robot], 0.0)
     p, u = org[:, 0, :], d[:, 0, :]
     dist, cos_i = raycast_hit(p, u, static_segments(rec))
     robot_hit = np.zeros(len(p), bool)
-    others = _others(rec, robot, poses, 1)
+    met = _bodies(rec, robot, sensor, poses)
+    others = _others(rec, robot, poses, 1, frozenset(met[1]) if met else frozenset())
     if others is not None:
         rd, rc = raycast_hit(p, u, others)
         robot_hit = rd < dist
         dist, cos_i = np.where(robot_hit, rd, dist), np.where(robot_hit, rc, cos_i)
+    if met is not None:
+        bd = cast_bodies(sensor, met[0], poses[robot], {o: (b, poses[o]) for o, b in met[1].items()},
+                         np.zeros((1, 2)))
+        hit = bd < dist
+        robot_hit = robot_hit | hit
+        dist, cos_i = np.where(hit, bd, dist), np.where(hit, np.nan, cos_i)
     return dist, cos_i, robot_hit
 
 
 def brush_touching(rec: Recording, robot: str, sensor: SensorMount, poses: dict[str, np.ndarray]) -> np.ndarray:
-    """Whether the brush wire reaches a wall, an obstacle or another robot's footprint at each row."""
+    """Whether the brush wire reaches a wall, an obstacle or another robot at each row (its parts
+    when the recording gives both bodies, else its footprint)."""
     org, d = sensor_rays(sensor, poses[robot], 0.0)
     p, u = org[:, 0, :], d[:, 0, :]
     reach = raycast(p, u, static_segments(rec))
-    others = _others(rec, robot, poses, 1)
+    met = _bodies(rec, robot, sensor, poses)
+    others = _others(rec, robot, poses, 1, frozenset(met[1]) if met else frozenset())
     if others is not None:
         reach = np.minimum(reach, raycast(p, u, others))
+    if met is not None:
+        reach = np.minimum(reach, cast_bodies(sensor, met[0], poses[robot],
+                                              {o: (b, poses[o]) for o, b in met[1].items()}, np.zeros((1, 2))))
     return reach <= sensor.length_cm

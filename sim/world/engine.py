@@ -25,6 +25,7 @@ import mujoco
 import numpy as np
 from mujoco.batch import Batch
 
+from sim import beams
 from sim import chassis as ch
 from sim.config import ContestConfig
 from sim.contest import (
@@ -73,15 +74,8 @@ class ContestSetup:
 
 
 def cone_offsets(cfg: ContestConfig) -> np.ndarray:
-    """(rays, 2) [yaw, pitch] offsets (rad) of an IR beam's rays from its axis."""
-    a = math.radians(cfg.ir_cone_half_angle_deg)
-    rays = [(0.0, 0.0)]
-    if cfg.ir_cone_rays >= 5:
-        rays += [(a, 0.0), (-a, 0.0), (0.0, a), (0.0, -a)]
-    if cfg.ir_cone_rays == 9:
-        d = a / math.sqrt(2)
-        rays += [(d, d), (d, -d), (-d, d), (-d, -d)]
-    return np.array(rays)
+    """(rays, 2) [yaw, pitch] offsets (rad) of an IR beam's rays from its axis (`sim.beams`)."""
+    return beams.cone_offsets(cfg.ir_cone_half_angle_deg, cfg.ir_cone_rays)
 
 
 def prepare(cfg: ContestConfig, envelopes: tuple[Envelope, Envelope], phenos: tuple[Phenotype, Phenotype],

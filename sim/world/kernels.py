@@ -12,6 +12,8 @@ import math
 import numpy as np
 from numba import njit
 
+from sim.beams import _ray_box, _ray_cylinder_y, _ray_sphere
+
 
 @njit(cache=True)
 def beams(e, s, r, hist, l_ir, l_br, org, vec, n_ir, arena, wall_h, radius, ray_len, scale,
@@ -304,68 +306,6 @@ def absorb(ids, cur, q, sd, touch_adr, hist, end, caught, active):  # pragma: no
                 ended += 1
                 break
     return ended
-
-
-@njit(cache=True)
-def _ray_box(ox, oy, oz, dx, dy, dz, b):  # pragma: no cover - compiled
-    """Distance along a ray to an axis-aligned box b = (x0, x1, y0, y1, z0, z1), inf if missed;
-    the exit point when the ray starts inside."""
-    t0, t1 = -np.inf, np.inf
-    for o, d, lo, hi in ((ox, dx, b[0], b[1]), (oy, dy, b[2], b[3]), (oz, dz, b[4], b[5])):
-        if abs(d) < 1e-15:
-            if o < lo or o > hi:
-                return np.inf
-        else:
-            a, c = (lo - o) / d, (hi - o) / d
-            if a > c:
-                a, c = c, a
-            t0, t1 = max(t0, a), min(t1, c)
-            if t0 > t1:
-                return np.inf
-    if t1 < 0:
-        return np.inf
-    return t0 if t0 >= 0 else t1
-
-
-@njit(cache=True)
-def _ray_cylinder_y(ox, oy, oz, dx, dy, dz, cx, cy, cz, rad, hl):  # pragma: no cover - compiled
-    """Distance along a ray to a solid cylinder with its axis along y (centre, radius, half length)."""
-    px, py, pz = ox - cx, oy - cy, oz - cz
-    best = np.inf
-    a = dx * dx + dz * dz
-    if a > 1e-15:  # the side
-        b = px * dx + pz * dz
-        c = px * px + pz * pz - rad * rad
-        disc = b * b - a * c
-        if disc >= 0:
-            sq = math.sqrt(disc)
-            for t in ((-b - sq) / a, (-b + sq) / a):
-                if t >= 0 and abs(py + t * dy) <= hl:
-                    best = min(best, t)
-                    break
-    if abs(dy) > 1e-15:  # the caps
-        for cap in (-hl, hl):
-            t = (cap - py) / dy
-            if t >= 0:
-                qx, qz = px + t * dx, pz + t * dz
-                if qx * qx + qz * qz <= rad * rad:
-                    best = min(best, t)
-    return best
-
-
-@njit(cache=True)
-def _ray_sphere(ox, oy, oz, dx, dy, dz, cx, cy, cz, rad):  # pragma: no cover - compiled
-    px, py, pz = ox - cx, oy - cy, oz - cz
-    b = px * dx + py * dy + pz * dz
-    c = px * px + py * py + pz * pz - rad * rad
-    disc = b * b - c
-    if disc < 0:
-        return np.inf
-    sq = math.sqrt(disc)
-    t = -b - sq
-    if t < 0:
-        t = -b + sq
-    return t if t >= 0 else np.inf
 
 
 @njit(cache=True)

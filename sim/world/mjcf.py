@@ -17,6 +17,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from sim import chassis as ch
+from sim.beams import robot_parts
 from sim.config import ContestConfig
 from sim.contest import Arena
 from sim.phenotype import Box, Phenotype, convex_hull
@@ -124,24 +125,11 @@ def hull_asset_xml(role: str, outline: np.ndarray, top_cm: float) -> str:
 
 
 def part_shapes(ph: Phenotype) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The robot's parts as the beams meet them, robot frame, metres: boxes (n, 6) as
-    (x0, x1, y0, y1, z0, z1) with their densities (n,), the wheels as cylinders along y
-    (2, 5) (centre, radius, half width) and the dolly as a sphere (1, 4) (centre, radius) —
-    the shapes and densities of `robot_geoms`."""
-    boxes, dens, cyl, sph = [], [], [], []
-    for name, ((x0, y0, z0), (x1, y1, z1)) in ph.chassis_parts:
-        centre = [(x0 + x1) / 2 * CM, (y0 + y1) / 2 * CM, (z0 + z1) / 2 * CM]
-        if name.startswith("wheel"):
-            cyl.append(centre + [ch.WHEEL_RADIUS_CM * CM, ch.WHEEL_WIDTH_CM / 2 * CM])
-        elif name == "dolly":
-            sph.append(centre + [ch.DOLLY_RADIUS_CM * CM])
-        else:
-            boxes.append([x0, x1, y0, y1, z0, z1])
-            dens.append(DENSITY.get(name, DENSITY["other"]))
-    for (x0, y0, z0), (x1, y1, z1) in [b.box for b in ph.unique_bricks] + [sn.base_box for sn in ph.sensors]:
-        boxes.append([x0, x1, y0, y1, z0, z1])
-        dens.append(DENSITY["brick"])
-    return np.array(boxes) * CM, np.array(dens), np.array(cyl), np.array(sph)
+    """The robot's parts as the beams meet them (`sim.beams.robot_parts`: robot frame, metres)
+    with the boxes' densities (n,) — the shapes and densities of `robot_geoms`."""
+    boxes, names, cyl, sph = robot_parts(ph)
+    dens = np.array([DENSITY.get(n, DENSITY["other"]) for n in names])
+    return boxes, dens, cyl, sph
 
 
 def _quat_from_matrix(rot: np.ndarray) -> np.ndarray:

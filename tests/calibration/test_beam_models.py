@@ -1,13 +1,13 @@
 """The fits' beams against the simulator's (issue 18's "one beam model").
 
 Truth: the simulator's own sensing (`sim.world.live.EngineSensing`: walls analytically, obstacles
-through MuJoCo's ray casts, the cone's axis and edge rays), a separate implementation from the
-fits' 2-D ray casts (`calibration.geometry.beam_distances`). Where they mean the same thing, the
-arena's walls and obstacles, they must agree to a micrometre on every IR channel, so the ranges
-and response tables the fits measure are the distances the simulator will compute. (The other
-robot is a footprint outline to the fits and 3-D parts to the simulator: those differ, see
-docs/calibration.md, and are not compared here.) With seed 4 about 200 readings are compared,
-23 of them on the box."""
+through MuJoCo's ray casts, the other robot's parts through the contest engine's compiled ray
+tests, the cone's axis and edge rays), a separate implementation of everything but the ray-part
+tests from the fits' casts (`calibration.geometry.beam_distances`). Walls and obstacles must be at
+the same distance to a micrometre on every IR channel (with seed 4 about 200 readings, 23 of them
+on the box), and so must the other robot when the recording names both genotypes (the fits then
+cast the cone's 3-D rays from the sensor's height at its parts, `sim.beams`, the code the engine
+casts with); without them the fits meet its footprint outline, a different model."""
 
 from __future__ import annotations
 
@@ -49,3 +49,84 @@ def test_walls_and_obstacles_are_at_the_same_distance_to_both_beam_models() -> N
                 assert abs(ours - theirs) < 1e-4, (pose, s.id, ours, theirs)
                 compared += 1
     assert compared >= 100
+
+
+def test_the_other_robot_is_at_the_same_distance_to_both_beam_models(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """With both robots' genotypes in the recording, the fits meet the other robot as the
+    simulator does (its 3-D parts, the cone's 3-D rays from the sensor's height): the same
+    distance on every IR channel and the same brush contacts. Truth: the simulator's own sensing
+    (`EngineSensing`, which runs the contest engine's batch). Line-ups with the prey 8-60 cm
+    ahead of the predator, facing anywhere; without the genotypes the fits fall back to the
+    footprint outline, which differs (as docs/calibration.md measured before the change)."""
+    import dataclasses
+    import shutil
+
+    from calibration.geometry import brush_touching
+
+    gp, gq = read_genome(DATA / "standard-predator-20.xml"), read_genome(DATA / "standard-prey-20.xml")
+    spec = {"pred": robot_spec("pred", LabRobot(marker_id=10), gp),
+            "prey": robot_spec("prey", LabRobot(marker_id=11), gq)}
+    world = TwinWorld(read_reality("thesis-like"),
+                      [TwinRobot(spec["pred"], np.array([60.0, 60.0, 0.0]), genome=gp),
+                       TwinRobot(spec["prey"], np.array([260.0, 220.0, 0.0]), genome=gq)], (325.0, 280.0))
+    assert world.engine is not None
+    shutil.copy(DATA / "standard-predator-20.xml", tmp_path / "predator.xml")
+    shutil.copy(DATA / "standard-prey-20.xml", tmp_path / "prey.xml")
+    rec = dataclasses.replace(world.scene, path=tmp_path, robots={
+        "pred": dataclasses.replace(spec["pred"], genotype="predator.xml"),
+        "prey": dataclasses.replace(spec["prey"], genotype="prey.xml")})
+    rng = np.random.default_rng(5)
+    compared = differ_outline = touching = 0
+    for _ in range(300):
+        me = np.array([rng.uniform(100, 225), rng.uniform(90, 190), rng.uniform(-math.pi, math.pi)])
+        ahead, side = rng.uniform(8, 60), rng.uniform(-25, 25)
+        c, s = math.cos(me[2]), math.sin(me[2])
+        other = np.array([me[0] + c * ahead - s * side, me[1] + s * ahead + c * side, rng.uniform(-math.pi, math.pi)])
+        engine_ir, engine_br = world.engine.distances({"pred": me, "prey": other})
+        if np.hypot(*(other[:2] - me[:2])) < 26:  # bodies overlapping: not a line-up a contest has
+            continue
+        poses = {"pred": me[None, :], "prey": other[None, :]}
+        for sm in spec["pred"].sensors_of("ir"):
+            theirs = float(engine_ir["pred"][sm.channel])
+            if theirs < 90.0:
+                ours = float(beam_distances(rec, "pred", sm, poses)[0])
+                assert abs(ours - theirs) < 1e-4, (me, other, sm.id, ours, theirs)
+                outline = float(beam_distances(world.scene, "pred", sm, poses)[0])
+                differ_outline += abs(outline - theirs) > 3.0
+                compared += 1
+        for sm in spec["pred"].sensors_of("brush"):
+            theirs_touch = bool(engine_br["pred"][sm.channel] <= sm.length_cm)
+            assert bool(brush_touching(rec, "pred", sm, poses)[0]) == theirs_touch, (me, other, sm.id)
+            touching += theirs_touch
+    assert compared >= 200 and touching >= 10, (compared, touching)
+    assert differ_outline > 0.1 * compared  # the outline was a different model
+
+
+def test_a_genotype_the_recording_names_but_cannot_read_is_an_error_naming_it(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import dataclasses
+
+    import pytest
+
+    from calibration.errors import RecordingError
+
+    gp, gq = read_genome(DATA / "standard-predator-20.xml"), read_genome(DATA / "standard-prey-20.xml")
+    spec = {"pred": robot_spec("pred", LabRobot(marker_id=10), gp),
+            "prey": robot_spec("prey", LabRobot(marker_id=11), gq)}
+    world = TwinWorld(read_reality("thesis-like"),
+                      [TwinRobot(spec["pred"], np.array([60.0, 60.0, 0.0]), genome=gp),
+                       TwinRobot(spec["prey"], np.array([260.0, 220.0, 0.0]), genome=gq)], (325.0, 280.0))
+    (tmp_path / "prey.xml").write_text("<genome>not one</genome>")
+    rec = dataclasses.replace(world.scene, path=tmp_path, robots={
+        "pred": dataclasses.replace(spec["pred"], genotype="missing.xml"),
+        "prey": dataclasses.replace(spec["prey"], genotype="prey.xml")})
+    poses = {"pred": np.array([[100.0, 100.0, 0.0]]), "prey": np.array([[140.0, 100.0, 0.0]])}
+    sm = spec["pred"].sensors_of("ir")[0]
+    with pytest.raises(RecordingError, match=r"field robots\.pred\.genotype = 'missing.xml'"):
+        beam_distances(rec, "pred", sm, poses)
+    rec = dataclasses.replace(rec, robots={**rec.robots, "pred": dataclasses.replace(spec["pred"], genotype=None)})
+    assert np.isfinite(beam_distances(rec, "pred", sm, poses)).all()  # no own body: the outline, not an error
+    rec = dataclasses.replace(rec, robots={**rec.robots, "pred": dataclasses.replace(spec["pred"],
+                                                                                   genotype="../prey.xml")})
+    (tmp_path.parent / "prey.xml").write_text("<genome>not one</genome>")
+    with pytest.raises(RecordingError, match=r"field robots\.pred\.genotype = '\.\./prey\.xml'"):
+        beam_distances(rec, "pred", sm, poses)
