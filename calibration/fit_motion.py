@@ -127,17 +127,32 @@ def steady_motion(t: np.ndarray, x: np.ndarray) -> tuple[float, float]:
     """Speed (cm/s, signed) and turn rate (rad/s) over a steady stretch of smoothed states (n, 5),
     from where the robot went rather than from the per-frame velocities: the turn rate is the
     slope of the heading, the speed the arc through the end positions with that turn. Averaging
-    per-frame velocities is biased when frame times jitter against what the frames show."""
+    per-frame velocities is biased when frame times jitter against what the frames show.
+
+    A stretch that turns more than half a revolution has end points too close on its circle
+    for the chord to say the arc (a whole turn ends where it began): its speed is the fitted
+    circle's radius times the turn rate instead."""
     th = np.unwrap(x[:, 2])
     w = float(np.polyfit(t, th, 1)[0])
     span = float(t[-1] - t[0])
     d = x[-1, :2] - x[0, :2]
     chord = float(np.hypot(d[0], d[1]))
     mid = (th[0] + th[-1]) / 2
-    sign = 1.0 if d[0] * math.cos(mid) + d[1] * math.sin(mid) >= 0 else -1.0
     half = abs(w) * span / 2
-    arc = chord if half < 1e-6 else chord * half / math.sin(min(half, math.pi - 1e-6))
-    return sign * arc / span, w
+    if half <= math.pi / 2:
+        sign = 1.0 if d[0] * math.cos(mid) + d[1] * math.sin(mid) >= 0 else -1.0
+        arc = chord if half < 1e-6 else chord * half / math.sin(half)
+        return sign * arc / span, w
+    # more than half a turn: the circle through the positions (algebraic least squares)
+    px, py = x[:, 0] - x[:, 0].mean(), x[:, 1] - x[:, 1].mean()
+    a = np.stack([px, py, np.ones(len(px))], 1)
+    (cx, cy, c0), *_ = np.linalg.lstsq(a, (px**2 + py**2) / 2, rcond=None)
+    radius = math.sqrt(max(2 * c0 + cx * cx + cy * cy, 0.0))
+    # forward or backward: the motion along the heading, frame to frame
+    step = np.diff(x[:, :2], axis=0)
+    ahead = step[:, 0] * np.cos(th[:-1]) + step[:, 1] * np.sin(th[:-1])
+    sign = 1.0 if float(ahead.sum()) >= 0 else -1.0
+    return sign * radius * abs(w), w
 
 
 def fit_motor_speeds(runs: list[RobotRun], latency_s: float) -> MotorFit:
