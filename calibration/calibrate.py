@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -241,6 +242,7 @@ def _ir(
     rng_lo = min(ir.per_sensor_range + walls, default=ir.max_range_cm)
     rng_hi = max(ir.per_sensor_range + walls, default=ir.max_range_cm)
     notes.extend(range_notes(ir))
+    notes.extend(surface_notes(ir))
     rows = tuple(
         ResponseRow(
             round(d, 2), *(lambda iv: (iv.estimate, iv.low, iv.high))(_widen(lo_, est, hi_, margin, 0.0, 255.0))
@@ -270,6 +272,23 @@ def _ir(
         "a telemetry period each side of the estimate (sample ages within one refresh), and the channels' bootstrap"
     )
     return replace(env, ir_delay_s=None, ir_refresh_s=None), ir
+
+
+SURFACE_MIN_READINGS = 30  # in-range readings of the other robot before its response is judged
+SURFACE_TOLERANCE = 0.10  # a robot's median reading this far (as a fraction) from the table's
+
+
+def surface_notes(ir: IrFit) -> list[str]:
+    """A verdict when the other robot reads unlike the response table, which the walls make: the
+    envelope has one response for every surface, so the simulator shows a robot as bright as a
+    wall at the same distance."""
+    robot = ir.surface_response.get("robot")
+    if robot is None or robot[1] < SURFACE_MIN_READINGS or abs(robot[0] - 1.0) <= SURFACE_TOLERANCE:
+        return []
+    wall = ir.surface_response.get("wall", (math.nan, 0))
+    return [f"ir.response: the other robot reads {robot[0]:.2f} of the response at the same distance (median of "
+            f"{robot[1]} in-range readings; walls {wall[0]:.2f}); the envelope has one response for every "
+            f"surface, so the simulator shows robots {'brighter' if robot[0] < 1 else 'dimmer'} than they read"]
 
 
 def range_notes(ir: IrFit) -> list[str]:
@@ -323,6 +342,8 @@ def _fit_record(
     }
     if ir is not None:
         fit["ir_refresh_s"] = round(ir.refresh_s, 4)
+        fit["ir_surface_response"] = {k: {"median_ratio": round(v[0], 3), "readings": v[1]}
+                                      for k, v in ir.surface_response.items()}
     if actuation is not None:
         fit["motor_time_constant_s"] = actuation.time_constant_s
         best = actuation.best_shape()

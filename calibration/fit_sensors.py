@@ -101,6 +101,9 @@ class IrFit:
     pooled_range_cm: float = math.nan  # the cut-off over every angle and surface, by the cone's distance
     range_by_incidence: list[RangeBin] = field(default_factory=list)
     range_measure: str = "cone"  # the beam distance the range is by: "cone" or "axis" (choose_range)
+    # in-range readings of each surface against the response table at their distances: the
+    # median of reading / table estimate, and how many (robots: the axis meets the other robot)
+    surface_response: dict[str, tuple[float, int]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -294,8 +297,29 @@ def fit_ir(runs: list[RobotRun], bin_cm: float = 5.0, half_angle: float = IR_CON
         )
     return IrFit(
         grid, obj, lat, per_sensor, _refresh([c[2] for c in chans]), rng, per_range, rows, [c[2] for c in chans], n,
-        boot, square, pooled, by_angle, measure,
+        boot, square, pooled, by_angle, measure, surface_response([c[2] for c in chans], rows, rng),
     )
+
+
+def surface_response(chans: list[IrChannel], rows: list[tuple[float, float, float, float, int]],
+                     range_cm: float) -> dict[str, tuple[float, int]]:
+    """Per surface ("wall", "robot"): the median of in-range readings over the response table's
+    estimate at their distance, and their number. The envelope has one response for every
+    surface; a robot that returns less light than a wall reads below it."""
+    if not rows:
+        return {}
+    at, est = np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
+    out = {}
+    for surface in ("wall", "robot"):
+        ratios = []
+        for c in chans:
+            m = (c.robot_hit if surface == "robot" else ~c.robot_hit) & (c.raw > 0) & (c.distance < range_cm)
+            if m.any():
+                ratios.append(c.raw[m] / np.maximum(np.interp(c.distance[m], at, est), 1.0))
+        if ratios:
+            r = np.concatenate(ratios)
+            out[surface] = (float(np.median(r)), int(len(r)))
+    return out
 
 
 @dataclass

@@ -93,3 +93,37 @@ def test_an_unresolved_refresh_still_gives_an_interval_over_the_sample_ages(monk
     covered = (min(iv.high, delay + refresh) - max(iv.low, delay)) / refresh
     assert covered >= 0.9, iv
     assert any(n.startswith("ir refresh not resolved") for n in notes)
+
+
+def test_a_robot_that_reads_dimmer_than_walls_is_said() -> None:
+    """`surface_response` and its verdict on constructed readings whose truth is set: walls read
+    the response table exactly, the other robot 0.6 of it (a dark robot); with the robot as
+    bright as the walls, or with fewer than 30 of its readings, nothing is said."""
+    import numpy as np
+
+    from calibration.calibrate import SURFACE_MIN_READINGS, surface_notes
+    from calibration.fit_sensors import IrChannel, IrFit, surface_response
+
+    rows = [(d, 200.0 - 4 * d, 0.0, 255.0, 50) for d in (5.0, 15.0, 25.0, 35.0)]
+
+    def chans(robot_factor: float, robots: int) -> list[IrChannel]:
+        rng = np.random.default_rng(3)
+        d = rng.uniform(5, 35, 400)
+        hit = np.zeros(400, bool)
+        hit[:robots] = True
+        raw = np.rint((200.0 - 4 * d) * np.where(hit, robot_factor, 1.0)).astype(int)
+        return [IrChannel("rec:pred", "IR1", np.arange(400) * 0.04, raw, distance=d, robot_hit=hit)]
+
+    def verdict(chs: list[IrChannel]) -> list[str]:
+        fit = IrFit(np.zeros(1), np.zeros(1), 0.1, [0.1], 0.0, 40.0, [40.0], rows, chs, 400,
+                    surface_response=surface_response(chs, rows, 40.0))
+        return surface_notes(fit)
+
+    dark = chans(0.6, 80)
+    sr = surface_response(dark, rows, 40.0)
+    assert abs(sr["robot"][0] - 0.6) < 0.01 and sr["robot"][1] == 80 and abs(sr["wall"][0] - 1.0) < 0.01
+    said = verdict(dark)
+    assert len(said) == 1 and said[0].startswith("ir.response: the other robot reads 0.60 of the response")
+    assert "brighter than they read" in said[0]
+    assert verdict(chans(1.0, 80)) == []
+    assert verdict(chans(0.6, SURFACE_MIN_READINGS - 1)) == []
