@@ -288,6 +288,13 @@ def _ramp_errors(
     return np.mean(out, axis=2)
 
 
+# a change counts only between two commands held at least this long: before it the wheels are
+# at the old command's speed, and the new one lasts past any dead time and transient the grids
+# allow. A contest controller switches every few ticks; judged as steps from steady speeds, its
+# changes pulled the dead time to 0 (the wheels were still answering the change before)
+MIN_STEP_S = 0.4
+
+
 def fit_actuation_latency(
     runs: list[RobotRun], speeds: dict[str, dict[str, float]], window_s: float = 0.8
 ) -> LatencyFit | None:
@@ -302,6 +309,8 @@ def fit_actuation_latency(
         tl, tr = wheel_speeds(sm.x[:, 3], sm.x[:, 4], run.wheel_base)
         segs = segments(run)
         for prev, seg in zip(segs[:-1], segs[1:], strict=True):
+            if min(prev.end - prev.start, seg.end - seg.start) < MIN_STEP_S:
+                continue  # a controller's quick switching: the wheels are still on their way, not steady
             m = (sm.t >= seg.start - 0.1) & (sm.t <= min(seg.start + window_s, seg.end))
             m &= np.isfinite(tl) & np.isfinite(tr)
             if m.sum() < 5:
