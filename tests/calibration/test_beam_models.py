@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from bench.lab import LabRobot, robot_spec
 from bench.realities import read_reality
@@ -51,6 +52,17 @@ def test_walls_and_obstacles_are_at_the_same_distance_to_both_beam_models() -> N
     assert compared >= 100
 
 
+def _standard_pair() -> tuple[dict, TwinWorld]:  # type: ignore[type-arg]
+    """The standard predator and prey on the twin (their specs and the world with them)."""
+    gp, gq = read_genome(DATA / "standard-predator-20.xml"), read_genome(DATA / "standard-prey-20.xml")
+    spec = {"pred": robot_spec("pred", LabRobot(marker_id=10), gp),
+            "prey": robot_spec("prey", LabRobot(marker_id=11), gq)}
+    world = TwinWorld(read_reality("thesis-like"),
+                      [TwinRobot(spec["pred"], np.array([60.0, 60.0, 0.0]), genome=gp),
+                       TwinRobot(spec["prey"], np.array([260.0, 220.0, 0.0]), genome=gq)], (325.0, 280.0))
+    return spec, world
+
+
 def test_the_other_robot_is_at_the_same_distance_to_both_beam_models(tmp_path) -> None:  # type: ignore[no-untyped-def]
     """With both robots' genotypes in the recording, the fits meet the other robot as the
     simulator does (its 3-D parts, the cone's 3-D rays from the sensor's height): the same
@@ -63,12 +75,7 @@ def test_the_other_robot_is_at_the_same_distance_to_both_beam_models(tmp_path) -
 
     from calibration.geometry import brush_touching
 
-    gp, gq = read_genome(DATA / "standard-predator-20.xml"), read_genome(DATA / "standard-prey-20.xml")
-    spec = {"pred": robot_spec("pred", LabRobot(marker_id=10), gp),
-            "prey": robot_spec("prey", LabRobot(marker_id=11), gq)}
-    world = TwinWorld(read_reality("thesis-like"),
-                      [TwinRobot(spec["pred"], np.array([60.0, 60.0, 0.0]), genome=gp),
-                       TwinRobot(spec["prey"], np.array([260.0, 220.0, 0.0]), genome=gq)], (325.0, 280.0))
+    spec, world = _standard_pair()
     assert world.engine is not None
     shutil.copy(DATA / "standard-predator-20.xml", tmp_path / "predator.xml")
     shutil.copy(DATA / "standard-prey-20.xml", tmp_path / "prey.xml")
@@ -109,12 +116,7 @@ def test_a_genotype_the_recording_names_but_cannot_read_is_an_error_naming_it(tm
 
     from calibration.errors import RecordingError
 
-    gp, gq = read_genome(DATA / "standard-predator-20.xml"), read_genome(DATA / "standard-prey-20.xml")
-    spec = {"pred": robot_spec("pred", LabRobot(marker_id=10), gp),
-            "prey": robot_spec("prey", LabRobot(marker_id=11), gq)}
-    world = TwinWorld(read_reality("thesis-like"),
-                      [TwinRobot(spec["pred"], np.array([60.0, 60.0, 0.0]), genome=gp),
-                       TwinRobot(spec["prey"], np.array([260.0, 220.0, 0.0]), genome=gq)], (325.0, 280.0))
+    spec, world = _standard_pair()
     (tmp_path / "prey.xml").write_text("<genome>not one</genome>")
     rec = dataclasses.replace(world.scene, path=tmp_path, robots={
         "pred": dataclasses.replace(spec["pred"], genotype="missing.xml"),
@@ -130,3 +132,29 @@ def test_a_genotype_the_recording_names_but_cannot_read_is_an_error_naming_it(tm
     (tmp_path.parent / "prey.xml").write_text("<genome>not one</genome>")
     with pytest.raises(RecordingError, match=r"field robots\.pred\.genotype = '\.\./prey\.xml'"):
         beam_distances(rec, "pred", sm, poses)
+
+
+def test_the_ray_part_tests_against_closed_form_distances() -> None:
+    """`sim.beams.cast_local`, which both the engine and calibration cast with, on shapes whose
+    distances are known by hand: a box face met square on and at 30 degrees (d / cos), a
+    cylinder along y met through its axis, a sphere, a ray starting inside a box (its exit), and
+    a ray passing over a box (a miss)."""
+    from sim.beams import cast_local
+
+    box = np.array([[0.10, 0.20, -0.05, 0.05, 0.0, 0.10]])  # metres
+    none = np.zeros((0, 6))
+    cyl = np.array([[0.5, 0.0, 0.05, 0.05, 0.01]])  # centre, radius 5 cm, half width 1 cm
+    sph = np.array([[0.0, 0.5, 0.05, 0.02]])
+    a = math.radians(30)
+    org = np.array([[0.0, 0.0, 0.05], [0.0, 0.0, 0.05], [0.15, 0.0, 0.05], [0.0, 0.0, 0.2]])
+    vec = np.array([[1.0, 0.0, 0.0], [math.cos(a), math.sin(a) * 0.5, 0.0], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    vec[1] /= np.linalg.norm(vec[1])
+    d = cast_local(org, vec, box, np.zeros((0, 5)), np.zeros((0, 4)))
+    assert d[0] == pytest.approx(0.10)
+    assert d[1] == pytest.approx(0.10 / vec[1][0])
+    assert d[2] == pytest.approx(0.05)  # inside: the far face
+    assert math.isinf(d[3])  # 20 cm up, over a 10 cm box
+    dc = cast_local(np.array([[0.0, 0.0, 0.05]]), np.array([[1.0, 0.0, 0.0]]), none, cyl, np.zeros((0, 4)))
+    assert dc[0] == pytest.approx(0.45)
+    ds = cast_local(np.array([[0.0, 0.0, 0.05]]), np.array([[0.0, 1.0, 0.0]]), none, np.zeros((0, 5)), sph)
+    assert ds[0] == pytest.approx(0.48)
