@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -25,7 +24,7 @@ from calibration.recording import Recording, read_recording
 from calibration.sanity import find_problems, from_prior
 from calibration.timing import check_timing
 from calibration.track import TrackConfig, Tracks, track_recording
-from sim.envelope import COMMANDS, WHEELS, Envelope, Interval, ResponseRow, thesis_preset
+from sim.envelope import COMMANDS, ROBOT_FACTOR_MAX, WHEELS, Envelope, Interval, ResponseRow, thesis_preset
 
 INITIAL_LATENCY_S = 0.3  # assumed while speeds are first fitted (segments then start late enough)
 
@@ -257,6 +256,7 @@ def _ir(
         ir_latency_s=_widen(lo, ir.latency_s, hi, margin, floor=0.0),
         ir_max_range_cm=_widen(rng_lo, ir.max_range_cm, rng_hi, margin, floor=0.0),
         ir_response=rows,
+        ir_robot_factor=_robot_factor(ir, margin, notes, prior),
     )
     if resolved:  # the sample-and-hold model itself (envelope extension)
         half = ir.refresh_s / 2
@@ -274,21 +274,34 @@ def _ir(
     return replace(env, ir_delay_s=None, ir_refresh_s=None), ir
 
 
-SURFACE_MIN_READINGS = 30  # in-range readings of the other robot before its response is judged
 SURFACE_TOLERANCE = 0.10  # a robot's median reading this far (as a fraction) from the table's
 
 
+def _robot_factor(ir: IrFit, margin: float, notes: list[str], prior: Envelope) -> Interval | None:
+    """ir.robot_factor (envelope extension) from the other robot's readings against the walls'
+    table; the prior's with too few readings of it."""
+    if ir.robot_factor is None:
+        return prior.ir_robot_factor
+    est, lo, hi, n = ir.robot_factor
+    if not 0.0 < est <= ROBOT_FACTOR_MAX:
+        notes.append(f"ir.robot_factor: the other robot reads {est:.2f} of the walls' response ({n} readings), "
+                     f"outside (0, {ROBOT_FACTOR_MAX:g}]: not fitted, from the prior")
+        return prior.ir_robot_factor
+    return _widen(lo, est, hi, margin, floor=0.0, ceil=ROBOT_FACTOR_MAX)
+
+
 def surface_notes(ir: IrFit) -> list[str]:
-    """A verdict when the other robot reads unlike the response table, which the walls make: the
-    envelope has one response for every surface, so the simulator shows a robot as bright as a
-    wall at the same distance."""
-    robot = ir.surface_response.get("robot")
-    if robot is None or robot[1] < SURFACE_MIN_READINGS or abs(robot[0] - 1.0) <= SURFACE_TOLERANCE:
+    """How far the other robot reads from the walls' response, when it has enough in-range
+    readings to be fitted (ir.robot_factor) and is more than SURFACE_TOLERANCE off; with fewer
+    (>= SURFACE_MIN_READINGS are needed) the table pools every surface and nothing is said."""
+    if ir.robot_factor is None:
         return []
-    wall = ir.surface_response.get("wall", (math.nan, 0))
-    return [f"ir.response: the other robot reads {robot[0]:.2f} of the response at the same distance (median of "
-            f"{robot[1]} in-range readings; walls {wall[0]:.2f}); the envelope has one response for every "
-            f"surface, so the simulator shows robots {'brighter' if robot[0] < 1 else 'dimmer'} than they read"]
+    est, lo, hi, n = ir.robot_factor
+    if abs(est - 1.0) <= SURFACE_TOLERANCE:
+        return []
+    return [f"ir.robot_factor: the other robot reads {est:.2f} of the walls' response at the same distance "
+            f"(median of {n} in-range readings, 5-95 % {lo:.2f}-{hi:.2f}); the simulator scales readings of "
+            "robots by it (envelope extension)"]
 
 
 def range_notes(ir: IrFit) -> list[str]:
@@ -344,6 +357,10 @@ def _fit_record(
         fit["ir_refresh_s"] = round(ir.refresh_s, 4)
         fit["ir_surface_response"] = {k: {"median_ratio": round(v[0], 3), "readings": v[1]}
                                       for k, v in ir.surface_response.items()}
+        if ir.robot_factor is not None:
+            fit["ir_robot_factor"] = {"median_ratio": round(ir.robot_factor[0], 3),
+                                      "p5": round(ir.robot_factor[1], 3), "p95": round(ir.robot_factor[2], 3),
+                                      "readings": ir.robot_factor[3]}
     if actuation is not None:
         fit["motor_time_constant_s"] = actuation.time_constant_s
         best = actuation.best_shape()

@@ -15,6 +15,7 @@ from calibration.recording import SensorMount
 IR_LATENCY_GRID_S = np.round(np.arange(0.0, 0.6001, 0.01), 4)
 BRUSH_LATENCY_GRID_S = np.round(np.arange(0.0, 0.4001, 0.01), 4)
 BLOCK_S = 2.0  # the IR latency's bootstrap resamples stretches of each channel this long
+SURFACE_MIN_READINGS = 30  # in-range readings of the other robot before its response is judged or fitted
 FAR_CM = 400.0  # nothing hit within the arena: a distance beyond any range
 SQUARE_ON_DEG = 20.0  # a wall met at less than this angle of incidence is met square on (the range's definition)
 INCIDENCE_BINS_DEG = (0.0, 20.0, 40.0, 60.0, 90.0)
@@ -104,6 +105,9 @@ class IrFit:
     # in-range readings of each surface against the response table at their distances: the
     # median of reading / table estimate, and how many (robots: the axis meets the other robot)
     surface_response: dict[str, tuple[float, int]] = field(default_factory=dict)
+    # the other robot's readings over the walls' response table (envelope extension
+    # ir.robot_factor): median, 5-95 % over stretches resampled, readings; None: too few
+    robot_factor: tuple[float, float, float, int] | None = None
 
 
 @dataclass(frozen=True)
@@ -270,14 +274,18 @@ def fit_ir(runs: list[RobotRun], bin_cm: float = 5.0, half_angle: float = IR_CON
         ch.incidence_deg = np.degrees(np.arccos(np.clip(cos_i, 0.0, 1.0)))
     d = np.concatenate([c[2].distance for c in chans])
     raw = np.concatenate([c[2].raw for c in chans])
+    on_robot = np.concatenate([c[2].robot_hit for c in chans])
     pooled = _max_range(d, raw)
     measure, square, by_angle = choose_range([c[2] for c in chans])
     rng = square if np.isfinite(square) else pooled
     per_range = [_max_range(c[2].distance, c[2].raw) for c in chans if (c[2].raw == 0).any()]
+    # with enough readings of the other robot its response is fitted on its own (ir.robot_factor)
+    # and the table is the walls'; with too few the table pools every surface, as it always did
+    separate = int((on_robot & (raw > 0) & (d < rng)).sum()) >= SURFACE_MIN_READINGS
     rows = []
     edges = np.arange(0.0, rng + bin_cm, bin_cm)
     for a, b in zip(edges[:-1], edges[1:], strict=True):
-        m = (d >= a) & (d < min(b, rng)) & (raw > 0)
+        m = (d >= a) & (d < min(b, rng)) & (raw > 0) & ~(on_robot & separate)
         if m.sum() < 5:
             continue
         v, dm = raw[m].astype(float), d[m]
@@ -298,7 +306,39 @@ def fit_ir(runs: list[RobotRun], bin_cm: float = 5.0, half_angle: float = IR_CON
     return IrFit(
         grid, obj, lat, per_sensor, _refresh([c[2] for c in chans]), rng, per_range, rows, [c[2] for c in chans], n,
         boot, square, pooled, by_angle, measure, surface_response([c[2] for c in chans], rows, rng),
+        robot_response([c[2] for c in chans], rows, rng) if separate else None,
     )
+
+
+def _ratios(c: IrChannel, mask: np.ndarray, at: np.ndarray, est: np.ndarray) -> np.ndarray:
+    return c.raw[mask] / np.maximum(np.interp(c.distance[mask], at, est), 1.0)
+
+
+def robot_response(chans: list[IrChannel], rows: list[tuple[float, float, float, float, int]], range_cm: float,
+                   draws: int = 400, seed: int = 0) -> tuple[float, float, float, int] | None:
+    """The other robot's in-range readings over the (walls') response table at their distances:
+    the median ratio, its 5th and 95th percentiles over BLOCK_S stretches of each channel
+    resampled with replacement (readings within a stretch are one encounter, not independent),
+    and the number of readings."""
+    if not rows:
+        return None
+    at, est = np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
+    units: list[np.ndarray] = []
+    for c in chans:
+        m = c.robot_hit & (c.raw > 0) & (c.distance < range_cm)
+        if not m.any():
+            continue
+        block = np.floor((c.t[m] - c.t[0]) / BLOCK_S).astype(int)
+        ratio = _ratios(c, m, at, est)
+        units.extend(ratio[block == b] for b in np.unique(block))
+    if not units:
+        return None
+    allr = np.concatenate(units)
+    rng = np.random.default_rng(seed)
+    meds = [float(np.median(np.concatenate([units[i] for i in rng.integers(0, len(units), len(units))])))
+            for _ in range(draws)]
+    lo, hi = np.percentile(meds, [5, 95])
+    return float(np.median(allr)), float(lo), float(hi), int(len(allr))
 
 
 def surface_response(chans: list[IrChannel], rows: list[tuple[float, float, float, float, int]],
@@ -315,7 +355,7 @@ def surface_response(chans: list[IrChannel], rows: list[tuple[float, float, floa
         for c in chans:
             m = (c.robot_hit if surface == "robot" else ~c.robot_hit) & (c.raw > 0) & (c.distance < range_cm)
             if m.any():
-                ratios.append(c.raw[m] / np.maximum(np.interp(c.distance[m], at, est), 1.0))
+                ratios.append(_ratios(c, m, at, est))
         if ratios:
             r = np.concatenate(ratios)
             out[surface] = (float(np.median(r)), int(len(r)))

@@ -118,7 +118,8 @@ def from_prior(env: Envelope, prior: Envelope, aspect: str) -> Envelope:
                        actuation_time_constant_s=prior.actuation_time_constant_s)
     if aspect == "ir":
         return replace(env, ir_latency_s=prior.ir_latency_s, ir_max_range_cm=prior.ir_max_range_cm,
-                       ir_response=prior.ir_response, ir_delay_s=prior.ir_delay_s, ir_refresh_s=prior.ir_refresh_s)
+                       ir_response=prior.ir_response, ir_delay_s=prior.ir_delay_s, ir_refresh_s=prior.ir_refresh_s,
+                       ir_robot_factor=prior.ir_robot_factor)
     if aspect == "brush":
         return replace(env, brush_latency_s=prior.brush_latency_s, brush_p_miss=prior.brush_p_miss,
                        brush_p_false=prior.brush_p_false)

@@ -23,6 +23,9 @@ class EnvelopeError(SimError, ValueError):
     """A malformed envelope document; the message names the file and the field."""
 
 
+ROBOT_FACTOR_MAX = 4.0  # ir.robot_factor: a robot reading beyond 4 times a wall's is not a reflectance
+
+
 @dataclass(frozen=True)
 class Interval:
     """A point estimate inside [low, high]."""
@@ -76,6 +79,9 @@ class Envelope:
     actuation_time_constant_s: Interval | None = None
     ir_delay_s: Interval | None = None
     ir_refresh_s: Interval | None = None
+    # the other robot's IR reflectance relative to the walls': a beam whose nearest surface is a
+    # robot reads this times the response at its distance (None: 1, robots read as walls do)
+    ir_robot_factor: Interval | None = None
 
     def to_json(self) -> dict[str, Any]:
         """The document as JSON-ready data."""
@@ -101,6 +107,8 @@ class Envelope:
         if self.ir_delay_s is not None and self.ir_refresh_s is not None:
             doc["ir"]["delay_s"] = self.ir_delay_s.to_json()
             doc["ir"]["refresh_s"] = self.ir_refresh_s.to_json()
+        if self.ir_robot_factor is not None:
+            doc["ir"]["robot_factor"] = self.ir_robot_factor.to_json()
         if self.fit is not None:
             doc["fit"] = self.fit
         return doc
@@ -204,6 +212,8 @@ class _Reader:
             given, other = ("ir.delay_s", "ir.refresh_s") if ir_delay is not None else ("ir.refresh_s", "ir.delay_s")
             raise EnvelopeError(f"{self.source}: field {other} is missing (it comes with {given})")
         ir_range = self.interval(self.get(ir, "max_range_cm", "ir"), "ir.max_range_cm", 0.0)
+        robot_factor = (self.interval(ir["robot_factor"], "ir.robot_factor", 0.0, ROBOT_FACTOR_MAX)
+                        if "robot_factor" in ir else None)
         rows_doc = self.get(ir, "response", "ir")
         if not isinstance(rows_doc, list) or not rows_doc:
             raise self.fail("ir.response", rows_doc, "must be a non-empty list of rows")
@@ -231,7 +241,7 @@ class _Reader:
                         ir_latency_s=ir_lat, ir_max_range_cm=ir_range, ir_response=tuple(rows),
                         brush_latency_s=b_lat, brush_p_miss=p_miss, brush_p_false=p_false,
                         unmodelled=unmodelled, fit=fit, actuation_time_constant_s=tau, ir_delay_s=ir_delay,
-                        ir_refresh_s=ir_refresh)
+                        ir_refresh_s=ir_refresh, ir_robot_factor=robot_factor)
 
 
 def parse_envelope(text: str | bytes, source: str = "<string>") -> Envelope:
@@ -336,6 +346,7 @@ class TrialDraw:
     ir_delay_s: float | None = None  # sample-and-hold timing (None: every reading ir_latency_s old)
     ir_refresh_s: float = 0.0
     ir_phase_s: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # each IR sensor's first sample
+    ir_robot_factor: float = 1.0  # a beam meeting the other robot reads this times the response
 
     def latency_steps(self, dt_s: float) -> tuple[int, int, int]:
         """(actuation, IR, brush) latencies in physics steps of dt_s (IR: the delay under sample-and-hold)."""
@@ -364,19 +375,22 @@ def draw_trial(env: Envelope, rng: np.random.Generator) -> TrialDraw:
 
     The spec's aspects come first, in the spec's order; the extensions (lag, then IR delay,
     refresh and the four sensors' phases) are drawn after them and only when the envelope
-    gives them, so an envelope without them draws exactly what it always did."""
+    gives them, so an envelope without them draws exactly what it always did (the robot factor
+    last of all)."""
     period = env.control_period_s.draw(rng)
     speeds = {w: {c: env.motor_speed_cm_s[w][c].draw(rng) for c in COMMANDS} for w in WHEELS}
     base = (period, speeds, env.actuation_latency_s.draw(rng), env.ir_latency_s.draw(rng),
             env.ir_max_range_cm.draw(rng), env.brush_latency_s.draw(rng), env.brush_p_miss.draw(rng),
             env.brush_p_false.draw(rng))
     tau = env.actuation_time_constant_s.draw(rng) if env.actuation_time_constant_s is not None else 0.0
-    if env.ir_delay_s is None or env.ir_refresh_s is None:
-        return TrialDraw(*base, actuation_time_constant_s=tau)
-    delay, refresh = env.ir_delay_s.draw(rng), env.ir_refresh_s.draw(rng)
-    p = rng.uniform(0.0, refresh, 4) if refresh > 0 else np.zeros(4)
-    return TrialDraw(*base, actuation_time_constant_s=tau, ir_delay_s=delay, ir_refresh_s=refresh,
-                     ir_phase_s=(float(p[0]), float(p[1]), float(p[2]), float(p[3])))
+    held: dict[str, Any] = {}
+    if env.ir_delay_s is not None and env.ir_refresh_s is not None:
+        delay, refresh = env.ir_delay_s.draw(rng), env.ir_refresh_s.draw(rng)
+        p = rng.uniform(0.0, refresh, 4) if refresh > 0 else np.zeros(4)
+        held = {"ir_delay_s": delay, "ir_refresh_s": refresh,
+                "ir_phase_s": (float(p[0]), float(p[1]), float(p[2]), float(p[3]))}
+    factor = env.ir_robot_factor.draw(rng) if env.ir_robot_factor is not None else 1.0
+    return TrialDraw(*base, actuation_time_constant_s=tau, ir_robot_factor=factor, **held)
 
 
 def response_bounds(env: Envelope, distance_cm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

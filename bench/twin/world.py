@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.twin.timeline import PoseLog, command_at, delayed
-from calibration.geometry import beam_distances, brush_touching
+from calibration.geometry import beam_axis_hits, beam_distances, brush_touching
 from calibration.recording import Obstacle, Recording, RobotSpec
 from sim.chassis import BRUSH_LENGTH_CM
 from sim.envelope import Envelope, response_bounds, typed_timing
@@ -166,10 +166,13 @@ class TwinWorld(PoseLog):
         poses = {n: r.pose[None, :] for n, r in self.robots.items()}
         engine_ir: dict[str, np.ndarray] = {}
         engine_brush: dict[str, np.ndarray] = {}
+        engine_robot: dict[str, np.ndarray] = {}
+        factor = 1.0 if env.ir_robot_factor is None else env.ir_robot_factor.estimate
         if self.engine is not None:
-            ir_d, br_d = self.engine.distances({role: self.robots[n].pose for n, role in self.role_of.items()})
+            ir_d, br_d, near = self.engine.surfaces({role: self.robots[n].pose for n, role in self.role_of.items()})
             engine_ir = {n: ir_d[role] for n, role in self.role_of.items()}
             engine_brush = {n: br_d[role] for n, role in self.role_of.items()}
+            engine_robot = {n: near[role] for n, role in self.role_of.items()}
         for name, r in self.robots.items():
             # IR: each sensor samples the world on its own refresh schedule; a sample shows after the latency
             due = [s for s in r.spec.sensors_of("ir") if t >= self.ir_next[name][s.channel]]
@@ -179,13 +182,16 @@ class TwinWorld(PoseLog):
                 for s in due:
                     if name in engine_ir:
                         d = float(engine_ir[name][s.channel])
+                        robot = bool(engine_robot[name][s.channel])
                     else:
                         d = float(beam_distances(self.scene, name, s, poses)[0])
+                        robot = factor != 1.0 and bool(beam_axis_hits(self.scene, name, s, poses)[2][0])
                     if not math.isfinite(d) or d > env.ir_max_range_cm.estimate:
                         fresh[s.channel] = 0
                     else:
                         lo, hi = response_bounds(env, np.array([d]))
-                        fresh[s.channel] = int(np.clip(np.rint(lo[0] + self.rng.random() * (hi[0] - lo[0])), 0, 255))
+                        v = (lo[0] + self.rng.random() * (hi[0] - lo[0])) * (factor if robot else 1.0)
+                        fresh[s.channel] = int(np.clip(np.rint(v), 0, 255))
                     nxt = self.ir_next[name][s.channel] + self.refresh  # keep the sensor's own phase
                     self.ir_next[name][s.channel] = nxt if nxt > t else t + self.refresh
                 vals = np.where(fresh >= 0, fresh, vals)

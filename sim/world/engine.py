@@ -158,6 +158,9 @@ class _Robots:
         self.updates = n_phys // self.period + 1
         u = int(self.updates.max())
         self.max_range = np.array([[d.ir_max_range_cm for d in row] for row in draws])
+        # a beam whose nearest surface is the other robot reads this times the response (extension)
+        self.robot_factor = np.array([[d.ir_robot_factor for d in row] for row in draws])
+        self.dim_robots = bool((self.robot_factor != 1.0).any())
         self.p_miss = np.array([[d.brush_p_miss for d in row] for row in draws])
         self.p_false = np.array([[d.brush_p_false for d in row] for row in draws])
         # drive set-points per command pair: (k, 2, 5 left codes, 5 right codes) forward m/s and yaw rate
@@ -298,6 +301,7 @@ class ContestBatch:
         self._buf: list[np.ndarray] | None = None
         self._plan: tuple[np.ndarray, ...] | None = None
         self._due: tuple[int, np.ndarray, np.ndarray] | None = None
+        self._no_robot: np.ndarray | None = None
 
     def place(self, poses: np.ndarray | None = None) -> np.ndarray:
         """Reset every contest to its start poses (or to `poses`, (k, 2, 3) m/rad); returns them."""
@@ -316,10 +320,24 @@ class ContestBatch:
         hist = np.ascontiguousarray(self.place(poses)[:, None])  # (k, 1, 2, 3): step 0 only
         s = np.repeat(np.arange(k), 2)
         r = np.tile(np.arange(2), k)
-        d = self._sense(0, s, r, hist)
+        d, _ = self._sense(0, s, r, hist)
         nr = len(self.offsets)
         ir = d[:, : 4 * nr].reshape(k, 2, 4, nr).min(-1)
         return ir, d[:, 4 * nr:].reshape(k, 2, 4)
+
+    def sense_surfaces_at(self, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """As `sense_at`, plus per IR sensor whether its nearest ray meets the other robot
+        ((k, 2, 4) bool), the surface `ir.robot_factor` applies to."""
+        k = len(self.models)
+        hist = np.ascontiguousarray(self.place(poses)[:, None])
+        s = np.repeat(np.arange(k), 2)
+        r = np.tile(np.arange(2), k)
+        d, near = self._sense(0, s, r, hist, surfaces=True)
+        nr = len(self.offsets)
+        cone = d[:, : 4 * nr].reshape(k * 2, 4, nr)
+        first = cone.argmin(-1)  # the ray a reading comes from (ties: the first, as the kernel)
+        robot = np.take_along_axis(near[:, : 4 * nr].reshape(k * 2, 4, nr), first[..., None], -1)[..., 0]
+        return cone.min(-1).reshape(k, 2, 4), d[:, 4 * nr:].reshape(k, 2, 4), robot.reshape(k, 2, 4)
 
     # --- sensing --------------------------------------------------------------------------------
     def _beam_geometry(self) -> None:
@@ -356,8 +374,11 @@ class ContestBatch:
         self.rob.time_rays_s += time.perf_counter() - t0
         return dist
 
-    def _sense(self, e: int, s: np.ndarray, r: np.ndarray, hist: np.ndarray) -> np.ndarray:
-        """Beam distances (cm, inf = nothing) for robots (s[i], r[i]) at their update at step e, (m, R)."""
+    def _sense(self, e: int, s: np.ndarray, r: np.ndarray, hist: np.ndarray,
+               surfaces: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Beam distances (cm, inf = nothing) for robots (s[i], r[i]) at their update at step e, (m, R),
+        and whether each ray's nearest surface is the other robot ((m, R) bool; all False unless
+        `surfaces` or some robot's envelope dims robots, as nothing else needs it)."""
         rob = self.rob
         m, nrays = len(s), self.rays_per_robot
         if self._buf is None or self._buf[0].shape[0] < m:
@@ -374,12 +395,13 @@ class ContestBatch:
                 if rows.size:
                     d = self._cast(s[rows], p_world[rows], v_world[rows], self.groups[0])
                     dist[rows] = np.where(d < 0, np.inf, d / CM)
+        walls = dist.copy() if surfaces or rob.dim_robots else None
         if self.split:  # the other robot's parts, in its own frame at the reading's step
             t0 = time.perf_counter()
             kernels.cast_parts(cand, s, r, p_other, v_other, self.part_boxes, self.part_nboxes, self.part_cyl,
                                self.part_sph, dist, 1 / CM)
             self.rob.time_rays_s += time.perf_counter() - t0
-            return dist
+            return dist, self._nearer(dist, walls)
         # the other robot, cast in its present place, only along rays that may meet it
         rows, cols, valid, pnt, vec, info = self._plan_buffers(m, nrays)
         kernels.plan(cand, r, p_other, v_other, rows, cols, valid, pnt, vec, info)
@@ -390,7 +412,16 @@ class ContestBatch:
             d2 = self._cast(s[rows[role, :n]], np.ascontiguousarray(pnt[role, :n, :w]),
                             np.ascontiguousarray(vec[role, :n, :w]), self.groups[2 - role])  # its parts
             kernels.unpack_min(dist, rows[role, :n], cols[role, :n, :w], valid[role, :n, :w], d2, 1 / CM)
-        return dist
+        return dist, self._nearer(dist, walls)
+
+    def _nearer(self, dist: np.ndarray, walls: np.ndarray | None) -> np.ndarray:
+        """Rays the other robot ended before any wall or obstacle (all False without `walls`)."""
+        if walls is None:
+            buf = self._no_robot
+            if buf is None or buf.shape[0] < dist.shape[0] or buf.shape[1] != dist.shape[1]:
+                buf = self._no_robot = np.zeros((max(dist.shape[0], 2 * len(self.models)), dist.shape[1]), np.bool_)
+            return buf[: dist.shape[0]]
+        return dist < walls
 
     def _plan_buffers(self, m: int, nrays: int) -> tuple[np.ndarray, ...]:
         if self._plan is None or self._plan[0].shape[1] < m:
@@ -485,13 +516,13 @@ class ContestBatch:
             c = e // rob.period[s, r]
         if rob.sample_hold:
             _ir_ages(rob, e, s, r)
-        dist = self._sense(e, s, r, hist)
+        dist, near = self._sense(e, s, r, hist)
         n = rob.nets
-        kernels.decide(e, s, r, c, dist, len(self.offsets), ch.BRUSH_LENGTH_CM, rob.noise_ir, rob.noise_idx,
-                       rob.noise_br, rob.resp_x, rob.resp_lo, rob.resp_hi, rob.resp_n, rob.max_range, rob.present,
-                       rob.p_miss, rob.p_false, hist, hall_window, self.cfg.hall_threshold_cm * CM, rob.raw,
-                       rob.ir_dist, rob.done_updates, rob.k, n.w_in, n.thr, n.w_out, n.lower, n.upper, n.h_mask,
-                       rob.semantics == "cpl", rob.ir_mapping == "three-level", IR_THREE_LEVEL_BANDS[0],
+        kernels.decide(e, s, r, c, dist, near, rob.robot_factor, len(self.offsets), ch.BRUSH_LENGTH_CM, rob.noise_ir,
+                       rob.noise_idx, rob.noise_br, rob.resp_x, rob.resp_lo, rob.resp_hi, rob.resp_n, rob.max_range,
+                       rob.present, rob.p_miss, rob.p_false, hist, hall_window, self.cfg.hall_threshold_cm * CM,
+                       rob.raw, rob.ir_dist, rob.done_updates, rob.k, n.w_in, n.thr, n.w_out, n.lower, n.upper,
+                       n.h_mask, rob.semantics == "cpl", rob.ir_mapping == "three-level", IR_THREE_LEVEL_BANDS[0],
                        IR_THREE_LEVEL_BANDS[1], MUL, rob.cmd)
 
     # --- breakage --------------------------------------------------------------------------------

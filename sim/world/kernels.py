@@ -87,15 +87,16 @@ def beams(e, s, r, hist, l_ir, l_br, org, vec, n_ir, arena, wall_h, radius, ray_
 
 
 @njit(cache=True)
-def readings(e, s, r, c, dist, nr, brush_len, noise_ir, noise_idx, noise_br, resp_x, resp_lo, resp_hi, resp_n,
-             max_range, present, p_miss, p_false, hist, hall_window, hall_thr, raw, raw_log, ir_log,
-             done):  # pragma: no cover - compiled
+def readings(e, s, r, c, dist, robot_near, robot_factor, nr, brush_len, noise_ir, noise_idx, noise_br, resp_x,
+             resp_lo, resp_hi, resp_n, max_range, present, p_miss, p_false, hist, hall_window, hall_thr, raw, raw_log,
+             ir_log, done):  # pragma: no cover - compiled
     """Raw channel values (0..255 IR, 0/1 brushes and Hall) for robots (s[i], r[i]) at update c[i].
 
     dist (m, R): beam distances in cm (inf = nothing), IR cone rays first (4 x nr), then the
     4 brushes. IR: the nearest of a beam's rays; uniform between the envelope response's low
-    and high at that distance (linear between rows, flat beyond them), rounded half to even,
-    0 beyond the drawn range; the uniform is noise_ir[s, r, c] or, where noise_idx[s, r, k] >= 0
+    and high at that distance (linear between rows, flat beyond them), times robot_factor[s, r]
+    when that nearest ray's surface is the other robot (robot_near, (m, R) bool), rounded half
+    to even, 0 beyond the drawn range; the uniform is noise_ir[s, r, c] or, where noise_idx[s, r, k] >= 0
     (sample-and-hold), noise_ir[s, r, noise_idx] so a held sample keeps its noisy value.
     Brush: a touch within brush_len is missed with p_miss, a false touch appears with p_false.
     Hall: 1 when the robot moved less than hall_thr (m) over the last hall_window physics steps.
@@ -108,8 +109,11 @@ def readings(e, s, r, c, dist, nr, brush_len, noise_ir, noise_idx, noise_br, res
         n = resp_n[ri]
         for k in range(4):
             d = np.inf
+            robot = False
             for q in range(nr):
-                d = min(d, dist[i, k * nr + q])
+                if dist[i, k * nr + q] < d:
+                    d = dist[i, k * nr + q]
+                    robot = robot_near[i, k * nr + q]
             ir_log[si, ri, ci, k] = d
             value = 0.0
             if d < np.inf and d <= max_range[si, ri] and present[si, ri, k]:
@@ -117,7 +121,10 @@ def readings(e, s, r, c, dist, nr, brush_len, noise_ir, noise_idx, noise_br, res
                 hi = np.interp(d, resp_x[ri, :n], resp_hi[ri, :n])
                 j = noise_idx[si, ri, k]
                 u = noise_ir[si, ri, ci if j < 0 else j, k]
-                value = np.rint(lo + u * (hi - lo))
+                value = lo + u * (hi - lo)
+                if robot:
+                    value *= robot_factor[si, ri]
+                value = np.rint(value)
                 value = min(max(value, 0.0), 255.0)
             raw[i, k] = int(value)
         for k in range(4):
@@ -272,14 +279,16 @@ def plan(cand, r, p, v, rows, cols, valid, pnt, vec, info):  # pragma: no cover 
 
 
 @njit(cache=True)
-def decide(e, s, r, c, dist, nr, brush_len, noise_ir, noise_idx, noise_br, resp_x, resp_lo, resp_hi, resp_n, max_range,
-           present, p_miss, p_false, hist, hall_window, hall_thr, raw_log, ir_log, done, k, w_in, thr, w_out, lower,
-           upper, h_mask, integer, three_level, lo_band, hi_band, mul, cmd_log):  # pragma: no cover - compiled
+def decide(e, s, r, c, dist, robot_near, robot_factor, nr, brush_len, noise_ir, noise_idx, noise_br, resp_x, resp_lo,
+           resp_hi, resp_n, max_range, present, p_miss, p_false, hist, hall_window, hall_thr, raw_log, ir_log, done, k,
+           w_in, thr, w_out, lower, upper, h_mask, integer, three_level, lo_band, hi_band, mul,
+           cmd_log):  # pragma: no cover - compiled
     """readings() then networks() for the due robots, logging raw readings and commands."""
     m = s.shape[0]
     raw = np.empty((m, 9), np.int64)
-    readings(e, s, r, c, dist, nr, brush_len, noise_ir, noise_idx, noise_br, resp_x, resp_lo, resp_hi, resp_n,
-             max_range, present, p_miss, p_false, hist, hall_window, hall_thr, raw, raw_log, ir_log, done)
+    readings(e, s, r, c, dist, robot_near, robot_factor, nr, brush_len, noise_ir, noise_idx, noise_br, resp_x,
+             resp_lo, resp_hi, resp_n, max_range, present, p_miss, p_false, hist, hall_window, hall_thr, raw, raw_log,
+             ir_log, done)
     net = r * k + s
     cmd = np.empty((m, 2), np.int64)
     networks(raw, net, w_in, thr, w_out, lower, upper, h_mask, integer, three_level, lo_band, hi_band, mul, cmd)

@@ -136,3 +136,9 @@ class EngineSensing:
         p = np.array([[[poses[r][0] * CM, poses[r][1] * CM, poses[r][2]] for r in self.ROLES]])
         ir, br = self.batch.sense_at(p)
         return ({r: ir[0, k] for k, r in enumerate(self.ROLES)}, {r: br[0, k] for k, r in enumerate(self.ROLES)})
+
+    def surfaces(self, poses: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], ...]:
+        """As `distances`, plus per role whether each IR sensor's nearest ray meets the other robot (4,)."""
+        p = np.array([[[poses[r][0] * CM, poses[r][1] * CM, poses[r][2]] for r in self.ROLES]])
+        ir, br, robot = self.batch.sense_surfaces_at(p)
+        return tuple({r: a[0, k] for k, r in enumerate(self.ROLES)} for a in (ir, br, robot))

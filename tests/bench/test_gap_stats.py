@@ -142,3 +142,7 @@ def test_envelope_change_in_interval_widths():
     point = dataclasses.replace(env, ir_max_range_cm=Interval(40.0, 40.0, 40.0))
     ch = envelope_change(point, dataclasses.replace(point, ir_max_range_cm=Interval(42.0, 42.0, 42.0)))
     assert abs(ch["per_aspect"]["ir.max_range_cm"] - 1.0) < 1e-3  # 2 cm against 5 % of 40 cm
+    # a robot factor first fitted counts against the 1 its absence means: 0.8 moved 0.2 / 5 % of 1
+    dim = dataclasses.replace(env, ir_robot_factor=Interval(0.8, 0.8, 0.8))
+    ch = envelope_change(env, dim)
+    assert ch["largest"] == "ir.robot_factor" and abs(ch["per_aspect"]["ir.robot_factor"] - 4.0) < 1e-3

@@ -95,35 +95,47 @@ def test_an_unresolved_refresh_still_gives_an_interval_over_the_sample_ages(monk
     assert any(n.startswith("ir refresh not resolved") for n in notes)
 
 
-def test_a_robot_that_reads_dimmer_than_walls_is_said() -> None:
-    """`surface_response` and its verdict on constructed readings whose truth is set: walls read
-    the response table exactly, the other robot 0.6 of it (a dark robot); with the robot as
-    bright as the walls, or with fewer than 30 of its readings, nothing is said."""
+def test_a_robot_that_reads_dimmer_than_walls_is_fitted_and_said() -> None:
+    """`robot_response` (ir.robot_factor) and its note on constructed readings whose truth is
+    set by construction: walls read the response table exactly, the other robot 0.6 of it (a
+    dark robot), with noise; the fitted factor's 5-95 % interval covers 0.6, the note says it,
+    and a robot as bright as the walls is fitted near 1 and not remarked on."""
     import numpy as np
 
-    from calibration.calibrate import SURFACE_MIN_READINGS, surface_notes
-    from calibration.fit_sensors import IrChannel, IrFit, surface_response
+    from calibration.calibrate import _robot_factor, surface_notes
+    from calibration.fit_sensors import IrChannel, IrFit, robot_response, surface_response
+    from sim.envelope import thesis_preset
 
     rows = [(d, 200.0 - 4 * d, 0.0, 255.0, 50) for d in (5.0, 15.0, 25.0, 35.0)]
 
-    def chans(robot_factor: float, robots: int) -> list[IrChannel]:
+    def chans(factor: float, robots: int) -> list[IrChannel]:
         rng = np.random.default_rng(3)
         d = rng.uniform(5, 35, 400)
         hit = np.zeros(400, bool)
         hit[:robots] = True
-        raw = np.rint((200.0 - 4 * d) * np.where(hit, robot_factor, 1.0)).astype(int)
+        raw = np.rint((200.0 - 4 * d) * np.where(hit, factor, 1.0) + rng.normal(0, 3, 400)).astype(int)
         return [IrChannel("rec:pred", "IR1", np.arange(400) * 0.04, raw, distance=d, robot_hit=hit)]
 
-    def verdict(chs: list[IrChannel]) -> list[str]:
-        fit = IrFit(np.zeros(1), np.zeros(1), 0.1, [0.1], 0.0, 40.0, [40.0], rows, chs, 400,
-                    surface_response=surface_response(chs, rows, 40.0))
-        return surface_notes(fit)
+    def fit(chs: list[IrChannel]) -> IrFit:
+        return IrFit(np.zeros(1), np.zeros(1), 0.1, [0.1], 0.0, 40.0, [40.0], rows, chs, 400,
+                     surface_response=surface_response(chs, rows, 40.0),
+                     robot_factor=robot_response(chs, rows, 40.0))
 
-    dark = chans(0.6, 80)
-    sr = surface_response(dark, rows, 40.0)
-    assert abs(sr["robot"][0] - 0.6) < 0.01 and sr["robot"][1] == 80 and abs(sr["wall"][0] - 1.0) < 0.01
-    said = verdict(dark)
-    assert len(said) == 1 and said[0].startswith("ir.response: the other robot reads 0.60 of the response")
-    assert "brighter than they read" in said[0]
-    assert verdict(chans(1.0, 80)) == []
-    assert verdict(chans(0.6, SURFACE_MIN_READINGS - 1)) == []
+    dark = fit(chans(0.6, 80))
+    assert dark.robot_factor is not None
+    est, lo, hi, n = dark.robot_factor
+    assert n == 80 and abs(est - 0.6) < 0.02 and lo < est < hi and hi - lo < 0.1
+    said = surface_notes(dark)
+    assert len(said) == 1 and said[0].startswith("ir.robot_factor: the other robot reads 0.60 of the walls'")
+    notes: list[str] = []
+    iv = _robot_factor(dark, 0.0, notes, thesis_preset())
+    assert iv is not None and notes == []
+    assert (iv.estimate, iv.low, iv.high) == pytest.approx((est, lo, hi), abs=1e-4)  # margin 0: as fitted
+    bright = fit(chans(1.0, 80))
+    assert bright.robot_factor is not None and abs(bright.robot_factor[0] - 1.0) < 0.03
+    assert surface_notes(bright) == []
+    # without a fitted factor (fewer readings of the robot than fit_ir needs) nothing is said,
+    # and the prior's factor (none here) stands
+    few = fit(chans(0.6, 20))
+    few.robot_factor = None
+    assert surface_notes(few) == [] and _robot_factor(few, 0.0, notes, thesis_preset()) is None

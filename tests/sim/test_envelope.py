@@ -156,3 +156,22 @@ def test_a_held_reading_is_the_delay_plus_the_time_since_the_last_sample():
     assert d.ir_age_s(0.05, 0) == pytest.approx(0.05)  # clamped at the start of the trial
     plain = draw_trial(thesis_preset(), np.random.default_rng(0))
     assert plain.ir_age_s(1.0, 2) == plain.ir_latency_s
+
+
+def test_the_robot_factor_round_trips_is_drawn_last_and_is_checked(tmp_path):
+    """`ir.robot_factor` (docs/envelope.md): absent unless given, drawn after every other draw
+    (an envelope with it draws the same delays and phases as one without), and a value outside
+    [0, 4] is refused naming the field."""
+    env = dataclasses.replace(_extended(), ir_robot_factor=Interval(0.8, 0.7, 0.9))
+    write_envelope(env, tmp_path / "e.json")
+    doc = json.loads((tmp_path / "e.json").read_text())
+    assert doc["ir"]["robot_factor"] == {"estimate": 0.8, "low": 0.7, "high": 0.9}
+    assert read_envelope(tmp_path / "e.json") == env
+    assert "robot_factor" not in _extended().to_json()["ir"]
+    a, b = draw_trial(_extended(), np.random.default_rng(4)), draw_trial(env, np.random.default_rng(4))
+    assert dataclasses.replace(b, ir_robot_factor=1.0) == a and a.ir_robot_factor == 1.0
+    assert 0.7 <= b.ir_robot_factor <= 0.9
+    doc["ir"]["robot_factor"] = {"estimate": 5.0, "low": 4.5, "high": 6.0}
+    (tmp_path / "bad.json").write_text(json.dumps(doc))
+    with pytest.raises(EnvelopeError, match=r"bad.json.*ir\.robot_factor"):
+        read_envelope(tmp_path / "bad.json")

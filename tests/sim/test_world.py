@@ -513,3 +513,46 @@ def test_parts_inertial_is_what_mujoco_computes_from_the_part_geoms() -> None:
     assert vals["mass"][0] == pytest.approx(full.body_mass[b], rel=1e-9)
     assert np.allclose(vals["pos"], full.body_ipos[b], atol=1e-9)
     assert np.allclose(np.sort(vals["diaginertia"]), np.sort(full.body_inertia[b]), rtol=1e-7)
+
+
+def test_robot_factor_scales_readings_of_the_other_robot_and_of_nothing_else() -> None:
+    """`ir.robot_factor` (envelope extension): a beam whose nearest surface is the other robot
+    reads the factor times the response at its distance; beams that end on walls read as
+    before. Truth: the response table interpolated here with numpy and scaled by hand, on a
+    noise-free envelope (every row low == high), so each reading is a closed-form number."""
+    start, prey = _on_ir1_beam(125.0)
+    cfg = dataclasses.replace(ARENA, steps=20)
+    base = _with_latency()
+
+    def run(env):
+        res = run_contests([(constant(PRED, STOP, STOP), constant(PREY, STOP, STOP))], cfg, (env, env), [5],
+                           starts=[(start, prey)])[0]
+        return res.robots[0]
+
+    plain = run(base)
+    dim = run(dataclasses.replace(base, ir_robot_factor=Interval.fixed(0.5)))
+    assert dim.draw.ir_robot_factor == 0.5 and plain.draw.ir_robot_factor == 1.0
+    rows = base.ir_response
+    d = dim.ir_distance_cm[:, 0]
+    assert np.all(np.isfinite(d)) and np.allclose(d, plain.ir_distance_cm[:, 0])
+    table = np.interp(d, [r.distance_cm for r in rows], [r.estimate for r in rows])
+    assert table.min() > 20  # the prey is well inside the range: the factor is visible
+    assert np.array_equal(plain.raw[:, 0], np.rint(table))
+    assert np.array_equal(dim.raw[:, 0], np.rint(0.5 * table))
+    # with the prey far away every beam ends on a wall or nothing: the factor changes no reading
+    # (here IR1 faces the wall from 30 cm, well inside the range)
+    near_wall = dataclasses.replace(start, x_cm=370.0)
+    facing = [run_contests([(constant(PRED, STOP, STOP), constant(PREY, STOP, STOP))], cfg, (env, env), [5],
+                           starts=[(near_wall, FAR)])[0].robots[0] for env in (base, dataclasses.replace(
+                               base, ir_robot_factor=Interval.fixed(0.5)))]
+    assert np.array_equal(facing[0].raw, facing[1].raw) and (facing[0].raw[:, 0] > 20).all()
+    alone = run_contests([(constant(PRED, STOP, STOP), constant(PREY, STOP, STOP))], cfg, (base, base), [5],
+                         starts=[(start, FAR)])[0].robots
+    # beside the prey, a sensor whose distance is the one it has without the prey meets a wall:
+    # unchanged; one whose beam ends sooner meets the prey: scaled
+    for k in range(1, 4):
+        on_wall = np.isclose(plain.ir_distance_cm[:, k], alone[0].ir_distance_cm[:, k])  # the predator's, prey far
+        t = np.interp(plain.ir_distance_cm[:, k], [r.distance_cm for r in rows], [r.estimate for r in rows])
+        inside = plain.raw[:, k] > 0
+        assert np.array_equal(dim.raw[on_wall, k], plain.raw[on_wall, k])
+        assert np.array_equal(dim.raw[~on_wall & inside, k], np.rint(0.5 * t[~on_wall & inside]))
