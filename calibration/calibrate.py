@@ -17,6 +17,7 @@ from calibration.fit_motion import (
     fit_actuation_latency,
     fit_motor_speeds,
     make_run,
+    speed_drift,
 )
 from calibration.fit_sensors import SQUARE_ON_DEG, BrushFit, IrFit, fit_brush, fit_ir, wilson
 from calibration.protocols import PROTOCOLS
@@ -216,7 +217,22 @@ def _drive(
                 speeds[w][c] = _widen(min(vals), float(np.median(vals)), max(vals), margin)
             else:  # checked by the sanity checks: too few segments
                 speeds[w][c] = prior.motor_speed_cm_s[w][c]
+    drift = speed_drift(motor)
+    if drift is not None and drift.verdict():
+        notes.append(str(drift.verdict()))
     return replace(env, motor_speed_cm_s=speeds), motor, actuation, segments
+
+
+def latency_bounds(estimate: float, spread: float, boot: tuple[float, float]) -> tuple[float, float]:
+    """The IR latency's interval before the margin: the sample ages spread over `spread` about the
+    estimate, widened by how far the bootstrap's 5-95 % (`boot`, NaN: none) reaches past it on
+    each side. It only widens: a bootstrap lying wholly to one side of the estimate, as an
+    objective with two minima gives, must not pull the other end of the ages' spread in."""
+    lo, hi = estimate - spread / 2, estimate + spread / 2
+    b_lo, b_hi = boot
+    if np.isfinite(b_lo) and np.isfinite(b_hi):
+        lo, hi = lo - max(estimate - b_lo, 0.0), hi + max(b_hi - estimate, 0.0)
+    return lo, hi
 
 
 def _ir(
@@ -231,10 +247,7 @@ def _ir(
     # the ages of the samples spread over the refresh period; one shorter than the telemetry can
     # resolve may still be up to a telemetry period long, and the interval must cover the ages
     spread = ir.refresh_s if resolved else tel_period
-    lo, hi = ir.latency_s - spread / 2, ir.latency_s + spread / 2
-    b_lo, b_hi = ir.latency_boot
-    if np.isfinite(b_lo):  # the estimate's own uncertainty (channel stretches resampled) widens it
-        lo, hi = lo - (ir.latency_s - b_lo), hi + (b_hi - ir.latency_s)
+    lo, hi = latency_bounds(ir.latency_s, spread, ir.latency_boot)
     # the simulator's beam has one range for every angle and sensor: the interval spans the
     # cut-offs of every sensor and of walls met at every angle, the estimate is walls met square on
     walls = [b.range_cm for b in ir.range_by_incidence if b.surface == "wall" and np.isfinite(b.range_cm)]
@@ -370,6 +383,11 @@ def _fit_record(
             k: {"latency_s": round(v.latency_s, 4), "parameter": v.parameter, "rms_cm_s": round(v.rms, 3)}
             for k, v in actuation.shapes.items()
         }
+    drift = speed_drift(motor)
+    if drift is not None:
+        fit["motor_speed_drift"] = {"per_min": round(drift.per_min, 5), "se_per_min": round(drift.se_per_min, 5),
+                                    "uptime_min": [round(v, 2) for v in drift.uptime_min],
+                                    "segments": drift.samples, "significant": drift.significant}
     if loop is not None:
         fit["control_loop"] = {"period_s": round(loop.period_s, 5), "changes": loop.changes, "windows": loop.windows,
                                "per_run_s": [round(v, 5) for v in loop.per_run]}

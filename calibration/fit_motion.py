@@ -107,6 +107,8 @@ class MotorSample:
     left: float
     right: float
     n: int
+    uptime_s: float = math.nan  # the board's clock at the segment's start: how long it has been running
+    protocol: str = ""  # its recording's protocol (a script, or "contest")
 
 
 @dataclass
@@ -175,9 +177,92 @@ def fit_motor_speeds(runs: list[RobotRun], latency_s: float) -> MotorFit:
             v, w = steady_motion(sm.t[m], sm.x[m])
             left, right = wheel_speeds(np.array(v), np.array(w), run.wheel_base)
             fit.samples.append(
-                MotorSample(run.label, seg.start, seg.left, seg.right, float(left), float(right), int(m.sum()))
+                MotorSample(run.label, seg.start, seg.left, seg.right, float(left), float(right), int(m.sum()),
+                            uptime_s=float(seg.start - run.clock.offset_s), protocol=run.rec.protocol)
             )
     return fit
+
+
+DRIFT_MIN_SPEED_CM_S = 5.0  # wheels slower than this (stop) say nothing about a fall in speed
+DRIFT_MIN_SPAN_S = 60.0  # uptimes spread at least this far before a drift is judged
+DRIFT_T = 4.0  # the slope this many standard errors from zero
+DRIFT_MIN_CHANGE = 0.03  # and a change of at least 3 % over the span
+
+
+@dataclass(frozen=True)
+class SpeedDrift:
+    """How the wheels' speeds change with the board's uptime: every moving wheel's speed over its
+    command's median, against uptime in minutes (a battery running down shows as a fall)."""
+
+    per_min: float  # fractional change per minute (-0.02: 2 % slower each minute)
+    se_per_min: float
+    uptime_min: tuple[float, float]  # the span of segment starts, board clock (min)
+    samples: int
+
+    @property
+    def significant(self) -> bool:
+        span = self.uptime_min[1] - self.uptime_min[0]
+        return (span * 60 >= DRIFT_MIN_SPAN_S and abs(self.per_min) >= DRIFT_T * self.se_per_min
+                and abs(self.per_min) * span >= DRIFT_MIN_CHANGE)
+
+    def verdict(self) -> str | None:
+        if not self.significant:
+            return None
+        lo, hi = self.uptime_min
+        word = "fall" if self.per_min < 0 else "rise"
+        return (f"motor_speed_cm_s: the wheels' speeds {word} {abs(self.per_min) * 100:.1f} % of their median per "
+                f"minute of the boards' uptime (+-{self.se_per_min * 100:.2f}; {self.samples} segments, uptime "
+                f"{lo:.1f}-{hi:.1f} min: {abs(self.per_min) * (hi - lo) * 100:.0f} % over the span), as a battery "
+                "running down does; "
+                "each speed's interval spans the whole span, and trials at another charge move as the speeds "
+                "at that uptime (charge or swap batteries before trials, or calibrate at the charge they run at)")
+
+
+def speed_drift(fit: MotorFit) -> SpeedDrift | None:
+    """The least-squares slope of moving wheels' speeds against the board's uptime, within groups
+    of one protocol, wheel and command (each speed over its group's median, uptime about the
+    group's mean). Each calibration script moves differently (its own transients, walls,
+    approaches), so its segments are compared only with each other, while contests compare with
+    contests across recordings. None without enough moving segments with a known uptime."""
+    groups: dict[tuple[str, str, int], list[tuple[float, float]]] = {}
+    for s in fit.samples:
+        if not math.isfinite(s.uptime_s):
+            continue
+        for wheel, cmd, speed in (("left", s.left_cmd, s.left), ("right", s.right_cmd, s.right)):
+            if abs(speed) >= DRIFT_MIN_SPEED_CM_S:
+                groups.setdefault((s.protocol, wheel, cmd), []).append((s.uptime_s / 60.0, speed))
+    xs: list[np.ndarray] = []
+    ys: list[np.ndarray] = []
+    span: list[np.ndarray] = []
+    n_groups = 0
+    for vals in groups.values():
+        if len(vals) < 3:
+            continue
+        t = np.array([u for u, _ in vals])
+        v = np.array([w for _, w in vals])
+        med = float(np.median(v))
+        if abs(med) < DRIFT_MIN_SPEED_CM_S:
+            continue
+        keep = (v / med > 0.5) & (v / med < 1.5)  # a wheel pushing a wall or a tracking slip is not a battery
+        if keep.sum() < 3:
+            continue
+        r = v[keep] / med
+        xs.append(t[keep] - t[keep].mean())
+        ys.append(r - r.mean())
+        span.append(t[keep])
+        n_groups += 1
+    if not xs or sum(len(x) for x in xs) < 10:
+        return None
+    xc, yc = np.concatenate(xs), np.concatenate(ys)
+    sxx = float((xc**2).sum())
+    if sxx <= 0:
+        return None
+    slope = float((xc * yc).sum() / sxx)
+    resid = yc - slope * xc
+    dof = max(len(xc) - 1 - n_groups, 1)
+    se = float(math.sqrt((resid**2).sum() / dof / sxx))
+    t_all = np.concatenate(span)
+    return SpeedDrift(slope, se, (float(t_all.min()), float(t_all.max())), len(xc))
 
 
 TIME_CONSTANT_GRID_S = np.round(np.arange(0.0, 0.2001, 0.01), 4)

@@ -172,6 +172,24 @@ def test_speeds_and_latencies_fitted_on_the_independent_world(calibrated) -> Non
     assert abs(env.brush_p_miss.estimate - REALITY.brush_p_miss.estimate) < 0.05
 
 
+def test_the_battery_droop_is_never_claimed_wrongly(calibrated) -> None:  # type: ignore[no-untyped-def]
+    """This world's battery runs down by `droop_per_min` (2 %) of the fresh speed each minute
+    from the twin's start, which is where the boards' clocks start. Over the quick scripts'
+    minute the slope is not clear of its error (transients after different previous commands
+    move each script's segments more than a minute's droop; measured +1.1 +- 0.8 % per minute
+    here, and -2.4 +- 0.6 on the full scripts), so the fits must not claim a drift then; when
+    they do, it is within 3 standard errors of the truth. (A full set of 12 contest recordings
+    gave -2.31 +- 0.03 % per minute against a truth of -2.33: docs/calibration.md.)"""
+    drift = calibrated.envelope.fit["motor_speed_drift"]
+    lo, hi = drift["uptime_min"]
+    truth = -IndependentPhysics().droop_per_min / (1 - IndependentPhysics().droop_per_min * (lo + hi) / 2)
+    assert hi - lo > 0.5 and drift["segments"] >= 10
+    said = [n for n in calibrated.notes if "per minute of the boards' uptime" in n]
+    assert bool(said) == drift["significant"]
+    if drift["significant"]:
+        assert abs(drift["per_min"] - truth) < 3 * drift["se_per_min"], drift
+
+
 def test_ir_range_on_the_independent_world(calibrated) -> None:  # type: ignore[no-untyped-def]
     """This world's return falls with the cosine of incidence, so slanted walls are cut off
     nearer; the range is the profile's for a wall met square on (45 cm), within 5 % (the goal).

@@ -139,3 +139,19 @@ def test_a_robot_that_reads_dimmer_than_walls_is_fitted_and_said() -> None:
     few = fit(chans(0.6, 20))
     few.robot_factor = None
     assert surface_notes(few) == [] and _robot_factor(few, 0.0, notes, thesis_preset()) is None
+
+
+def test_the_latency_interval_only_widens_with_the_bootstrap() -> None:
+    """`latency_bounds`, by its definition: the ages spread +-refresh/2 about the estimate, and
+    the bootstrap's 5-95 % adds where it reaches past that. A bootstrap wholly above the
+    estimate (seen on the independent world under load: estimate 0.187 s, bootstrap from about
+    0.23 s) once raised the low end to 0.178 s and left out a third of the true ages 0.15-0.25 s;
+    it must leave the low end at estimate - refresh/2."""
+    import math
+
+    from calibration.calibrate import latency_bounds
+
+    assert latency_bounds(0.2, 0.1, (0.18, 0.23)) == pytest.approx((0.13, 0.28))
+    assert latency_bounds(0.187, 0.1, (0.23, 0.39)) == pytest.approx((0.137, 0.44))
+    assert latency_bounds(0.3, 0.1, (0.1, 0.28)) == pytest.approx((0.05, 0.35))
+    assert latency_bounds(0.2, 0.04, (math.nan, math.nan)) == pytest.approx((0.18, 0.22))
