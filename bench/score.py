@@ -15,7 +15,7 @@ from calibration.geometry import to_world
 from calibration.recording import Recording, read_recording
 from calibration.timing import check_timing
 from calibration.track import Tracks, track_recording
-from sim.envelope import Envelope, thesis_preset
+from sim.envelope import Envelope, Interval, thesis_preset
 from sim.fitness import FitnessBreakdown, contest_fitness
 
 TOUCH_CM = 1.0  # catch shapes closer than this count as touching (a catch)
@@ -169,6 +169,29 @@ def real_contest(rec: Recording, tracks: Tracks, step_s: float, steps: int, form
     return RealContest(t_grid, poses, catch, fit)
 
 
+CHARGE_LIMITS = (0.5, 1.5)  # a charge factor outside these is not a battery's: not applied
+
+
+def at_charge(env: Envelope, rec: Recording, robot: str) -> tuple[Envelope, float | None]:
+    """`env` with its wheel speeds at the charge `robot`'s batteries had in this recording, when the
+    envelope's calibration measured a significant drift of speed with the boards' uptime
+    (`fit.motor_speed_drift`): every speed interval times 1 + per_min * (uptime - ref), the
+    uptime the board's clock at the recording's middle frame. Else `env` and None."""
+    drift = (env.fit or {}).get("motor_speed_drift")
+    if not isinstance(drift, dict) or not drift.get("significant") or "ref_uptime_min" not in drift:
+        return env, None
+    if len(rec.frame_t) == 0 or robot not in rec.robots:
+        return env, None
+    mid = float((rec.frame_t[0] + rec.frame_t[-1]) / 2)
+    uptime_min = (mid - rec.board_clock(robot).offset_s) / 60.0
+    factor = 1.0 + float(drift["per_min"]) * (uptime_min - float(drift["ref_uptime_min"]))
+    if not CHARGE_LIMITS[0] <= factor <= CHARGE_LIMITS[1]:
+        return env, None
+    speeds = {w: {c: Interval(iv.estimate * factor, iv.low * factor, iv.high * factor) for c, iv in d.items()}
+              for w, d in env.motor_speed_cm_s.items()}  # factor > 0: the order of low and high holds
+    return replace(env, motor_speed_cm_s=speeds), round(factor, 4)
+
+
 def score_recording(
     rec_dir: str | Path,
     *,
@@ -219,15 +242,19 @@ def score_recording(
         for j in range(2)
     ]
     start = (pose0[0], pose0[1])
+    # the batteries' charge at this trial, when calibration measured the speeds' drift with uptime
+    (env_pred, charge_pred), (env_prey, charge_prey) = at_charge(env, rec, "pred"), at_charge(env, rec, "prey")
     sims = run_contests(
         [(genomes["pred"], genomes["prey"])] * sim_trials,
         cfg,
-        (env, env),
+        (env_pred, env_prey),
         [seed + i for i in range(sim_trials)],
         starts=[start] * sim_trials,
     )
     score = Score(rec, tracks, env, real, sims, catch_shape=catch_shape)
     score.summary = gap_summary(score, (w, h))
+    if charge_pred is not None or charge_prey is not None:
+        score.summary["charge_factor"] = {"pred": charge_pred, "prey": charge_prey}
     if timing_notes:
         score.summary["timing_notes"] = timing_notes
     return score

@@ -387,7 +387,8 @@ def _fit_record(
     if drift is not None:
         fit["motor_speed_drift"] = {"per_min": round(drift.per_min, 5), "se_per_min": round(drift.se_per_min, 5),
                                     "uptime_min": [round(v, 2) for v in drift.uptime_min],
-                                    "segments": drift.samples, "significant": drift.significant}
+                                    "segments": drift.samples, "significant": drift.significant,
+                                    "ref_uptime_min": round(drift.ref_min, 3)}
     if loop is not None:
         fit["control_loop"] = {"period_s": round(loop.period_s, 5), "changes": loop.changes, "windows": loop.windows,
                                "per_run_s": [round(v, 5) for v in loop.per_run]}

@@ -198,6 +198,7 @@ class SpeedDrift:
     se_per_min: float
     uptime_min: tuple[float, float]  # the span of segment starts, board clock (min)
     samples: int
+    ref_min: float = math.nan  # the mean uptime of the segments: where the fitted (median) speeds hold
 
     @property
     def significant(self) -> bool:
@@ -262,7 +263,7 @@ def speed_drift(fit: MotorFit) -> SpeedDrift | None:
     dof = max(len(xc) - 1 - n_groups, 1)
     se = float(math.sqrt((resid**2).sum() / dof / sxx))
     t_all = np.concatenate(span)
-    return SpeedDrift(slope, se, (float(t_all.min()), float(t_all.max())), len(xc))
+    return SpeedDrift(slope, se, (float(t_all.min()), float(t_all.max())), len(xc), float(t_all.mean()))
 
 
 TIME_CONSTANT_GRID_S = np.round(np.arange(0.0, 0.2001, 0.01), 4)

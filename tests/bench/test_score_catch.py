@@ -90,3 +90,36 @@ def test_scoring_a_simulated_contests_own_paths_finds_its_catch_and_fitness(caug
 def test_an_unknown_catch_shape_is_refused() -> None:
     with pytest.raises(ValueError, match="catch shape"):
         catch_shapes(GENOMES[0], "circle")
+
+
+def test_the_speeds_are_taken_at_the_trials_charge_when_calibration_measured_a_drift() -> None:
+    """`at_charge`, by its definition: with `fit.motor_speed_drift` significant (-2 % a minute,
+    the speeds' medians at 6 minutes of uptime), a trial whose middle frame is 11 minutes into
+    the pred board's uptime and 1 minute into the prey's gets every speed interval times
+    1 - 0.02 * 5 = 0.9 and 1 + 0.02 * 5 = 1.1; without the fit, or not significant, the
+    envelope is unchanged. The recording stand-in gives only what the function reads."""
+    import dataclasses
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from bench.score import at_charge
+    from calibration.clock import BoardClock
+    from sim.envelope import thesis_preset
+
+    clocks = {"pred": BoardClock(offset_s=1000.0), "prey": BoardClock(offset_s=1600.0)}
+    rec = SimpleNamespace(frame_t=np.array([1630.0, 1690.0]), robots={"pred": None, "prey": None},
+                          board_clock=lambda r: clocks[r])
+    drift = {"per_min": -0.02, "se_per_min": 0.001, "significant": True, "ref_uptime_min": 6.0}
+    env = dataclasses.replace(thesis_preset(), fit={"motor_speed_drift": drift})
+    for robot, factor in (("pred", 0.9), ("prey", 1.1)):
+        got, f = at_charge(env, rec, robot)  # type: ignore[arg-type]
+        assert f == pytest.approx(factor)
+        for w in ("left", "right"):
+            for c, iv in env.motor_speed_cm_s[w].items():
+                new = got.motor_speed_cm_s[w][c]
+                assert (new.estimate, new.low, new.high) == pytest.approx((iv.estimate * factor, iv.low * factor,
+                                                                           iv.high * factor))
+    quiet = dataclasses.replace(env, fit={"motor_speed_drift": dict(drift, significant=False)})
+    assert at_charge(quiet, rec, "pred") == (quiet, None)  # type: ignore[arg-type]
+    assert at_charge(thesis_preset(), rec, "pred")[1] is None  # type: ignore[arg-type]
