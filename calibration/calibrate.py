@@ -169,6 +169,12 @@ def _telemetry_period(runs: list[RobotRun]) -> float:
     return float(np.median(np.concatenate([np.diff(r.sample_t) for r in runs if len(r.sample_t) > 1])))
 
 
+# with this many kept segments of a wheel and command, its interval is their 5th-95th percentile
+# (contest recordings: hundreds of segments, whose extremes are pushes at the other robot, which
+# the Hall sensor does not see, and slips); with fewer, their whole range
+SPREAD_MIN_SEGMENTS = 20
+
+
 def _drive(
     prior: Envelope, runs: list[RobotRun], margin: float, notes: list[str]
 ) -> tuple[Envelope, MotorFit, LatencyFit | None, dict[str, dict[str, int]]]:
@@ -213,7 +219,10 @@ def _drive(
                     "rejected as outliers (e.g. pushing a wall)"
                 )
             segments[w][c] = len(vals)
-            if vals:
+            if len(vals) >= SPREAD_MIN_SEGMENTS:  # many segments: their extremes are pushes and slips
+                lo, hi = (float(v) for v in np.percentile(vals, [5, 95]))
+                speeds[w][c] = _widen(lo, float(np.median(vals)), hi, margin)
+            elif vals:
                 speeds[w][c] = _widen(min(vals), float(np.median(vals)), max(vals), margin)
             else:  # checked by the sanity checks: too few segments
                 speeds[w][c] = prior.motor_speed_cm_s[w][c]
