@@ -7,7 +7,9 @@
   same for a program three times Appendix B's size (its loop body repeated: a larger network);
 - a verified upload of Appendix B at 115200 baud to `board serve --runtime micropython`;
 - the smallest heap in which the whole firmware (`board serve --runtime micropython --heap H`)
-  takes the verified upload of Appendix B as its first request and runs it.
+  takes the verified upload of Appendix B as its first request and runs it; the same for three
+  uploads in turn, each run and stopped; and both for a program as the bench uploads it (a random
+  genome of the thesis's size, 9 hidden neurons, compiled by gapbench: about 7.8 KB of CPL).
 
     python benchmarks/firmware_speed.py
 """
@@ -28,7 +30,7 @@ sys.path.insert(0, str(ROOT))
 from firmware_cpl.devices import StaticDevices  # noqa: E402
 from firmware_cpl.host import BoardLink  # noqa: E402
 from firmware_cpl.interpreter import Machine  # noqa: E402
-from firmware_cpl.runtime import FIRMWARE, micropython_exe  # noqa: E402
+from firmware_cpl.runtime import FIRMWARE, MPY_CROSS_FLAGS, micropython_exe  # noqa: E402
 
 APPENDIX_B = ROOT / "tests" / "data" / "appendix-b.cpl"
 DRIVER = ROOT / "tests" / "firmware_cpl" / "mp_driver.py"
@@ -71,7 +73,7 @@ def precompiled(tmp: Path) -> Path:
     out = tmp / "mpy"
     out.mkdir()
     for f in FIRMWARE.glob("*.py"):
-        subprocess.run([exe, "-o", str(out / (f.stem + ".mpy")), str(f)], check=True)
+        subprocess.run([exe, *MPY_CROSS_FLAGS, "-o", str(out / (f.stem + ".mpy")), str(f)], check=True)
     return out
 
 
@@ -89,8 +91,9 @@ def upload_seconds(baud: int = 115200) -> float:
         proc.wait()
 
 
-def firmware_fits(heap: str) -> bool:
-    """The whole firmware in a heap of `heap`: Appendix B uploaded (the first request) and RUN."""
+def firmware_fits(heap: str, program: bytes, uploads: int = 1) -> bool:
+    """The whole firmware in a heap of `heap`: `program` uploaded (the first request) and RUN,
+    `uploads` times in turn, each run and stopped."""
     from firmware_cpl import protocol as p
     from firmware_cpl.host import UploadError
 
@@ -100,15 +103,34 @@ def firmware_fits(heap: str) -> bool:
         assert proc.stdout is not None
         url = proc.stdout.readline().strip()
         with BoardLink(url, timeout=2.0) as link:
-            link.upload(APPENDIX_B.read_bytes())
-            link.ok(p.Run(), "RUN")
-            time.sleep(0.5)
-            return link.info()[0] == "running"
+            for _ in range(uploads):
+                link.upload(program)
+                link.ok(p.Run(), "RUN")
+                time.sleep(0.3)
+                if link.info()[0] != "running":
+                    return False
+                link.ok(p.Stop(), "STOP")
+            return True
     except UploadError:
         return False
     finally:
         proc.kill()
         proc.wait()
+
+
+def smallest_firmware_heap(program: bytes, uploads: int) -> int | None:
+    return next((kb for kb in (48, 52, 56, 60, 64, 72, 80, 88, 96, 112, 128, 160, 192, 256)
+                 if firmware_fits(f"{kb}k", program, uploads)), None)
+
+
+def bench_program() -> bytes:
+    """A controller as the bench uploads it: a random genome with the thesis's 9 hidden neurons."""
+    import numpy as np
+
+    from firmware_cpl.compiler import compile_genome
+    from sim.genome.generate import random_genome
+
+    return compile_genome(random_genome(np.random.default_rng(2005), "predator")).encode()
 
 
 def main() -> int:
@@ -131,7 +153,10 @@ def main() -> int:
         big_kb = smallest_heap(mp, mods, big_program)
         big_size = big_program.stat().st_size
     up = upload_seconds()
-    whole = next((kb for kb in (64, 72, 80, 88, 96, 112, 128, 160, 192, 256) if firmware_fits(f"{kb}k")), None)
+    appendix = APPENDIX_B.read_bytes()
+    generated = bench_program()
+    whole = {(name, n): smallest_firmware_heap(prog, n)
+             for name, prog in (("Appendix B", appendix), ("a bench program", generated)) for n in (1, 3)}
     print(f"Appendix B, one program step: firmware on MicroPython {big['us_per_step']:.1f} us, host interpreter on "
           f"CPython {host:.1f} us (ratio {big['us_per_step'] / host:.2f}); goal <= 300 us")
     if smallest:
@@ -141,8 +166,10 @@ def main() -> int:
     print(f"a program three times Appendix B's size ({big_size} bytes): smallest heap "
           f"{big_kb if big_kb else '> 512'} KB")
     print(f"verified upload of Appendix B at 115200 baud: {up:.2f} s; goal <= 1 s")
-    print(f"the whole firmware takes and runs Appendix B in a heap of {whole if whole else '> 256'} KB "
-          "(tried 64, 72, ... 256 KB; goal 64 KB)")
+    for (name, n), kb in whole.items():
+        size = len(appendix if name == "Appendix B" else generated)
+        print(f"the whole firmware takes and runs {name} ({size} bytes), {'one upload' if n == 1 else f'{n} in turn'}, "
+              f"in a heap of {kb if kb else '> 256'} KB (tried 48, 52, ... 256 KB; goal 64 KB for Appendix B)")
     return 0
 
 

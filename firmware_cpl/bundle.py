@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 from firmware_cpl.errors import BoardError
-from firmware_cpl.runtime import FIRMWARE
+from firmware_cpl.runtime import FIRMWARE, MPY_CROSS_FLAGS
 
 BOARDS = ("rp2040", "esp32", "ev3dev")
 COMMON = ("proto.py", "cplrun.py", "cpl.py", "board.py")
@@ -42,7 +42,7 @@ def bundle(board: str, out: Path, precompile: bool = True) -> list[Path]:
         src = FIRMWARE / name
         if cross is not None:
             dst = out / (src.stem + ".mpy")
-            r = subprocess.run([cross, "-o", str(dst), str(src)], capture_output=True, text=True)
+            r = subprocess.run([cross, *MPY_CROSS_FLAGS, "-o", str(dst), str(src)], capture_output=True, text=True)
             if r.returncode != 0:
                 raise BoardError(f"mpy-cross {src.name}: {r.stderr.strip().splitlines()[-1] if r.stderr else 'failed'}")
         else:

@@ -24,6 +24,9 @@ from firmware_cpl.errors import BoardError
 
 FIRMWARE = Path(__file__).parent / "firmware"
 RUNTIMES = ("micropython", "cpython")
+# mpy-cross options for the firmware modules: no asserts (the firmware has none) and no line
+# numbers (its errors name the exception, never a line), so each module takes less heap
+MPY_CROSS_FLAGS = ("-O3", "-X", "no-source-lines")
 
 
 def micropython_exe() -> str | None:
@@ -57,7 +60,8 @@ def precompiled_firmware() -> Path | None:
             if f.name == "main.py":
                 shutil.copyfile(f, work / f.name)
                 continue
-            r = subprocess.run([cross, "-o", str(work / (f.stem + ".mpy")), str(f)], capture_output=True)
+            r = subprocess.run([cross, *MPY_CROSS_FLAGS, "-o", str(work / (f.stem + ".mpy")), str(f)],
+                               capture_output=True)
             if r.returncode != 0:
                 return None
         with contextlib.suppress(OSError):  # another process may have made it meanwhile

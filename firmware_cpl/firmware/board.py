@@ -45,7 +45,10 @@ class Board:
         self.reported = None  # the state the HAL was last told of (a twin's board view)
         self.max_program_bytes = max_program_bytes
         self.path = flash.rstrip("/") + "/program.cpl"
-        self.stored = None  # (crc32, compiled program): what flash holds
+        # (crc32, compiled program or None): what flash holds. A COMMIT drops the stored program's
+        # code while the new one compiles (the heap then holds one program's code, never two);
+        # if the new one is refused, the stored one is compiled again from flash when it runs.
+        self.stored = None
         self.upload = None  # [nbytes, expected crc32, bytes received, their crc32]: the bytes are in self.path + ".new"
         self.gen = None  # the running program's generator
         self.next_run = 0
@@ -141,6 +144,8 @@ class Board:
                 raise proto.Refused("STATE", "no-program")
             if self.upload is not None:
                 raise proto.Refused("STATE", "upload")
+            if self.stored[1] is None:  # dropped by a COMMIT that was refused: compiled again
+                self.stored = (self.stored[0], self._compile(self.path))
             self.sent = {"motor1": "stop", "motor2": "stop"}
             self.gen = self.stored[1].start(self.values.get, self._write)
             self.next_run = now
@@ -233,6 +238,8 @@ class Board:
         # the new program is in a file beside the stored one and is compiled from there; only a
         # program that compiles replaces the stored one (a rename: atomic)
         up = None
+        if self.stored is not None:
+            self.stored = (self.stored[0], None)
         try:
             prog = self._compile(tmp)
         except cplrun.CplFault as exc:

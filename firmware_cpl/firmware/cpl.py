@@ -1,7 +1,8 @@
-# CPL on the board: parse, check and compile a program into MicroPython source (one generator
-# function that yields its pauses), compiled once at COMMIT so a tick runs bytecode, never an
-# AST walk. This module is the compiler only: cplrun imports it for a compile and drops it
-# after, so its code is on the heap only while a program compiles. The semantics are
+# CPL on the board: parse, check and translate a program into MicroPython source (helper
+# functions and one generator function that yields its pauses), written to a file that cplrun
+# compiles once at COMMIT, so a tick runs bytecode, never an AST walk. This module is the
+# translator only: cplrun imports it for a translation and drops it before MicroPython compiles
+# the generated source, so its code is never on the heap beside MicroPython's compiler. The semantics are
 # spec/cpl.md's, as firmware_cpl.interpreter implements them on the host: checked two's
 # complement arithmetic of the board's width, division truncating toward zero, `and`/`or`
 # short-circuiting, a pause of 0 counting as one tick.
@@ -101,19 +102,30 @@ def _line_tokens(text, line):
             raise CplFault("unexpected character %r" % c, (line, col))
 
 
+def sizes(size):
+    """(names, ints, main, helper) for a program of `size` bytes: the bytes of the name table, the
+    entries of the integer tables, and the bytes of main's and of the helpers' source buffers."""
+    return max(256, size // 4), max(32, size // 40), max(1024, size // 4), 2 * OUTLINE_MAX + 256
+
+
+def program_bytes(text, path):
+    if path is None:
+        return len(text)
+    import os
+
+    return os.stat(path)[6]
+
+
 class _Out:
     """The generated source, written into one buffer allocated before compiling starts (while the
     heap is still in one piece): no list of line strings and no large join at the end."""
 
     def __init__(self, capacity):
-        self.capacity = capacity
-        self.buf = None  # allocated at the first line, after the bindings' tables have grown
+        self.buf = bytearray(capacity)
         self.n = 0
         self.count = 0
 
     def append(self, line):
-        if self.buf is None:
-            self.buf = bytearray(self.capacity)
         b = line.encode()
         end = self.n + len(b) + 1
         if end > len(self.buf):  # rare: grow (one reallocation)
@@ -136,8 +148,8 @@ class _Names:
     small objects, scattered among the freed tokens, leave the heap in pieces too small for the
     compiler's next block."""
 
-    def __init__(self):
-        self.buf = bytearray(256)
+    def __init__(self, capacity):
+        self.buf = bytearray(capacity)
         self.n = 0
 
     def get(self, nm):
@@ -160,26 +172,53 @@ class _Names:
         self.n += len(e)
 
 
-class _Compiler:
-    """One pass from the token stream to the generated source lines, checking as it goes: no token
-    list and no syntax tree are ever held (Appendix B compiles in a few KB of heap)."""
+class _Ints:
+    """A list of ints with room for `capacity` allocated at once: appending one at a time would
+    reallocate the list at each doubling and leave a hole where it was each time."""
 
-    def __init__(self, text, int_bits, path=None):
+    def __init__(self, capacity):
+        self.items = [0] * capacity
+        self.n = 0
+
+    def append(self, v):
+        if self.n == len(self.items):
+            self.items.extend([0] * self.n)
+        self.items[self.n] = v
+        self.n += 1
+
+    def __len__(self):
+        return self.n
+
+    def __getitem__(self, i):
+        return self.items[i]
+
+    def values(self):
+        return self.items[:self.n]
+
+
+class _Compiler:
+    """One pass from the token stream to the generated source, checking as it goes: no token list
+    and no syntax tree are ever held (Appendix B translates in a few KB of heap). Each helper is
+    written to `out` when it is complete, and main at the end."""
+
+    def __init__(self, text, int_bits, path, out, size):
+        self.out = out
         self.int_bits = int_bits
         lo, hi = -(1 << (int_bits - 1)), (1 << (int_bits - 1)) - 1
         self.toks = tokenize(text, path)
         self.look = None
         self.opens = []  # positions of the open parentheses
         self.lo, self.hi = lo, hi
-        self.facts, self.slots, self.inits = _Names(), _Names(), []
-        self.fact_values = []
-        # with runs outlined into helpers, main's own source stays small
-        self.lines = _Out(512)
-        self.poss = []
-        self.scope = {}  # the helper functions, and then main, are compiled into it
+        # Every table and buffer that lives through the translation is allocated here, at its
+        # start, sized from the program's `size` in bytes, while the heap is still in one piece:
+        # grown later, each would need a contiguous block among the tokens' leftovers.
+        names, ints, main, helper = sizes(size)
+        self.facts, self.slots = _Names(max(64, names // 8)), _Names(names)
+        self.inits, self.fact_values, self.poss = _Ints(ints), _Ints(ints // 4), _Ints(ints)
+        self.lines = _Out(main)  # with runs outlined into helpers, main's own source stays small
+        self.hsrc = bytearray(helper)  # the helpers' source (OUTLINE_MAX and more): one buffer, reused
         self.helpers = 0
         self.yields = 0
-        self.hsrc = None  # the helpers' source buffer: allocated once, at the first helper, and reused
 
     # --- tokens ------------------------------------------------------------------------------
     def peek(self):
@@ -264,19 +303,17 @@ class _Compiler:
             self.outline(start, self.lines.n, ind)
 
     def outline(self, a, b, ind):
-        """Move buffer bytes [a, b) (whole lines at indentation `ind`) into helper F<k>, compile it,
-        and put a call of it in their place."""
+        """Move buffer bytes [a, b) (whole lines at indentation `ind`) into helper F<k>, write it
+        out, and put a call of it in their place."""
         out = self.lines
         k = self.helpers
         self.helpers += 1
         cut = len(ind)
         head = b"def F%d(L, R, W, C, D, S):\n" % k
         need = len(head) + (b - a) + 8 * (b - a) // 20 + 16  # room for re-indenting
-        if self.hsrc is None or len(self.hsrc) < need:
-            # one buffer for every helper: a fresh one each time would need a contiguous block the
-            # compiler's leftovers may no longer leave
+        if len(self.hsrc) < need:  # rare: one statement longer than a helper's usual size
             self.hsrc = None
-            self.hsrc = bytearray(max(need, 2 * OUTLINE_MAX + 256))
+            self.hsrc = bytearray(need)
         src = self.hsrc
         src[:len(head)] = head
         m = len(head)
@@ -290,7 +327,7 @@ class _Compiler:
             src[m + 4:m + 4 + len(line)] = line
             m += 4 + len(line)
             i = j + 1
-        exec(memoryview(src)[:m], self.scope)
+        self.out.write(memoryview(src)[:m])
         tail = bytes(out.buf[b:out.n])
         out.n = a
         out.count -= 1
@@ -483,26 +520,17 @@ class _Compiler:
             raise CplFault("unknown statement %r" % head, p)
 
 
-def compile_program(text, int_bits, path=None):
-    """(main generator function, positions, initial values, generated source bytes) of the program
-    in `text`, or in file `path` (read a line at a time as it compiles)."""
-    c = _Compiler(text, int_bits, path)
+def translate(text, int_bits, out, path=None):
+    """Check the program in `text`, or in file `path` (read a line at a time), and write its
+    MicroPython source to the binary file `out`: helper functions `def F<k>(L, R, W, C, D, S):`,
+    then the generator `def main(L, R, W, C, D, S):`, each starting with `def ` at column 0 and
+    nothing else doing so. (positions, initial values, bytes written)."""
+    c = _Compiler(text, int_bits, path, out, program_bytes(text, path))
     text = None  # the compiler's token stream holds it until it is done
     try:
         c.program()
     finally:
         c.toks.close()  # a fault midway: the file is closed now, not when the collector finds it
-    poss, inits, out, scope = c.poss, c.inits, c.lines, c.scope
-    c = None
-    _collect()
-    exec(out.source(), scope)  # MicroPython compiles from the buffer itself (CPython: bytes)
-    return scope["main"], poss, inits, out.n  # the generated source is not kept: it is compiled
+    out.write(c.lines.source())
+    return c.poss.values(), c.inits.values(), out.tell()
 
-
-def _collect():
-    try:
-        import gc
-
-        gc.collect()
-    except ImportError:
-        pass

@@ -1,7 +1,9 @@
 # The compiled CPL program on the board: its run-time checks and the generator the real-time loop
-# steps. The compiler (cpl.py) is imported only while a program compiles and is dropped from
-# sys.modules after, so the running firmware holds this module and the program's own code, not
-# the compiler's (about 20 KB of heap on the unix port).
+# steps. A program compiles in two steps. The translator (cpl.py) is imported, checks the program
+# and writes its MicroPython source to a file beside it (or to memory), and is dropped from
+# sys.modules. Then that source is compiled here one function at a time. So the translator's
+# code (about 20 KB of heap on the unix port) is never on the heap while MicroPython's own
+# compiler needs it, nor while the program runs.
 
 MOTOR_WORDS = ("fastforward", "slowforward", "stop", "slowreverse", "fastreverse")
 
@@ -30,18 +32,72 @@ def _collect():
 
 
 def _compile(text, int_bits, path):
-    """The compiler's result for the program; the compiler is imported for it and dropped after."""
+    """(main, positions, initial values, generated source bytes) of the program in `text` or in
+    file `path`. The generated source goes to the file `path`.py (removed after) or to memory."""
+    gen = None if path is None else path + ".py"
+    if gen is None:
+        import io
+
+        f = io.BytesIO()
+    else:
+        f = open(gen, "wb")
+    try:
+        poss, inits, n = _translate(text, int_bits, path, f)
+        text = None
+        if gen is None:
+            f.seek(0)
+        else:
+            f.close()
+            f = open(gen, "rb")
+        _collect()
+        return _define(f), poss, inits, n
+    finally:
+        f.close()
+        if gen is not None:
+            _remove(gen)
+        _collect()
+
+
+def _translate(text, int_bits, path, f):
+    """cpl.translate, with the translator imported for it and dropped after."""
     import sys
 
     import cpl
 
     try:
-        return cpl.compile_program(text, int_bits, path)
+        return cpl.translate(text, int_bits, f, path)
     finally:
         cpl = None
         if "cpl" in sys.modules:
             del sys.modules["cpl"]
-        _collect()
+
+
+def _define(f):
+    """Compile the generated source in file `f` one function at a time (each begins with `def ` at
+    column 0), so MicroPython's compiler holds the syntax tree of one of them at a time; main."""
+    scope = {}
+    buf = bytearray(768)
+    n = 0
+    while True:
+        ln = f.readline()
+        if n and (not ln or ln.startswith(b"def ")):
+            exec(memoryview(buf)[:n], scope)
+            n = 0
+        if not ln:
+            return scope["main"]
+        if n + len(ln) > len(buf):
+            buf.extend(bytearray(max(n + len(ln) - len(buf), len(buf) // 2)))
+        buf[n:n + len(ln)] = ln
+        n += len(ln)
+
+
+def _remove(path):
+    import os
+
+    try:
+        os.remove(path)
+    except OSError:
+        pass
 
 
 class Program:

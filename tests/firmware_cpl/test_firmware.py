@@ -115,29 +115,34 @@ def test_no_heap_growth_while_running(tmp_path):
 
 
 @needs_mp
-def test_the_whole_firmware_takes_and_runs_appendix_b_in_a_small_heap():
-    """`board serve --runtime micropython --heap 96k`: the firmware (protocol, board, compiler,
-    emulated HAL, precompiled) takes the verified upload of Appendix B, compiles it and runs it,
-    and the stored program survives a failed second upload. The upload is written to flash as it
-    comes and the compiler reads the file a line at a time, so the program's text is never whole
-    in RAM. Measured on this 64-bit port: 80 KB suffice for a first upload, 88 KB for three in
-    turn (MicroPython's collector never moves objects, so the order of allocations matters);
-    the test leaves a margin. Before, with the modules compiled from source at import, the text
-    buffered and the names kept as strings, the firmware did not start in 64 KB."""
+def test_the_whole_firmware_takes_and_runs_appendix_b_in_a_64k_heap():
+    """`board serve --runtime micropython --heap 64k` (the issue's figure): the firmware (protocol,
+    board, translator, emulated HAL, precompiled as `gapbench firmware bundle` makes them) takes
+    the verified upload of Appendix B as its first request, compiles it and runs it; takes it
+    twice more in turn, each run and stopped, as trials upload a new program each time; and
+    after a refused upload still runs the stored program (its code, dropped while the refused
+    one was translated, is compiled again from flash). Measured on this 64-bit port: 60 KB
+    suffice for a first upload, 64 KB for five in turn (before the translator was dropped ahead
+    of MicroPython's compiler and the old program's code during a COMMIT: 80 and 88 KB)."""
     import time
 
     from firmware_cpl import protocol as p
     from firmware_cpl.host import BoardLink, UploadError
     from tests.conftest import gapbench_cmd
 
-    proc = subprocess.Popen(gapbench_cmd() + ["board", "serve", "--pty", "--runtime", "micropython", "--heap", "96k"],
+    proc = subprocess.Popen(gapbench_cmd() + ["board", "serve", "--pty", "--runtime", "micropython", "--heap", "64k"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         url = proc.stdout.readline().strip()
         assert url, proc.stderr.read()
         prog = (DATA / "appendix-b.cpl").read_bytes()
         with BoardLink(url, timeout=2.0) as link:
-            assert link.upload(prog).crc32 == p.crc32(prog)
+            for _ in range(3):
+                assert link.upload(prog).crc32 == p.crc32(prog)
+                link.ok(p.Run(), "RUN")
+                time.sleep(0.3)
+                assert link.info()[:2] == ("running", p.crc32(prog))
+                link.ok(p.Stop(), "STOP")
             with pytest.raises(UploadError, match="refused the program"):
                 link.upload(prog.replace(b"motor1", b"motor9"))
             link.ok(p.Run(), "RUN")
