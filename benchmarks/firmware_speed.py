@@ -62,7 +62,7 @@ def tripled(tmp: Path) -> Path:
 
 
 def smallest_heap(mp: str, modules: Path, program: Path) -> int | None:
-    for kb in (64, 80, 96, 112, 128, 160, 192, 224, 256, 320, 384, 512):
+    for kb in (40, 48, 56, 64, 80, 96, 112, 128, 160, 192, 224, 256, 320, 384, 512):
         if mp_loop(mp, modules, f"{kb}k", 200, program) is not None:
             return kb
     return None
@@ -144,7 +144,7 @@ def main() -> int:
         big = mp_loop(mp, mods, "4m", 50000)
         assert big is not None
         smallest = None
-        for kb in (64, 80, 96, 112, 128, 160, 192, 224, 256):
+        for kb in (40, 48, 56, 64, 80, 96, 112, 128, 160, 192, 224, 256):
             got = mp_loop(mp, mods, f"{kb}k", 2000)
             if got is not None:
                 smallest = (kb, got)
@@ -160,7 +160,7 @@ def main() -> int:
     print(f"Appendix B, one program step: firmware on MicroPython {big['us_per_step']:.1f} us, host interpreter on "
           f"CPython {host:.1f} us (ratio {big['us_per_step'] / host:.2f}); goal <= 300 us")
     if smallest:
-        print(f"smallest heap that compiles and runs it: {smallest[0]} KB (tried 64, 96, ... 256 KB); "
+        print(f"smallest heap that compiles and runs it: {smallest[0]} KB (tried 40, 48, ... 256 KB); "
               f"in use while running: {big['after'] / 1024:.1f} KB")
     print(f"heap growth over {big['steps']} steps: {big['after'] - big['before']} bytes")
     print(f"a program three times Appendix B's size ({big_size} bytes): smallest heap "
