@@ -215,6 +215,16 @@ class BoardLink:
         state, crc, up = ans.fields
         return state, None if crc == "none" else int(crc, 16), int(up)
 
+    def heap(self) -> tuple[int, int] | None:
+        """(bytes in use, bytes free) of the board's heap after a collection (the `HEAP`
+        extension), or None from a board without it."""
+        ans = self.request(p.Heap(), "HEAP", extension=True)
+        if isinstance(ans, p.Err):
+            return None
+        if len(ans.fields) != 2 or not all(f.isdigit() for f in ans.fields):
+            raise LinkError(f"{self.url}: bad HEAP answer {p.board_text(ans)!r}")
+        return int(ans.fields[0]), int(ans.fields[1])
+
     def upload(self, program: bytes) -> UploadResult:
         """HELLO, BEGIN, DATA..., COMMIT, then INFO to confirm the stored CRC.
 

@@ -159,15 +159,22 @@ class SelfTest:
 
 
 @dataclass(frozen=True)
+class Heap:
+    """`HEAP` (extension, docs/board.md): the board collects its garbage and answers
+    `OK HEAP <bytes in use> <bytes free>` of its heap."""
+
+
+@dataclass(frozen=True)
 class Lights:
     """`LIGHTS ON|OFF` (extension, docs/board.md): report every change of the lights as an `L` line."""
 
     on: bool
 
 
-Request = Hello | Begin | Data | Commit | Abort | Run | Stop | Info | Telemetry | Ping | Watchdog | SelfTest | Lights
+Request = (Hello | Begin | Data | Commit | Abort | Run | Stop | Info | Telemetry | Ping | Watchdog | SelfTest | Lights
+           | Heap)
 _SIMPLE = {"HELLO": Hello, "COMMIT": Commit, "ABORT": Abort, "RUN": Run, "STOP": Stop, "INFO": Info,
-           "PING": Ping, "SELFTEST": SelfTest}
+           "PING": Ping, "SELFTEST": SelfTest, "HEAP": Heap}
 
 
 def request_text(req: Request) -> str:

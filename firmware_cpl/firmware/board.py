@@ -80,7 +80,9 @@ class Board:
         """Compile the program in file `path` (read there, so that no other copy of its text is
         alive while MicroPython compiles the generated code)."""
         _collect()
-        return cplrun.Program.load(path, self.int_bits, ticks_ms=self.hal.ticks_ms)
+        # the generated source goes to flash too (program.cpl.py, removed after): a board's RAM
+        # need not hold it while MicroPython compiles it
+        return cplrun.Program.load(path, self.int_bits, ticks_ms=self.hal.ticks_ms, gen=self.path + ".py")
 
     # --- state -------------------------------------------------------------------------------
     def state(self):
@@ -159,6 +161,13 @@ class Board:
             return "OK TELEMETRY"
         if head == "SELFTEST":
             return self._selftest()
+        if head == "HEAP":  # extension: the heap after a collection (MicroPython only)
+            import gc
+
+            if not hasattr(gc, "mem_alloc"):
+                raise proto.Refused("REQUEST", "unsupported")
+            gc.collect()
+            return "OK HEAP %d %d" % (gc.mem_alloc(), gc.mem_free())
         if head == "WATCHDOG":
             self.watchdog_ms = int(args[0] * 1000)
             return "OK WATCHDOG"

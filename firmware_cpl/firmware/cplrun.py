@@ -31,10 +31,10 @@ def _collect():
         pass
 
 
-def _compile(text, int_bits, path):
+def _compile(text, int_bits, path, gen):
     """(main, positions, initial values, generated source bytes) of the program in `text` or in
-    file `path`. The generated source goes to the file `path`.py (removed after) or to memory."""
-    gen = None if path is None else path + ".py"
+    file `path`. The generated source goes to the file `gen` (removed after) or, when it is None,
+    to memory."""
     if gen is None:
         import io
 
@@ -103,9 +103,9 @@ def _remove(path):
 class Program:
     """A compiled program: `start(read, write)` gives a fresh generator of its pauses."""
 
-    def __init__(self, text, int_bits=32, max_steps=200000, max_ms=1000, ticks_ms=None, path=None):
+    def __init__(self, text, int_bits=32, max_steps=200000, max_ms=1000, ticks_ms=None, path=None, gen=None):
         lo, hi = -(1 << (int_bits - 1)), (1 << (int_bits - 1)) - 1
-        self.main, self.poss, self.inits, self.source_bytes = _compile(text, int_bits, path)
+        self.main, self.poss, self.inits, self.source_bytes = _compile(text, int_bits, path, gen)
         self.lo, self.hi, self.int_bits = lo, hi, int_bits
         self.max_steps, self.max_ms = max_steps, max_ms
         self.ticks_ms = ticks_ms
@@ -113,10 +113,10 @@ class Program:
         self.t0 = 0
 
     @classmethod
-    def load(cls, path, int_bits=32, max_steps=200000, max_ms=1000, ticks_ms=None):
-        """The program in file `path`: its text is read here and dropped before the generated code
-        is compiled, so that no caller holds a copy of it meanwhile."""
-        return cls(None, int_bits, max_steps, max_ms, ticks_ms, path=path)
+    def load(cls, path, int_bits=32, max_steps=200000, max_ms=1000, ticks_ms=None, gen=None):
+        """The program in file `path`: its text is read there a line at a time, so that no caller
+        holds a copy of it. Its generated source goes to the file `gen`, or to memory."""
+        return cls(None, int_bits, max_steps, max_ms, ticks_ms, path=path, gen=gen)
 
     def start(self, read, write):
         lo, hi, poss, bits = self.lo, self.hi, self.poss, self.int_bits

@@ -99,7 +99,7 @@ def _hex32(word, what):
         raise Refused("REQUEST", what + " must be 8 hex digits")
 
 
-SIMPLE = ("HELLO", "COMMIT", "ABORT", "RUN", "STOP", "INFO", "PING", "SELFTEST")
+SIMPLE = ("HELLO", "COMMIT", "ABORT", "RUN", "STOP", "INFO", "PING", "SELFTEST", "HEAP")
 
 
 def parse_request(text):

@@ -155,6 +155,85 @@ def test_the_whole_firmware_takes_and_runs_appendix_b_in_a_64k_heap():
         proc.wait()
 
 
+def _run_whole_firmware(tmp_path, tick_ms: int, seconds: float) -> dict:
+    """Appendix B with a pause of one tick, uploaded to `board serve --runtime micropython --heap
+    64k --tick-ms T` and run for `seconds` with telemetry every 20 ms and readings that change 12
+    times (the emulated HAL holds its sensor file in the heap: a row a second would not fit): the
+    heap (the HEAP extension) 5 s in and at the end, the telemetry and any E line."""
+    import time
+
+    from firmware_cpl import protocol as p
+    from firmware_cpl.host import BoardLink
+    from tests.conftest import gapbench_cmd
+
+    prog = (DATA / "appendix-b.cpl").read_bytes().replace(b"(send main 100)", b"(send main 1)")
+    assert b"(send main 1)" in prog
+    rng = np.random.default_rng(20)
+    rows = ["t_ms,ir1,ir2,ir3,ir4,b1,b2,b3,b4,hall"]
+    for k in range(13):
+        rows.append(",".join(str(v) for v in [int(k * seconds * 1000 / 12), *rng.integers(0, 256, 4),
+                                              *rng.integers(0, 2, 5)]))
+    sensors = tmp_path / "sensors.csv"
+    sensors.write_text("\n".join(rows) + "\n")
+    proc = subprocess.Popen(gapbench_cmd() + ["board", "serve", "--pty", "--runtime", "micropython", "--heap", "64k",
+                                              "--tick-ms", str(tick_ms), "--sensors", str(sensors)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    seen: list = []
+    try:
+        url = proc.stdout.readline().strip()
+        assert url, proc.stderr.read()
+        with BoardLink(url, timeout=2.0) as link:
+            link.on_line = seen.append
+            link.upload(prog)
+            link.ok(p.Telemetry(20), "TELEMETRY")
+            link.ok(p.Run(), "RUN")
+            t0 = time.monotonic()
+            first = None
+            while time.monotonic() - t0 < seconds:
+                line = link.read_line(time.monotonic() + 0.5)
+                if line is not None:
+                    seen.append(line)
+                if first is None and time.monotonic() - t0 > 5:
+                    first = link.heap()
+            last = link.heap()
+            state = link.info()[0]
+            link.ok(p.Stop(), "STOP")
+    finally:
+        proc.kill()
+        proc.wait()
+    tel = [x for x in seen if isinstance(x, p.TelemetryLine)]
+    return {"first": first, "last": last, "state": state, "telemetry": tel,
+            "errors": [x for x in seen if isinstance(x, p.ProgramError)]}
+
+
+def _check_long_run(got: dict, seconds: float) -> None:
+    assert got["state"] == "running" and not got["errors"], got["errors"][:3]
+    assert got["first"] is not None and got["last"] is not None
+    assert got["last"][0] - got["first"][0] <= 256, (got["first"], got["last"])
+    seqs = [t.seq for t in got["telemetry"]]
+    assert seqs == list(range(seqs[0], seqs[0] + len(seqs))), "telemetry lines lost"
+    assert len(seqs) >= 0.8 * seconds / 0.02, len(seqs)
+    assert len({(t.motor_left, t.motor_right) for t in got["telemetry"]}) >= 2  # the readings move the wheels
+
+
+@needs_mp
+def test_the_whole_firmware_runs_60000_steps_in_a_64k_heap_without_growth(tmp_path):
+    """The whole firmware in a 64 KB heap runs Appendix B (its pause cut to one tick) on 1 ms
+    ticks for 60 s: 60,000 steps, the number that 10 minutes of 10 ms ticks give, with
+    telemetry every 20 ms. The heap in use after a collection (the board's own gc.mem_alloc,
+    through the HEAP extension) is the same at the end as 5 s in, within 256 bytes; no telemetry
+    line is lost and the program never faults. Truth: MicroPython's own accounting. The real-time
+    10 minutes on 10 ms ticks is the slow test below."""
+    _check_long_run(_run_whole_firmware(tmp_path, 1, 60.0), 60.0)
+
+
+@needs_mp
+@pytest.mark.slow
+def test_the_whole_firmware_runs_ten_minutes_in_a_64k_heap_without_growth(tmp_path):
+    """As above, in real time: 10 minutes on 10 ms ticks (60,000 steps)."""
+    _check_long_run(_run_whole_firmware(tmp_path, 10, 600.0), 600.0)
+
+
 @needs_mp
 def test_a_large_program_compiles_in_a_heap_of_its_largest_run(tmp_path):
     """Appendix B with its loop body three times over (about 12 KB of CPL) compiles and runs
