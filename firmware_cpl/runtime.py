@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -101,15 +102,33 @@ class ProcessBoard:
         self.t0 = time.monotonic()
         self.proc: subprocess.Popen[bytes] | None = None
         self.buf = b""
+        self.last_line = ""
+        # the firmware's stderr: its last line names why it exited
+        self.errlog = tempfile.TemporaryFile()  # noqa: SIM115 - open for the process's life, closed by close()
         self._start()
 
     def _start(self) -> None:
         from sim.lifeline import child_env
 
-        self.proc = subprocess.Popen(self.cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, bufsize=0,
-                                     env=child_env())
+        self.errlog.seek(0)
+        self.errlog.truncate()
+        self.proc = subprocess.Popen(self.cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self.errlog,
+                                     bufsize=0, env=child_env())
         assert self.proc.stdout is not None
         os.set_blocking(self.proc.stdout.fileno(), False)
+
+    def _exited(self) -> BoardError:
+        """The error for a firmware process that has exited, with the last line it wrote to stderr
+        (e.g. `MemoryError: memory allocation failed, allocating 4224 bytes` in too small a heap)."""
+        assert self.proc is not None
+        self.errlog.seek(0)
+        lines = [ln.strip() for ln in self.errlog.read().decode(errors="replace").splitlines() if ln.strip()]
+        # MicroPython prints an uncaught exception to stdout: the last unframed line there
+        text = self.buf.decode(errors="replace").strip() or self.last_line
+        if not lines and text and not re.search(r" \*[0-9A-F]{4}$", text):
+            lines = [text.splitlines()[-1]]
+        why = f": {lines[-1][:200]}" if lines else ""
+        return BoardError(f"the firmware process exited with status {self.proc.returncode}{why}")
 
     def fileno(self) -> int:
         assert self.proc is not None and self.proc.stdout is not None
@@ -124,11 +143,12 @@ class ProcessBoard:
     def receive(self, line: bytes) -> list[bytes]:
         assert self.proc is not None and self.proc.stdin is not None
         if self.proc.poll() is not None:
-            raise BoardError(f"the firmware process exited with status {self.proc.returncode}")
+            raise self._exited()
         try:
             self.proc.stdin.write(line)
         except BrokenPipeError:
-            raise BoardError("the firmware process is gone") from None
+            self.proc.wait()
+            raise self._exited() from None
         return []  # its answer comes back through poll()
 
     def poll(self) -> list[bytes]:
@@ -139,10 +159,14 @@ class ProcessBoard:
             chunk = None
         if chunk:
             self.buf += chunk
+        elif self.proc.poll() is not None:  # gone at once, not at the host's next line
+            raise self._exited()
         out = []
         while b"\n" in self.buf:
             line, self.buf = self.buf.split(b"\n", 1)
             out.append(line + b"\n")
+        if out:
+            self.last_line = out[-1].decode(errors="replace").strip()
         return out
 
     def reset(self) -> None:
@@ -157,6 +181,7 @@ class ProcessBoard:
         if self.proc is not None:
             self.proc.kill()
             self.proc.wait()
+        self.errlog.close()
 
 
 SENSOR_RECORD = 30  # bytes of one sensor record on a twin board's link (hal_twin.RECORD)

@@ -263,3 +263,17 @@ def test_a_large_program_compiles_in_a_heap_of_its_largest_run(tmp_path):
         dev.set(tuple(row[:4]), tuple(row[4:8]), row[8])
         assert host.run_until_pause() == pause
         assert dev.motors == (left, right)
+
+
+@needs_mp
+def test_a_firmware_that_cannot_start_is_reported_at_once_with_its_reason():
+    """`board serve --runtime micropython --heap 16k`: the firmware's modules do not fit, the
+    process dies at start, and the serve exits 1 at once (not at the host's first line) with one
+    line naming MicroPython's own error, not a traceback."""
+    from tests.conftest import gapbench_cmd
+
+    r = subprocess.run(gapbench_cmd() + ["board", "serve", "--pty", "--runtime", "micropython", "--heap", "16k"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 1
+    err = r.stderr.strip().splitlines()
+    assert len(err) == 1 and "firmware process exited" in err[0] and "MemoryError" in err[0], r.stderr
