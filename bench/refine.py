@@ -22,6 +22,8 @@ from calibration.report import envelope_rows
 from sim.envelope import Envelope, Interval
 
 MIN_SCALE = 0.05  # of the older estimate, when its interval is narrower
+# aspects an envelope may leave out, and the value their absence means (robots read as walls)
+ABSENT_MEANS = {"ir.robot_factor": 1.0}
 
 
 def _floor(name: str) -> float:
@@ -34,10 +36,10 @@ def _floor(name: str) -> float:
 def envelope_change(old: Envelope, new: Envelope) -> dict[str, Any]:
     """How far `new` moved from `old`: per aspect |new - old| / max(old width, 5 % of |old|, floor)."""
     a, b = dict(envelope_rows(old)), dict(envelope_rows(new))
-    for name in ("ir.robot_factor",):  # absent means 1 (robots read as walls): a new fit is a change
+    for name, value in ABSENT_MEANS.items():  # a first fit of one is a change from its absence
         for rows, other in ((a, b), (b, a)):
             if name in other and name not in rows:
-                rows[name] = Interval.fixed(1.0)
+                rows[name] = Interval.fixed(value)
     per = {}
     for name, iv in a.items():
         if name not in b:

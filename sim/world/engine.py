@@ -316,28 +316,26 @@ class ContestBatch:
     def sense_at(self, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Place every contest's robots at `poses` ((k, 2, 3) m/rad) and return what each robot's beams
         meet, without latency: IR (k, 2, 4) and brush (k, 2, 4) distances in cm (inf = nothing)."""
-        k = len(self.models)
-        hist = np.ascontiguousarray(self.place(poses)[:, None])  # (k, 1, 2, 3): step 0 only
-        s = np.repeat(np.arange(k), 2)
-        r = np.tile(np.arange(2), k)
-        d, _ = self._sense(0, s, r, hist)
-        nr = len(self.offsets)
+        k, nr, d, _ = self._sense_placed(poses, False)
         ir = d[:, : 4 * nr].reshape(k, 2, 4, nr).min(-1)
         return ir, d[:, 4 * nr:].reshape(k, 2, 4)
 
     def sense_surfaces_at(self, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """As `sense_at`, plus per IR sensor whether its nearest ray meets the other robot
         ((k, 2, 4) bool), the surface `ir.robot_factor` applies to."""
-        k = len(self.models)
-        hist = np.ascontiguousarray(self.place(poses)[:, None])
-        s = np.repeat(np.arange(k), 2)
-        r = np.tile(np.arange(2), k)
-        d, near = self._sense(0, s, r, hist, surfaces=True)
-        nr = len(self.offsets)
+        k, nr, d, near = self._sense_placed(poses, True)
         cone = d[:, : 4 * nr].reshape(k * 2, 4, nr)
         first = cone.argmin(-1)  # the ray a reading comes from (ties: the first, as the kernel)
         robot = np.take_along_axis(near[:, : 4 * nr].reshape(k * 2, 4, nr), first[..., None], -1)[..., 0]
         return cone.min(-1).reshape(k, 2, 4), d[:, 4 * nr:].reshape(k, 2, 4), robot.reshape(k, 2, 4)
+
+    def _sense_placed(self, poses: np.ndarray, surfaces: bool) -> tuple[int, int, np.ndarray, np.ndarray]:
+        """(contests, cone rays, every ray's distance, whether it met the other robot) with the
+        robots placed at `poses`: step 0 of a history of one."""
+        k = len(self.models)
+        hist = np.ascontiguousarray(self.place(poses)[:, None])  # (k, 1, 2, 3)
+        d, near = self._sense(0, np.repeat(np.arange(k), 2), np.tile(np.arange(2), k), hist, surfaces=surfaces)
+        return k, len(self.offsets), d, near
 
     # --- sensing --------------------------------------------------------------------------------
     def _beam_geometry(self) -> None:
