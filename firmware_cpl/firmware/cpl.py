@@ -7,6 +7,8 @@
 # complement arithmetic of the board's width, division truncating toward zero, `and`/`or`
 # short-circuiting, a pause of 0 counting as one tick.
 
+from array import array
+
 from cplrun import MOTOR_WORDS, CplFault, Program  # noqa: F401 - Program: for callers importing cpl
 
 MAX_DEPTH = 100
@@ -105,7 +107,7 @@ def _line_tokens(text, line):
 def sizes(size):
     """(names, ints, main, helper) for a program of `size` bytes: the bytes of the name table, the
     entries of the integer tables, and the bytes of main's and of the helpers' source buffers."""
-    return max(256, size // 4), max(32, size // 40), max(1024, size // 4), 2 * OUTLINE_MAX + 256
+    return max(256, size // 4), max(32, size // 40), max(1024, size // 6), 2 * OUTLINE_MAX + 256
 
 
 def program_bytes(text, path):
@@ -173,16 +175,18 @@ class _Names:
 
 
 class _Ints:
-    """A list of ints with room for `capacity` allocated at once: appending one at a time would
-    reallocate the list at each doubling and leave a hole where it was each time."""
+    """Ints in an array with room for `capacity` allocated at once (`code`: the array's type,
+    4 bytes an entry for 32-bit values, against 8 for a list's): appending one at a time would
+    reallocate it at each doubling and leave a hole where it was each time."""
 
-    def __init__(self, capacity):
-        self.items = [0] * capacity
+    def __init__(self, capacity, code):
+        self.code = code
+        self.items = array(code, [0] * capacity)
         self.n = 0
 
     def append(self, v):
         if self.n == len(self.items):
-            self.items.extend([0] * self.n)
+            self.items.extend(array(self.code, [0] * self.n))
         self.items[self.n] = v
         self.n += 1
 
@@ -214,7 +218,8 @@ class _Compiler:
         # grown later, each would need a contiguous block among the tokens' leftovers.
         names, ints, main, helper = sizes(size)
         self.facts, self.slots = _Names(max(64, names // 8)), _Names(names)
-        self.inits, self.fact_values, self.poss = _Ints(ints), _Ints(ints // 4), _Ints(ints)
+        code = "i" if int_bits <= 32 else "q"  # a position is line * 65536 + col: 32 bits
+        self.inits, self.fact_values, self.poss = _Ints(ints, code), _Ints(ints // 4, code), _Ints(ints, "i")
         self.lines = _Out(main)  # with runs outlined into helpers, main's own source stays small
         self.hsrc = bytearray(helper)  # the helpers' source (OUTLINE_MAX and more): one buffer, reused
         self.helpers = 0
