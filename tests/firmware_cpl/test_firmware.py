@@ -277,3 +277,24 @@ def test_a_firmware_that_cannot_start_is_reported_at_once_with_its_reason():
     assert r.returncode == 1
     err = r.stderr.strip().splitlines()
     assert len(err) == 1 and "firmware process exited" in err[0] and "MemoryError" in err[0], r.stderr
+
+
+@pytest.mark.parametrize("runtime", ["emulator", "cpython"])
+def test_a_board_without_the_heap_extension_answers_none(runtime):
+    """HEAP is an extension only the firmware on MicroPython implements (docs/board.md): the
+    Python emulator and the firmware on CPython answer ERR REQUEST, which `BoardLink.heap()`
+    takes as "not supported" (None), not as a garbled line to send again."""
+    from firmware_cpl.host import BoardLink
+    from tests.conftest import gapbench_cmd
+
+    proc = subprocess.Popen(gapbench_cmd() + ["board", "serve", "--pty", "--runtime", runtime],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        url = proc.stdout.readline().strip()
+        assert url, proc.stderr.read()
+        with BoardLink(url, timeout=2.0) as link:
+            assert link.heap() is None
+            assert link.retried == 0
+    finally:
+        proc.kill()
+        proc.wait()
