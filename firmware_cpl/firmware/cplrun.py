@@ -1,9 +1,9 @@
 # The compiled CPL program on the board: its run-time checks and the generator the real-time loop
 # steps. A program compiles in two steps. The translator (cpl.py) is imported, checks the program
-# and writes its MicroPython source to a file beside it (or to memory), and is dropped from
-# sys.modules. Then that source is compiled here one function at a time. So the translator's
-# code (about 20 KB of heap on the unix port) is never on the heap while MicroPython's own
-# compiler needs it, nor while the program runs.
+# and writes its MicroPython source to a file (the board's: in its flash directory) or to memory,
+# and is dropped from sys.modules. Then that source is compiled here one function at a time. So
+# the translator's code (about 19 KB of heap on the unix port) is never on the heap while
+# MicroPython's own compiler needs it, nor while the program runs.
 
 MOTOR_WORDS = ("fastforward", "slowforward", "stop", "slowreverse", "fastreverse")
 
