@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import shutil
 import time
 from collections.abc import Callable
@@ -106,16 +107,26 @@ def _twin_args(plan: DemoPlan) -> tuple[str, ...]:
     return ("--camera-model", plan.camera_model, "--reality-model", plan.reality_model, *runtime)
 
 
-TIMING_REPEATS = 2  # a trial whose timing fails the gates (a busy host) is run again at most this often
+TIMING_REPEATS = 3  # a trial whose timing fails the gates (a busy host) is run again at most this often
+# before repeat k, k times this: a busy spell of the host (another job's burst) can pass first, where
+# repeats back to back met the same spell (a 300-generation run stopped at its third 0.3-0.7 s gap)
+REPEAT_WAIT_S = 20.0
 
 
-def _repeating(label: str, rec: Path, place: Callable[[], None], run: Callable[[], Any]) -> tuple[Any, int]:
+def _repeating(label: str, rec: Path, place: Callable[[], None], run: Callable[[], Any],
+               wait_s: float = REPEAT_WAIT_S) -> tuple[Any, int]:
     """Run a trial; while its frame or telemetry timing fails the gates (calibration.timing), keep
-    the recording aside (`NAME.poor-timing-K`), put the robots back and run it again, at most
-    TIMING_REPEATS times. Returns the last result and the number of repeats. A last attempt that
-    still fails is returned as it is: reading it then refuses it, naming the figure."""
+    the recording aside (`NAME.poor-timing-K`), wait `wait_s` times K, put the robots back and run
+    it again, at most TIMING_REPEATS times. Returns the last result and the number of repeats. A
+    last attempt that still fails is returned as it is: reading it then refuses it, naming the
+    figure."""
     for attempt in range(TIMING_REPEATS + 1):
         if attempt:
+            if wait_s > 0:
+                pause = wait_s * attempt
+                _say(f"{label}: waiting {pause:g} s before running it again (the host's load average "
+                     f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
+                time.sleep(pause)
             place()
         if rec.exists():
             shutil.rmtree(rec)

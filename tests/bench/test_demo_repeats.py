@@ -30,7 +30,7 @@ def _trial(rec: Path, outcomes: list[list[str]]):  # type: ignore[no-untyped-def
 def test_a_trial_with_poor_timing_is_run_again_and_kept_aside(tmp_path: Path) -> None:
     rec = tmp_path / "contest-fitted-0"
     run, place, calls = _trial(rec, [["camera max frame gap 211 ms exceeds 6 frame periods"], []])
-    res, again = _repeating("contest trial 'fitted' 1", rec, place, run)
+    res, again = _repeating("contest trial 'fitted' 1", rec, place, run, wait_s=0)
     assert again == 1 and calls == {"run": 2, "place": 1}
     assert (rec / "attempt.txt").read_text() == "1" and res.timing["problems"] == []
     assert (tmp_path / "contest-fitted-0.poor-timing-1" / "attempt.txt").read_text() == "0"
@@ -39,7 +39,7 @@ def test_a_trial_with_poor_timing_is_run_again_and_kept_aside(tmp_path: Path) ->
 def test_repeats_stop_after_the_limit_and_the_last_attempt_stands(tmp_path: Path) -> None:
     rec = tmp_path / "calibration-bump"
     run, place, calls = _trial(rec, [["robot pred: telemetry loss 9.0% exceeds 5%"]])
-    res, again = _repeating("calibration trial bump", rec, place, run)
+    res, again = _repeating("calibration trial bump", rec, place, run, wait_s=0)
     assert again == TIMING_REPEATS and calls["run"] == TIMING_REPEATS + 1
     assert res.timing["problems"] and (rec / "attempt.txt").read_text() == str(TIMING_REPEATS)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["calibration-bump"] + [
@@ -53,5 +53,19 @@ def test_a_failed_trial_is_not_repeated(tmp_path: Path) -> None:
         rec.mkdir()
         return TrialResult(rec, 0, {}, ["board gone"], None, None, False, timing={"problems": ["no frames"]})
 
-    res, again = _repeating("contest trial 'perfect' 4", rec, lambda: None, run)
+    res, again = _repeating("contest trial 'perfect' 4", rec, lambda: None, run, wait_s=0)
     assert again == 0 and not res.ok
+
+
+def test_each_repeat_waits_longer_for_the_host_to_settle(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """Repeat k waits k times `wait_s` before the robots are put back: the waits grow (1, 2, 3
+    times), so a busy spell of the host has passed before the next attempt. The sleeps are
+    recorded, not slept."""
+    import bench.demo as demo
+
+    slept: list[float] = []
+    monkeypatch.setattr(demo.time, "sleep", slept.append)
+    rec = tmp_path / "contest-cross-fitted-predator-0"
+    run, place, calls = _trial(rec, [["camera max frame gap 745 ms exceeds 6 frame periods"]])
+    _repeating("contest trial 'cross-fitted-predator' 1", rec, place, run, wait_s=20.0)
+    assert slept == [20.0 * k for k in range(1, TIMING_REPEATS + 1)] and calls["place"] == TIMING_REPEATS
