@@ -12,6 +12,7 @@ from __future__ import annotations
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 from firmware_cpl.errors import BoardError
@@ -55,6 +56,22 @@ def bundle(board: str, out: Path, precompile: bool = True) -> list[Path]:
     return written
 
 
+def _interrupt(port: str) -> None:
+    """Send Ctrl-C three times: a board running the firmware (which takes a single 0x03 as data)
+    stops its motors and leaves for the REPL, where mpremote can reach it; at a REPL already they
+    are harmless KeyboardInterrupts."""
+    import serial
+
+    try:
+        with serial.serial_for_url(port, baudrate=115200, timeout=0.2) as s:
+            s.write(b"\r\x03\x03\x03")
+            s.flush()
+            time.sleep(0.5)  # the firmware leaves; the REPL prints its prompt
+            s.reset_input_buffer()
+    except (serial.SerialException, OSError, ValueError) as exc:
+        raise BoardError(f"{port}: cannot open the port ({exc})") from None
+
+
 def install(board: str, dest: str, work: Path) -> list[str]:
     """Bundle for `board` and copy it to `dest`: a serial port (MicroPython boards, through
     mpremote) or a directory / `user@host:path` (ev3dev). Returns what was copied."""
@@ -77,7 +94,10 @@ def install(board: str, dest: str, work: Path) -> list[str]:
     mpremote = _tool("mpremote")
     if mpremote is None:
         raise BoardError("mpremote is not installed (pip install mpremote)")
-    cmd = [mpremote, "connect", dest]
+    _interrupt(dest)
+    # `resume`: no soft reset first (the firmware has left for the REPL already); `reset` at the
+    # end boots the new firmware
+    cmd = [mpremote, "connect", dest, "resume"]
     for f in files:
         cmd += ["fs", "cp", str(f), f":{f.name}", "+"]
     cmd += ["reset"]

@@ -8,6 +8,10 @@ import sys
 from board import Board
 
 MAX_LINE = 512
+# Ctrl-C three times in a row, which no protocol line holds (and line noise that replaces bytes
+# at random hardly makes): stop the motors and leave the firmware for the REPL (how `gapbench
+# firmware install` and mpremote reach a board that runs it)
+INTERRUPT = b"\x03\x03\x03"
 
 
 def board_error(now, exc):
@@ -36,6 +40,9 @@ def serve(board, hal):
         if not data:
             continue
         buf.extend(data)
+        if INTERRUPT in buf:
+            board.stop()
+            return
         while True:
             i = buf.find(b"\n")
             if i < 0:
@@ -62,13 +69,17 @@ def _opts(argv):
     return opts
 
 
-def run(argv=None, hal=None):
+def _ctrl_c(char):
     try:
         import micropython
 
-        micropython.kbd_intr(-1)  # 0x03 on the line is data, not Ctrl-C
+        micropython.kbd_intr(char)
     except (ImportError, AttributeError):
         pass
+
+
+def run(argv=None, hal=None):
+    _ctrl_c(-1)  # 0x03 on the line is data, not Ctrl-C: serve looks for INTERRUPT itself
     o = _opts(sys.argv[1:] if argv is None else argv)
     if argv is None and len(sys.argv) <= 1:  # booted on a board: the installed HAL choice
         try:
@@ -99,6 +110,7 @@ def run(argv=None, hal=None):
     board = Board(hal, board_id=o["--board-id"], int_bits=int(o["--int-bits"]), tick_ms=int(o["--tick-ms"]),
                   flash=o["--flash"], step_cost_ms=int(float(o["--step-cost-ms"]) + 0.5))
     serve(board, hal)
+    _ctrl_c(3)  # back to the REPL's own Ctrl-C
 
 
 if __name__ == "__main__":

@@ -107,7 +107,7 @@ def test_install_errors_are_one_line(tmp_path):
 
     r = subprocess.run(gapbench_cmd() + ["firmware", "install", str(tmp_path / "no-such-port"), "--board", "esp32"],
                        capture_output=True, text=True, timeout=120)
-    assert r.returncode == 1 and r.stderr.count("\n") == 1 and "mpremote" in r.stderr
+    assert r.returncode == 1 and r.stderr.count("\n") == 1 and "no-such-port" in r.stderr, r.stderr
     r = subprocess.run(gapbench_cmd() + ["firmware", "install", str(tmp_path / "nowhere"), "--board", "ev3dev"],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 1 and "not a directory" in r.stderr
@@ -117,3 +117,52 @@ def test_install_errors_are_one_line(tmp_path):
     assert r.returncode == 0, r.stderr
     brick = tmp_path / "brick"
     assert (brick / "hal_ev3dev.py").exists() and (brick / "hal.txt").read_text() == "ev3dev\n"
+
+
+@pytest.mark.skipif(MP is None, reason="no micropython executable")
+def test_install_reaches_a_board_that_runs_the_firmware(tmp_path):
+    """`gapbench firmware install PORT --board rp2040` against real MicroPython and real mpremote.
+    The unix port on a pty (tests/firmware_cpl/pty_board.py) boots an rp2040 bundle (on the
+    `machine` stand-in) from a folder that stands for its flash, and answers HELLO. The firmware
+    takes a single 0x03 as data, so mpremote alone could not stop it: install sends Ctrl-C 3 times,
+    and the firmware stops its motors and leaves for the REPL. mpremote then copies the new bundle
+    and resets the board, which boots the new files and answers HELLO again. Truth: the files on
+    the board's flash equal a fresh bundle's byte for byte (its main.py was made to differ before:
+    mpremote copies a file only when its hash differs)."""
+    import shutil
+    import time
+
+    from firmware_cpl import protocol as p
+    from firmware_cpl.bundle import bundle
+    from firmware_cpl.host import BoardLink
+
+    from ..conftest import gapbench_cmd
+    from .pty_board import PtyBoard
+
+    if shutil.which("mpremote") is None and not (Path(sys.executable).parent / "mpremote").exists():
+        pytest.skip("no mpremote")
+    flash = tmp_path / "flash"
+    flash.mkdir()
+    bundle("rp2040", flash)
+    shutil.copy(HERE / "fake_machine" / "machine.py", flash / "machine.py")
+    with open(flash / "main.py", "a") as f:
+        f.write("# an older version\n")  # mpremote skips files whose hash matches: this one differs
+    fresh = tmp_path / "fresh"
+    fresh.mkdir()
+    names = [f.name for f in bundle("rp2040", fresh)]
+    with PtyBoard(MP, flash) as board:
+        time.sleep(1.0)
+        with BoardLink(board.port, timeout=2.0) as link:
+            assert link.hello().protocol == p.PROTOCOL
+        r = subprocess.run(gapbench_cmd() + ["firmware", "install", board.port, "--board", "rp2040"],
+                           capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0, r.stdout + r.stderr
+        for name in names:
+            assert (flash / name).read_bytes() == (fresh / name).read_bytes(), name
+        deadline = time.monotonic() + 10
+        while board.boots < 2 and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert board.boots == 2, "the board was not reset"
+        time.sleep(1.0)
+        with BoardLink(board.port, timeout=2.0) as link:
+            assert link.hello().protocol == p.PROTOCOL

@@ -57,3 +57,11 @@ class UART:
 
     def write(self, data):
         LOG.append(("tx", data))
+
+
+def reset():
+    """A hard reset: the board starts again from main.py. Here the process ends, and whoever runs
+    it (tests/firmware_cpl/pty_board.py) starts it again."""
+    import sys
+
+    sys.exit(0)
