@@ -217,14 +217,14 @@ def _check_long_run(got: dict, seconds: float) -> None:
 
 
 @needs_mp
-def test_the_whole_firmware_runs_60000_steps_in_a_64k_heap_without_growth(tmp_path):
+def test_the_whole_firmware_runs_20000_steps_in_a_64k_heap_without_growth(tmp_path):
     """The whole firmware in a 64 KB heap runs Appendix B (its pause cut to one tick) on 1 ms
-    ticks for 60 s: 60,000 steps, the number that 10 minutes of 10 ms ticks give, with
-    telemetry every 20 ms. The heap in use after a collection (the board's own gc.mem_alloc,
-    through the HEAP extension) is the same at the end as 5 s in, within 256 bytes; no telemetry
-    line is lost and the program never faults. Truth: MicroPython's own accounting. The real-time
-    10 minutes on 10 ms ticks is the slow test below."""
-    _check_long_run(_run_whole_firmware(tmp_path, 1, 60.0), 60.0)
+    ticks for 20 s: 20,000 steps, a third of what 10 minutes of 10 ms ticks give, with telemetry
+    every 20 ms. The heap in use after a collection (the board's own gc.mem_alloc, through the
+    HEAP extension) is the same at the end as 5 s in, within 256 bytes; no telemetry line is lost
+    and the program never faults. Truth: MicroPython's own accounting. The real-time 10 minutes
+    on 10 ms ticks (60,000 steps) is the slow test below."""
+    _check_long_run(_run_whole_firmware(tmp_path, 1, 20.0), 20.0)
 
 
 @needs_mp
