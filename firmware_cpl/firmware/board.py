@@ -26,13 +26,6 @@ def _collect():
         pass
 
 
-def _remove(path):
-    try:
-        os.remove(path)
-    except OSError:
-        pass
-
-
 class Board:
     def __init__(self, hal, board_id="fw-1", int_bits=32, tick_ms=10, max_program_bytes=16384, flash=".",
                  step_cost_ms=0):
@@ -138,7 +131,7 @@ class Board:
             return self._commit()
         if head == "ABORT":
             if self.upload is not None:
-                _remove(self.path + ".new")
+                cplrun.remove_file(self.path + ".new")
             self.upload = None
             return "OK ABORT"
         if head == "RUN":
@@ -242,7 +235,7 @@ class Board:
         tmp = self.path + ".new"
         crc = up[3]
         if crc != up[1]:
-            _remove(tmp)
+            cplrun.remove_file(tmp)
             raise proto.Refused("CHECKSUM", "%08X" % crc)
         # the new program is in a file beside the stored one and is compiled from there; only a
         # program that compiles replaces the stored one (a rename: atomic)
@@ -252,14 +245,14 @@ class Board:
         try:
             prog = self._compile(tmp)
         except cplrun.CplFault as exc:
-            _remove(tmp)
+            cplrun.remove_file(tmp)
             line, col = exc.pos or (1, 1)
             raise proto.Refused("COMPILE", "%d:%d %s" % (line, col, exc.message))
         except UnicodeError:
-            _remove(tmp)
+            cplrun.remove_file(tmp)
             raise proto.Refused("COMPILE", "1:1 the program is not UTF-8 text")
         except Exception as exc:  # noqa: BLE001 - recursion, memory: refused, never fatal
-            _remove(tmp)
+            cplrun.remove_file(tmp)
             raise proto.Refused("COMPILE", "1:1 the program cannot be compiled (%s)" % type(exc).__name__)
         os.rename(tmp, self.path)  # atomic: a power loss leaves the old program or the new one
         self.stored = (crc, prog)

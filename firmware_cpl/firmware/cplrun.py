@@ -54,7 +54,7 @@ def _compile(text, int_bits, path, gen):
     finally:
         f.close()
         if gen is not None:
-            _remove(gen)
+            remove_file(gen)
         _collect()
 
 
@@ -91,7 +91,8 @@ def _define(f):
         n += len(ln)
 
 
-def _remove(path):
+def remove_file(path):
+    """Remove a file if it is there (the board's and the compiler's scratch files)."""
     import os
 
     try:
