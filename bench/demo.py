@@ -40,6 +40,9 @@ class DemoPlan:
     reality_model: str = "engine"  # the twin's world: engine, or independent (bench/twin/independent.py)
     rounds: int = 1  # refinement rounds: recalibrate from every recording so far, evolve on (bench/refine.py)
     board_runtime: str | None = None  # the twin's boards (twin up --board-runtime); None: the twin's default
+    champion_repeats: int = 2  # champions by tournament (sim.evolve.champions): contests per pair
+    champion_hall: int = 10  # ... the bests of this many generations before the last are candidates too
+    champion_history: int = 10  # ... and the bests of this many generations over the run are opponents too
 
 
 QUICK = DemoPlan(
@@ -50,6 +53,9 @@ QUICK = DemoPlan(
     trials=1,
     trial_seconds=12.0,
     sim_trials=6,
+    champion_repeats=1,
+    champion_hall=3,
+    champion_history=3,
 )
 FULL = DemoPlan(
     {"motor-steps": None, "ir-approach": None, "bump": None},
@@ -214,22 +220,38 @@ def _evolve(out: Path, name: str, envelope: Any, plan: DemoPlan, seed: int, afte
     return run_dir
 
 
-def _champions(run_dir: Path, out: Path, name: str) -> dict[str, Path]:
-    """The best predator and prey of the run's last generation."""
+def _champions(run_dir: Path, out: Path, name: str, plan: DemoPlan,
+               chosen: dict[str, Any] | None = None) -> dict[str, Path]:
+    """The run's champions by a master tournament in its own envelope (sim.evolve.champions): the
+    last generation and the recent generations' bests, each against the other species' last
+    generation and its bests over the run. The selection's table goes to champions/NAME.json."""
+    from sim.evolve.champions import select_champions, write_selection
     from sim.evolve.store import RunStore
 
+    sel = select_champions(run_dir, repeats=plan.champion_repeats, hall=plan.champion_hall,
+                           history=plan.champion_history, workers=plan.workers)
+    (out / "champions").mkdir(parents=True, exist_ok=True)
+    write_selection(sel, out / "champions" / f"{name}.json")
     store = RunStore(run_dir)
+    paths = {}
     try:
-        rows = store.summaries()
-        g, s, _ = rows[-1]
-        paths = {}
         for species in ("predator", "prey"):
+            c = sel.champions[species].candidate
             p = out / "champions" / f"{name}-{species}.xml"
-            p.parent.mkdir(parents=True, exist_ok=True)
-            p.write_bytes(store.genome_xml(g, species, s["best_idx"][species]))
+            p.write_bytes(store.genome_xml(c.gen, species, c.idx))
             paths[species] = p
     finally:
         store.close()
+    said = ", ".join(
+        f"{s} gen {sel.champions[s].candidate.gen} #{sel.champions[s].candidate.idx} mean "
+        f"{sel.champions[s].mean:.2f} (the one-contest best: {sel.one_contest[s].mean:.2f})"
+        for s in ("predator", "prey"))
+    _say(f"champions '{name}' by a tournament of {sel.repeats} contest(s) a pair: {said}")
+    if chosen is not None:  # summary.json's `champions`: what was chosen, and what one contest would have
+        chosen[name] = {s: {"generation": sel.champions[s].candidate.gen, "index": sel.champions[s].candidate.idx,
+                            "mean": round(sel.champions[s].mean, 4), "se": round(sel.champions[s].se, 4),
+                            "one_contest_best_mean": round(sel.one_contest[s].mean, 4),
+                            "selection": f"champions/{name}.json"} for s in ("predator", "prey")}
     return paths
 
 
@@ -400,6 +422,7 @@ def run_demo(*, out: Path, seed: int, quick: bool, reality: str = "thesis-like",
     runs: dict[str, Path] = {}
     tracked: dict[str, Any] = {}  # recording -> its tracks: a recording is tracked once over the rounds
     previous = None
+    chosen: dict[str, Any] = {}
     for rnd in range(1, plan.rounds + 1):
         suffix = "" if rnd == 1 else f"-round{rnd}"
         if rnd == 1:
@@ -436,7 +459,7 @@ def run_demo(*, out: Path, seed: int, quick: bool, reality: str = "thesis-like",
         for name, env in sets.items():
             run_dir = _evolve(out, name + suffix, env, plan, seed + rnd - 1, after=runs.get(name))
             runs[name] = run_dir
-            champs = champions[name] = _champions(run_dir, out, name + suffix)
+            champs = champions[name] = _champions(run_dir, out, name + suffix, plan, chosen)
             results[name] = _bench(out, reality_file, name + suffix, champs, env, plan, seed)
             r = results[name]
             _say(
@@ -460,6 +483,7 @@ def run_demo(*, out: Path, seed: int, quick: bool, reality: str = "thesis-like",
         "cross_sets": {k: {"trials": v["trials"], "bench_fitness": v["bench_fitness"], "per_trial": v["per_trial"],
                            "timing_repeats": v["timing_repeats"]} for k, v in cross_sets.items()},
         "rounds": rounds,
+        "champions": chosen,
         "elapsed_s": round(time.monotonic() - t0, 1),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")

@@ -125,6 +125,20 @@ champions), from the same starts: {cross["trials_per_pairing"]} trial(s) per pai
 <table><tr><th>species</th><th>fitted champion</th><th>perfect champion</th><th>fitted - perfect</th>
 <th>vs fitted opponent (fitted / perfect)</th><th>vs perfect opponent (fitted / perfect)</th></tr>
 {cross_rows}</table>"""
+    chosen: dict[str, Any] = summary.get("champions") or {}
+    champ_rows = "".join(
+        f"<tr><td>{html.escape(name)}</td><td>{sp}</td><td>{c['generation']} #{c['index']}</td>"
+        f"<td>{c['mean']:.3f} &plusmn; {c['se']:.3f}</td><td>{c['one_contest_best_mean']:.3f}</td>"
+        f'<td><a href="{html.escape(c["selection"])}">{html.escape(c["selection"])}</a></td></tr>'
+        for name, per in chosen.items() for sp, c in per.items())
+    champ_html = "" if not chosen else f"""<h2>Champions</h2>
+<p>Each set's champions were chosen by a master tournament in the set's own envelope: the last generation and the
+bests of the generations just before it, each against the other species' last generation and its bests over the
+run. The last column gives the tournament mean of the generation's stored best, the best of one contest, which
+is mostly luck under noise.</p>
+<table><tr><th>set</th><th>species</th><th>generation #index</th><th>tournament mean</th>
+<th>one-contest best's mean</th><th>selection</th></tr>
+{champ_rows}</table>"""
     page = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>gapbench demo report</title>
 <style>{REPORT_STYLE}</style>
@@ -152,6 +166,7 @@ simulation (the perfect world) has a point band.</p>
 <table><tr><th>evolved with</th><th>bench catches</th><th>simulated catch rate</th><th>Brier score</th>
 <th>95 % interval</th><th>as simulated: 95 % band</th><th>p</th></tr>
 {catch_rows}</table>
+{champ_html}
 {cross_html}
 {_rounds_html(summary.get("rounds") or [])}
 <p>Trial reports:</p><ul>{links}</ul>

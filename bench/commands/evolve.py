@@ -1,4 +1,4 @@
-"""Evolution commands: evolve (start or resume a run) and runs show / plot / best / replay."""
+"""Evolution commands: evolve (start or resume a run) and runs show / plot / best / champions / replay."""
 
 from __future__ import annotations
 
@@ -269,6 +269,34 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return 0 if same else 1
 
 
+def cmd_champions(args: argparse.Namespace) -> int:
+    from sim.envelope import read_envelope
+    from sim.evolve.champions import select_champions, write_selection
+    from sim.files import write_atomic
+
+    out = output_dir(args.out, "champions directory")
+    env = read_envelope(input_file(args.envelope)) if args.envelope else None
+    sel = select_champions(args.run, repeats=args.repeats, hall=args.hall, history=args.history,
+                           workers=args.workers, envelope=env)
+    out.mkdir(parents=True, exist_ok=True)
+    store = _store(args.run)
+    try:
+        xml = {s: store.genome_xml(sel.champions[s].candidate.gen, s, sel.champions[s].candidate.idx)
+               for s in ("predator", "prey")}
+    finally:
+        store.close()
+    for s, data in xml.items():
+        write_atomic(out / f"{s}.xml", data)
+    write_selection(sel, out / "champions.json")
+    for s in ("predator", "prey"):
+        c, o = sel.champions[s], sel.one_contest[s]
+        print(f"{s}: generation {c.candidate.gen} #{c.candidate.idx}, mean fitness {c.mean:.2f} +- {c.se:.2f} "
+              f"over {c.contests} contests (catch rate {c.catch_rate:.2f}); the last generation's one-contest best "
+              f"#{o.candidate.idx}: {o.mean:.2f} +- {o.se:.2f}")
+    print(f"wrote {out / 'predator.xml'}, {out / 'prey.xml'} and {out / 'champions.json'}")
+    return 0
+
+
 def cmd_plot(args: argparse.Namespace) -> int:
     from bench.runplots import write_plots
 
@@ -321,6 +349,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--video", metavar="OUT.mp4")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_replay, cmd_label="runs replay")
+    p = rsub.add_parser("champions", help="choose a run's champions by a master tournament (what the demo trials)")
+    p.add_argument("run", metavar="RUN_DIR")
+    p.add_argument("--out", required=True, metavar="DIR", help="writes predator.xml, prey.xml and champions.json")
+    p.add_argument("--repeats", type=int_in(1, 100), default=2, help="contests per pair (default 2)")
+    p.add_argument("--hall", type=int_in(0), default=10,
+                   help="the bests of this many generations before the last are candidates too (default 10)")
+    p.add_argument("--history", type=int_in(0), default=10,
+                   help="the bests of this many generations spread over the run are opponents too (default 10)")
+    p.add_argument("--envelope", metavar="FILE", help="play in this envelope (default: the run's own)")
+    p.add_argument("--workers", type=positive_int, default=1)
+    p.set_defaults(func=cmd_champions, cmd_label="runs champions")
     p = rsub.add_parser("plot", help="fitness curves, CIAO plot and master tournament (PNG)")
     p.add_argument("run", metavar="RUN_DIR")
     p.add_argument("--out", metavar="DIR", help="where to write the PNGs (default: RUN_DIR)")

@@ -59,6 +59,20 @@ def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
     # the perfect world is deterministic: its own band is a point, at 1 for the ratios and 0 for the Brier score
     null = summary["controllers"]["perfect"]["sim_null"]
     assert null["transfer_ratio_total"]["band95"] == [1.0, 1.0] and null["catch_brier"]["band95"] == [0.0, 0.0]
+    # champions by master tournament: each set's pair is its selection's best, stored beside it
+    from sim.evolve.store import genome_hash
+    from sim.genome.xmlio import read_genome
+
+    assert set(summary["champions"]) == {"fitted", "perfect", "fitted-round2", "perfect-round2"}
+    for name, per in summary["champions"].items():
+        doc = json.loads((out / "champions" / f"{name}.json").read_text())
+        assert doc["format"] == "gapbench.champions/1"
+        for sp in ("predator", "prey"):
+            sel = doc["species"][sp]
+            assert sel["champion"]["mean"] == max(c["mean"] for c in sel["candidates"])
+            assert abs(sel["champion"]["mean"] - per[sp]["mean"]) < 1e-4
+            assert genome_hash((out / "champions" / f"{name}-{sp}.xml").read_bytes()) == sel["champion"]["hash"]
+            read_genome(out / "champions" / f"{name}-{sp}.xml")
     page = out / "report.html"
     text = page.read_text()
     # cross-play: each species' champions against the same opponents, from the trials' own scores
@@ -74,7 +88,7 @@ def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
                     for t in pairs[(champ, opp) if sp == "predator" else (opp, champ)]]
             assert abs(play[sp][champ]["mean"] - sum(mine) / len(mine)) < 1e-3
             assert len(play[sp][champ]["ci95"]) == 2
-    assert "Cross-play on the bench" in text
+    assert "Cross-play on the bench" in text and "master tournament" in text
     # the refinement rounds: round 2 calibrated from the 3 scripts and round 1's 4 contest trials
     rounds = summary["rounds"]
     assert [x["round"] for x in rounds] == [1, 2] and [x["recordings"] for x in rounds] == [3, 7]
