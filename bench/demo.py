@@ -119,13 +119,50 @@ TIMING_REPEATS = 3  # a trial whose timing fails the gates (a busy host) is run 
 REPEAT_WAIT_S = 20.0
 
 
+RATE_GUESS_B_S = 4.0e6  # recording bytes a second before a run has measured its own (twin camera: 2.6e6)
+RUN_STORE_B = 2.0e8  # an evolution run's store and exports (a 300-generation run's: 1.2e8 measured)
+TRIAL_EXTRA_S = 5.0  # a trial's recording runs this much longer than its contest (start, stop)
+
+
+def recording_rate(folder: Path) -> float | None:
+    """Bytes a second the recordings in `folder` took (all their files over their trials' durations),
+    or None when it holds none."""
+    size, seconds = 0, 0.0
+    if not folder.is_dir():
+        return None
+    for rec in folder.iterdir():
+        meta = rec / "recording.json"
+        if not meta.is_file():
+            continue
+        try:
+            d = float(json.loads(meta.read_text(encoding="utf-8")).get("trial", {}).get("duration_s") or 0.0)
+        except (ValueError, OSError, AttributeError):
+            continue
+        if d > 0:
+            seconds += d
+            size += sum(f.stat().st_size for f in rec.iterdir() if f.is_file())
+    return size / seconds if seconds > 0 else None
+
+
+def need_space(where: Path, need_b: float, what: str) -> None:
+    """Refuse, in one line, when the disk holding `where` has less than `need_b` bytes free."""
+    probe = where
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    free = shutil.disk_usage(probe).free
+    if free < need_b:
+        raise CliError(f"{where}: {what} needs about {need_b / 1e9:.2f} GB and its disk has {free / 1e9:.2f} GB "
+                       "free; free space there or give another --out")
+
+
 def _repeating(label: str, rec: Path, place: Callable[[], None], run: Callable[[], Any],
-               wait_s: float = REPEAT_WAIT_S) -> tuple[Any, int]:
+               wait_s: float = REPEAT_WAIT_S, seconds: float = 0.0) -> tuple[Any, int]:
     """Run a trial; while its frame or telemetry timing fails the gates (calibration.timing), keep
     the recording aside (`NAME.poor-timing-K`), wait `wait_s` times K, put the robots back and run
     it again, at most TIMING_REPEATS times. Returns the last result and the number of repeats. A
     last attempt that still fails is returned as it is: reading it then refuses it, naming the
-    figure."""
+    figure. Before each attempt the disk must hold twice what a trial of `seconds` records, at the
+    rate this run's recordings so far took (need_space)."""
     for attempt in range(TIMING_REPEATS + 1):
         if attempt:
             if wait_s > 0:
@@ -136,6 +173,9 @@ def _repeating(label: str, rec: Path, place: Callable[[], None], run: Callable[[
             place()
         if rec.exists():
             shutil.rmtree(rec)
+        rate = recording_rate(rec.parent) or RATE_GUESS_B_S
+        need_space(rec.parent, 2 * rate * (seconds + TRIAL_EXTRA_S),
+                   f"{label} ({seconds:.0f} s recorded at {rate / 1e6:.1f} MB/s)")
         res = run()
         problems = (res.timing or {}).get("problems") or []
         if not res.ok or not problems or attempt == TIMING_REPEATS:
@@ -187,6 +227,7 @@ def _calibration(out: Path, reality: str, bodies: dict[str, Path], plan: DemoPla
                 f"calibration trial {proto}", rec, partial(twin.place, PLACEMENTS[proto]),
                 partial(run_trial, trial_robots, lab=lab, camera=twin.camera, arena_cm=ARENA_CM, duration_s=length,
                         out=rec, kind="calibration", protocol=proto, say=_say),
+                seconds=length,
             )
             if not res.ok:
                 raise CliError(f"calibration trial {proto} failed: {'; '.join(res.notes)}")
@@ -293,6 +334,7 @@ def _bench(
                 f"contest trial '{name}' {k + 1}", rec, partial(twin.place, contest_starts(k)),
                 partial(run_trial, trial_robots, lab=lab, camera=twin.camera, arena_cm=ARENA_CM,
                         duration_s=plan.trial_seconds, out=rec, kind="contest", protocol="contest", say=_say),
+                seconds=plan.trial_seconds,
             )
             repeats += again
             if not res.ok:
@@ -417,6 +459,11 @@ def run_demo(*, out: Path, seed: int, quick: bool, reality: str = "thesis-like",
     _say(f"virtual bench with reality '{reality}' ({'quick' if quick else 'full'} run) -> {out}")
     bodies = _genomes(out, seed)
     recs = _calibration(out, reality_file, bodies, plan, seed)
+    rate = recording_rate(out / "recordings") or RATE_GUESS_B_S
+    trials = plan.rounds * 4 * plan.trials  # both sets and both cross pairings, every round
+    need_space(out, trials * rate * (plan.trial_seconds + TRIAL_EXTRA_S) + plan.rounds * 2 * RUN_STORE_B,
+               f"the rest of the run ({trials} contest trials of {plan.trial_seconds:.0f} s at {rate / 1e6:.1f} "
+               f"MB/s, as its calibration recordings took, and {plan.rounds * 2} evolution runs)")
     perfect = perfect_preset()
     rounds: list[dict[str, Any]] = []
     runs: dict[str, Path] = {}
