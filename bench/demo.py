@@ -54,8 +54,8 @@ QUICK = DemoPlan(
     trial_seconds=12.0,
     sim_trials=6,
     champion_repeats=1,
-    champion_hall=3,
-    champion_history=3,
+    champion_hall=2,
+    champion_history=2,
 )
 FULL = DemoPlan(
     {"motor-steps": None, "ir-approach": None, "bump": None},
