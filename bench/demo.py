@@ -8,6 +8,7 @@ Stages (each prints what it does; everything lands in the output directory):
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import os
@@ -124,6 +125,86 @@ RUN_STORE_B = 2.0e8  # an evolution run's store and exports (a 300-generation ru
 TRIAL_EXTRA_S = 5.0  # a trial's recording runs this much longer than its contest (start, stop)
 
 
+PLAN_NAME = "demo-plan.json"  # what a run was started with, for --resume
+PLAN_FORMAT = "gapbench.demo-plan/1"
+
+
+def _trial_meta(rec: Path) -> dict[str, Any]:
+    try:
+        meta = json.loads((rec / "recording.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    trial = meta.get("trial") if isinstance(meta, dict) else None
+    return trial if isinstance(trial, dict) else {}
+
+
+def complete_recording(rec: Path) -> bool:
+    """A recording whose trial ran to its end (recording.json trial.status "complete") with timing
+    that passes the gates (no trial.timing.problems)."""
+    trial = _trial_meta(rec)
+    return trial.get("status") == "complete" and not (trial.get("timing") or {}).get("problems")
+
+
+def _clear(rec: Path) -> None:
+    """Make room for a trial's recording: one that ran to its end with poor timing is kept aside
+    (`NAME.poor-timing-K`, the next free K), anything else there is removed."""
+    if not rec.exists():
+        return
+    trial = _trial_meta(rec)
+    if trial.get("status") == "complete" and (trial.get("timing") or {}).get("problems"):
+        rec.rename(_aside(rec))
+    else:
+        shutil.rmtree(rec)
+
+
+def _aside(rec: Path) -> Path:
+    """Where a recording with poor timing is kept: `NAME.poor-timing-K`, the first K free."""
+    k = 1
+    while rec.with_name(f"{rec.name}.poor-timing-{k}").exists():
+        k += 1
+    return rec.with_name(f"{rec.name}.poor-timing-{k}")
+
+
+def kept_score(out: Path, name: str, k: int) -> dict[str, Any] | None:
+    """With --resume: a contest trial of an earlier start that was recorded and scored, or None."""
+    rec = out / "recordings" / f"contest-{name}-{k}"
+    score = out / "scores" / f"{name}-{k}" / "score.json"
+    if not complete_recording(rec) or not score.is_file():
+        return None
+    try:
+        doc = json.loads(score.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return doc if isinstance(doc, dict) and "real" in doc and "sim" in doc else None
+
+
+def plan_document(reality: str, quick: bool, seed: int, plan: DemoPlan) -> dict[str, Any]:
+    """demo-plan.json: the options a run was started with."""
+    return {"format": PLAN_FORMAT, "reality": reality, "quick": quick, "seed": seed,
+            "plan": json.loads(json.dumps(dataclasses.asdict(plan)))}
+
+
+def resumed_options(out: Path, given: dict[str, Any]) -> dict[str, Any]:
+    """The stored options of the run in `out`; an option given that differs from them is refused,
+    naming it."""
+    path = out / PLAN_NAME
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise CliError(f"{out}: no demo to resume there (no {PLAN_NAME}; start one without --resume)") from None
+    except (OSError, ValueError) as exc:
+        raise CliError(f"{path}: not a demo plan: {exc}") from None
+    if not isinstance(doc, dict) or doc.get("format") != PLAN_FORMAT:
+        raise CliError(f"{path}: field format = {doc.get('format') if isinstance(doc, dict) else doc!r}: "
+                       f"not a {PLAN_FORMAT} document")
+    stored = {"reality": doc["reality"], "quick": doc["quick"], "seed": doc["seed"], **doc["plan"]}
+    for key, value in given.items():
+        if value is not None and key in stored and value != stored[key]:
+            raise CliError(f"--resume: --{key.replace('_', '-')} {value} differs from the run's stored "
+                           f"{key} = {stored[key]} ({path})")
+    return doc
+
+
 def recording_rate(folder: Path) -> float | None:
     """Bytes a second the recordings in `folder` took (all their files over their trials' durations),
     or None when it holds none."""
@@ -171,8 +252,7 @@ def _repeating(label: str, rec: Path, place: Callable[[], None], run: Callable[[
                      f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
                 time.sleep(pause)
             place()
-        if rec.exists():
-            shutil.rmtree(rec)
+        _clear(rec)
         rate = recording_rate(rec.parent) or RATE_GUESS_B_S
         need_space(rec.parent, 2 * rate * (seconds + TRIAL_EXTRA_S),
                    f"{label} ({seconds:.0f} s recorded at {rate / 1e6:.1f} MB/s)")
@@ -180,23 +260,29 @@ def _repeating(label: str, rec: Path, place: Callable[[], None], run: Callable[[
         problems = (res.timing or {}).get("problems") or []
         if not res.ok or not problems or attempt == TIMING_REPEATS:
             return res, attempt
-        aside = rec.with_name(f"{rec.name}.poor-timing-{attempt + 1}")
-        if aside.exists():
-            shutil.rmtree(aside)
+        aside = _aside(rec)
         rec.rename(aside)
         _say(f"{label}: its timing cannot be trusted ({problems[0]}); kept as {aside.name}, running it again "
              f"({attempt + 1} of at most {TIMING_REPEATS})")
     raise AssertionError("unreachable")
 
 
-def _calibration(out: Path, reality: str, bodies: dict[str, Path], plan: DemoPlan, seed: int) -> list[Path]:
+def _calibration(out: Path, reality: str, bodies: dict[str, Path], plan: DemoPlan, seed: int,
+                 resume: bool = False) -> list[Path]:
     from bench.lab import read_lab
     from bench.trial import TrialRobot, run_trial, script_program
     from bench.twin.client import TwinProcess
     from calibration.protocols import PROTOCOLS, duration
     from sim.genome.xmlio import read_genome
 
-    recs = []
+    recs = [out / "recordings" / f"calibration-{proto}" for proto in plan.calib_seconds]
+    todo = [proto for proto, rec in zip(plan.calib_seconds, recs, strict=True)
+            if not (resume and complete_recording(rec))]
+    for proto in plan.calib_seconds:
+        if proto not in todo:
+            _say(f"calibration trial {proto}: kept from the earlier start ({out / 'recordings'})")
+    if not todo:
+        return recs
     robots = {"pred": bodies["predator"], "prey": bodies["prey"]}
     with TwinProcess(reality=reality, robots=robots, lab_out=out / "lab-calibration.toml", seed=seed,
                      extra_args=_twin_args(plan)) as twin:
@@ -206,12 +292,13 @@ def _calibration(out: Path, reality: str, bodies: dict[str, Path], plan: DemoPla
         )
         lab = read_lab(twin.lab)
         for proto, secs in plan.calib_seconds.items():
+            if proto not in todo:
+                continue
             schedule = PROTOCOLS[proto]()
             length = duration(schedule) + 0.5 if secs is None else secs
             twin.place(PLACEMENTS[proto])
             rec = out / "recordings" / f"calibration-{proto}"
-            if rec.exists():
-                shutil.rmtree(rec)
+            _clear(rec)
             trial_robots = [
                 TrialRobot(
                     n,
@@ -231,12 +318,13 @@ def _calibration(out: Path, reality: str, bodies: dict[str, Path], plan: DemoPla
             )
             if not res.ok:
                 raise CliError(f"calibration trial {proto} failed: {'; '.join(res.notes)}")
-            recs.append(rec)
     return recs
 
 
-def _evolve(out: Path, name: str, envelope: Any, plan: DemoPlan, seed: int, after: Path | None = None) -> Path:
-    """Evolve one set (`after`: go on from that run's last population)."""
+def _evolve(out: Path, name: str, envelope: Any, plan: DemoPlan, seed: int, after: Path | None = None,
+            resume: bool = False) -> Path:
+    """Evolve one set (`after`: go on from that run's last population). With `resume`, a run
+    started there earlier is continued (bit-identical to an uninterrupted one, sim.evolve.run)."""
     from bench.commands.evolve import ProgressBar
     from sim.evolve.config import read_evolve_config
     from sim.evolve.run import evolve
@@ -244,6 +332,22 @@ def _evolve(out: Path, name: str, envelope: Any, plan: DemoPlan, seed: int, afte
     base = read_evolve_config("thesis-exp2")
     cfg = dataclasses.replace(base, population=plan.population, generations=plan.generations, seed=seed)
     run_dir = out / "runs" / name
+    if resume and run_dir.exists():
+        from sim.evolve.store import RunStore, StoreError
+
+        try:
+            store = RunStore(run_dir)
+            started = store.last_generation() is not None
+            store.close()
+        except StoreError:
+            started = False
+        if started:
+            t0 = time.monotonic()
+            info = evolve(None, run_dir, resume=True, workers=plan.workers, progress=ProgressBar())
+            done = ("all its generations were done" if info.first_generation > info.last_generation else
+                    f"generations {info.first_generation}..{info.last_generation} run in {time.monotonic() - t0:.0f} s")
+            _say(f"evolution '{name}': resumed, {done} -> {run_dir}")
+            return run_dir
     if run_dir.exists():
         shutil.rmtree(run_dir)
     run_dir.parent.mkdir(parents=True, exist_ok=True)
@@ -297,9 +401,12 @@ def _champions(run_dir: Path, out: Path, name: str, plan: DemoPlan,
 
 
 def _bench(
-    out: Path, reality: str, name: str, champs: dict[str, Path], envelope: Any, plan: DemoPlan, seed: int
+    out: Path, reality: str, name: str, champs: dict[str, Path], envelope: Any, plan: DemoPlan, seed: int,
+    resume: bool = False,
 ) -> dict[str, Any]:
-    """Contest trials of one controller set on the twin, each scored against simulated contests."""
+    """Contest trials of one controller set on the twin, each scored against simulated contests.
+    With `resume`, a trial recorded and scored by an earlier start is kept, and one recorded but
+    not scored is scored; the twin starts only for the trials left."""
     from bench.lab import read_lab
     from bench.score import score_recording
     from bench.score_report import write_score_report
@@ -311,14 +418,29 @@ def _bench(
     genomes = {n: read_genome(p) for n, p in robots.items()}
     scores = []
     repeats = 0
-    with TwinProcess(reality=reality, robots=robots, lab_out=out / f"lab-{name}.toml", seed=seed,
-                     extra_args=_twin_args(plan)) as twin:
-        lab = read_lab(twin.lab)
+    with contextlib.ExitStack() as stack:
+        twin = lab = None
         for k in range(plan.trials):
-            twin.place(contest_starts(k))
             rec = out / "recordings" / f"contest-{name}-{k}"
-            if rec.exists():
-                shutil.rmtree(rec)
+            kept = kept_score(out, name, k) if resume else None
+            if kept is not None or (resume and complete_recording(rec)):
+                repeats += sum(1 for _ in rec.parent.glob(f"{rec.name}.poor-timing-*"))
+                if kept is None:  # recorded, not scored: score it
+                    fresh = score_recording(rec, envelope=envelope, sim_trials=plan.sim_trials,
+                                            seed=seed + 1000 * k)
+                    write_score_report(fresh, out / "scores" / f"{name}-{k}")
+                    kept = fresh.summary
+                _say(f"contest trial '{name}' {k + 1}/{plan.trials}: kept from the earlier start ({rec})")
+                scores.append(kept)
+                continue
+            if twin is None:
+                twin = stack.enter_context(TwinProcess(reality=reality, robots=robots,
+                                                       lab_out=out / f"lab-{name}.toml", seed=seed,
+                                                       extra_args=_twin_args(plan)))
+                lab = read_lab(twin.lab)
+            assert lab is not None
+            twin.place(contest_starts(k))
+            _clear(rec)
             trial_robots = [
                 TrialRobot(
                     n,
@@ -418,7 +540,8 @@ def _round_row(r: int, results: dict[str, Any], play: dict[str, Any], change: di
 
 
 def _play(out: Path, reality_file: str, champions: dict[str, dict[str, Path]], fitted: Any, plan: DemoPlan,
-          seed: int, results: dict[str, Any], suffix: str) -> tuple[dict[str, Any], dict[str, Any]]:
+          seed: int, results: dict[str, Any], suffix: str,
+          resume: bool = False) -> tuple[dict[str, Any], dict[str, Any]]:
     """Cross-play: the fitted predator against the perfect prey and the other way round."""
     cross_sets = {}
     for key, (pred_set, prey_set) in (("cross_fitted_predator", ("fitted", "perfect")),
@@ -426,7 +549,8 @@ def _play(out: Path, reality_file: str, champions: dict[str, dict[str, Path]], f
         champs = {"predator": champions[pred_set]["predator"], "prey": champions[prey_set]["prey"]}
         _say(f"cross-play: the {pred_set} predator against the {prey_set} prey, from the same starts")
         # the simulated side of these scores uses the fitted envelope: the best model of the bench
-        cross_sets[key] = _bench(out, reality_file, key.replace("_", "-") + suffix, champs, fitted, plan, seed)
+        cross_sets[key] = _bench(out, reality_file, key.replace("_", "-") + suffix, champs, fitted, plan, seed,
+                                 resume)
     play = cross_play({"fitted": results["fitted"]["per_trial"], "perfect": results["perfect"]["per_trial"],
                        **{k: v["per_trial"] for k, v in cross_sets.items()}}, seed=seed)
     for sp in ("predator", "prey"):
@@ -437,9 +561,15 @@ def _play(out: Path, reality_file: str, champions: dict[str, dict[str, Path]], f
     return play, cross_sets
 
 
-def run_demo(*, out: Path, seed: int, quick: bool, reality: str = "thesis-like",
-             overrides: dict[str, Any] | None = None) -> int:
-    """The whole job; returns the exit status. `overrides` changes fields of the plan (e.g. generations)."""
+def run_demo(*, out: Path, seed: int | None = None, quick: bool = False, reality: str | None = None,
+             overrides: dict[str, Any] | None = None, resume: bool = False) -> int:
+    """The whole job; returns the exit status. `overrides` changes fields of the plan (e.g. generations).
+
+    `resume`: go on with the run in `out` with the options it was started with (demo-plan.json;
+    an option given that differs is refused). Its complete calibration recordings and its
+    recorded and scored contest trials are kept, its evolution runs continued; calibration,
+    champion selection and the figures are computed again (they are deterministic).
+    """
     from bench.adequacy import replay, verdicts
     from bench.demo_report import write_demo_report
     from bench.realities import read_reality, reality_path
@@ -450,17 +580,33 @@ def run_demo(*, out: Path, seed: int, quick: bool, reality: str = "thesis-like",
 
     if out.exists() and not out.is_dir():
         raise CliError(f"{out}: exists and is not a directory")
+    changes = {k: v for k, v in (overrides or {}).items() if v is not None}
+    if resume:
+        doc = resumed_options(out, {"reality": reality, "quick": quick or None, "seed": seed, **changes})
+        reality, quick, seed = doc["reality"], doc["quick"], doc["seed"]
+        plan = DemoPlan(**doc["plan"])
+    else:
+        reality = reality or "thesis-like"
+        seed = 2005 if seed is None else seed
+        plan = dataclasses.replace(QUICK if quick else FULL, **changes)
+    assert reality is not None and seed is not None
     real = read_reality(reality)  # refuses a bad profile before any work
     reality_file = str(reality_path(reality).resolve())
     out.mkdir(parents=True, exist_ok=True)
-    changes = {k: v for k, v in (overrides or {}).items() if v is not None}
-    plan = dataclasses.replace(QUICK if quick else FULL, **changes)
+    if not resume:
+        from sim.files import write_atomic
+
+        write_atomic(out / PLAN_NAME, (json.dumps(plan_document(reality, quick, seed, plan), indent=1) + "\n").encode())
     t0 = time.monotonic()
-    _say(f"virtual bench with reality '{reality}' ({'quick' if quick else 'full'} run) -> {out}")
+    _say(f"virtual bench with reality '{reality}' ({'quick' if quick else 'full'} run) -> {out}"
+         + (" (resumed)" if resume else ""))
     bodies = _genomes(out, seed)
-    recs = _calibration(out, reality_file, bodies, plan, seed)
+    recs = _calibration(out, reality_file, bodies, plan, seed, resume)
     rate = recording_rate(out / "recordings") or RATE_GUESS_B_S
     trials = plan.rounds * 4 * plan.trials  # both sets and both cross pairings, every round
+    if resume:
+        trials -= sum(1 for r in (out / "recordings").glob("contest-*") if "poor-timing" not in r.name
+                      and complete_recording(r))
     need_space(out, trials * rate * (plan.trial_seconds + TRIAL_EXTRA_S) + plan.rounds * 2 * RUN_STORE_B,
                f"the rest of the run ({trials} contest trials of {plan.trial_seconds:.0f} s at {rate / 1e6:.1f} "
                f"MB/s, as its calibration recordings took, and {plan.rounds * 2} evolution runs)")
@@ -504,16 +650,16 @@ def run_demo(*, out: Path, seed: int, quick: bool, reality: str = "thesis-like",
         results = {}
         champions = {}
         for name, env in sets.items():
-            run_dir = _evolve(out, name + suffix, env, plan, seed + rnd - 1, after=runs.get(name))
+            run_dir = _evolve(out, name + suffix, env, plan, seed + rnd - 1, after=runs.get(name), resume=resume)
             runs[name] = run_dir
             champs = champions[name] = _champions(run_dir, out, name + suffix, plan, chosen)
-            results[name] = _bench(out, reality_file, name + suffix, champs, env, plan, seed)
+            results[name] = _bench(out, reality_file, name + suffix, champs, env, plan, seed, resume)
             r = results[name]
             _say(
                 f"'{name}' controllers: transfer ratio predator {r['transfer_ratio']['predator']}, prey "
                 f"{r['transfer_ratio']['prey']}, total {r['transfer_ratio_total']}{_null_note(r)}"
             )
-        play, cross_sets = _play(out, reality_file, champions, fitted, plan, seed, results, suffix)
+        play, cross_sets = _play(out, reality_file, champions, fitted, plan, seed, results, suffix, resume)
         new = [out / t for res in (*results.values(), *cross_sets.values()) for t in res["recordings"]]
         rounds.append(_round_row(rnd, results, play, change, len(recs)))
         recs = recs + new

@@ -14,17 +14,17 @@ def cmd_demo(args: argparse.Namespace) -> int:
                  "sim_trials": args.sim_trials, "workers": args.workers, "camera_model": args.camera_model,
                  "reality_model": args.reality_model, "rounds": args.rounds}
     out = output_dir(args.out, "demo directory")
-    return run_demo(out=out, seed=args.seed, quick=args.quick, reality=args.reality, overrides=overrides)
+    return run_demo(out=out, seed=args.seed, quick=args.quick, reality=args.reality, overrides=overrides,
+                    resume=args.resume)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demo", help="run the main job end to end and write a report")
     p.add_argument("--out", default="demo-output", metavar="DIR", help="output directory (default demo-output)")
-    p.add_argument("--seed", type=nonneg_int, default=2005)
+    p.add_argument("--seed", type=nonneg_int, help="the run's seed (default 2005)")
     p.add_argument("--quick", action="store_true", help="a shorter run (about 3 minutes)")
     p.add_argument(
         "--reality",
-        default="thesis-like",
         metavar="NAME|FILE",
         help="the twin's reality profile: thesis-like (default), benign or a file",
     )
@@ -40,4 +40,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--reality-model", choices=("engine", "independent"), default=None,
                    help="the twin's world: engine (default: the simulator's MuJoCo model) or independent (its own "
                         "motors, IR and brushes, sharing no code with the simulator or the fits)")
+    p.add_argument("--resume", action="store_true",
+                   help="go on with the stopped run in --out, with the options it was started with: keeps its "
+                        "recorded trials, continues its evolution runs")
     p.set_defaults(func=cmd_demo)
