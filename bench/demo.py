@@ -424,6 +424,12 @@ def _bench(
             rec = out / "recordings" / f"contest-{name}-{k}"
             kept = kept_score(out, name, k) if resume else None
             if kept is not None or (resume and complete_recording(rec)):
+                for species, path in champs.items():  # kept trials must be of the champions chosen now
+                    mine = rec / path.name  # the trial keeps each genome under its file's name
+                    if not mine.is_file() or mine.read_bytes() != path.read_bytes():
+                        raise CliError(f"{rec}: its {species} is not the champion this run chooses now (the "
+                                       "run or the code changed since it was recorded); remove it, and its "
+                                       "scores folder, to run that trial again")
                 repeats += sum(1 for _ in rec.parent.glob(f"{rec.name}.poor-timing-*"))
                 if kept is None:  # recorded, not scored: score it
                     fresh = score_recording(rec, envelope=envelope, sim_trials=plan.sim_trials,

@@ -138,3 +138,25 @@ def test_a_recording_with_poor_timing_is_run_again_and_kept_aside(tmp_path: Path
     assert kept["trial"]["timing"]["problems"]
     assert sorted(p.name for p in folder.iterdir()) == ["contest-fitted-0"] + [
         f"contest-fitted-0.poor-timing-{k}" for k in (1, 2, 3, 4)]
+
+
+def test_a_kept_trial_of_other_controllers_is_refused(tmp_path: Path) -> None:
+    """A kept trial must be of the champions the run chooses now: the genome files the trial
+    recorded beside it (bench.trial keeps each under its file's name) are compared byte for byte."""
+    import dataclasses
+
+    from bench.demo import _bench
+
+    from ..conftest import DATA
+
+    champs = {}
+    for sp in ("predator", "prey"):
+        champs[sp] = tmp_path / "champions" / f"fitted-{sp}.xml"
+        champs[sp].parent.mkdir(exist_ok=True)
+        champs[sp].write_bytes((DATA / f"standard-{sp}-20.xml").read_bytes())
+    rec = _rec(tmp_path / "recordings" / "contest-fitted-0", "complete")
+    (rec / "fitted-predator.xml").write_bytes(champs["predator"].read_bytes())
+    (rec / "fitted-prey.xml").write_bytes((DATA / "standard-prey-20.xml").read_bytes().replace(b"<", b" <", 1))
+    plan = dataclasses.replace(QUICK, trials=1)
+    with pytest.raises(CliError, match=r"contest-fitted-0: its prey is not the champion this run chooses now"):
+        _bench(tmp_path, "thesis-like", "fitted", champs, None, plan, 1, resume=True)
