@@ -139,10 +139,10 @@ def real_contest(rec: Recording, tracks: Tracks, step_s: float, steps: int, form
         for j, name in enumerate(("pred", "prey")):
             x, _ = tracks.at(name, t0 + rel)
             if not np.isfinite(x[:, :3]).all():
-                good = np.isfinite(x[:, 0])
-                if not good.any():
-                    raise CliError(f"{rec.path}: robot {name} was never tracked")
-                for k in range(3):  # hold the nearest tracked value at the ends
+                for k in range(3):  # hold the nearest tracked value at the ends, per component
+                    good = np.isfinite(x[:, k])
+                    if not good.any():
+                        raise CliError(f"{rec.path}: robot {name} was never tracked")
                     x[:, k] = np.interp(rel, rel[good], x[good, k])
             out[:, j, 0:2] = x[:, 0:2]
             out[:, j, 2] = np.degrees(x[:, 2])

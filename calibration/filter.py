@@ -113,7 +113,9 @@ class Smoothed:
         if len(self.t) == 0:
             return out, sd
         inside = (t >= self.t[0]) & (t <= self.t[-1])
-        yaw = np.unwrap(self.x[:, 2])
+        yaw = self.x[:, 2].copy()
+        known = np.isfinite(yaw)  # rows before the first detection are NaN: unwrap would spread them
+        yaw[known] = np.unwrap(yaw[known])
         for j in range(5):
             col = yaw if j == 2 else self.x[:, j]
             out[inside, j] = np.interp(t[inside], self.t, col)

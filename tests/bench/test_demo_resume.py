@@ -95,7 +95,8 @@ def test_a_demo_killed_in_its_first_contest_trial_resumes_and_finishes(tmp_path:
             break
     proc.wait(60)
     assert any("contest trial 'fitted' 1/1" in s for s in seen), "".join(seen)[-2000:]
-    videos = sorted((out / "recordings").glob("calibration-*/video.mjpeg"))
+    videos = sorted(p for p in (out / "recordings").glob("calibration-*/video.mjpeg")
+                    if "poor-timing" not in p.parent.name)  # a busy host's repeats are kept aside
     cal = {str(p): (p.stat().st_ino, p.stat().st_mtime_ns) for p in videos}
     assert len(cal) == 3 and not (out / "summary.json").exists()
     r = subprocess.run(gapbench_cmd() + ["demo", "--out", str(out), "--resume"], capture_output=True, text=True,

@@ -130,3 +130,23 @@ def test_states_are_held_to_the_physical_limits(model: str) -> None:
     assert np.nanmax(np.abs(wild.x[:, 4])) <= math.radians(720) + 1e-9
     assert np.nanmax(np.abs(wild.x[:, 3])) <= 150.0 + 1e-6
     assert wild.implausible > 0
+
+
+@pytest.mark.parametrize("model", ["cv", "unicycle"])
+def test_a_robot_first_seen_late_has_its_heading_from_then_on(model: str) -> None:
+    """A marker the camera first sees some frames into the recording (a robot occluded, or a
+    frame lost on a busy host at the start): the states before it are unknown, and the heading
+    interpolated from then on must still be the path's. Truth: the analytic path above."""
+    t, x = unicycle(seed=3)
+    z = x[:, :3].copy()
+    z[:12] = np.nan
+    s = smooth(t, z, FilterConfig(model=model))
+    assert np.isnan(s.x[:12]).all()
+    q = np.linspace(t[12], t[-1], 400)
+    at, sd = s.at(q)
+    assert np.isfinite(at[:, :3]).all() and np.isfinite(sd[:, :3]).all()
+    truth = np.interp(q, t, np.unwrap(x[:, 2]))
+    err = np.angle(np.exp(1j * (at[:, 2] - truth)))
+    assert np.percentile(np.abs(err), 95) < 0.1
+    before, _ = s.at(np.array([t[0], t[5]]))
+    assert np.isnan(before).all()
