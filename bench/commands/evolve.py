@@ -277,7 +277,8 @@ def cmd_champions(args: argparse.Namespace) -> int:
     out = output_dir(args.out, "champions directory")
     env = read_envelope(input_file(args.envelope)) if args.envelope else None
     sel = select_champions(args.run, repeats=args.repeats, hall=args.hall, history=args.history,
-                           workers=args.workers, envelope=env)
+                           workers=args.workers, envelope=env,
+                           say=lambda m: print(f"playing {m} on {args.workers} worker(s)", file=sys.stderr))
     out.mkdir(parents=True, exist_ok=True)
     store = _store(args.run)
     try:

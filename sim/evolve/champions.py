@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -187,9 +187,11 @@ class Selection:
 
 
 def select_champions(run_dir: str | Path, *, repeats: int = 2, hall: int = 10, history: int = 10,
-                     workers: int | None = 1, envelope: Envelope | None = None) -> Selection:
+                     workers: int | None = 1, envelope: Envelope | None = None,
+                     say: Callable[[str], None] | None = None) -> Selection:
     """Choose a run's champions by tournament (module docstring). `envelope`: play the contests
-    in that envelope instead of the run's own (e.g. a newer calibration)."""
+    in that envelope instead of the run's own (e.g. a newer calibration). `say` hears how many
+    contests that is before they start."""
     from sim.evolve.run import stored_config
     from sim.evolve.store import RunStore
 
@@ -202,6 +204,11 @@ def select_champions(run_dir: str | Path, *, repeats: int = 2, hall: int = 10, h
     if envelope is not None:
         envs = (envelope, envelope)
     candidates, opponents, last = run_candidates(run_dir, hall, history)
+    if say is not None:
+        pairs = {(c.hash, o.hash) for c in candidates["predator"] for o in opponents["prey"]}
+        pairs |= {(o.hash, c.hash) for c in candidates["prey"] for o in opponents["predator"]}
+        say(f"{len(pairs) * repeats} contests: {len(candidates['predator'])} + {len(candidates['prey'])} candidates "
+            f"against {len(opponents['prey'])} + {len(opponents['predator'])} opponents, {repeats} a pair")
     standings = tournament(candidates, opponents, cfg.contest, envs, repeats=repeats, run_seed=cfg.seed,
                            workers=workers)
     chosen = {s: best(standings[s]) for s in SPECIES}

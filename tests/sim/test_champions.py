@@ -147,6 +147,9 @@ def test_runs_champions_writes_the_champions_and_refuses_bad_arguments(still_fav
     doc = json.loads((out / "champions.json").read_text())
     assert doc["species"]["predator"]["champion"]["mean"] >= 0.01
     assert "one-contest best" in r.stdout
+    # two predators and one prey genome (the two still prey are one genome), one contest each way shared:
+    # 2 x 1 pairs for the predators, 1 x 2 for the prey, 2 distinct pairs, 2 repeats
+    assert "playing 4 contests: 2 + 1 candidates against 1 + 2 opponents, 2 a pair on 1 worker(s)" in r.stderr
     for args, needle in ((["--repeats", "0"], "--repeats"), (["--envelope", str(tmp_path / "none.json")],
                                                             "none.json")):
         bad = subprocess.run(gapbench_cmd() + ["runs", "champions", str(still_favoured_run), "--out",
