@@ -212,12 +212,9 @@ def recording_rate(folder: Path) -> float | None:
     if not folder.is_dir():
         return None
     for rec in folder.iterdir():
-        meta = rec / "recording.json"
-        if not meta.is_file():
-            continue
         try:
-            d = float(json.loads(meta.read_text(encoding="utf-8")).get("trial", {}).get("duration_s") or 0.0)
-        except (ValueError, OSError, AttributeError):
+            d = float(_trial_meta(rec).get("duration_s") or 0.0)
+        except (TypeError, ValueError):
             continue
         if d > 0:
             seconds += d
@@ -227,10 +224,9 @@ def recording_rate(folder: Path) -> float | None:
 
 def need_space(where: Path, need_b: float, what: str) -> None:
     """Refuse, in one line, when the disk holding `where` has less than `need_b` bytes free."""
-    probe = where
-    while not probe.exists() and probe != probe.parent:
-        probe = probe.parent
-    free = shutil.disk_usage(probe).free
+    from bench.commands.common import _nearest_existing
+
+    free = shutil.disk_usage(_nearest_existing(where)).free
     if free < need_b:
         raise CliError(f"{where}: {what} needs about {need_b / 1e9:.2f} GB and its disk has {free / 1e9:.2f} GB "
                        "free; free space there or give another --out")
@@ -371,22 +367,15 @@ def _champions(run_dir: Path, out: Path, name: str, plan: DemoPlan,
     last generation and the recent generations' bests, each against the other species' last
     generation and its bests over the run. The selection's table goes to champions/NAME.json."""
     from sim.evolve.champions import select_champions, write_selection
-    from sim.evolve.store import RunStore
 
     sel = select_champions(run_dir, repeats=plan.champion_repeats, hall=plan.champion_hall,
                            history=plan.champion_history, workers=plan.workers)
     (out / "champions").mkdir(parents=True, exist_ok=True)
     write_selection(sel, out / "champions" / f"{name}.json")
-    store = RunStore(run_dir)
     paths = {}
-    try:
-        for species in ("predator", "prey"):
-            c = sel.champions[species].candidate
-            p = out / "champions" / f"{name}-{species}.xml"
-            p.write_bytes(store.genome_xml(c.gen, species, c.idx))
-            paths[species] = p
-    finally:
-        store.close()
+    for species in ("predator", "prey"):
+        paths[species] = out / "champions" / f"{name}-{species}.xml"
+        paths[species].write_bytes(sel.champions[species].candidate.xml)
     said = ", ".join(
         f"{s} gen {sel.champions[s].candidate.gen} #{sel.champions[s].candidate.idx} mean "
         f"{sel.champions[s].mean:.2f} (the one-contest best: {sel.one_contest[s].mean:.2f})"

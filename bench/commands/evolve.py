@@ -280,14 +280,8 @@ def cmd_champions(args: argparse.Namespace) -> int:
                            workers=args.workers, envelope=env,
                            say=lambda m: print(f"playing {m} on {args.workers} worker(s)", file=sys.stderr))
     out.mkdir(parents=True, exist_ok=True)
-    store = _store(args.run)
-    try:
-        xml = {s: store.genome_xml(sel.champions[s].candidate.gen, s, sel.champions[s].candidate.idx)
-               for s in ("predator", "prey")}
-    finally:
-        store.close()
-    for s, data in xml.items():
-        write_atomic(out / f"{s}.xml", data)
+    for s in ("predator", "prey"):
+        write_atomic(out / f"{s}.xml", sel.champions[s].candidate.xml)
     write_selection(sel, out / "champions.json")
     for s in ("predator", "prey"):
         c, o = sel.champions[s], sel.one_contest[s]

@@ -44,6 +44,7 @@ class Candidate:
     hash: str
     genome: Genome
     stored_fitness: float | None  # its fitness in its own generation (the one-contest figure)
+    xml: bytes = b""  # the stored genome document (what a champion file holds)
 
 
 @dataclass(frozen=True)
@@ -135,7 +136,7 @@ def run_candidates(run_dir: str | Path, hall: int, history: int = 0) -> tuple[
                 h, x, f = store.population(g, s)[i]
                 if h not in seen:
                     seen.add(h)
-                    out.append(Candidate(g, i, h, parse_genome(x, f"{store.path} generation {g} {s} {i}"), f))
+                    out.append(Candidate(g, i, h, parse_genome(x, f"{store.path} generation {g} {s} {i}"), f, x))
             return out
 
         earlier = rows[:-1]
@@ -149,7 +150,8 @@ def run_candidates(run_dir: str | Path, hall: int, history: int = 0) -> tuple[
             for i, (h, x, f) in enumerate(store.population(last, s)):
                 if h not in seen:
                     seen.add(h)
-                    own.append(Candidate(last, i, h, parse_genome(x, f"{store.path} generation {last} {s} {i}"), f))
+                    own.append(Candidate(last, i, h, parse_genome(x, f"{store.path} generation {last} {s} {i}"), f,
+                                         x))
             candidates[s] = own + bests(list(reversed(earlier[max(0, len(earlier) - hall):])) if hall > 0 else [], s,
                                         set(seen))
             opponents[s] = own + bests(spread, s, set(seen))
