@@ -391,11 +391,13 @@ def _champions(run_dir: Path, out: Path, name: str, plan: DemoPlan,
 
 def _bench(
     out: Path, reality: str, name: str, champs: dict[str, Path], envelope: Any, plan: DemoPlan, seed: int,
-    resume: bool = False,
+    resume: bool = False, tracked: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Contest trials of one controller set on the twin, each scored against simulated contests.
     With `resume`, a trial recorded and scored by an earlier start is kept, and one recorded but
-    not scored is scored; the twin starts only for the trials left."""
+    not scored is scored; the twin starts only for the trials left. Each scored recording's
+    tracks go into `tracked` (its path -> tracks), so the next round's calibration need not
+    track it again."""
     from bench.lab import read_lab
     from bench.score import score_recording
     from bench.score_report import write_score_report
@@ -425,6 +427,8 @@ def _bench(
                                             seed=seed + 1000 * k)
                     write_score_report(fresh, out / "scores" / f"{name}-{k}")
                     kept = fresh.summary
+                    if tracked is not None:
+                        tracked[str(rec)] = fresh.tracks
                 _say(f"contest trial '{name}' {k + 1}/{plan.trials}: kept from the earlier start ({rec})")
                 scores.append(kept)
                 continue
@@ -458,6 +462,8 @@ def _bench(
                 raise CliError(f"contest trial {name} {k} failed: {'; '.join(res.notes)}")
             s = score_recording(rec, envelope=envelope, sim_trials=plan.sim_trials, seed=seed + 1000 * k)
             write_score_report(s, out / "scores" / f"{name}-{k}")
+            if tracked is not None:
+                tracked[str(rec)] = s.tracks
             sm = s.summary
             _say(
                 f"  bench fitness predator {sm['real']['fitness']['predator']:.2f} prey "
@@ -535,8 +541,8 @@ def _round_row(r: int, results: dict[str, Any], play: dict[str, Any], change: di
 
 
 def _play(out: Path, reality_file: str, champions: dict[str, dict[str, Path]], fitted: Any, plan: DemoPlan,
-          seed: int, results: dict[str, Any], suffix: str,
-          resume: bool = False) -> tuple[dict[str, Any], dict[str, Any]]:
+          seed: int, results: dict[str, Any], suffix: str, resume: bool = False,
+          tracked: dict[str, Any] | None = None) -> tuple[dict[str, Any], dict[str, Any]]:
     """Cross-play: the fitted predator against the perfect prey and the other way round."""
     cross_sets = {}
     for key, (pred_set, prey_set) in (("cross_fitted_predator", ("fitted", "perfect")),
@@ -545,7 +551,7 @@ def _play(out: Path, reality_file: str, champions: dict[str, dict[str, Path]], f
         _say(f"cross-play: the {pred_set} predator against the {prey_set} prey, from the same starts")
         # the simulated side of these scores uses the fitted envelope: the best model of the bench
         cross_sets[key] = _bench(out, reality_file, key.replace("_", "-") + suffix, champs, fitted, plan, seed,
-                                 resume)
+                                 resume, tracked)
     play = cross_play({"fitted": results["fitted"]["per_trial"], "perfect": results["perfect"]["per_trial"],
                        **{k: v["per_trial"] for k, v in cross_sets.items()}}, seed=seed)
     for sp in ("predator", "prey"):
@@ -648,13 +654,13 @@ def run_demo(*, out: Path, seed: int | None = None, quick: bool = False, reality
             run_dir = _evolve(out, name + suffix, env, plan, seed + rnd - 1, after=runs.get(name), resume=resume)
             runs[name] = run_dir
             champs = champions[name] = _champions(run_dir, out, name + suffix, plan, chosen)
-            results[name] = _bench(out, reality_file, name + suffix, champs, env, plan, seed, resume)
+            results[name] = _bench(out, reality_file, name + suffix, champs, env, plan, seed, resume, tracked)
             r = results[name]
             _say(
                 f"'{name}' controllers: transfer ratio predator {r['transfer_ratio']['predator']}, prey "
                 f"{r['transfer_ratio']['prey']}, total {r['transfer_ratio_total']}{_null_note(r)}"
             )
-        play, cross_sets = _play(out, reality_file, champions, fitted, plan, seed, results, suffix, resume)
+        play, cross_sets = _play(out, reality_file, champions, fitted, plan, seed, results, suffix, resume, tracked)
         new = [out / t for res in (*results.values(), *cross_sets.values()) for t in res["recordings"]]
         rounds.append(_round_row(rnd, results, play, change, len(recs)))
         recs = recs + new

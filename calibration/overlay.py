@@ -99,19 +99,62 @@ def write_overlay(
         progress(len(tracks.frames), len(tracks.frames))
 
 
+def jpeg_frames(path: Path, wanted: set[int]) -> dict[int, bytes] | None:
+    """The JPEG bytes of the `wanted` frames (0-based) of a Motion-JPEG stream (concatenated
+    JPEG images, as the recorder writes `video.mjpeg`), found by walking each image's marker
+    segments to its entropy-coded data and on to its end marker, where the byte stuffing leaves
+    0xFFD9 only. None when the file is not such a stream (another container, a broken image),
+    so the caller decodes it the slow way."""
+    data = path.read_bytes()
+    out: dict[int, bytes] = {}
+    pos, k, last = 0, 0, max(wanted, default=-1)
+    while k <= last and pos < len(data):
+        if data[pos:pos + 2] != b"\xff\xd8":
+            return None
+        i = pos + 2
+        while True:  # marker segments up to the start of scan
+            if data[i:i + 1] != b"\xff" or i + 4 > len(data):
+                return None
+            marker = data[i + 1]
+            if marker == 0xFF:  # fill byte
+                i += 1
+                continue
+            length = int.from_bytes(data[i + 2:i + 4], "big")
+            i += 2 + length
+            if marker == 0xDA:
+                break
+        end = data.find(b"\xff\xd9", i)
+        if end < 0:
+            return None
+        if k in wanted:
+            out[k] = data[pos:end + 2]
+        pos, k = end + 2, k + 1
+        while pos < len(data) and data[pos] != 0xFF:  # padding between images
+            pos += 1
+    return out if set(out) == wanted else None
+
+
 def stills(rec: Recording, tracks: Tracks, count: int = 3) -> list[np.ndarray]:
     """A few annotated frames spread over the recording."""
-    cap = cv2.VideoCapture(str(rec.video))
     picks = set(np.linspace(0, len(tracks.frames) - 1, count + 2)[1:-1].astype(int).tolist())
     want = {int(tracks.frames[i]): i for i in picks}
+    found = jpeg_frames(Path(rec.video), set(want)) if str(rec.video).endswith(".mjpeg") else None
+    if found is not None:  # decode only the picked images, not the whole video
+        images = {k: cv2.imdecode(np.frombuffer(found[k], np.uint8), cv2.IMREAD_COLOR) for k in sorted(want)}
+        decoded = {k: img for k, img in images.items() if img is not None}
+        if len(decoded) == len(want):
+            return [draw(img, rec, tracks, want[k]) for k, img in decoded.items()]
+    cap = cv2.VideoCapture(str(rec.video))
     out = []
     k = -1
-    while want:
-        ok, img = cap.read()
-        if not ok:
+    while want:  # grab() passes a frame without converting it; only the picked ones are retrieved
+        if not cap.grab():
             break
         k += 1
         if k in want:
+            ok, img = cap.retrieve()
+            if not ok:
+                break
             out.append(draw(img, rec, tracks, want.pop(k)))
     cap.release()
     return out
