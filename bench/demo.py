@@ -318,12 +318,16 @@ def _calibration(out: Path, reality: str, bodies: dict[str, Path], plan: DemoPla
 
 
 def _evolve(out: Path, name: str, envelope: Any, plan: DemoPlan, seed: int, after: Path | None = None,
-            resume: bool = False) -> Path:
-    """Evolve one set (`after`: go on from that run's last population). With `resume`, a run
-    started there earlier is continued (bit-identical to an uninterrupted one, sim.evolve.run)."""
+            resume: bool = False, workers: int | None = None, bar: bool = True) -> Path:
+    """Evolve one set (`after`: go on from that run's last population) on `workers` processes (the
+    plan's by default), with a progress bar unless `bar` is off. With `resume`, a run started
+    there earlier is continued (bit-identical to an uninterrupted one, sim.evolve.run)."""
     from bench.commands.evolve import ProgressBar
     from sim.evolve.config import read_evolve_config
     from sim.evolve.run import evolve
+
+    workers = plan.workers if workers is None else workers
+    progress = ProgressBar() if bar else None
 
     base = read_evolve_config("thesis-exp2")
     cfg = dataclasses.replace(base, population=plan.population, generations=plan.generations, seed=seed)
@@ -339,7 +343,7 @@ def _evolve(out: Path, name: str, envelope: Any, plan: DemoPlan, seed: int, afte
             started = False
         if started:
             t0 = time.monotonic()
-            info = evolve(None, run_dir, resume=True, workers=plan.workers, progress=ProgressBar())
+            info = evolve(None, run_dir, resume=True, workers=workers, progress=progress)
             done = ("all its generations were done" if info.first_generation > info.last_generation else
                     f"generations {info.first_generation}..{info.last_generation} run in {time.monotonic() - t0:.0f} s")
             _say(f"evolution '{name}': resumed, {done} -> {run_dir}")
@@ -353,7 +357,7 @@ def _evolve(out: Path, name: str, envelope: Any, plan: DemoPlan, seed: int, afte
         from bench.refine import last_population
 
         _, initial = last_population(after)
-    info = evolve(cfg, run_dir, (envelope, envelope), workers=plan.workers, progress=ProgressBar(), initial=initial)
+    info = evolve(cfg, run_dir, (envelope, envelope), workers=workers, progress=progress, initial=initial)
     _say(
         f"evolution '{name}': {plan.generations} generations of {plan.population} + {plan.population} in "
         f"{time.monotonic() - t0:.0f} s ({info.contests} contests) -> {run_dir}"
@@ -362,14 +366,15 @@ def _evolve(out: Path, name: str, envelope: Any, plan: DemoPlan, seed: int, afte
 
 
 def _champions(run_dir: Path, out: Path, name: str, plan: DemoPlan,
-               chosen: dict[str, Any] | None = None) -> dict[str, Path]:
+               chosen: dict[str, Any] | None = None, workers: int | None = None) -> dict[str, Path]:
     """The run's champions by a master tournament in its own envelope (sim.evolve.champions): the
     last generation and the recent generations' bests, each against the other species' last
     generation and its bests over the run. The selection's table goes to champions/NAME.json."""
     from sim.evolve.champions import select_champions, write_selection
 
     sel = select_champions(run_dir, repeats=plan.champion_repeats, hall=plan.champion_hall,
-                           history=plan.champion_history, workers=plan.workers)
+                           history=plan.champion_history,
+                           workers=plan.workers if workers is None else workers)
     (out / "champions").mkdir(parents=True, exist_ok=True)
     write_selection(sel, out / "champions" / f"{name}.json")
     paths = {}
@@ -387,6 +392,74 @@ def _champions(run_dir: Path, out: Path, name: str, plan: DemoPlan,
                             "one_contest_best_mean": round(sel.one_contest[s].mean, 4),
                             "selection": f"champions/{name}.json"} for s in ("predator", "prey")}
     return paths
+
+
+def _prepare(out: Path, name: str, envelope: Any, plan: DemoPlan, seed: int, after: Path | None, resume: bool,
+             workers: int, bar: bool) -> tuple[Path, dict[str, Path], dict[str, Any]]:
+    """Evolve one set and choose its champions: (run folder, champion files, summary entry)."""
+    run_dir = _evolve(out, name, envelope, plan, seed, after=after, resume=resume, workers=workers, bar=bar)
+    chosen: dict[str, Any] = {}
+    champs = _champions(run_dir, out, name, plan, chosen, workers=workers)
+    return run_dir, champs, chosen[name]
+
+
+def _prepare_aside(conn: Any, args: tuple[Any, ...]) -> None:
+    """`_prepare` in a process of its own, its result or its error (one line) sent back on `conn`."""
+    from sim.lifeline import die_with_parent
+
+    die_with_parent()
+    try:
+        conn.send(("ok", _prepare(*args)))
+    except CliError as exc:
+        conn.send(("error", str(exc)))
+    except Exception as exc:  # noqa: BLE001 - sent back to be said in one line by the demo
+        conn.send(("error", f"{type(exc).__name__}: {exc}"))
+    finally:
+        conn.close()
+
+
+def _prepare_sets(out: Path, sets: dict[str, Any], suffix: str, plan: DemoPlan, seed: int,
+                  runs: dict[str, Path], resume: bool) -> dict[str, tuple[Path, dict[str, Path], dict[str, Any]]]:
+    """Evolve both controller sets and choose their champions, side by side: the first set here,
+    each other one in a process of its own (spawned, tied to this one's life), the plan's workers
+    shared out between them. Neither needs the bench, and a run's result does not depend on its
+    number of workers (sim.evolve.run), so this gives what one after the other would, in about
+    half the time when the plan has one worker."""
+    import multiprocessing as mp
+
+    names = list(sets)
+    share = max(1, plan.workers // len(names))
+    ctx = mp.get_context("spawn")
+    aside = {}
+    for name in names[1:]:
+        mine, theirs = ctx.Pipe(duplex=False)
+        args = (out, name + suffix, sets[name], plan, seed, runs.get(name), resume, share, False)
+        proc = ctx.Process(target=_prepare_aside, args=(theirs, args), name=f"demo-{name}", daemon=False)
+        proc.start()
+        theirs.close()
+        aside[name] = (proc, mine)
+    done = {}
+    try:
+        first = names[0]
+        done[first] = _prepare(out, first + suffix, sets[first], plan, seed, runs.get(first), resume, share, True)
+        for name, (proc, conn) in aside.items():
+            try:
+                status, value = conn.recv()
+            except EOFError:
+                proc.join()
+                raise CliError(f"evolution '{name + suffix}': its process ended without a result "
+                               f"(exit code {proc.exitcode})") from None
+            proc.join()
+            if status != "ok":
+                raise CliError(f"evolution '{name + suffix}': {value}")
+            done[name] = value
+    finally:
+        for proc, conn in aside.values():
+            if proc.is_alive():
+                proc.kill()
+                proc.join()
+            conn.close()
+    return done
 
 
 def _bench(
@@ -650,10 +723,10 @@ def run_demo(*, out: Path, seed: int | None = None, quick: bool = False, reality
         sets = {"fitted": fitted, "perfect": perfect}
         results = {}
         champions = {}
+        prepared = _prepare_sets(out, sets, suffix, plan, seed + rnd - 1, runs, resume)
         for name, env in sets.items():
-            run_dir = _evolve(out, name + suffix, env, plan, seed + rnd - 1, after=runs.get(name), resume=resume)
-            runs[name] = run_dir
-            champs = champions[name] = _champions(run_dir, out, name + suffix, plan, chosen)
+            runs[name], champs, chosen[name + suffix] = prepared[name]
+            champions[name] = champs
             results[name] = _bench(out, reality_file, name + suffix, champs, env, plan, seed, resume, tracked)
             r = results[name]
             _say(

@@ -113,15 +113,26 @@ class Smoothed:
         if len(self.t) == 0:
             return out, sd
         inside = (t >= self.t[0]) & (t <= self.t[-1])
-        yaw = self.x[:, 2].copy()
-        known = np.isfinite(yaw)  # rows before the first detection are NaN: unwrap would spread them
-        yaw[known] = np.unwrap(yaw[known])
+        cols, sds = self._columns()
         for j in range(5):
-            col = yaw if j == 2 else self.x[:, j]
-            out[inside, j] = np.interp(t[inside], self.t, col)
-            sd[inside, j] = np.interp(t[inside], self.t, np.sqrt(np.maximum(self.P[:, j, j], 0)))
+            out[inside, j] = np.interp(t[inside], self.t, cols[:, j])
+            sd[inside, j] = np.interp(t[inside], self.t, sds[:, j])
         out[:, 2] = _wrap(out[:, 2])
         return out, sd
+
+    def _columns(self) -> tuple[np.ndarray, np.ndarray]:
+        """The states with the heading unwrapped, and the standard deviations, made once (the fits
+        ask for poses thousands of times); made again if the arrays were replaced."""
+        key = (id(self.x), id(self.P), self.x.shape)
+        cached = self.__dict__.get("_cols")
+        if cached is None or cached[0] != key:
+            cols = self.x.copy()
+            yaw = cols[:, 2]
+            known = np.isfinite(yaw)  # rows before the first detection are NaN: unwrap would spread them
+            yaw[known] = np.unwrap(yaw[known])
+            sds = np.sqrt(np.maximum(np.diagonal(self.P, axis1=1, axis2=2), 0))
+            cached = self.__dict__["_cols"] = (key, cols, sds)
+        return cached[1], cached[2]
 
 
 MODELS = ("cv", "unicycle")
