@@ -26,13 +26,9 @@ def small(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return root
 
 
-def test_stills_are_the_picked_frames_annotated(small: Path) -> None:
-    rec = read_recording(small)
-    tracks = track_recording(rec)
-    got = stills(rec, tracks, count=3)
-    assert len(got) == 3
-    rows = np.linspace(0, len(tracks.frames) - 1, 5)[1:-1].astype(int).tolist()
-    cap = cv2.VideoCapture(str(rec.video))
+def _decoded(video: Path) -> list[np.ndarray]:
+    """Every frame of a video, by one sequential OpenCV read."""
+    cap = cv2.VideoCapture(str(video))
     frames = []
     while True:
         ok, img = cap.read()
@@ -40,6 +36,16 @@ def test_stills_are_the_picked_frames_annotated(small: Path) -> None:
             break
         frames.append(img)
     cap.release()
+    return frames
+
+
+def test_stills_are_the_picked_frames_annotated(small: Path) -> None:
+    rec = read_recording(small)
+    tracks = track_recording(rec)
+    got = stills(rec, tracks, count=3)
+    assert len(got) == 3
+    rows = np.linspace(0, len(tracks.frames) - 1, 5)[1:-1].astype(int).tolist()
+    frames = _decoded(rec.video)
     for still, row in zip(got, rows, strict=True):
         want = draw(frames[int(tracks.frames[row])].copy(), rec, tracks, row)
         assert np.array_equal(still, want)
@@ -81,14 +87,7 @@ def test_stills_of_a_motion_jpeg_video_are_its_picked_frames(small: Path, tmp_pa
     picked frame (within JPEG's decoder differences), not its neighbour."""
     rec = read_recording(small)
     tracks = track_recording(rec)
-    cap = cv2.VideoCapture(str(rec.video))
-    frames = []
-    while True:
-        ok, img = cap.read()
-        if not ok:
-            break
-        frames.append(img)
-    cap.release()
+    frames = _decoded(rec.video)
     rec.video = _mjpeg_of(frames, tmp_path / "video.mjpeg")
     got = stills(rec, tracks, count=3)
     rows = np.linspace(0, len(tracks.frames) - 1, 5)[1:-1].astype(int).tolist()
