@@ -95,9 +95,15 @@ def cases(f: dict[str, Path]) -> list[list[str]]:
 
 
 def test_bad_invocations_are_one_line_errors(files):
+    from concurrent.futures import ThreadPoolExecutor
+
+    def run(args: list[str]) -> subprocess.CompletedProcess[str]:
+        return subprocess.run(gapbench_cmd() + args, capture_output=True, text=True, timeout=120)
+
     bad = []
-    for args in cases(files):
-        r = subprocess.run(gapbench_cmd() + args, capture_output=True, text=True, timeout=120)
+    with ThreadPoolExecutor(2) as pool:  # two at a time: each is a refusal, none writes what another reads
+        done = list(pool.map(run, cases(files)))
+    for args, r in zip(cases(files), done, strict=True):
         err = r.stderr.strip()
         if r.returncode == 0 or "Traceback" in r.stderr or err.count("\n") != 0 or not err:
             bad.append((args, r.returncode, r.stderr[-400:]))
