@@ -186,7 +186,9 @@ def plan_document(reality: str, quick: bool, seed: int, plan: DemoPlan) -> dict[
 
 def resumed_options(out: Path, given: dict[str, Any]) -> dict[str, Any]:
     """The stored options of the run in `out`; an option given that differs from them is refused,
-    naming it."""
+    naming it. The one exception is more `rounds` than stored: a run's rounds do not depend on
+    how many follow, so a finished or stopped run goes on with the ones added (the document
+    returned has the new number)."""
     path = out / PLAN_NAME
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
@@ -199,6 +201,9 @@ def resumed_options(out: Path, given: dict[str, Any]) -> dict[str, Any]:
                        f"not a {PLAN_FORMAT} document")
     stored = {"reality": doc["reality"], "quick": doc["quick"], "seed": doc["seed"], **doc["plan"]}
     for key, value in given.items():
+        if key == "rounds" and isinstance(value, int) and value > stored["rounds"]:
+            doc = {**doc, "plan": {**doc["plan"], "rounds": value}}
+            continue
         if value is not None and key in stored and value != stored[key]:
             raise CliError(f"--resume: --{key.replace('_', '-')} {value} differs from the run's stored "
                            f"{key} = {stored[key]} ({path})")
@@ -667,10 +672,11 @@ def run_demo(*, out: Path, seed: int | None = None, quick: bool = False, reality
     real = read_reality(reality)  # refuses a bad profile before any work
     reality_file = str(reality_path(reality).resolve())
     out.mkdir(parents=True, exist_ok=True)
-    if not resume:
-        from sim.files import write_atomic
+    from sim.files import write_atomic
 
-        write_atomic(out / PLAN_NAME, (json.dumps(plan_document(reality, quick, seed, plan), indent=1) + "\n").encode())
+    plan_doc = (json.dumps(plan_document(reality, quick, seed, plan), indent=1) + "\n").encode()
+    if not resume or (out / PLAN_NAME).read_bytes() != plan_doc:  # a resumed run may have been given more rounds
+        write_atomic(out / PLAN_NAME, plan_doc)
     t0 = time.monotonic()
     _say(f"virtual bench with reality '{reality}' ({'quick' if quick else 'full'} run) -> {out}"
          + (" (resumed)" if resume else ""))

@@ -67,6 +67,13 @@ def test_resume_takes_the_stored_options_and_refuses_others(tmp_path: Path) -> N
     assert "--generations 300" in msg and f"generations = {QUICK.generations}" in msg and "\n" not in msg
     with pytest.raises(CliError, match="--reality thesis-like differs"):
         resumed_options(tmp_path, {"reality": "thesis-like"})
+    # more rounds than the run was started with: it goes on with them (its rounds do not depend on
+    # how many follow); fewer is refused like any other change
+    more = resumed_options(tmp_path, {"rounds": 3})
+    assert more["plan"]["rounds"] == 3 and {**more, "plan": {**more["plan"], "rounds": QUICK.rounds}} == doc
+    (tmp_path / PLAN_NAME).write_text(json.dumps(more))
+    with pytest.raises(CliError, match="--rounds 2 differs from the run's stored rounds = 3"):
+        resumed_options(tmp_path, {"rounds": 2})
     (tmp_path / PLAN_NAME).write_text(json.dumps({**doc, "format": "other/1"}))
     with pytest.raises(CliError, match="field format"):
         resumed_options(tmp_path, {})
@@ -112,6 +119,40 @@ def test_a_demo_killed_in_its_first_contest_trial_resumes_and_finishes(tmp_path:
     for name in ("fitted", "perfect", "cross-fitted-predator", "cross-perfect-predator"):
         assert complete_recording(out / "recordings" / f"contest-{name}-0")
         assert (out / "scores" / f"{name}-0" / "score.json").is_file()
+
+
+@pytest.mark.slow
+def test_a_finished_demo_goes_on_with_more_rounds(tmp_path: Path) -> None:
+    """A one-round quick demo resumed with --rounds 2: its round is kept (calibration videos and
+    contest trials untouched, by inode and mtime), its evolution runs found finished, and round 2
+    recalibrates from its 7 recordings and runs its own trials. Truth: the one-round run's own
+    files, and the plan the demo was given."""
+    out = tmp_path / "demo"
+    r = subprocess.run(gapbench_cmd() + ["demo", "--out", str(out), "--quick"], capture_output=True, text=True,
+                       timeout=1200)
+    if r.returncode != 0:
+        skip_if_refused_for_timing(r.stderr)
+    assert r.returncode == 0, r.stderr[-2000:]
+    first = sorted(p for p in (out / "recordings").glob("*/video.mjpeg") if "poor-timing" not in p.parent.name)
+    stamps = {str(p): (p.stat().st_ino, p.stat().st_mtime_ns) for p in first}
+    assert len(stamps) == 7
+    r = subprocess.run(gapbench_cmd() + ["demo", "--out", str(out), "--resume", "--rounds", "2"],
+                       capture_output=True, text=True, timeout=1200)
+    if r.returncode != 0:
+        skip_if_refused_for_timing(r.stderr)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert {str(p): (p.stat().st_ino, p.stat().st_mtime_ns) for p in first} == stamps
+    assert r.stdout.count("kept from the earlier start") == 7
+    assert "evolution 'fitted': resumed, all its generations were done" in r.stdout
+    assert "round 2: recalibrating from all 7 recordings so far" in r.stdout
+    assert json.loads((out / PLAN_NAME).read_text())["plan"]["rounds"] == 2
+    summary = json.loads((out / "summary.json").read_text())
+    assert [row["round"] for row in summary["rounds"]] == [1, 2] and summary["plan"]["rounds"] == 2
+    assert set(summary["champions"]) == {"fitted", "perfect", "fitted-round2", "perfect-round2"}
+    r = subprocess.run(gapbench_cmd() + ["demo", "--out", str(out), "--resume", "--rounds", "1"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode != 0 and "--rounds 1 differs from the run's stored rounds = 2" in r.stderr
+    assert r.stderr.strip().count("\n") == 0
 
 
 def test_a_recording_with_poor_timing_is_run_again_and_kept_aside(tmp_path: Path) -> None:
