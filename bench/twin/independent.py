@@ -24,6 +24,10 @@ assumptions. This world is written apart from both and differs from their model 
   profile's latency, with misses and false contacts, and bounces for `bounce_s` after each
   change.
 - **Hall.** Moved less than 1 cm in the last second (the sensor's meaning on the board).
+
+A reality profile may change this world's own numbers (the fields of `IndependentPhysics`) in
+`unmodelled.independent`, e.g. `{"droop_per_min": 0.0, "robot_reflectance": 1.0}`: what the
+envelope does not model, so the engine world ignores it (`physics_of`).
 """
 
 from __future__ import annotations
@@ -38,7 +42,7 @@ import numpy as np
 
 from bench.twin.timeline import PoseLog, command_at, delayed
 from calibration.recording import Obstacle, RobotSpec
-from sim.envelope import Envelope, typed_timing
+from sim.envelope import Envelope, EnvelopeError, typed_timing
 
 SUBSTEP_S = 0.002
 
@@ -55,6 +59,34 @@ class IndependentPhysics:
     crosstalk: float = 25.0
     ir_noise_sd: float = 4.0
     bounce_s: float = 0.015
+
+
+# what each of IndependentPhysics's numbers may be: (lowest, highest), both allowed
+PHYSICS_RANGE = {"accel_cm_s2": (1.0, 10000.0), "droop_per_min": (0.0, 0.5), "slip": (0.0, 0.9),
+                 "castor_deg_s_per_cm_s": (-10.0, 10.0), "robot_reflectance": (0.0, 4.0),
+                 "crosstalk": (0.0, 255.0), "ir_noise_sd": (0.0, 100.0), "bounce_s": (0.0, 1.0)}
+
+
+def physics_of(reality: Envelope, source: str = "reality profile") -> IndependentPhysics:
+    """This world's physics for a profile: the defaults with its `unmodelled.independent` numbers.
+
+    Raises EnvelopeError naming the source, the field and the value for anything else there."""
+    doc = reality.unmodelled.get("independent", {})
+    where = "unmodelled.independent"
+    if not isinstance(doc, dict):
+        raise EnvelopeError(f"{source}: field {where} = {doc!r}: must be an object of the independent "
+                            f"world's numbers ({', '.join(PHYSICS_RANGE)})")
+    given: dict[str, float] = {}
+    for key, value in doc.items():
+        if key not in PHYSICS_RANGE:
+            raise EnvelopeError(f"{source}: field {where}.{key}: unknown (known: {', '.join(PHYSICS_RANGE)})")
+        lo, hi = PHYSICS_RANGE[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise EnvelopeError(f"{source}: field {where}.{key} = {value!r}: must be a finite number")
+        if not lo <= value <= hi:
+            raise EnvelopeError(f"{source}: field {where}.{key} = {value!r}: must lie within [{lo:g}, {hi:g}]")
+        given[key] = float(value)
+    return IndependentPhysics(**given)
 
 
 @dataclass
@@ -75,7 +107,7 @@ class IndependentWorld(PoseLog):
                  obstacles: tuple[Obstacle, ...] = (), seed: int = 0, physics: IndependentPhysics | None = None):
         reality = typed_timing(reality)  # older profiles' unmodelled timing keys
         self.env, self.arena_cm, self.obstacles = reality, arena_cm, obstacles
-        self.phys = physics or IndependentPhysics()
+        self.phys = physics or physics_of(reality)
         self.robots = {r.spec.name: r for r in robots}
         self.rng = np.random.default_rng(seed)
         self.lock = threading.Lock()

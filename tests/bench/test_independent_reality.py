@@ -111,6 +111,83 @@ def test_a_brush_closes_when_its_tip_is_past_the_wall() -> None:
         assert world.readings("pred")[1][0] == closed, gap
 
 
+def _profile_with(tmp_path, physics: object):  # type: ignore[no-untyped-def]
+    import json
+
+    from bench.realities import reality_path
+
+    doc = json.loads(reality_path("thesis-like").read_text())
+    doc.setdefault("unmodelled", {})["independent"] = physics
+    path = tmp_path / "profile.json"
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def test_a_profile_sets_this_worlds_numbers(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """`unmodelled.independent` in a profile replaces the defaults. Truth from the model's own
+    definition: with no droop and no slip the speed after the ramp is the profile's for as long
+    as it runs, where the default droop (2 % a minute) loses 2 % by the end of a minute; a robot
+    as bright as a wall reads what the wall reads at the same distance."""
+    from bench.twin.independent import physics_of
+
+    steady = read_reality(str(_profile_with(tmp_path, {"droop_per_min": 0, "slip": 0.0, "castor_deg_s_per_cm_s": 0})))
+    ph = physics_of(steady)
+    assert (ph.droop_per_min, ph.slip, ph.robot_reflectance) == (0.0, 0.0, IndependentPhysics().robot_reflectance)
+    speed = (REALITY.motor_speed_cm_s["left"]["fastforward"].estimate
+             + REALITY.motor_speed_cm_s["right"]["fastforward"].estimate) / 2
+    for physics, lost in ((None, IndependentPhysics().droop_per_min), (ph, 0.0)):
+        # physics None: the world reads the profile itself (thesis-like has no overrides)
+        spec = robot_spec("pred", LabRobot(marker_id=10), None)
+        # the wheels' speeds differ, so it drives a circle: in the middle of a floor with no walls near
+        robot = IndependentRobot(spec, np.array([5e5, 5e5, 0.0]), motors=lambda: ("fastforward", "fastforward"))
+        world = IndependentWorld(steady if physics else REALITY, [robot], (1e6, 1e6), physics=physics)
+        if physics is None:
+            world.phys = replace(world.phys, slip=0.0, castor_deg_s_per_cm_s=0.0)
+        world.step(0.0)
+        world.step(59.95)
+        p0 = world.robots["pred"].pose.copy()
+        world.step(60.0)
+        v = math.hypot(*(world.robots["pred"].pose[:2] - p0[:2])) / 0.05  # along the path (a chord of 0.4 deg)
+        assert v == pytest.approx(speed * (1 - lost), rel=2e-3), physics
+
+    bright = physics_of(read_reality(str(_profile_with(tmp_path, {"robot_reflectance": 1}))))
+    ir = (SensorMount("IR1", "ir", (10.0, 0.0), 0.0),)
+    resp = {r.distance_cm: r.estimate for r in REALITY.ir_response}
+    d0 = sorted(resp)[2]
+    quiet = replace(bright, ir_noise_sd=0.0, crosstalk=0.0)
+    spec = replace(robot_spec("pred", LabRobot(marker_id=10), None), sensors=ir)
+    other = robot_spec("prey", LabRobot(marker_id=11), None)
+    gap = d0 + max(math.hypot(x, y) for x, y in other.footprint_cm)  # the beam meets the prey's disc at d0
+    seen = {}
+    for reflect in (quiet, replace(quiet, robot_reflectance=IndependentPhysics().robot_reflectance)):
+        robots = [IndependentRobot(spec, np.array([100.0, 140.0, 0.0]), motors=lambda: ("stop", "stop")),
+                  IndependentRobot(other, np.array([110.0 + gap, 140.0, 180.0]), motors=lambda: ("stop", "stop"))]
+        world = IndependentWorld(REALITY, robots, (325.0, 280.0), physics=reflect)
+        run(world, 1.0)
+        seen[reflect.robot_reflectance] = world.readings("pred")[0][0]
+    assert seen[1.0] == pytest.approx(resp[d0], abs=1.0)
+    assert seen[0.6] == pytest.approx(0.6 * resp[d0], abs=1.0) or seen[0.6] == 0  # dimmer, or cut off
+
+
+@pytest.mark.parametrize("physics, field", [
+    ({"robot_reflectance": "bright"}, "unmodelled.independent.robot_reflectance = 'bright': must be a finite number"),
+    ({"droop_per_min": 0.9}, "unmodelled.independent.droop_per_min = 0.9: must lie within [0, 0.5]"),
+    ({"droop": 0.0}, "unmodelled.independent.droop: unknown (known: accel_cm_s2"),
+    ([0.0], "unmodelled.independent = [0.0]: must be an object"),
+])
+def test_a_bad_world_number_is_refused_in_one_line(tmp_path, physics, field) -> None:  # type: ignore[no-untyped-def]
+    """Bad input in a profile: the twin refuses it before it starts, in one line naming the file,
+    the field and the value, exit 1 (as for any bad profile)."""
+    import subprocess
+    import sys
+
+    path = _profile_with(tmp_path, physics)
+    p = subprocess.run([sys.executable, "-m", "bench.cli", "twin", "up", "--reality-model", "independent",
+                        "--reality", str(path)], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 1 and p.stdout == "", (p.returncode, p.stderr)
+    assert p.stderr.count("\n") == 1 and str(path) in p.stderr and field in p.stderr, p.stderr
+
+
 # --- calibration on recordings of this world -----------------------------------------------------
 @pytest.fixture(scope="module")
 def calibrated(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
