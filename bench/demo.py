@@ -467,15 +467,88 @@ def _prepare_sets(out: Path, sets: dict[str, Any], suffix: str, plan: DemoPlan, 
     return done
 
 
+def _twin_kwargs(out: Path, reality: str, name: str, champs: dict[str, Path], plan: DemoPlan,
+                 seed: int) -> dict[str, Any]:
+    """How a controller set's twin is started (TwinProcess's arguments)."""
+    return {"reality": reality, "robots": {"pred": champs["predator"], "prey": champs["prey"]},
+            "lab_out": out / f"lab-{name}.toml", "seed": seed, "extra_args": _twin_args(plan)}
+
+
+class TwinStarts:
+    """Twins started ahead: the next controller set's twin starts (in its own process, from a
+    thread here) while this set's last trial is scored, and the next set takes it instead of
+    starting one. A twin asked for that was not started ahead starts there and then."""
+
+    def __init__(self) -> None:
+        from concurrent.futures import Future, ThreadPoolExecutor
+
+        self.pool = ThreadPoolExecutor(1, thread_name_prefix="twin-start")
+        self.pending: dict[str, tuple[dict[str, Any], Future[Any]]] = {}
+
+    def begin(self, kwargs: dict[str, Any]) -> None:
+        from bench.twin.client import TwinProcess
+
+        key = str(kwargs["lab_out"])
+        if key not in self.pending:
+            self.pending[key] = (kwargs, self.pool.submit(TwinProcess, **kwargs))
+
+    def take(self, kwargs: dict[str, Any]) -> Any:
+        """The twin for these arguments: the one started ahead if it was, else a new one (errors
+        of a start ahead are raised here, where the set needs its twin)."""
+        from bench.twin.client import TwinProcess
+
+        ahead = self.pending.pop(str(kwargs["lab_out"]), None)
+        if ahead is not None:
+            if ahead[0] == kwargs:
+                return ahead[1].result()
+            self._discard(ahead[1])
+        return TwinProcess(**kwargs)
+
+    def drop(self, kwargs: dict[str, Any]) -> None:
+        """Stop the twin started ahead for these arguments, if one was and was not taken."""
+        ahead = self.pending.pop(str(kwargs["lab_out"]), None)
+        if ahead is not None:
+            self._discard(ahead[1])
+
+    @staticmethod
+    def _discard(fut: Any) -> None:
+        with contextlib.suppress(Exception):
+            fut.result().close()
+
+    def close(self) -> None:
+        for _, fut in self.pending.values():
+            self._discard(fut)
+        self.pending.clear()
+        self.pool.shutdown()
+
+    def __enter__(self) -> TwinStarts:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _start_next(name: str, *, starts: TwinStarts, after: dict[str, tuple[str, dict[str, Path]]], out: Path,
+                reality: str, plan: DemoPlan, seed: int) -> Callable[[], None] | None:
+    """What set `name` calls once its last trial has run: start the next set's twin (a resumed
+    set that has no trials left to run stops it unused, `_bench`)."""
+    if name not in after:
+        return None
+    return partial(starts.begin, _twin_kwargs(out, reality, *after[name], plan, seed))
+
+
 def _bench(
     out: Path, reality: str, name: str, champs: dict[str, Path], envelope: Any, plan: DemoPlan, seed: int,
-    resume: bool = False, tracked: dict[str, Any] | None = None,
+    resume: bool = False, tracked: dict[str, Any] | None = None, starts: TwinStarts | None = None,
+    then: Callable[[], None] | None = None,
 ) -> dict[str, Any]:
     """Contest trials of one controller set on the twin, each scored against simulated contests.
     With `resume`, a trial recorded and scored by an earlier start is kept, and one recorded but
     not scored is scored; the twin starts only for the trials left. Each scored recording's
     tracks go into `tracked` (its path -> tracks), so the next round's calibration need not
-    track it again."""
+    track it again. The twin comes from `starts` (started ahead, or there and then); it stops
+    once the last trial has run, and `then` (which may start the next set's twin) is called
+    before that trial is scored."""
     from bench.lab import read_lab
     from bench.score import score_recording
     from bench.score_report import write_score_report
@@ -511,9 +584,8 @@ def _bench(
                 scores.append(kept)
                 continue
             if twin is None:
-                twin = stack.enter_context(TwinProcess(reality=reality, robots=robots,
-                                                       lab_out=out / f"lab-{name}.toml", seed=seed,
-                                                       extra_args=_twin_args(plan)))
+                kwargs = _twin_kwargs(out, reality, name, champs, plan, seed)
+                twin = stack.enter_context(starts.take(kwargs) if starts is not None else TwinProcess(**kwargs))
                 lab = read_lab(twin.lab)
             assert lab is not None
             twin.place(contest_starts(k))
@@ -538,6 +610,10 @@ def _bench(
             repeats += again
             if not res.ok:
                 raise CliError(f"contest trial {name} {k} failed: {'; '.join(res.notes)}")
+            if k == plan.trials - 1:  # the set's last trial has run: its twin stops, the next one may start
+                stack.close()
+                if then is not None:
+                    then()
             s = score_recording(rec, envelope=envelope, sim_trials=plan.sim_trials, seed=seed + 1000 * k)
             write_score_report(s, out / "scores" / f"{name}-{k}")
             if tracked is not None:
@@ -549,6 +625,8 @@ def _bench(
                 f"{sm['sim']['fitness']['predator']['mean']:.2f} prey {sm['sim']['fitness']['prey']['mean']:.2f}"
             )
             scores.append(sm)
+    if starts is not None:  # a twin started ahead for a set that ran no trial (all kept) stops unused
+        starts.drop(_twin_kwargs(out, reality, name, champs, plan, seed))
     figures = set_figures(scores, seed=seed)
     return {**figures, "trials": [f"scores/{name}-{k}/report.html" for k in range(plan.trials)],
             "recordings": [f"recordings/contest-{name}-{k}" for k in range(plan.trials)], "timing_repeats": repeats}
@@ -618,18 +696,32 @@ def _round_row(r: int, results: dict[str, Any], play: dict[str, Any], change: di
     }
 
 
+CROSS_SETS = (("cross_fitted_predator", ("fitted", "perfect")), ("cross_perfect_predator", ("perfect", "fitted")))
+
+
+def round_sets(champions: dict[str, dict[str, Path]], suffix: str) -> list[tuple[str, dict[str, Path]]]:
+    """A round's controller sets in the order they go on the bench: (name, champions)."""
+    order = [(name + suffix, champions[name]) for name in ("fitted", "perfect")]
+    for key, (pred_set, prey_set) in CROSS_SETS:
+        order.append((key.replace("_", "-") + suffix,
+                      {"predator": champions[pred_set]["predator"], "prey": champions[prey_set]["prey"]}))
+    return order
+
+
 def _play(out: Path, reality_file: str, champions: dict[str, dict[str, Path]], fitted: Any, plan: DemoPlan,
           seed: int, results: dict[str, Any], suffix: str, resume: bool = False,
-          tracked: dict[str, Any] | None = None) -> tuple[dict[str, Any], dict[str, Any]]:
+          tracked: dict[str, Any] | None = None, starts: TwinStarts | None = None,
+          then: Callable[[str], Callable[[], None] | None] = lambda name: None,
+          ) -> tuple[dict[str, Any], dict[str, Any]]:
     """Cross-play: the fitted predator against the perfect prey and the other way round."""
     cross_sets = {}
-    for key, (pred_set, prey_set) in (("cross_fitted_predator", ("fitted", "perfect")),
-                                      ("cross_perfect_predator", ("perfect", "fitted"))):
+    for key, (pred_set, prey_set) in CROSS_SETS:
         champs = {"predator": champions[pred_set]["predator"], "prey": champions[prey_set]["prey"]}
         _say(f"cross-play: the {pred_set} predator against the {prey_set} prey, from the same starts")
         # the simulated side of these scores uses the fitted envelope: the best model of the bench
-        cross_sets[key] = _bench(out, reality_file, key.replace("_", "-") + suffix, champs, fitted, plan, seed,
-                                 resume, tracked)
+        name = key.replace("_", "-") + suffix
+        cross_sets[key] = _bench(out, reality_file, name, champs, fitted, plan, seed, resume, tracked, starts,
+                                 then(name))
     play = cross_play({"fitted": results["fitted"]["per_trial"], "perfect": results["perfect"]["per_trial"],
                        **{k: v["per_trial"] for k, v in cross_sets.items()}}, seed=seed)
     for sp in ("predator", "prey"):
@@ -696,54 +788,64 @@ def run_demo(*, out: Path, seed: int | None = None, quick: bool = False, reality
     tracked: dict[str, Any] = {}  # recording -> its tracks: a recording is tracked once over the rounds
     previous = None
     chosen: dict[str, Any] = {}
-    for rnd in range(1, plan.rounds + 1):
-        suffix = "" if rnd == 1 else f"-round{rnd}"
-        if rnd == 1:
-            _say("calibrating from the three recordings (tracking, fits)")
-            cal = calibrate([str(r) for r in recs])
-        else:  # every recording so far, the last round's envelope as the prior for what they do not show
-            from calibration.recording import read_recording
-            from calibration.track import track_recording
+    with TwinStarts() as starts:
+        for rnd in range(1, plan.rounds + 1):
+            suffix = "" if rnd == 1 else f"-round{rnd}"
+            if rnd == 1:
+                _say("calibrating from the three recordings (tracking, fits)")
+                cal = calibrate([str(r) for r in recs])
+            else:  # every recording so far, the last round's envelope as the prior for what they do not show
+                from calibration.recording import read_recording
+                from calibration.track import track_recording
 
-            _say(f"round {rnd}: recalibrating from all {len(recs)} recordings so far")
-            tracks = [tracked.get(str(r)) or track_recording(read_recording(r)) for r in recs]
-            cal = calibrate([str(r) for r in recs], prior=previous, allow_prior=True, tracks=tracks)
-        tracked.update({str(r.path): t for r, t in zip(cal.recordings, cal.tracks, strict=True)})
-        write_envelope(cal.envelope, out / "envelope.json")
-        if plan.rounds > 1:
-            (out / "rounds").mkdir(exist_ok=True)
-            write_envelope(cal.envelope, out / "rounds" / f"envelope-{rnd}.json")
-        divergence = replay(cal)
-        said = verdicts(divergence)
-        write_report(cal, out / f"calibration{suffix}", ([d.row() for d in divergence], said))
-        for line in said:
-            _say(f"warning: {line}")
-        fitted = cal.envelope
-        change = None if previous is None else envelope_change(previous, fitted)
-        _say(
-            f"fitted envelope -> {out / 'envelope.json'} (report {out / f'calibration{suffix}' / 'report.html'}): "
-            f"actuation latency {fitted.actuation_latency_s.estimate * 1000:.0f} ms, IR latency "
-            f"{fitted.ir_latency_s.estimate * 1000:.0f} ms, IR range {fitted.ir_max_range_cm.estimate:.1f} cm"
-            + ("" if change is None else f"; moved {change['mean']} on average, most in {change['largest']}")
-        )
-        sets = {"fitted": fitted, "perfect": perfect}
-        results = {}
-        champions = {}
-        prepared = _prepare_sets(out, sets, suffix, plan, seed + rnd - 1, runs, resume)
-        for name, env in sets.items():
-            runs[name], champs, chosen[name + suffix] = prepared[name]
-            champions[name] = champs
-            results[name] = _bench(out, reality_file, name + suffix, champs, env, plan, seed, resume, tracked)
-            r = results[name]
+                _say(f"round {rnd}: recalibrating from all {len(recs)} recordings so far")
+                tracks = [tracked.get(str(r)) or track_recording(read_recording(r)) for r in recs]
+                cal = calibrate([str(r) for r in recs], prior=previous, allow_prior=True, tracks=tracks)
+            tracked.update({str(r.path): t for r, t in zip(cal.recordings, cal.tracks, strict=True)})
+            write_envelope(cal.envelope, out / "envelope.json")
+            if plan.rounds > 1:
+                (out / "rounds").mkdir(exist_ok=True)
+                write_envelope(cal.envelope, out / "rounds" / f"envelope-{rnd}.json")
+            divergence = replay(cal)
+            said = verdicts(divergence)
+            write_report(cal, out / f"calibration{suffix}", ([d.row() for d in divergence], said))
+            for line in said:
+                _say(f"warning: {line}")
+            fitted = cal.envelope
+            change = None if previous is None else envelope_change(previous, fitted)
             _say(
-                f"'{name}' controllers: transfer ratio predator {r['transfer_ratio']['predator']}, prey "
-                f"{r['transfer_ratio']['prey']}, total {r['transfer_ratio_total']}{_null_note(r)}"
+                f"fitted envelope -> {out / 'envelope.json'} (report {out / f'calibration{suffix}' / 'report.html'}): "
+                f"actuation latency {fitted.actuation_latency_s.estimate * 1000:.0f} ms, IR latency "
+                f"{fitted.ir_latency_s.estimate * 1000:.0f} ms, IR range {fitted.ir_max_range_cm.estimate:.1f} cm"
+                + ("" if change is None else f"; moved {change['mean']} on average, most in {change['largest']}")
             )
-        play, cross_sets = _play(out, reality_file, champions, fitted, plan, seed, results, suffix, resume, tracked)
-        new = [out / t for res in (*results.values(), *cross_sets.values()) for t in res["recordings"]]
-        rounds.append(_round_row(rnd, results, play, change, len(recs)))
-        recs = recs + new
-        previous = fitted
+            sets = {"fitted": fitted, "perfect": perfect}
+            results = {}
+            champions = {}
+            prepared = _prepare_sets(out, sets, suffix, plan, seed + rnd - 1, runs, resume)
+            for name in sets:
+                runs[name], champions[name], chosen[name + suffix] = prepared[name]
+            order = round_sets(champions, suffix)
+            after = {order[i][0]: order[i + 1] for i in range(len(order) - 1)}
+
+            then = partial(_start_next, starts=starts, after=after, out=out, reality=reality_file, plan=plan,
+                           seed=seed)
+
+            for name, env in sets.items():
+                champs = champions[name]
+                results[name] = _bench(out, reality_file, name + suffix, champs, env, plan, seed, resume, tracked,
+                                       starts, then(name + suffix))
+                r = results[name]
+                _say(
+                    f"'{name}' controllers: transfer ratio predator {r['transfer_ratio']['predator']}, prey "
+                    f"{r['transfer_ratio']['prey']}, total {r['transfer_ratio_total']}{_null_note(r)}"
+                )
+            play, cross_sets = _play(out, reality_file, champions, fitted, plan, seed, results, suffix, resume, tracked,
+                                     starts, then)
+            new = [out / t for res in (*results.values(), *cross_sets.values()) for t in res["recordings"]]
+            rounds.append(_round_row(rnd, results, play, change, len(recs)))
+            recs = recs + new
+            previous = fitted
     summary = {
         "reality": reality,
         "quick": quick,

@@ -80,8 +80,8 @@ def main() -> int:
     def lines():
         for line in proc.stdout:
             now = time.monotonic() - t0
-            if line.startswith("[demo]"):
-                print(f"{now:7.1f} {line.rstrip()[:150]}", flush=True)
+            if line.startswith(("[demo]", "gapbench")):  # its progress, and its one-line error if it fails
+                print(f"{now:7.1f} {line.rstrip()[:150 if line.startswith('[demo]') else 400]}", flush=True)
             yield now, line
 
     spent, bench = phase_times(lines())
