@@ -47,7 +47,7 @@ class DemoPlan:
 
 
 QUICK = DemoPlan(
-    {"motor-steps": 26.0, "ir-approach": None, "bump": None},
+    {"motor-steps": 26.0, "ir-approach": None, "bump": None, "ir-robot": 9.5},
     population=10,
     generations=15,
     workers=1,
@@ -59,7 +59,7 @@ QUICK = DemoPlan(
     champion_history=2,
 )
 FULL = DemoPlan(
-    {"motor-steps": None, "ir-approach": None, "bump": None},
+    {"motor-steps": None, "ir-approach": None, "bump": None, "ir-robot": None},
     population=20,
     generations=120,
     workers=2,
@@ -73,6 +73,8 @@ PLACEMENTS = {
     "motor-steps": {"pred": (110.0, 80.0, 0.0), "prey": (110.0, 200.0, 0.0)},
     "ir-approach": {"pred": (175.0, 85.0, 0.0), "prey": (175.0, 195.0, 0.0)},
     "bump": {"pred": (265.0, 85.0, 0.0), "prey": (265.0, 195.0, 0.0)},
+    # facing each other across the arena's middle, ROBOT_GAP_CM (55 cm) apart
+    "ir-robot": {"pred": (135.0, 140.0, 0.0), "prey": (190.0, 140.0, 180.0)},
 }
 
 
@@ -792,7 +794,7 @@ def run_demo(*, out: Path, seed: int | None = None, quick: bool = False, reality
         for rnd in range(1, plan.rounds + 1):
             suffix = "" if rnd == 1 else f"-round{rnd}"
             if rnd == 1:
-                _say("calibrating from the three recordings (tracking, fits)")
+                _say(f"calibrating from the {len(recs)} calibration recordings (tracking, fits)")
                 cal = calibrate([str(r) for r in recs])
             else:  # every recording so far, the last round's envelope as the prior for what they do not show
                 from calibration.recording import read_recording

@@ -144,10 +144,11 @@ is mostly luck under noise.</p>
 <style>{REPORT_STYLE}</style>
 </head><body>
 <h1>Reality gap on the virtual bench (reality: {html.escape(summary["reality"])})</h1>
-<p>Calibrated the envelope from three recordings of the twin, evolved one population pair with it and one in a
-perfect world (no noise, no latency), ran each pair's champions on the twin and scored the trials with the
-simulator's fitness. Transfer ratio = bench fitness / simulated fitness (same genomes, same start poses,
-each set's own envelope). {"Quick run: short protocols and evolution, one trial per set." if summary["quick"] else ""}
+<p>Calibrated the envelope from the calibration scripts' recordings of the twin, evolved one population pair
+with it and one in a perfect world (no noise, no latency), ran each pair's champions on the twin and scored
+the trials with the simulator's fitness. Transfer ratio = bench fitness / simulated fitness (same genomes,
+same start poses, each set's own envelope).
+{"Quick run: short protocols and evolution, one trial per set." if summary["quick"] else ""}
 Elapsed {summary["elapsed_s"]} s.</p>
 <h2>Controllers: simulation vs bench</h2>
 <table><tr><th>evolved with</th><th>species</th><th>sim fitness</th><th>bench fitness</th><th>transfer ratio</th>

@@ -60,11 +60,35 @@ def bump() -> Schedule:
     ]
 
 
-PROTOCOLS = {"motor-steps": motor_steps, "ir-approach": ir_approach, "bump": bump}
+ROBOT_GAP_CM = 55.0  # ir-robot: the two robots' origins this far apart, facing each other
+TURN_STEPS = 10  # ir-robot: steps per turn
+TURN_STEP_S = 0.2  # ... each this long at slowforward / slowreverse (about 40 degrees on the thesis's wheels)
+TURN_PAUSE_S = 0.6  # ... then a standstill longer than the IR's delay plus its refresh
+
+
+def ir_robot() -> Schedule:
+    """The other robot seen by every sensor: both robots turn on the spot in short steps, each
+    followed by a standstill, a whole turn one way and then one the other way (place the two
+    robots facing each other with their origins ROBOT_GAP_CM apart, 60 cm or more clear of the
+    walls). The readings of the other robot at rest, against the walls' response from
+    `ir-approach`, give its reflectance (the envelope's `ir.robot_factor`), which robots built of
+    other materials than the arena's walls need; a turning robot sweeps a circle of about 17 cm
+    radius on the thesis's chassis, so at that gap neither touches the other."""
+    s: Schedule = [(1.0, ST, ST)]
+    for a, b in ((SF, SR), (SR, SF)):
+        for _ in range(TURN_STEPS):
+            s += [(TURN_STEP_S, a, b), (TURN_PAUSE_S, ST, ST)]
+        s += [(0.5, ST, ST)]
+    return s
+
+
+PROTOCOLS = {"motor-steps": motor_steps, "ir-approach": ir_approach, "bump": bump, "ir-robot": ir_robot}
 
 # Where a lab places the robot for each protocol: distance (cm) of the robot's origin from the
-# wall it faces (None: anywhere with room all round).
-PLACEMENT_CM = {"motor-steps": None, "ir-approach": 150.0, "bump": 60.0}
+# wall it faces (None: anywhere with room all round; ir-robot: the robots face each other,
+# ROBOT_GAP_CM apart, see FACING).
+PLACEMENT_CM = {"motor-steps": None, "ir-approach": 150.0, "bump": 60.0, "ir-robot": None}
+FACING = {"ir-robot"}  # protocols whose two robots are placed facing each other
 
 
 def duration(schedule: Schedule) -> float:

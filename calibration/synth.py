@@ -155,7 +155,7 @@ def protocol_scene(
     arena_cm: tuple[float, float] = (325.0, 280.0),
 ) -> SynthScene:
     """A calibration scene: each robot runs `protocol`, placed as the protocol asks."""
-    from calibration.protocols import PLACEMENT_CM
+    from calibration.protocols import FACING, PLACEMENT_CM, ROBOT_GAP_CM
 
     w, h = arena_cm
     schedule = PROTOCOLS[protocol]()
@@ -164,6 +164,10 @@ def protocol_scene(
         gap = PLACEMENT_CM[protocol]
         y = h * (k + 1) / (len(robots) + 1)
         start = (w / 2 - 20.0 * k, y, 0.0) if gap is None else (w - gap, y, 0.0)
+        if protocol in FACING:  # in pairs, each pair facing each other across the arena's middle
+            pair, second = divmod(k, 2)
+            pairs = (len(robots) + 1) // 2
+            start = (w / 2 + ROBOT_GAP_CM * (second - 0.5), h * (pair + 1) / (pairs + 1), 180.0 if second else 0.0)
         out.append(SynthRobot(spec=default_robot(name, 10 + k), schedule=schedule, start=start))
     return SynthScene(
         reality=reality,

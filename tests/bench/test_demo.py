@@ -23,7 +23,7 @@ def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
         skip_if_refused_for_timing(r.stderr)
     assert r.returncode == 0, r.stderr[-2000:]
     assert "[demo] calibration trial ir-approach" in r.stdout and "gen 15/15" in r.stdout + r.stderr
-    assert "[demo] round 2: recalibrating from all 7 recordings so far" in r.stdout
+    assert "[demo] round 2: recalibrating from all 8 recordings so far" in r.stdout
     summary = json.loads((out / "summary.json").read_text())
     # the fitted envelope is near the thesis-like reality behind the twin (through serial, camera, tracking)
     fitted, real = summary["fitted_envelope"], summary["reality_profile"]
@@ -34,7 +34,7 @@ def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
         want = real["motor_fastforward_cm_s"][w]
         assert abs(fitted["motor_fastforward_cm_s"][w] - want) <= 0.05 * want
     env = read_envelope(out / "envelope.json")
-    assert env.fit and len(env.fit["recordings"]) == 7  # the last round's: scripts and contests
+    assert env.fit and len(env.fit["recordings"]) == 8  # the last round's: scripts and contests
     # the refresh is resolved, so the fitted envelope carries the sample-and-hold model for the simulator
     # (summary.json gives the reality's truths for the extensions, typed in the profile)
     assert real["ir_delay_s"] == 0.15 and real["ir_refresh_s"] == 0.1 and real["ir_latency_s"] == 0.2
@@ -89,12 +89,12 @@ def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
             assert abs(play[sp][champ]["mean"] - sum(mine) / len(mine)) < 1e-3
             assert len(play[sp][champ]["ci95"]) == 2
     assert "Cross-play on the bench" in text and "master tournament" in text
-    # the refinement rounds: round 2 calibrated from the 3 scripts and round 1's 4 contest trials
+    # the refinement rounds: round 2 calibrated from the 4 scripts and round 1's 4 contest trials
     rounds = summary["rounds"]
-    assert [x["round"] for x in rounds] == [1, 2] and [x["recordings"] for x in rounds] == [3, 7]
+    assert [x["round"] for x in rounds] == [1, 2] and [x["recordings"] for x in rounds] == [4, 8]
     assert rounds[0]["envelope_change"] is None and rounds[1]["envelope_change"]["mean"] is not None
     env2 = read_envelope(out / "rounds" / "envelope-2.json")
-    assert len(env2.fit["recordings"]) == 7 and any("contest-" in p for p in env2.fit["recordings"])
+    assert len(env2.fit["recordings"]) == 8 and any("contest-" in p for p in env2.fit["recordings"])
     from bench.refine import envelope_change
 
     env1 = read_envelope(out / "rounds" / "envelope-1.json")

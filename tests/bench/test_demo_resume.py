@@ -125,7 +125,7 @@ def test_a_demo_killed_in_its_first_contest_trial_resumes_and_finishes(tmp_path:
 def test_a_finished_demo_goes_on_with_more_rounds(tmp_path: Path) -> None:
     """A one-round quick demo resumed with --rounds 2: its round is kept (calibration videos and
     contest trials untouched, by inode and mtime), its evolution runs found finished, and round 2
-    recalibrates from its 7 recordings and runs its own trials. Truth: the one-round run's own
+    recalibrates from its 8 recordings and runs its own trials. Truth: the one-round run's own
     files, and the plan the demo was given."""
     out = tmp_path / "demo"
     r = subprocess.run(gapbench_cmd() + ["demo", "--out", str(out), "--quick"], capture_output=True, text=True,
@@ -135,16 +135,16 @@ def test_a_finished_demo_goes_on_with_more_rounds(tmp_path: Path) -> None:
     assert r.returncode == 0, r.stderr[-2000:]
     first = sorted(p for p in (out / "recordings").glob("*/video.mjpeg") if "poor-timing" not in p.parent.name)
     stamps = {str(p): (p.stat().st_ino, p.stat().st_mtime_ns) for p in first}
-    assert len(stamps) == 7
+    assert len(stamps) == 8
     r = subprocess.run(gapbench_cmd() + ["demo", "--out", str(out), "--resume", "--rounds", "2"],
                        capture_output=True, text=True, timeout=1200)
     if r.returncode != 0:
         skip_if_refused_for_timing(r.stderr)
     assert r.returncode == 0, r.stderr[-2000:]
     assert {str(p): (p.stat().st_ino, p.stat().st_mtime_ns) for p in first} == stamps
-    assert r.stdout.count("kept from the earlier start") == 7
+    assert r.stdout.count("kept from the earlier start") == 8
     assert "evolution 'fitted': resumed, all its generations were done" in r.stdout
-    assert "round 2: recalibrating from all 7 recordings so far" in r.stdout
+    assert "round 2: recalibrating from all 8 recordings so far" in r.stdout
     assert json.loads((out / PLAN_NAME).read_text())["plan"]["rounds"] == 2
     summary = json.loads((out / "summary.json").read_text())
     assert [row["round"] for row in summary["rounds"]] == [1, 2] and summary["plan"]["rounds"] == 2

@@ -321,3 +321,38 @@ def test_replay_of_the_fitted_envelope_follows_the_tracks_and_a_wrong_one_does_n
     page = write_report(calibrated, tmp_path / "rep", ([r.row() for r in rows], []))
     text = page.read_text()
     assert "Model adequacy" in text and "Residuals" in text and "actuation (ramp)" in text
+
+
+def test_the_other_robots_reflectance_is_measured_by_the_ir_robot_script(calibrated, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """ir.robot_factor from the calibration scripts alone: the ir-robot script turns the two
+    robots in steps facing each other. Truth: this world's robot reflectance (0.6 of the walls'),
+    a number the fits never see, checked by difference: the same script in a world that differs
+    only in its robots reflecting as walls do must give a factor 1 / 0.6 = 1.67 times larger,
+    within 0.3 or so (the dimmer robot loses more readings to this world's cut-off, which raises
+    its median). Measured: 1.015 and 1.626, a ratio of 1.60. The factors themselves are not
+    0.6 and 1.0: this world's robots are discs (their outline's largest radius), nearer to a
+    sensor than the outline the fits measure distances to, so they read brighter at the fits'
+    distance, and the factor is the one the simulator needs at its own distances."""
+    from bench.demo import QUICK, _calibration
+    from calibration.calibrate import calibrate
+
+    dim = calibrated.envelope.ir_robot_factor
+    assert dim is not None, calibrated.notes
+    assert calibrated.envelope.fit["ir_robot_factor"]["readings"] >= 30
+    bodies = {"predator": tmp_path / "predator.xml", "prey": tmp_path / "prey.xml"}
+    shutil.copy(DATA / "standard-predator-20.xml", bodies["predator"])
+    shutil.copy(DATA / "standard-prey-20.xml", bodies["prey"])
+    plan = replace(QUICK, calib_seconds={"ir-robot": QUICK.calib_seconds["ir-robot"]}, reality_model="independent",
+                   board_runtime="emulator")
+    bright_rec = _calibration(tmp_path, str(_profile_with(tmp_path, {"robot_reflectance": 1.0})), bodies, plan,
+                              seed=3)
+    others = [str(r.path) for r in calibrated.recordings if r.protocol != "ir-robot"]
+    bright_cal = calibrate(others + [str(p) for p in bright_rec])
+    bright = bright_cal.envelope.ir_robot_factor
+    assert bright is not None
+    ratio = bright.estimate / dim.estimate
+    assert 1.35 < ratio < 1.95, (dim, bright)
+    # more than 10 % from 1 is remarked on (calibrate's note), within it not
+    for cal, factor in ((calibrated, dim), (bright_cal, bright)):
+        said = any(n.startswith("ir.robot_factor: the other robot reads") for n in cal.notes)
+        assert said == (abs(factor.estimate - 1) > 0.1), (factor, cal.notes)
