@@ -717,11 +717,12 @@ def _play(out: Path, reality_file: str, champions: dict[str, dict[str, Path]], f
           ) -> tuple[dict[str, Any], dict[str, Any]]:
     """Cross-play: the fitted predator against the perfect prey and the other way round."""
     cross_sets = {}
+    cross = dict(round_sets(champions, suffix)[2:])  # the two cross sets, by name
     for key, (pred_set, prey_set) in CROSS_SETS:
-        champs = {"predator": champions[pred_set]["predator"], "prey": champions[prey_set]["prey"]}
+        name = key.replace("_", "-") + suffix
+        champs = cross[name]
         _say(f"cross-play: the {pred_set} predator against the {prey_set} prey, from the same starts")
         # the simulated side of these scores uses the fitted envelope: the best model of the bench
-        name = key.replace("_", "-") + suffix
         cross_sets[key] = _bench(out, reality_file, name, champs, fitted, plan, seed, resume, tracked, starts,
                                  then(name))
     play = cross_play({"fitted": results["fitted"]["per_trial"], "perfect": results["perfect"]["per_trial"],
