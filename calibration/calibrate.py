@@ -280,6 +280,7 @@ def _ir(
         ir_response=rows,
         ir_robot_factor=_robot_factor(ir, margin, notes, prior),
     )
+    env = _robot_table(env, ir, margin, notes, prior)
     if resolved:  # the sample-and-hold model itself (envelope extension)
         half = ir.refresh_s / 2
         b_lo, b_hi = ir.latency_boot if np.isfinite(ir.latency_boot[0]) else (ir.latency_s, ir.latency_s)
@@ -310,6 +311,24 @@ def _robot_factor(ir: IrFit, margin: float, notes: list[str], prior: Envelope) -
                      f"outside (0, {ROBOT_FACTOR_MAX:g}]: not fitted, from the prior")
         return prior.ir_robot_factor
     return _widen(lo, est, hi, margin, floor=0.0, ceil=ROBOT_FACTOR_MAX)
+
+
+def _robot_table(env: Envelope, ir: IrFit, margin: float, notes: list[str], prior: Envelope) -> Envelope:
+    """ir.robot_response and ir.robot_max_range_cm (envelope extension) from the other robot's
+    readings alone, when they place its cut-off and fill enough rows; else the prior's (normally none)."""
+    if not ir.robot_response or not np.isfinite(ir.robot_range_cm):
+        return replace(env, ir_robot_response=prior.ir_robot_response,
+                       ir_robot_max_range_cm=prior.ir_robot_max_range_cm)
+    rows = tuple(ResponseRow(round(d, 2), *(lambda iv: (iv.estimate, iv.low, iv.high))(
+        _widen(lo_, est, hi_, margin, 0.0, 255.0))) for d, est, lo_, hi_, _ in ir.robot_response)
+    rng = ir.robot_range_cm
+    wall_d, wall_est = [r[0] for r in ir.response], [r[1] for r in ir.response]
+    shown = ", ".join(f"{est:.0f} at {d:.0f} cm" + (f" (walls {np.interp(d, wall_d, wall_est):.0f})" if wall_d else "")
+                      for d, est, *_ in ir.robot_response)
+    notes.append(f"ir.robot_response: the other robot's own response from {sum(r[4] for r in ir.robot_response)} "
+                 f"readings, {shown}; seen to {rng:.1f} cm (walls {ir.max_range_cm:.1f}); the simulator reads "
+                 "robots from it (envelope extension)")
+    return replace(env, ir_robot_response=rows, ir_robot_max_range_cm=_widen(rng, rng, rng, margin, floor=0.0))
 
 
 def surface_notes(ir: IrFit) -> list[str]:

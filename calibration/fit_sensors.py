@@ -16,6 +16,8 @@ IR_LATENCY_GRID_S = np.round(np.arange(0.0, 0.6001, 0.01), 4)
 BRUSH_LATENCY_GRID_S = np.round(np.arange(0.0, 0.4001, 0.01), 4)
 BLOCK_S = 2.0  # the IR latency's bootstrap resamples stretches of each channel this long
 SURFACE_MIN_READINGS = 30  # in-range readings of the other robot before its response is judged or fitted
+ROBOT_BIN_MIN = 8  # readings of the other robot in a 5 cm bin before the bin is a row of its own table
+ROBOT_MIN_ROWS = 3  # rows before the other robot's own table (ir.robot_response) is written
 FAR_CM = 400.0  # nothing hit within the arena: a distance beyond any range
 SQUARE_ON_DEG = 20.0  # a wall met at less than this angle of incidence is met square on (the range's definition)
 INCIDENCE_BINS_DEG = (0.0, 20.0, 40.0, 60.0, 90.0)
@@ -108,6 +110,10 @@ class IrFit:
     # the other robot's readings over the walls' response table (envelope extension
     # ir.robot_factor): median, 5-95 % over stretches resampled, readings; None: too few
     robot_factor: tuple[float, float, float, int] | None = None
+    # the other robot's own response rows (as `response`) and cut-off by its readings alone
+    # (extension ir.robot_response / ir.robot_max_range_cm); empty / NaN: too few readings to place them
+    robot_response: list[tuple[float, float, float, float, int]] = field(default_factory=list)
+    robot_range_cm: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -282,32 +288,48 @@ def fit_ir(runs: list[RobotRun], bin_cm: float = 5.0, half_angle: float = IR_CON
     # with enough readings of the other robot its response is fitted on its own (ir.robot_factor)
     # and the table is the walls'; with too few the table pools every surface, as it always did
     separate = int((on_robot & (raw > 0) & (d < rng)).sum()) >= SURFACE_MIN_READINGS
+    rows = _response_rows(d, raw, ~(on_robot & separate), rng, bin_cm, 5)
+    # the other robot's own cut-off and rows, from its readings alone, when both sides of the
+    # cut-off hold enough of them (contest recordings; the ir-robot script sees it only close up)
+    robot_rows, robot_range = robot_table(d, raw, on_robot, bin_cm) if separate else ([], math.nan)
+    return IrFit(
+        grid, obj, lat, per_sensor, _refresh([c[2] for c in chans]), rng, per_range, rows, [c[2] for c in chans], n,
+        boot, square, pooled, by_angle, measure, surface_response([c[2] for c in chans], rows, rng),
+        robot_response([c[2] for c in chans], rows, rng) if separate else None, robot_rows, robot_range,
+    )
+
+
+def robot_table(d: np.ndarray, raw: np.ndarray, on_robot: np.ndarray,
+                bin_cm: float = 5.0) -> tuple[list[tuple[float, float, float, float, int]], float]:
+    """The other robot's own response rows and cut-off from its readings alone (`on_robot`): the
+    cut-off placed as the walls' is (enough readings seen inside it and zeros beyond), rows of at
+    least ROBOT_BIN_MIN readings up to it; ([], NaN) when the cut-off cannot be placed or fewer
+    than ROBOT_MIN_ROWS rows fill (the ir-robot script alone sees the robot only close up)."""
+    rng, _ = _placed_range(d[on_robot], raw[on_robot])
+    rows = _response_rows(d, raw, on_robot, rng, bin_cm, ROBOT_BIN_MIN) if np.isfinite(rng) else []
+    return (rows, rng) if len(rows) >= ROBOT_MIN_ROWS else ([], math.nan)
+
+
+def _response_rows(d: np.ndarray, raw: np.ndarray, use: np.ndarray, range_cm: float, bin_cm: float,
+                   min_n: int) -> list[tuple[float, float, float, float, int]]:
+    """Response rows from the non-zero readings `use` selects, in bins of `bin_cm` up to the
+    range: at each bin's median distance, a local line through its readings (readings fall with
+    distance inside a bin too) gives the estimate, its 1st and 99th residual percentiles the band;
+    bins with fewer than `min_n` readings are left out."""
     rows = []
-    edges = np.arange(0.0, rng + bin_cm, bin_cm)
+    edges = np.arange(0.0, range_cm + bin_cm, bin_cm)
     for a, b in zip(edges[:-1], edges[1:], strict=True):
-        m = (d >= a) & (d < min(b, rng)) & (raw > 0) & ~(on_robot & separate)
-        if m.sum() < 5:
+        m = (d >= a) & (d < min(b, range_cm)) & (raw > 0) & use
+        if m.sum() < min_n:
             continue
         v, dm = raw[m].astype(float), d[m]
-        # the band around a local line (readings fall with distance inside a bin too)
         slope, icpt = np.polyfit(dm, v, 1) if np.ptp(dm) > 0.5 else (0.0, float(np.mean(v)))
         at = float(np.median(dm))
         res = v - (slope * dm + icpt)
         est = slope * at + icpt
-        rows.append(
-            (
-                at,
-                float(np.clip(est, 0, 255)),
-                float(np.clip(est + np.percentile(res, 1), 0, 255)),
-                float(np.clip(est + np.percentile(res, 99), 0, 255)),
-                int(m.sum()),
-            )
-        )
-    return IrFit(
-        grid, obj, lat, per_sensor, _refresh([c[2] for c in chans]), rng, per_range, rows, [c[2] for c in chans], n,
-        boot, square, pooled, by_angle, measure, surface_response([c[2] for c in chans], rows, rng),
-        robot_response([c[2] for c in chans], rows, rng) if separate else None,
-    )
+        rows.append((at, float(np.clip(est, 0, 255)), float(np.clip(est + np.percentile(res, 1), 0, 255)),
+                     float(np.clip(est + np.percentile(res, 99), 0, 255)), int(m.sum())))
+    return rows
 
 
 def _ratios(c: IrChannel, mask: np.ndarray, at: np.ndarray, est: np.ndarray) -> np.ndarray:

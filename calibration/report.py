@@ -48,7 +48,8 @@ def envelope_rows(env: Envelope) -> list[tuple[str, Interval]]:
         ("brush.p_false", env.brush_p_false),
     ]
     extensions = [("actuation_time_constant_s", env.actuation_time_constant_s), ("ir.delay_s", env.ir_delay_s),
-                  ("ir.refresh_s", env.ir_refresh_s), ("ir.robot_factor", env.ir_robot_factor)]
+                  ("ir.refresh_s", env.ir_refresh_s), ("ir.robot_factor", env.ir_robot_factor),
+                  ("ir.robot_max_range_cm", env.ir_robot_max_range_cm)]
     rows += [(name, iv) for name, iv in extensions if iv is not None]
     return rows
 

@@ -196,4 +196,6 @@ def _extension_draws(d: TrialDraw) -> dict[str, Any]:
         out.update(ir_delay_s=d.ir_delay_s, ir_refresh_s=d.ir_refresh_s, ir_phase_s=list(d.ir_phase_s))
     if d.ir_robot_factor != 1.0:
         out["ir_robot_factor"] = d.ir_robot_factor
+    if d.ir_robot_max_range_cm is not None:
+        out["ir_robot_max_range_cm"] = d.ir_robot_max_range_cm
     return out

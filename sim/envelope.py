@@ -82,6 +82,11 @@ class Envelope:
     # the other robot's IR reflectance relative to the walls': a beam whose nearest surface is a
     # robot reads this times the response at its distance (None: 1, robots read as walls do)
     ir_robot_factor: Interval | None = None
+    # the other robot's own response table and range (both or neither): a beam whose nearest
+    # surface is the other robot reads from this table (instead of the factor times the walls'
+    # response) and 0 beyond this range; robots seldom fall off with distance as flat walls do
+    ir_robot_response: tuple[ResponseRow, ...] | None = None
+    ir_robot_max_range_cm: Interval | None = None
 
     def to_json(self) -> dict[str, Any]:
         """The document as JSON-ready data."""
@@ -95,8 +100,7 @@ class Envelope:
             "ir": {
                 "latency_s": self.ir_latency_s.to_json(),
                 "max_range_cm": self.ir_max_range_cm.to_json(),
-                "response": [{"distance_cm": r.distance_cm, "estimate": r.estimate, "low": r.low, "high": r.high}
-                             for r in self.ir_response],
+                "response": _rows_json(self.ir_response),
             },
             "brush": {"latency_s": self.brush_latency_s.to_json(), "p_miss": self.brush_p_miss.to_json(),
                       "p_false": self.brush_p_false.to_json()},
@@ -109,9 +113,17 @@ class Envelope:
             doc["ir"]["refresh_s"] = self.ir_refresh_s.to_json()
         if self.ir_robot_factor is not None:
             doc["ir"]["robot_factor"] = self.ir_robot_factor.to_json()
+        if self.ir_robot_response is not None and self.ir_robot_max_range_cm is not None:
+            doc["ir"]["robot_response"] = _rows_json(self.ir_robot_response)
+            doc["ir"]["robot_max_range_cm"] = self.ir_robot_max_range_cm.to_json()
         if self.fit is not None:
             doc["fit"] = self.fit
         return doc
+
+    @property
+    def robot_table(self) -> bool:
+        """True when the document gives the other robot's own response table and range."""
+        return self.ir_robot_response is not None and self.ir_robot_max_range_cm is not None
 
     @property
     def sample_and_hold(self) -> bool:
@@ -129,6 +141,10 @@ class Envelope:
     def lag_s(self) -> float:
         """The wheels' first-order time constant after the dead time (0 without the extension)."""
         return 0.0 if self.actuation_time_constant_s is None else self.actuation_time_constant_s.estimate
+
+
+def _rows_json(rows: tuple[ResponseRow, ...]) -> list[dict[str, float]]:
+    return [{"distance_cm": r.distance_cm, "estimate": r.estimate, "low": r.low, "high": r.high} for r in rows]
 
 
 def typed_timing(env: Envelope) -> Envelope:
@@ -214,19 +230,14 @@ class _Reader:
         ir_range = self.interval(self.get(ir, "max_range_cm", "ir"), "ir.max_range_cm", 0.0)
         robot_factor = (self.interval(ir["robot_factor"], "ir.robot_factor", 0.0, ROBOT_FACTOR_MAX)
                         if "robot_factor" in ir else None)
-        rows_doc = self.get(ir, "response", "ir")
-        if not isinstance(rows_doc, list) or not rows_doc:
-            raise self.fail("ir.response", rows_doc, "must be a non-empty list of rows")
-        rows: list[ResponseRow] = []
-        for i, r in enumerate(rows_doc):
-            p = f"ir.response[{i}]"
-            d = self.number(self.get(r, "distance_cm", p), f"{p}.distance_cm")
-            if d < 0:
-                raise self.fail(f"{p}.distance_cm", d, "must be >= 0")
-            if rows and d <= rows[-1].distance_cm:
-                raise self.fail(f"{p}.distance_cm", d, "rows must be in ascending distance")
-            iv = self.interval(r, p, 0.0, 255.0)
-            rows.append(ResponseRow(d, iv.estimate, iv.low, iv.high))
+        rows = self.rows(self.get(ir, "response", "ir"), "ir.response")
+        robot_rows = self.rows(ir["robot_response"], "ir.robot_response") if "robot_response" in ir else None
+        robot_range = (self.interval(ir["robot_max_range_cm"], "ir.robot_max_range_cm", 0.0)
+                       if "robot_max_range_cm" in ir else None)
+        if (robot_rows is None) != (robot_range is None):
+            given, other = (("ir.robot_response", "ir.robot_max_range_cm") if robot_rows is not None
+                            else ("ir.robot_max_range_cm", "ir.robot_response"))
+            raise EnvelopeError(f"{self.source}: field {other} is missing (it comes with {given})")
         brush = self.get(doc, "brush", "")
         b_lat = self.interval(self.get(brush, "latency_s", "brush"), "brush.latency_s", 0.0)
         p_miss = self.interval(self.get(brush, "p_miss", "brush"), "brush.p_miss", 0.0, 1.0)
@@ -241,7 +252,24 @@ class _Reader:
                         ir_latency_s=ir_lat, ir_max_range_cm=ir_range, ir_response=tuple(rows),
                         brush_latency_s=b_lat, brush_p_miss=p_miss, brush_p_false=p_false,
                         unmodelled=unmodelled, fit=fit, actuation_time_constant_s=tau, ir_delay_s=ir_delay,
-                        ir_refresh_s=ir_refresh, ir_robot_factor=robot_factor)
+                        ir_refresh_s=ir_refresh, ir_robot_factor=robot_factor, ir_robot_response=robot_rows,
+                        ir_robot_max_range_cm=robot_range)
+
+    def rows(self, rows_doc: Any, path: str) -> tuple[ResponseRow, ...]:
+        """A response table: a non-empty list of rows in ascending distance, readings in 0..255."""
+        if not isinstance(rows_doc, list) or not rows_doc:
+            raise self.fail(path, rows_doc, "must be a non-empty list of rows")
+        rows: list[ResponseRow] = []
+        for i, r in enumerate(rows_doc):
+            p = f"{path}[{i}]"
+            d = self.number(self.get(r, "distance_cm", p), f"{p}.distance_cm")
+            if d < 0:
+                raise self.fail(f"{p}.distance_cm", d, "must be >= 0")
+            if rows and d <= rows[-1].distance_cm:
+                raise self.fail(f"{p}.distance_cm", d, "rows must be in ascending distance")
+            iv = self.interval(r, p, 0.0, 255.0)
+            rows.append(ResponseRow(d, iv.estimate, iv.low, iv.high))
+        return tuple(rows)
 
 
 def parse_envelope(text: str | bytes, source: str = "<string>") -> Envelope:
@@ -347,6 +375,7 @@ class TrialDraw:
     ir_refresh_s: float = 0.0
     ir_phase_s: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # each IR sensor's first sample
     ir_robot_factor: float = 1.0  # a beam meeting the other robot reads this times the response
+    ir_robot_max_range_cm: float | None = None  # with the robot's own table: 0 beyond this (None: no table)
 
     def latency_steps(self, dt_s: float) -> tuple[int, int, int]:
         """(actuation, IR, brush) latencies in physics steps of dt_s (IR: the delay under sample-and-hold)."""
@@ -390,15 +419,20 @@ def draw_trial(env: Envelope, rng: np.random.Generator) -> TrialDraw:
         held = {"ir_delay_s": delay, "ir_refresh_s": refresh,
                 "ir_phase_s": (float(p[0]), float(p[1]), float(p[2]), float(p[3]))}
     factor = env.ir_robot_factor.draw(rng) if env.ir_robot_factor is not None else 1.0
-    return TrialDraw(*base, actuation_time_constant_s=tau, ir_robot_factor=factor, **held)
+    robot_range = env.ir_robot_max_range_cm.draw(rng) if env.robot_table and env.ir_robot_max_range_cm else None
+    return TrialDraw(*base, actuation_time_constant_s=tau, ir_robot_factor=factor,
+                     ir_robot_max_range_cm=robot_range, **held)
 
 
 def response_bounds(env: Envelope, distance_cm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Low and high raw reading at each distance (linear interpolation between rows, flat outside)."""
-    d = np.array([r.distance_cm for r in env.ir_response])
-    lo = np.interp(distance_cm, d, [r.low for r in env.ir_response])
-    hi = np.interp(distance_cm, d, [r.high for r in env.ir_response])
-    return lo, hi
+    return table_bounds(env.ir_response, distance_cm)
+
+
+def table_bounds(rows: tuple[ResponseRow, ...], distance_cm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A response table's low and high at each distance (linear between rows, flat outside)."""
+    d = np.array([r.distance_cm for r in rows])
+    return np.interp(distance_cm, d, [r.low for r in rows]), np.interp(distance_cm, d, [r.high for r in rows])
 
 
 def sample_ir(env: Envelope, distance_cm: np.ndarray, max_range_cm: np.ndarray | float,

@@ -36,6 +36,13 @@ def cmd_show(args: argparse.Namespace) -> int:
     print("  IR response              distance (cm)  raw reading [low, high]")
     for r in env.ir_response:
         print(f"    {'':<22} {r.distance_cm:>8g}       {r.estimate:g}  [{r.low:g}, {r.high:g}]")
+    if env.ir_robot_factor is not None:
+        print(f"  IR robot factor          {_iv(env.ir_robot_factor)}  (the other robot over the walls' response)")
+    if env.ir_robot_response is not None and env.ir_robot_max_range_cm is not None:
+        print(f"  IR robot max range (cm)  {_iv(env.ir_robot_max_range_cm)}")
+        print("  IR robot response        distance (cm)  raw reading [low, high]  (the other robot's own)")
+        for r in env.ir_robot_response:
+            print(f"    {'':<22} {r.distance_cm:>8g}       {r.estimate:g}  [{r.low:g}, {r.high:g}]")
     print(f"  brush latency (s)        {_iv(env.brush_latency_s)}")
     print(f"  brush p_miss             {_iv(env.brush_p_miss)}")
     print(f"  brush p_false            {_iv(env.brush_p_false)}")

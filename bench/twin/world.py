@@ -27,7 +27,7 @@ from bench.twin.timeline import PoseLog, command_at, delayed
 from calibration.geometry import beam_axis_hits, beam_distances, brush_touching
 from calibration.recording import Obstacle, Recording, RobotSpec
 from sim.chassis import BRUSH_LENGTH_CM
-from sim.envelope import Envelope, response_bounds, typed_timing
+from sim.envelope import Envelope, response_bounds, table_bounds, typed_timing
 from sim.genome.model import Genome
 from sim.phenotype import phenotype
 from sim.world.live import EngineSensing, TwinPhysics, bare_chassis
@@ -168,6 +168,7 @@ class TwinWorld(PoseLog):
         engine_brush: dict[str, np.ndarray] = {}
         engine_robot: dict[str, np.ndarray] = {}
         factor = 1.0 if env.ir_robot_factor is None else env.ir_robot_factor.estimate
+        robots_differ = factor != 1.0 or env.robot_table
         if self.engine is not None:
             ir_d, br_d, near = self.engine.surfaces({role: self.robots[n].pose for n, role in self.role_of.items()})
             engine_ir = {n: ir_d[role] for n, role in self.role_of.items()}
@@ -185,12 +186,21 @@ class TwinWorld(PoseLog):
                         robot = bool(engine_robot[name][s.channel])
                     else:
                         d = float(beam_distances(self.scene, name, s, poses)[0])
-                        robot = factor != 1.0 and bool(beam_axis_hits(self.scene, name, s, poses)[2][0])
-                    if not math.isfinite(d) or d > env.ir_max_range_cm.estimate:
+                        robot = robots_differ and bool(beam_axis_hits(self.scene, name, s, poses)[2][0])
+                    # the other robot read from its own table and range when the profile gives them
+                    own = robot and env.ir_robot_response is not None and env.ir_robot_max_range_cm is not None
+                    reach = env.ir_robot_max_range_cm.estimate if own and env.ir_robot_max_range_cm else \
+                        env.ir_max_range_cm.estimate
+                    if not math.isfinite(d) or d > reach:
                         fresh[s.channel] = 0
                     else:
-                        lo, hi = response_bounds(env, np.array([d]))
-                        v = (lo[0] + self.rng.random() * (hi[0] - lo[0])) * (factor if robot else 1.0)
+                        if own and env.ir_robot_response is not None:
+                            lo, hi = table_bounds(env.ir_robot_response, np.array([d]))
+                            scale = 1.0
+                        else:
+                            lo, hi = response_bounds(env, np.array([d]))
+                            scale = factor if robot else 1.0
+                        v = (lo[0] + self.rng.random() * (hi[0] - lo[0])) * scale
                         fresh[s.channel] = int(np.clip(np.rint(v), 0, 255))
                     nxt = self.ir_next[name][s.channel] + self.refresh  # keep the sensor's own phase
                     self.ir_next[name][s.channel] = nxt if nxt > t else t + self.refresh

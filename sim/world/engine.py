@@ -160,7 +160,18 @@ class _Robots:
         self.max_range = np.array([[d.ir_max_range_cm for d in row] for row in draws])
         # a beam whose nearest surface is the other robot reads this times the response (extension)
         self.robot_factor = np.array([[d.ir_robot_factor for d in row] for row in draws])
-        self.dim_robots = bool((self.robot_factor != 1.0).any())
+        # ... or, when a role's envelope gives the other robot's own table (extension), reads from it
+        # and 0 beyond its drawn range
+        rrows = max([len(env.ir_robot_response or ()) for env in envelopes] + [1])
+        self.rresp_x, self.rresp_lo, self.rresp_hi = (np.zeros((2, rrows)) for _ in range(3))
+        self.rresp_n = np.array([len(env.ir_robot_response or ()) if env.robot_table else 0 for env in envelopes],
+                                np.int64)
+        for ri, env in enumerate(envelopes):
+            table = env.ir_robot_response if env.robot_table and env.ir_robot_response else ()
+            for q, row in enumerate(table):
+                self.rresp_x[ri, q], self.rresp_lo[ri, q], self.rresp_hi[ri, q] = row.distance_cm, row.low, row.high
+        self.robot_range = np.array([[d.ir_robot_max_range_cm or 0.0 for d in row] for row in draws])
+        self.dim_robots = bool((self.robot_factor != 1.0).any()) or bool((self.rresp_n > 0).any())
         self.p_miss = np.array([[d.brush_p_miss for d in row] for row in draws])
         self.p_false = np.array([[d.brush_p_false for d in row] for row in draws])
         # drive set-points per command pair: (k, 2, 5 left codes, 5 right codes) forward m/s and yaw rate
@@ -518,7 +529,8 @@ class ContestBatch:
         n = rob.nets
         kernels.decide(e, s, r, c, dist, near, rob.robot_factor, len(self.offsets), ch.BRUSH_LENGTH_CM, rob.noise_ir,
                        rob.noise_idx, rob.noise_br, rob.resp_x, rob.resp_lo, rob.resp_hi, rob.resp_n, rob.max_range,
-                       rob.present, rob.p_miss, rob.p_false, hist, hall_window, self.cfg.hall_threshold_cm * CM,
+                       rob.rresp_x, rob.rresp_lo, rob.rresp_hi, rob.rresp_n, rob.robot_range, rob.present, rob.p_miss,
+                       rob.p_false, hist, hall_window, self.cfg.hall_threshold_cm * CM,
                        rob.raw, rob.ir_dist, rob.done_updates, rob.k, n.w_in, n.thr, n.w_out, n.lower, n.upper,
                        n.h_mask, rob.semantics == "cpl", rob.ir_mapping == "three-level", IR_THREE_LEVEL_BANDS[0],
                        IR_THREE_LEVEL_BANDS[1], MUL, rob.cmd)

@@ -88,15 +88,17 @@ def beams(e, s, r, hist, l_ir, l_br, org, vec, n_ir, arena, wall_h, radius, ray_
 
 @njit(cache=True)
 def readings(e, s, r, c, dist, robot_near, robot_factor, nr, brush_len, noise_ir, noise_idx, noise_br, resp_x,
-             resp_lo, resp_hi, resp_n, max_range, present, p_miss, p_false, hist, hall_window, hall_thr, raw, raw_log,
-             ir_log, done):  # pragma: no cover - compiled
+             resp_lo, resp_hi, resp_n, max_range, rresp_x, rresp_lo, rresp_hi, rresp_n, robot_range, present, p_miss,
+             p_false, hist, hall_window, hall_thr, raw, raw_log, ir_log, done):  # pragma: no cover - compiled
     """Raw channel values (0..255 IR, 0/1 brushes and Hall) for robots (s[i], r[i]) at update c[i].
 
     dist (m, R): beam distances in cm (inf = nothing), IR cone rays first (4 x nr), then the
     4 brushes. IR: the nearest of a beam's rays; uniform between the envelope response's low
     and high at that distance (linear between rows, flat beyond them), times robot_factor[s, r]
     when that nearest ray's surface is the other robot (robot_near, (m, R) bool), rounded half
-    to even, 0 beyond the drawn range; the uniform is noise_ir[s, r, c] or, where noise_idx[s, r, k] >= 0
+    to even, 0 beyond the drawn range; where robot r has the other robot's own table (rresp_n[r] > 0,
+    envelope extension) a reading of the other robot is between that table's low and high instead,
+    0 beyond robot_range[s, r]; the uniform is noise_ir[s, r, c] or, where noise_idx[s, r, k] >= 0
     (sample-and-hold), noise_ir[s, r, noise_idx] so a held sample keeps its noisy value.
     Brush: a touch within brush_len is missed with p_miss, a false touch appears with p_false.
     Hall: 1 when the robot moved less than hall_thr (m) over the last hall_window physics steps.
@@ -116,14 +118,22 @@ def readings(e, s, r, c, dist, robot_near, robot_factor, nr, brush_len, noise_ir
                     robot = robot_near[i, k * nr + q]
             ir_log[si, ri, ci, k] = d
             value = 0.0
-            if d < np.inf and d <= max_range[si, ri] and present[si, ri, k]:
-                lo = np.interp(d, resp_x[ri, :n], resp_lo[ri, :n])
-                hi = np.interp(d, resp_x[ri, :n], resp_hi[ri, :n])
+            table = robot and rresp_n[ri] > 0
+            reach = robot_range[si, ri] if table else max_range[si, ri]
+            if d < np.inf and d <= reach and present[si, ri, k]:
                 j = noise_idx[si, ri, k]
                 u = noise_ir[si, ri, ci if j < 0 else j, k]
-                value = lo + u * (hi - lo)
-                if robot:
-                    value *= robot_factor[si, ri]
+                if table:
+                    nn = rresp_n[ri]
+                    lo = np.interp(d, rresp_x[ri, :nn], rresp_lo[ri, :nn])
+                    hi = np.interp(d, rresp_x[ri, :nn], rresp_hi[ri, :nn])
+                    value = lo + u * (hi - lo)
+                else:
+                    lo = np.interp(d, resp_x[ri, :n], resp_lo[ri, :n])
+                    hi = np.interp(d, resp_x[ri, :n], resp_hi[ri, :n])
+                    value = lo + u * (hi - lo)
+                    if robot:
+                        value *= robot_factor[si, ri]
                 value = np.rint(value)
                 value = min(max(value, 0.0), 255.0)
             raw[i, k] = int(value)
@@ -280,15 +290,16 @@ def plan(cand, r, p, v, rows, cols, valid, pnt, vec, info):  # pragma: no cover 
 
 @njit(cache=True)
 def decide(e, s, r, c, dist, robot_near, robot_factor, nr, brush_len, noise_ir, noise_idx, noise_br, resp_x, resp_lo,
-           resp_hi, resp_n, max_range, present, p_miss, p_false, hist, hall_window, hall_thr, raw_log, ir_log, done, k,
+           resp_hi, resp_n, max_range, rresp_x, rresp_lo, rresp_hi, rresp_n, robot_range, present, p_miss, p_false,
+           hist, hall_window, hall_thr, raw_log, ir_log, done, k,
            w_in, thr, w_out, lower, upper, h_mask, integer, three_level, lo_band, hi_band, mul,
            cmd_log):  # pragma: no cover - compiled
     """readings() then networks() for the due robots, logging raw readings and commands."""
     m = s.shape[0]
     raw = np.empty((m, 9), np.int64)
     readings(e, s, r, c, dist, robot_near, robot_factor, nr, brush_len, noise_ir, noise_idx, noise_br, resp_x,
-             resp_lo, resp_hi, resp_n, max_range, present, p_miss, p_false, hist, hall_window, hall_thr, raw, raw_log,
-             ir_log, done)
+             resp_lo, resp_hi, resp_n, max_range, rresp_x, rresp_lo, rresp_hi, rresp_n, robot_range, present, p_miss,
+             p_false, hist, hall_window, hall_thr, raw, raw_log, ir_log, done)
     net = r * k + s
     cmd = np.empty((m, 2), np.int64)
     networks(raw, net, w_in, thr, w_out, lower, upper, h_mask, integer, three_level, lo_band, hi_band, mul, cmd)

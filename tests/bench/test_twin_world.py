@@ -183,3 +183,34 @@ def test_the_camera_sees_poses_between_the_world_steps() -> None:
     far = _pose_at(hist, 0.30 + 10 * EXTRAPOLATE_S, hist[-1][1])  # carried on at most EXTRAPOLATE_S
     assert abs(far[0] - truth(0.30 + EXTRAPOLATE_S)[0]) < 1e-9
     assert np.allclose(_pose_at(hist, -1.0, hist[-1][1]), truth(0.0))
+
+
+def test_a_profile_with_the_robots_own_table_reads_the_other_robot_from_it() -> None:
+    """The engine twin reads the other robot from the profile's `ir.robot_response` (a flat 77 here,
+    noise-free) and 0 beyond `ir.robot_max_range_cm`, and walls from `ir.response` as before.
+    Truth: the two tables' own numbers, set here; the other robot 40 cm ahead of IR1."""
+    from sim.envelope import Interval, ResponseRow
+
+    real = read_reality("thesis-like")
+    real = dataclasses.replace(real, ir_response=tuple(dataclasses.replace(r, low=r.estimate, high=r.estimate)
+                                                       for r in real.ir_response),
+                               ir_robot_response=(ResponseRow(0.0, 77.0, 77.0, 77.0),
+                                                  ResponseRow(100.0, 77.0, 77.0, 77.0)),
+                               ir_robot_max_range_cm=Interval.fixed(60.0))
+
+    def reading(reality, other_x: float, x: float = 100.0) -> int:
+        spec = dataclasses.replace(default_robot("pred", 10), sensors=(SensorMount("IR1", "ir", (8.0, 0.0), 0.0),))
+        other = dataclasses.replace(default_robot("prey", 11), sensors=())
+        robots = [TwinRobot(spec, np.array([x, 140.0, 0.0]), motors=lambda: ("stop", "stop")),
+                  TwinRobot(other, np.array([other_x, 140.0, math.pi]), motors=lambda: ("stop", "stop"))]
+        w = TwinWorld(reality, robots, (325.0, 280.0), seed=1)
+        run(w, 0.0, 1.0)
+        return int(w.readings("pred")[0][0])
+
+    assert reading(real, 160.0) == 77  # the other robot's front about 40 cm from the sensor: its table
+    cut = dataclasses.replace(real, ir_robot_max_range_cm=Interval.fixed(20.0))
+    assert reading(cut, 160.0) == 0  # beyond the robot's own range
+    # facing a wall 25 cm from the sensor, the other robot behind: the walls' table, either way
+    rows = real.ir_response
+    wall = int(np.rint(np.interp(25.0, [r.distance_cm for r in rows], [r.estimate for r in rows])))
+    assert reading(real, 100.0, x=292.0) == wall == reading(cut, 100.0, x=292.0)

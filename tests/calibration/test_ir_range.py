@@ -155,3 +155,42 @@ def test_the_latency_interval_only_widens_with_the_bootstrap() -> None:
     assert latency_bounds(0.187, 0.1, (0.23, 0.39)) == pytest.approx((0.137, 0.44))
     assert latency_bounds(0.3, 0.1, (0.1, 0.28)) == pytest.approx((0.05, 0.35))
     assert latency_bounds(0.2, 0.04, (math.nan, math.nan)) == pytest.approx((0.18, 0.22))
+
+
+def test_a_robot_that_falls_off_flatter_than_walls_gets_its_own_table_and_range() -> None:
+    """`robot_table` (ir.robot_response, ir.robot_max_range_cm) and its envelope fields, on
+    constructed readings whose truth is set by construction: walls fall from 200 by 4 a cm, the
+    other robot reads a flat 100 (+-3 noise) out to 50 cm and 0 beyond. Its rows come out near
+    100 at every distance and its cut-off near 50 cm; the envelope carries them (margin 0: as
+    fitted) and a note says so. Readings of the robot only close up (20-35 cm, as the ir-robot
+    script gives) place no cut-off: no table, and the prior's (none) stands."""
+    import numpy as np
+
+    from calibration.calibrate import _robot_table
+    from calibration.fit_sensors import IrFit, robot_table
+    from sim.envelope import thesis_preset
+
+    rng = np.random.default_rng(5)
+    d = rng.uniform(5, 80, 3000)
+    on_robot = rng.random(3000) < 0.3
+    walls = np.where(d < 40, 200.0 - 4 * d, 0.0)
+    robot = np.where(d < 50, 100.0, 0.0)
+    raw = np.rint(np.where(on_robot, robot, walls) + np.where(np.where(on_robot, robot, walls) > 0,
+                                                               rng.normal(0, 3, 3000), 0)).astype(int)
+    rows, cut = robot_table(d, raw, on_robot)
+    assert abs(cut - 50.0) < 1.0, cut
+    assert len(rows) >= 8 and all(abs(est - 100) < 3 and lo < est < hi for _, est, lo, hi, _ in rows), rows
+    assert max(r[0] for r in rows) < 50.0
+    fit = IrFit(np.zeros(1), np.zeros(1), 0.1, [0.1], 0.0, 40.0, [40.0], [(20.0, 120.0, 110.0, 130.0, 50)], [],
+                3000, robot_response=rows, robot_range_cm=cut)
+    notes: list[str] = []
+    env = _robot_table(thesis_preset(), fit, 0.0, notes, thesis_preset())
+    assert env.robot_table and env.ir_robot_max_range_cm is not None
+    assert env.ir_robot_max_range_cm.estimate == pytest.approx(cut, abs=1e-3)
+    assert [r.estimate for r in env.ir_robot_response or ()] == pytest.approx([r[1] for r in rows], abs=1e-3)
+    assert len(notes) == 1 and notes[0].startswith("ir.robot_response: the other robot's own response")
+    close = on_robot & (d > 20) & (d < 35)
+    assert robot_table(d, raw, close) == ([], pytest.approx(float("nan"), nan_ok=True))
+    none = _robot_table(thesis_preset(), IrFit(np.zeros(1), np.zeros(1), 0.1, [0.1], 0.0, 40.0, [40.0], [], [], 0),
+                        0.0, notes, thesis_preset())
+    assert not none.robot_table and len(notes) == 1

@@ -51,6 +51,12 @@ def _doc():
      "field ir.delay_s is missing (it comes with ir.refresh_s)"),
     (lambda d: d["ir"].update(delay_s={"estimate": 0.1, "low": 0.2, "high": 0.3},
                               refresh_s={"estimate": 0.1, "low": 0.1, "high": 0.1}), "field ir.delay_s"),
+    (lambda d: d["ir"].update(robot_response=d["ir"]["response"]),
+     "field ir.robot_max_range_cm is missing (it comes with ir.robot_response)"),
+    (lambda d: d["ir"].update(robot_max_range_cm={"estimate": 50, "low": 45, "high": 55}),
+     "field ir.robot_response is missing (it comes with ir.robot_max_range_cm)"),
+    (lambda d: d["ir"].update(robot_response=[{"distance_cm": 10, "estimate": 300, "low": 0, "high": 300}],
+                              robot_max_range_cm={"estimate": 50, "low": 45, "high": 55}), "ir.robot_response[0]"),
 ])
 def test_bad_envelope_names_the_field(edit, field):
     d = _doc()
@@ -175,3 +181,23 @@ def test_the_robot_factor_round_trips_is_drawn_last_and_is_checked(tmp_path):
     (tmp_path / "bad.json").write_text(json.dumps(doc))
     with pytest.raises(EnvelopeError, match=r"bad.json.*ir\.robot_factor"):
         read_envelope(tmp_path / "bad.json")
+
+
+def test_the_robots_own_table_round_trips_and_is_drawn_after_the_factor(tmp_path):
+    """`ir.robot_response` and `ir.robot_max_range_cm` (docs/envelope.md): written and read back
+    as given, absent unless given, and the robot's range drawn after every other draw (an
+    envelope with them draws the same factor, delays and phases as one without)."""
+    from sim.envelope import ResponseRow
+
+    rows = (ResponseRow(20.0, 100.0, 90.0, 110.0), ResponseRow(50.0, 70.0, 60.0, 80.0))
+    plain = dataclasses.replace(_extended(), ir_robot_factor=Interval(0.8, 0.7, 0.9))
+    env = dataclasses.replace(plain, ir_robot_response=rows, ir_robot_max_range_cm=Interval(52.0, 48.0, 56.0))
+    write_envelope(env, tmp_path / "e.json")
+    doc = json.loads((tmp_path / "e.json").read_text())
+    assert doc["ir"]["robot_response"][1] == {"distance_cm": 50.0, "estimate": 70.0, "low": 60.0, "high": 80.0}
+    assert doc["ir"]["robot_max_range_cm"] == {"estimate": 52.0, "low": 48.0, "high": 56.0}
+    assert read_envelope(tmp_path / "e.json") == env and env.robot_table and not plain.robot_table
+    assert "robot_response" not in plain.to_json()["ir"]
+    a, b = draw_trial(plain, np.random.default_rng(4)), draw_trial(env, np.random.default_rng(4))
+    assert dataclasses.replace(b, ir_robot_max_range_cm=None) == a and a.ir_robot_max_range_cm is None
+    assert b.ir_robot_max_range_cm is not None and 48.0 <= b.ir_robot_max_range_cm <= 56.0

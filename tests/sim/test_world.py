@@ -556,3 +556,36 @@ def test_robot_factor_scales_readings_of_the_other_robot_and_of_nothing_else() -
         inside = plain.raw[:, k] > 0
         assert np.array_equal(dim.raw[on_wall, k], plain.raw[on_wall, k])
         assert np.array_equal(dim.raw[~on_wall & inside, k], np.rint(0.5 * t[~on_wall & inside]))
+
+
+def test_the_other_robots_own_table_gives_its_readings_and_its_range_cuts_them() -> None:
+    """`ir.robot_response` with `ir.robot_max_range_cm` (envelope extension): a beam whose nearest
+    surface is the other robot reads from the robot's own table, 0 beyond the robot's range,
+    whatever the walls' table and the factor say; beams that end on walls read as before.
+    Truth: a flat robot table (77 at every distance) and a noise-free envelope, so each reading
+    is a closed-form number; a robot range below the beam's distance reads 0."""
+    from sim.envelope import ResponseRow
+
+    start, prey = _on_ir1_beam(125.0)
+    cfg = dataclasses.replace(ARENA, steps=20)
+    base = _with_latency()
+    flat = (ResponseRow(0.0, 77.0, 77.0, 77.0), ResponseRow(200.0, 77.0, 77.0, 77.0))
+
+    def run(env, where=prey):
+        res = run_contests([(constant(PRED, STOP, STOP), constant(PREY, STOP, STOP))], cfg, (env, env), [5],
+                           starts=[(start, where)])[0]
+        return res.robots[0]
+
+    plain = run(base)
+    d = plain.ir_distance_cm[:, 0]
+    assert np.all(np.isfinite(d)) and plain.raw[:, 0].min() > 20
+    own = dataclasses.replace(base, ir_robot_factor=Interval.fixed(0.5), ir_robot_response=flat,
+                              ir_robot_max_range_cm=Interval.fixed(float(d.max()) + 1.0))
+    seen = run(own)
+    assert seen.draw.ir_robot_max_range_cm == float(d.max()) + 1.0
+    assert np.array_equal(seen.raw[:, 0], np.full(len(d), 77))  # the table, not 0.5 x the walls'
+    cut = run(dataclasses.replace(own, ir_robot_max_range_cm=Interval.fixed(float(d.min()) - 1.0)))
+    assert np.array_equal(cut.raw[:, 0], np.zeros(len(d), np.int64))
+    # the walls' readings do not change: the prey far away, the table and its range are ignored
+    far_own = dataclasses.replace(own, ir_robot_max_range_cm=Interval.fixed(1.0))
+    assert np.array_equal(run(base, FAR).raw, run(far_own, FAR).raw)
