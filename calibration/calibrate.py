@@ -264,12 +264,7 @@ def _ir(
     rng_hi = max(ir.per_sensor_range + walls, default=ir.max_range_cm)
     notes.extend(range_notes(ir))
     notes.extend(surface_notes(ir))
-    rows = tuple(
-        ResponseRow(
-            round(d, 2), *(lambda iv: (iv.estimate, iv.low, iv.high))(_widen(lo_, est, hi_, margin, 0.0, 255.0))
-        )
-        for d, est, lo_, hi_, _ in ir.response
-    )
+    rows = _table(ir.response, margin)
     if not rows:
         rows = prior.ir_response
         notes.append("ir.response: no in-range readings; from the prior")
@@ -313,14 +308,22 @@ def _robot_factor(ir: IrFit, margin: float, notes: list[str], prior: Envelope) -
     return _widen(lo, est, hi, margin, floor=0.0, ceil=ROBOT_FACTOR_MAX)
 
 
+def _table(fitted: list[tuple[float, float, float, float, int]], margin: float) -> tuple[ResponseRow, ...]:
+    """Fitted response rows (distance, estimate, low, high, n) as the envelope's, widened by the margin."""
+    out = []
+    for d, est, lo, hi, _ in fitted:
+        iv = _widen(lo, est, hi, margin, 0.0, 255.0)
+        out.append(ResponseRow(round(d, 2), iv.estimate, iv.low, iv.high))
+    return tuple(out)
+
+
 def _robot_table(env: Envelope, ir: IrFit, margin: float, notes: list[str], prior: Envelope) -> Envelope:
     """ir.robot_response and ir.robot_max_range_cm (envelope extension) from the other robot's
     readings alone, when they place its cut-off and fill enough rows; else the prior's (normally none)."""
     if not ir.robot_response or not np.isfinite(ir.robot_range_cm):
         return replace(env, ir_robot_response=prior.ir_robot_response,
                        ir_robot_max_range_cm=prior.ir_robot_max_range_cm)
-    rows = tuple(ResponseRow(round(d, 2), *(lambda iv: (iv.estimate, iv.low, iv.high))(
-        _widen(lo_, est, hi_, margin, 0.0, 255.0))) for d, est, lo_, hi_, _ in ir.robot_response)
+    rows = _table(ir.robot_response, margin)
     rng = ir.robot_range_cm
     wall_d, wall_est = [r[0] for r in ir.response], [r[1] for r in ir.response]
     shown = ", ".join(f"{est:.0f} at {d:.0f} cm" + (f" (walls {np.interp(d, wall_d, wall_est):.0f})" if wall_d else "")

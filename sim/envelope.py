@@ -113,9 +113,9 @@ class Envelope:
             doc["ir"]["refresh_s"] = self.ir_refresh_s.to_json()
         if self.ir_robot_factor is not None:
             doc["ir"]["robot_factor"] = self.ir_robot_factor.to_json()
-        if self.ir_robot_response is not None and self.ir_robot_max_range_cm is not None:
-            doc["ir"]["robot_response"] = _rows_json(self.ir_robot_response)
-            doc["ir"]["robot_max_range_cm"] = self.ir_robot_max_range_cm.to_json()
+        if self.robot_own is not None:
+            doc["ir"]["robot_response"] = _rows_json(self.robot_own[0])
+            doc["ir"]["robot_max_range_cm"] = self.robot_own[1].to_json()
         if self.fit is not None:
             doc["fit"] = self.fit
         return doc
@@ -123,7 +123,14 @@ class Envelope:
     @property
     def robot_table(self) -> bool:
         """True when the document gives the other robot's own response table and range."""
-        return self.ir_robot_response is not None and self.ir_robot_max_range_cm is not None
+        return self.robot_own is not None
+
+    @property
+    def robot_own(self) -> tuple[tuple[ResponseRow, ...], Interval] | None:
+        """The other robot's own response table and range, when the document gives both."""
+        if self.ir_robot_response is None or self.ir_robot_max_range_cm is None:
+            return None
+        return self.ir_robot_response, self.ir_robot_max_range_cm
 
     @property
     def sample_and_hold(self) -> bool:
@@ -419,7 +426,7 @@ def draw_trial(env: Envelope, rng: np.random.Generator) -> TrialDraw:
         held = {"ir_delay_s": delay, "ir_refresh_s": refresh,
                 "ir_phase_s": (float(p[0]), float(p[1]), float(p[2]), float(p[3]))}
     factor = env.ir_robot_factor.draw(rng) if env.ir_robot_factor is not None else 1.0
-    robot_range = env.ir_robot_max_range_cm.draw(rng) if env.robot_table and env.ir_robot_max_range_cm else None
+    robot_range = env.robot_own[1].draw(rng) if env.robot_own is not None else None
     return TrialDraw(*base, actuation_time_constant_s=tau, ir_robot_factor=factor,
                      ir_robot_max_range_cm=robot_range, **held)
 

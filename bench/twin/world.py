@@ -27,7 +27,7 @@ from bench.twin.timeline import PoseLog, command_at, delayed
 from calibration.geometry import beam_axis_hits, beam_distances, brush_touching
 from calibration.recording import Obstacle, Recording, RobotSpec
 from sim.chassis import BRUSH_LENGTH_CM
-from sim.envelope import Envelope, response_bounds, table_bounds, typed_timing
+from sim.envelope import Envelope, table_bounds, typed_timing
 from sim.genome.model import Genome
 from sim.phenotype import phenotype
 from sim.world.live import EngineSensing, TwinPhysics, bare_chassis
@@ -188,18 +188,13 @@ class TwinWorld(PoseLog):
                         d = float(beam_distances(self.scene, name, s, poses)[0])
                         robot = robots_differ and bool(beam_axis_hits(self.scene, name, s, poses)[2][0])
                     # the other robot read from its own table and range when the profile gives them
-                    own = robot and env.ir_robot_response is not None and env.ir_robot_max_range_cm is not None
-                    reach = env.ir_robot_max_range_cm.estimate if own and env.ir_robot_max_range_cm else \
-                        env.ir_max_range_cm.estimate
+                    own = env.robot_own if robot else None
+                    reach = own[1].estimate if own is not None else env.ir_max_range_cm.estimate
                     if not math.isfinite(d) or d > reach:
                         fresh[s.channel] = 0
                     else:
-                        if own and env.ir_robot_response is not None:
-                            lo, hi = table_bounds(env.ir_robot_response, np.array([d]))
-                            scale = 1.0
-                        else:
-                            lo, hi = response_bounds(env, np.array([d]))
-                            scale = factor if robot else 1.0
+                        lo, hi = table_bounds(own[0] if own is not None else env.ir_response, np.array([d]))
+                        scale = factor if robot and own is None else 1.0
                         v = (lo[0] + self.rng.random() * (hi[0] - lo[0])) * scale
                         fresh[s.channel] = int(np.clip(np.rint(v), 0, 255))
                     nxt = self.ir_next[name][s.channel] + self.refresh  # keep the sensor's own phase

@@ -40,7 +40,7 @@ from sim.contest import (
     wrap_deg,
 )
 from sim.controller import COMMAND_WORDS, IR_THREE_LEVEL_BANDS, MUL, STOP, ControllerBatch
-from sim.envelope import Envelope, TrialDraw, draw_trial, held_age
+from sim.envelope import Envelope, ResponseRow, TrialDraw, draw_trial, held_age
 from sim.fitness import contest_fitness
 from sim.genome.model import Genome
 from sim.phenotype import Phenotype, phenotype
@@ -119,6 +119,17 @@ def body_of(genome: Genome) -> Phenotype:
     return ph
 
 
+def _tables(tables: list[tuple[ResponseRow, ...]]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Response tables per robot role as the kernels take them: distance, low and high (roles x
+    rows, zero-padded) and each role's number of rows (0: no table)."""
+    rows = max([len(t) for t in tables] + [1])
+    x, lo, hi = (np.zeros((len(tables), rows)) for _ in range(3))
+    for ri, table in enumerate(tables):
+        for q, row in enumerate(table):
+            x[ri, q], lo[ri, q], hi[ri, q] = row.distance_cm, row.low, row.high
+    return x, lo, hi, np.array([len(t) for t in tables], np.int64)
+
+
 class _Robots:
     """Per-robot arrays over the K contests of a batch, shape (K, 2, ...): index 0 pred, 1 prey."""
 
@@ -129,12 +140,7 @@ class _Robots:
         draws = [[s.draws[r] for r in range(2)] for s in setups]
         self.envelopes = envelopes
         # IR response rows per robot role: distance, low, high
-        rows = max(len(env.ir_response) for env in envelopes)
-        self.resp_x, self.resp_lo, self.resp_hi = (np.zeros((2, rows)) for _ in range(3))
-        self.resp_n = np.array([len(env.ir_response) for env in envelopes], np.int64)
-        for ri, env in enumerate(envelopes):
-            for q, row in enumerate(env.ir_response):
-                self.resp_x[ri, q], self.resp_lo[ri, q], self.resp_hi[ri, q] = row.distance_cm, row.low, row.high
+        self.resp_x, self.resp_lo, self.resp_hi, self.resp_n = _tables([env.ir_response for env in envelopes])
         self.period = np.array([[max(1, round(d.control_period_s / dt)) for d in row] for row in draws])
         lat = np.array([[d.latency_steps(dt) for d in row] for row in draws])  # (k, 2, 3)
         self.l_act, self.l_br = lat[..., 0], lat[..., 2]
@@ -162,14 +168,8 @@ class _Robots:
         self.robot_factor = np.array([[d.ir_robot_factor for d in row] for row in draws])
         # ... or, when a role's envelope gives the other robot's own table (extension), reads from it
         # and 0 beyond its drawn range
-        rrows = max([len(env.ir_robot_response or ()) for env in envelopes] + [1])
-        self.rresp_x, self.rresp_lo, self.rresp_hi = (np.zeros((2, rrows)) for _ in range(3))
-        self.rresp_n = np.array([len(env.ir_robot_response or ()) if env.robot_table else 0 for env in envelopes],
-                                np.int64)
-        for ri, env in enumerate(envelopes):
-            table = env.ir_robot_response if env.robot_table and env.ir_robot_response else ()
-            for q, row in enumerate(table):
-                self.rresp_x[ri, q], self.rresp_lo[ri, q], self.rresp_hi[ri, q] = row.distance_cm, row.low, row.high
+        self.rresp_x, self.rresp_lo, self.rresp_hi, self.rresp_n = _tables(
+            [env.robot_own[0] if env.robot_own is not None else () for env in envelopes])
         self.robot_range = np.array([[d.ir_robot_max_range_cm or 0.0 for d in row] for row in draws])
         self.dim_robots = bool((self.robot_factor != 1.0).any()) or bool((self.rresp_n > 0).any())
         self.p_miss = np.array([[d.brush_p_miss for d in row] for row in draws])
