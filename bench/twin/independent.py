@@ -10,8 +10,11 @@ assumptions. This world is written apart from both and differs from their model 
   profile's speed times a battery factor that droops over the run (`droop_per_min`), minus a
   random slip redrawn every 0.5 s (`slip`); the castor drags the robot to one side while it
   drives (`castor_deg_s_per_cm_s`, a turn proportional to speed).
-- **Body.** A robot is a disc (the largest radius of its outline); walls and the other robot
-  stop it (it slides along them).
+- **Body.** A robot is the convex hull of its outline (`body` "outline", the default), or a
+  disc of the outline's largest radius (`body` "disc", the body of this world's runs before
+  the outline was); walls and the other robot stop it (it slides along them). The hull is
+  this module's own geometry (monotone-chain hull, separating axes), not the simulator's
+  rounded collision prism.
 - **IR.** One ray along the sensor's axis; what it meets reflects by the cosine of the angle
   of incidence and by its material (walls 1.0, robots `robot_reflectance`); the reading is the
   profile's response at that distance, scaled by the reflectance and with noise, and 0 below
@@ -35,8 +38,9 @@ from __future__ import annotations
 import math
 import threading
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -59,12 +63,14 @@ class IndependentPhysics:
     crosstalk: float = 25.0
     ir_noise_sd: float = 4.0
     bounce_s: float = 0.015
+    body: str = "outline"  # or "disc"
 
 
 # what each of IndependentPhysics's numbers may be: (lowest, highest), both allowed
 PHYSICS_RANGE = {"accel_cm_s2": (1.0, 10000.0), "droop_per_min": (0.0, 0.5), "slip": (0.0, 0.9),
                  "castor_deg_s_per_cm_s": (-10.0, 10.0), "robot_reflectance": (0.0, 4.0),
                  "crosstalk": (0.0, 255.0), "ir_noise_sd": (0.0, 100.0), "bounce_s": (0.0, 1.0)}
+BODIES = ("outline", "disc")  # what IndependentPhysics.body may be
 
 
 def physics_of(reality: Envelope, source: str = "reality profile") -> IndependentPhysics:
@@ -76,10 +82,16 @@ def physics_of(reality: Envelope, source: str = "reality profile") -> Independen
     if not isinstance(doc, dict):
         raise EnvelopeError(f"{source}: field {where} = {doc!r}: must be an object of the independent "
                             f"world's numbers ({', '.join(PHYSICS_RANGE)})")
-    given: dict[str, float] = {}
+    given: dict[str, Any] = {}
     for key, value in doc.items():
+        if key == "body":
+            if value not in BODIES:
+                raise EnvelopeError(f"{source}: field {where}.body = {value!r}: must be one of {', '.join(BODIES)}")
+            given[key] = value
+            continue
         if key not in PHYSICS_RANGE:
-            raise EnvelopeError(f"{source}: field {where}.{key}: unknown (known: {', '.join(PHYSICS_RANGE)})")
+            known = ", ".join([*PHYSICS_RANGE, "body"])
+            raise EnvelopeError(f"{source}: field {where}.{key}: unknown (known: {known})")
         lo, hi = PHYSICS_RANGE[key]
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise EnvelopeError(f"{source}: field {where}.{key} = {value!r}: must be a finite number")
@@ -100,6 +112,76 @@ def _radius(spec: RobotSpec) -> float:
     return max(math.hypot(x, y) for x, y in spec.footprint_cm)
 
 
+def convex_hull(points: Sequence[tuple[float, float]]) -> np.ndarray:
+    """The convex hull of points, counter-clockwise, without repeated or collinear points
+    (Andrew's monotone chain)."""
+    pts = sorted(set((float(x), float(y)) for x, y in points))
+    if len(pts) < 3:
+        raise ValueError(f"a body needs 3 points not on one line, got {pts}")
+
+    def cross(o: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    chain: list[list[tuple[float, float]]] = [[], []]
+    for half, seq in zip(chain, (pts, pts[::-1]), strict=True):
+        for q in seq:
+            while len(half) >= 2 and cross(half[-2], half[-1], q) <= 1e-12:
+                half.pop()
+            half.append(q)
+    hull = chain[0][:-1] + chain[1][:-1]
+    if len(hull) < 3:
+        raise ValueError(f"a body needs 3 points not on one line, got {pts}")
+    return np.array(hull)
+
+
+def placed(poly: np.ndarray, pose: Sequence[float]) -> np.ndarray:
+    """A body's polygon (robot frame) at a pose (x, y, yaw rad), in the arena's frame."""
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    return np.column_stack((pose[0] + c * poly[:, 0] - s * poly[:, 1], pose[1] + s * poly[:, 0] + c * poly[:, 1]))
+
+
+def push_out(a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+    """The shortest move of convex polygon a (counter-clockwise, arena frame) that takes it out of
+    convex polygon b, or None if they do not overlap (the separating axis theorem over both
+    polygons' edge normals)."""
+    best: tuple[float, np.ndarray] | None = None
+    for poly in (a, b):
+        edges = np.roll(poly, -1, axis=0) - poly
+        for ex, ey in edges:
+            n = np.array([ey, -ex]) / math.hypot(ex, ey)  # outward for a counter-clockwise polygon
+            pa, pb = a @ n, b @ n
+            depth = min(pa.max() - pb.min(), pb.max() - pa.min())
+            if depth <= 0:
+                return None
+            if best is None or depth < best[0]:
+                best = (depth, n if pa.min() + pa.max() < pb.min() + pb.max() else -n)
+    assert best is not None
+    return -best[1] * best[0]
+
+
+def ray_polygon(ox: float, oy: float, dx: float, dy: float, poly: np.ndarray) -> tuple[float, float]:
+    """Distance along a ray (unit direction) to a convex polygon's boundary, seen from outside, and
+    cos(incidence) there; (inf, 0) if it misses."""
+    best = (math.inf, 0.0)
+    for (ax, ay), (bx, by) in zip(poly, np.roll(poly, -1, axis=0), strict=True):
+        ex, ey = bx - ax, by - ay
+        den = dx * ey - dy * ex
+        if abs(den) < 1e-12:
+            continue
+        s = ((ax - ox) * ey - (ay - oy) * ex) / den  # along the ray
+        u = ((ax - ox) * dy - (ay - oy) * dx) / den  # along the edge, 0..1
+        if 0 <= s < best[0] and 0 <= u <= 1:
+            best = (s, abs(dx * ey - dy * ex) / math.hypot(ex, ey))
+    return best
+
+
+def inside(px: float, py: float, poly: np.ndarray) -> bool:
+    """Whether a point lies inside a convex counter-clockwise polygon."""
+    nxt = np.roll(poly, -1, axis=0)
+    cross = (nxt[:, 0] - poly[:, 0]) * (py - poly[:, 1]) - (nxt[:, 1] - poly[:, 1]) * (px - poly[:, 0])
+    return bool((cross > 0).all())
+
+
 class IndependentWorld(PoseLog):
     """Thread-safe like the twin's world: `step(t)` from the world thread, the rest from anywhere."""
 
@@ -116,6 +198,8 @@ class IndependentWorld(PoseLog):
         self.ir_delay, self.refresh = reality.ir_timing()
         names = list(self.robots)
         self.radius = {n: _radius(self.robots[n].spec) for n in names}
+        self.hull = {n: convex_hull(self.robots[n].spec.footprint_cm) for n in names}
+        self.disc = self.phys.body == "disc"
         self.wheel = {n: [0.0, 0.0] for n in names}
         self.cmd_hist: dict[str, deque[tuple[float, str, str]]] = {n: deque(maxlen=4000) for n in names}
         self.pose_hist: dict[str, deque[tuple[float, np.ndarray]]] = {n: deque(maxlen=4000) for n in names}
@@ -169,6 +253,14 @@ class IndependentWorld(PoseLog):
             ny = y - v / w * (math.cos(th + w * dt) - math.cos(th))
         else:
             nx, ny = x + v * math.cos(th) * dt, y + v * math.sin(th) * dt
+        nth = (th + w * dt + math.pi) % (2 * math.pi) - math.pi
+        if self.disc:
+            nx, ny = self._disc_stop(name, nx, ny)
+        else:
+            nx, ny = self._hull_stop(name, nx, ny, nth)
+        r.pose = np.array([nx, ny, nth])
+
+    def _disc_stop(self, name: str, nx: float, ny: float) -> tuple[float, float]:
         rad = self.radius[name]
         W, H = self.arena_cm
         nx, ny = min(max(nx, rad), W - rad), min(max(ny, rad), H - rad)  # walls stop it; it slides along
@@ -179,7 +271,27 @@ class IndependentWorld(PoseLog):
             gap = rad + self.radius[other]
             if 1e-9 < d < gap:
                 nx, ny = o.pose[0] + (nx - o.pose[0]) * gap / d, o.pose[1] + (ny - o.pose[1]) * gap / d
-        r.pose = np.array([nx, ny, (th + w * dt + math.pi) % (2 * math.pi) - math.pi])
+        return nx, ny
+
+    def _hull_stop(self, name: str, nx: float, ny: float, nth: float) -> tuple[float, float]:
+        """Where walls and the other robot leave a hull body that moved (or turned) to (nx, ny, nth):
+        moved back out of each, the shortest way, so it slides along them."""
+        W, H = self.arena_cm
+        for _ in range(3):
+            poly = placed(self.hull[name], (nx, ny, nth))
+            lo, hi = poly.min(0), poly.max(0)
+            nx += max(0.0, -lo[0]) - max(0.0, hi[0] - W)
+            ny += max(0.0, -lo[1]) - max(0.0, hi[1] - H)
+            moved = False
+            for other, o in self.robots.items():
+                if other == name:
+                    continue
+                out = push_out(placed(self.hull[name], (nx, ny, nth)), placed(self.hull[other], o.pose))
+                if out is not None:
+                    nx, ny, moved = nx + float(out[0]), ny + float(out[1]), True
+            if not moved:
+                break
+        return nx, ny
 
     def step(self, t: float) -> None:
         """Advance the world to time t (s, monotonic clock)."""
@@ -225,6 +337,11 @@ class IndependentWorld(PoseLog):
                 best = (s, cos_i, 1.0)
         for other, o in self.robots.items():
             if other == name:
+                continue
+            if not self.disc:
+                s_hit, cos_hit = ray_polygon(ox, oy, dx, dy, placed(self.hull[other], o.pose))
+                if s_hit < best[0]:
+                    best = (s_hit, cos_hit, self.phys.robot_reflectance)
                 continue
             cx, cy, rad = o.pose[0] - ox, o.pose[1] - oy, self.radius[other]
             b = cx * dx + cy * dy
@@ -275,8 +392,12 @@ class IndependentWorld(PoseLog):
             tx, ty = bx + m.length_cm * math.cos(ang), by + m.length_cm * math.sin(ang)
             hit = not (0 <= tx <= W and 0 <= ty <= H)
             for other, o in self.robots.items():
-                if other != name and math.hypot(tx - o.pose[0], ty - o.pose[1]) < self.radius[other]:
-                    hit = True
+                if other == name:
+                    continue
+                if self.disc:
+                    hit = hit or math.hypot(tx - o.pose[0], ty - o.pose[1]) < self.radius[other]
+                else:
+                    hit = hit or inside(tx, ty, placed(self.hull[other], o.pose))
             touch[m.channel] = int(hit)
         self.touch_hist[name].append((t, touch))
         real = delayed(self.touch_hist[name], t - env.brush_latency_s.estimate, np.zeros(4, np.int64))

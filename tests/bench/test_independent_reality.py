@@ -65,11 +65,71 @@ def test_wheels_ramp_at_the_acceleration_limit_after_the_dead_time() -> None:
     assert v[-1] == pytest.approx(both, rel=0.01)
 
 
-def test_a_wall_stops_the_robot_where_its_disc_touches() -> None:
+def _front_x(world: IndependentWorld, name: str = "pred") -> float:
+    """The largest x of a robot's outline points at its pose (computed here from the spec)."""
+    x, y, th = world.robots[name].pose
+    return max(x + math.cos(th) * px - math.sin(th) * py for px, py in world.robots[name].spec.footprint_cm)
+
+
+def test_a_wall_stops_the_robot_where_its_outline_touches() -> None:
+    """Truth: geometry. Driven into the wall at x = 325 cm, the robot's outline (its default
+    body) ends touching it: its outermost point at the wall, not past it and not short of it;
+    the outline is the standard chassis's, not convex-hulled by hand."""
     world = one_robot((280.0, 140.0, 0.0), ("fastforward", "fastforward"), STILL)
+    run(world, 4.0)
+    assert _front_x(world) == pytest.approx(325.0, abs=1e-6)
+
+
+def test_a_wall_stops_a_disc_body_where_the_disc_touches() -> None:
+    """Truth: geometry. The disc body (`body` "disc", the world's body before the outline) stops at
+    the outline's largest radius from the wall."""
+    world = one_robot((280.0, 140.0, 0.0), ("fastforward", "fastforward"), replace(STILL, body="disc"))
     run(world, 4.0)
     radius = max(math.hypot(x, y) for x, y in world.robots["pred"].spec.footprint_cm)
     assert world.robots["pred"].pose[0] == pytest.approx(325.0 - radius, abs=1e-6)
+
+
+@pytest.mark.parametrize("yaw", [0.0, 35.0, 90.0, 180.0])
+def test_a_robot_driven_into_the_other_ends_touching_it_as_the_bench_scores_a_touch(yaw: float) -> None:
+    """Truth: the bench scorer's own touch test (`bench.score`, the simulator's collision outline
+    and its polygon distance, code this world does not use). The predator drives into a prey
+    standing 4 cm ahead at `yaw` degrees; this world stops it at the prey's outline, so the scorer sees
+    the two touch (within TOUCH_CM); OpenCV's point-polygon distance shows neither outline inside
+    the other (by 0.2 mm at most). A disc
+    body stops it centimetres short, where no catch is scored."""
+    import cv2
+
+    from bench.score import TOUCH_CM, _shapes_gap, catch_shapes
+    from sim.genome.xmlio import read_genome
+
+    genome = read_genome(DATA / "standard-predator-20.xml")
+    gaps = {}
+    for body in ("outline", "disc"):
+        pred = robot_spec("pred", LabRobot(marker_id=10), genome)
+        prey = robot_spec("prey", LabRobot(marker_id=11), genome)
+        c, s = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
+        back = max(-(c * x - s * y) for x, y in prey.footprint_cm)  # the prey's reach towards the predator
+        at = 100.0 + max(x for x, _ in pred.footprint_cm) + back + 4.0  # 4 cm between the outlines
+        robots = [IndependentRobot(pred, np.array([100.0, 140.0, 0.0]), motors=lambda: ("slowforward", "slowforward")),
+                  IndependentRobot(prey, np.array([at, 140.0, math.radians(yaw)]), motors=lambda: ("stop", "stop"))]
+        world = IndependentWorld(REALITY, robots, (325.0, 280.0), physics=replace(STILL, body=body))
+        run(world, 1.5)
+        assert world.robots["prey"].pose[0] == pytest.approx(at, abs=1e-6)  # stopped, not pushed
+        shape = catch_shapes(genome, "sim")
+        gaps[body] = _shapes_gap(world.robots["pred"].pose, shape, world.robots["prey"].pose, shape)
+        if body == "outline":  # and not into it: OpenCV's signed distance of each corner to the other's hull
+            placed = {}
+            for n in ("pred", "prey"):
+                x, y, th = world.robots[n].pose
+                pts = [(x + math.cos(th) * px - math.sin(th) * py, y + math.sin(th) * px + math.cos(th) * py)
+                       for px, py in world.robots[n].spec.footprint_cm]
+                placed[n] = np.array(pts, np.float32)
+            for a, b in (("pred", "prey"), ("prey", "pred")):
+                hull = cv2.convexHull(placed[b])
+                depth = max(cv2.pointPolygonTest(hull, (float(px), float(py)), True) for px, py in placed[a])
+                assert depth < 0.02, (a, b, depth)
+    assert gaps["outline"] < TOUCH_CM, gaps
+    assert gaps["disc"] > TOUCH_CM, gaps
 
 
 def test_ir_follows_the_response_times_the_cosine_and_cuts_off() -> None:
@@ -157,7 +217,7 @@ def test_a_profile_sets_this_worlds_numbers(tmp_path) -> None:  # type: ignore[n
     quiet = replace(bright, ir_noise_sd=0.0, crosstalk=0.0)
     spec = replace(robot_spec("pred", LabRobot(marker_id=10), None), sensors=ir)
     other = robot_spec("prey", LabRobot(marker_id=11), None)
-    gap = d0 + max(math.hypot(x, y) for x, y in other.footprint_cm)  # the beam meets the prey's disc at d0
+    gap = d0 + max(x for x, _ in other.footprint_cm)  # the beam meets the prey's flat front edge at d0, square on
     seen = {}
     for reflect in (quiet, replace(quiet, robot_reflectance=IndependentPhysics().robot_reflectance)):
         robots = [IndependentRobot(spec, np.array([100.0, 140.0, 0.0]), motors=lambda: ("stop", "stop")),
@@ -173,6 +233,7 @@ def test_a_profile_sets_this_worlds_numbers(tmp_path) -> None:  # type: ignore[n
     ({"robot_reflectance": "bright"}, "unmodelled.independent.robot_reflectance = 'bright': must be a finite number"),
     ({"droop_per_min": 0.9}, "unmodelled.independent.droop_per_min = 0.9: must lie within [0, 0.5]"),
     ({"droop": 0.0}, "unmodelled.independent.droop: unknown (known: accel_cm_s2"),
+    ({"body": "round"}, "unmodelled.independent.body = 'round': must be one of outline, disc"),
     ([0.0], "unmodelled.independent = [0.0]: must be an object"),
 ])
 def test_a_bad_world_number_is_refused_in_one_line(tmp_path, physics, field) -> None:  # type: ignore[no-untyped-def]
