@@ -221,7 +221,7 @@ def test_a_profile_sets_this_worlds_numbers(tmp_path) -> None:  # type: ignore[n
     seen = {}
     for reflect in (quiet, replace(quiet, robot_reflectance=IndependentPhysics().robot_reflectance)):
         robots = [IndependentRobot(spec, np.array([100.0, 140.0, 0.0]), motors=lambda: ("stop", "stop")),
-                  IndependentRobot(other, np.array([110.0 + gap, 140.0, 180.0]), motors=lambda: ("stop", "stop"))]
+                  IndependentRobot(other, np.array([110.0 + gap, 140.0, math.pi]), motors=lambda: ("stop", "stop"))]
         world = IndependentWorld(REALITY, robots, (325.0, 280.0), physics=reflect)
         run(world, 1.0)
         seen[reflect.robot_reflectance] = world.readings("pred")[0][0]
@@ -292,8 +292,8 @@ def test_the_ramp_is_recognised_and_its_dead_time_measured(calibrated) -> None: 
 def test_speeds_and_latencies_fitted_on_the_independent_world(calibrated) -> None:  # type: ignore[no-untyped-def]
     """Wheel speeds: the profile's times the mean battery factor and slip of the first minute
     (about 0.98): the median error under 3 % and none over 8 % (measured: up to 3 % in one run,
-    one command 6 % low in another: the disc body meets walls the fits' outline does not, and the
-    castor's drag shows as a difference between the wheels); the
+    one command 6 % low in another when this world's bodies were discs, which met walls the fits'
+    outline does not; the castor's drag shows as a difference between the wheels); the
     actuation dead time within 33 ms (by the ramp, the test above); the brush latency within 50 ms
     (its goal, 33 ms, is missed in some runs); p_miss within 0.05."""
     env = calibrated.envelope
@@ -366,8 +366,8 @@ def test_replay_of_the_fitted_envelope_follows_the_tracks_and_a_wrong_one_does_n
     tracks this world made (its motion shares no code with the simulator) in free motion (the
     motor and IR scripts), within the verdict limits; an envelope with every speed 30 % low breaks
     them for every robot there; the report shows the section. The bump script pushes at walls,
-    where this world's disc bodies and the simulator's outlines differ (up to 8.7 cm at 5 s
-    measured), so it is only reported. (Measured, free motion: <= 0.3 cm at 1 s, <= 2.2 cm at 5 s.)"""
+    where this world's hull bodies slide and the simulator's 3-D parts collide (with the disc
+    bodies of before: up to 8.7 cm apart at 5 s), so it is only reported. (Measured, free motion: <= 0.3 cm at 1 s, <= 2.2 cm at 5 s.)"""
     from bench.adequacy import replay, verdicts
     from calibration.report import write_report
 
@@ -393,10 +393,9 @@ def test_the_other_robots_reflectance_is_measured_by_the_ir_robot_script(calibra
     a number the fits never see, checked by difference: the same script in a world that differs
     only in its robots reflecting as walls do must give a factor 1 / 0.6 = 1.67 times larger,
     within 0.3 or so (the dimmer robot loses more readings to this world's cut-off, which raises
-    its median). Measured: 1.015 and 1.626, a ratio of 1.60. The factors themselves are not
-    0.6 and 1.0: this world's robots are discs (their outline's largest radius), nearer to a
-    sensor than the outline the fits measure distances to, so they read brighter at the fits'
-    distance, and the factor is the one the simulator needs at its own distances."""
+    its median). Measured with this world's disc bodies of before: 1.015 and 1.626, a ratio of
+    1.60; the factors themselves were not 0.6 and 1.0 because a disc (the outline's largest
+    radius) is nearer to a sensor than the outline the fits measure distances to."""
     from bench.demo import QUICK, _calibration
     from calibration.calibrate import calibrate
 
