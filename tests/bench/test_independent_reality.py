@@ -367,7 +367,8 @@ def test_replay_of_the_fitted_envelope_follows_the_tracks_and_a_wrong_one_does_n
     motor and IR scripts), within the verdict limits; an envelope with every speed 30 % low breaks
     them for every robot there; the report shows the section. The bump script pushes at walls,
     where this world's hull bodies slide and the simulator's 3-D parts collide (with the disc
-    bodies of before: up to 8.7 cm apart at 5 s), so it is only reported. (Measured, free motion: <= 0.3 cm at 1 s, <= 2.2 cm at 5 s.)"""
+    bodies of before: up to 8.7 cm apart at 5 s), so it is only reported. (Measured, free
+    motion: <= 0.3 cm at 1 s, <= 2.2 cm at 5 s.)"""
     from bench.adequacy import replay, verdicts
     from calibration.report import write_report
 
