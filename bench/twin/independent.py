@@ -140,30 +140,32 @@ def placed(poly: np.ndarray, pose: Sequence[float]) -> np.ndarray:
     return np.column_stack((pose[0] + c * poly[:, 0] - s * poly[:, 1], pose[1] + s * poly[:, 0] + c * poly[:, 1]))
 
 
+def _next(poly: np.ndarray) -> np.ndarray:
+    """Each corner's successor around the polygon."""
+    return np.concatenate((poly[1:], poly[:1]))
+
+
 def push_out(a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
     """The shortest move of convex polygon a (counter-clockwise, arena frame) that takes it out of
     convex polygon b, or None if they do not overlap (the separating axis theorem over both
     polygons' edge normals)."""
-    best: tuple[float, np.ndarray] | None = None
-    for poly in (a, b):
-        edges = np.roll(poly, -1, axis=0) - poly
-        for ex, ey in edges:
-            n = np.array([ey, -ex]) / math.hypot(ex, ey)  # outward for a counter-clockwise polygon
-            pa, pb = a @ n, b @ n
-            depth = min(pa.max() - pb.min(), pb.max() - pa.min())
-            if depth <= 0:
-                return None
-            if best is None or depth < best[0]:
-                best = (depth, n if pa.min() + pa.max() < pb.min() + pb.max() else -n)
-    assert best is not None
-    return -best[1] * best[0]
+    edges = np.concatenate((_next(a) - a, _next(b) - b))
+    normals = np.column_stack((edges[:, 1], -edges[:, 0])) / np.hypot(edges[:, 0], edges[:, 1])[:, None]
+    pa, pb = a @ normals.T, b @ normals.T  # (corners, axes)
+    amin, amax, bmin, bmax = pa.min(0), pa.max(0), pb.min(0), pb.max(0)
+    depth = np.minimum(amax - bmin, bmax - amin)
+    if depth.min() <= 0:
+        return None
+    k = int(depth.argmin())
+    away = -1.0 if amin[k] + amax[k] < bmin[k] + bmax[k] else 1.0  # a lies on the low side of b: move it lower
+    return away * depth[k] * normals[k]
 
 
 def ray_polygon(ox: float, oy: float, dx: float, dy: float, poly: np.ndarray) -> tuple[float, float]:
     """Distance along a ray (unit direction) to a convex polygon's boundary, seen from outside, and
     cos(incidence) there; (inf, 0) if it misses."""
     best = (math.inf, 0.0)
-    for (ax, ay), (bx, by) in zip(poly, np.roll(poly, -1, axis=0), strict=True):
+    for (ax, ay), (bx, by) in zip(poly.tolist(), _next(poly).tolist(), strict=True):
         ex, ey = bx - ax, by - ay
         den = dx * ey - dy * ex
         if abs(den) < 1e-12:
@@ -177,7 +179,7 @@ def ray_polygon(ox: float, oy: float, dx: float, dy: float, poly: np.ndarray) ->
 
 def inside(px: float, py: float, poly: np.ndarray) -> bool:
     """Whether a point lies inside a convex counter-clockwise polygon."""
-    nxt = np.roll(poly, -1, axis=0)
+    nxt = _next(poly)
     cross = (nxt[:, 0] - poly[:, 0]) * (py - poly[:, 1]) - (nxt[:, 1] - poly[:, 1]) * (px - poly[:, 0])
     return bool((cross > 0).all())
 
@@ -277,14 +279,16 @@ class IndependentWorld(PoseLog):
         """Where walls and the other robot leave a hull body that moved (or turned) to (nx, ny, nth):
         moved back out of each, the shortest way, so it slides along them."""
         W, H = self.arena_cm
+        rad = self.radius[name]  # the hull lies within it: nothing beyond it can touch (no test needed)
         for _ in range(3):
-            poly = placed(self.hull[name], (nx, ny, nth))
-            lo, hi = poly.min(0), poly.max(0)
-            nx += max(0.0, -lo[0]) - max(0.0, hi[0] - W)
-            ny += max(0.0, -lo[1]) - max(0.0, hi[1] - H)
+            if min(nx, ny, W - nx, H - ny) < rad:
+                poly = placed(self.hull[name], (nx, ny, nth))
+                lo, hi = poly.min(0), poly.max(0)
+                nx += max(0.0, -lo[0]) - max(0.0, hi[0] - W)
+                ny += max(0.0, -lo[1]) - max(0.0, hi[1] - H)
             moved = False
             for other, o in self.robots.items():
-                if other == name:
+                if other == name or math.hypot(nx - o.pose[0], ny - o.pose[1]) >= rad + self.radius[other]:
                     continue
                 out = push_out(placed(self.hull[name], (nx, ny, nth)), placed(self.hull[other], o.pose))
                 if out is not None:
@@ -339,6 +343,9 @@ class IndependentWorld(PoseLog):
             if other == name:
                 continue
             if not self.disc:
+                cx, cy = o.pose[0] - ox, o.pose[1] - oy
+                if abs(cx * dy - cy * dx) > self.radius[other] or cx * dx + cy * dy < -self.radius[other]:
+                    continue  # the ray passes beside or behind the circle the hull lies in
                 s_hit, cos_hit = ray_polygon(ox, oy, dx, dy, placed(self.hull[other], o.pose))
                 if s_hit < best[0]:
                     best = (s_hit, cos_hit, self.phys.robot_reflectance)
@@ -396,7 +403,7 @@ class IndependentWorld(PoseLog):
                     continue
                 if self.disc:
                     hit = hit or math.hypot(tx - o.pose[0], ty - o.pose[1]) < self.radius[other]
-                else:
+                elif math.hypot(tx - o.pose[0], ty - o.pose[1]) < self.radius[other]:  # else surely outside
                     hit = hit or inside(tx, ty, placed(self.hull[other], o.pose))
             touch[m.channel] = int(hit)
         self.touch_hist[name].append((t, touch))
