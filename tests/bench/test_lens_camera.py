@@ -90,7 +90,9 @@ def test_a_twin_with_the_lens_camera_records_and_tracks_placed_robots(tmp_path: 
     assert t.returncode == 0, t.stderr
     rows = list(csv.DictReader((tmp_path / "t.csv").open()))
     for name, (x, y, yaw) in placed.items():
-        still = [row for row in rows if row["robot"] == name and row["detected"] == "1" and float(row["t"]) < run_t]
+        # the frames whose detection the filter used (a detection in a timestamp burst of a busy
+        # host is not, and before the first used one the track has no pose: NaN)
+        still = [row for row in rows if row["robot"] == name and row["used"] == "1" and float(row["t"]) < run_t]
         assert len(still) >= 10, name
         ex = [math.hypot(float(row["x_cm"]) - x, float(row["y_cm"]) - y) for row in still]
         ey = [abs(_wrap_deg(float(row["yaw_deg"]) - yaw)) for row in still]
