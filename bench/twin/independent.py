@@ -401,10 +401,8 @@ class IndependentWorld(PoseLog):
             for other, o in self.robots.items():
                 if other == name:
                     continue
-                if self.disc:
-                    hit = hit or math.hypot(tx - o.pose[0], ty - o.pose[1]) < self.radius[other]
-                elif math.hypot(tx - o.pose[0], ty - o.pose[1]) < self.radius[other]:  # else surely outside
-                    hit = hit or inside(tx, ty, placed(self.hull[other], o.pose))
+                near = math.hypot(tx - o.pose[0], ty - o.pose[1]) < self.radius[other]  # in the disc, or else
+                hit = hit or (near and (self.disc or inside(tx, ty, placed(self.hull[other], o.pose))))  # off the hull
             touch[m.channel] = int(hit)
         self.touch_hist[name].append((t, touch))
         real = delayed(self.touch_hist[name], t - env.brush_latency_s.estimate, np.zeros(4, np.int64))
