@@ -118,6 +118,29 @@ def program_bytes(text, path):
     return os.stat(path)[6]
 
 
+def _move(buf, src, dst, n, chunk):
+    """Move buf[src:src + n] to buf[dst:dst + n] (the two may overlap) through `chunk`, a piece
+    at a time, in the order that never writes over bytes not yet moved; nothing is allocated
+    but small memoryviews."""
+    if n <= 0 or src == dst:
+        return
+    view, cv, step = memoryview(buf), memoryview(chunk), len(chunk)
+    if dst < src:  # to the left: front to back
+        off = 0
+        while off < n:
+            m = min(step, n - off)
+            cv[:m] = view[src + off:src + off + m]
+            view[dst + off:dst + off + m] = cv[:m]
+            off += m
+    else:  # to the right: back to front
+        end = n
+        while end > 0:
+            m = min(step, end)
+            cv[:m] = view[src + end - m:src + end]
+            view[dst + end - m:dst + end] = cv[:m]
+            end -= m
+
+
 class _Out:
     """The generated source, written into one buffer allocated before compiling starts (while the
     heap is still in one piece): no list of line strings and no large join at the end."""
@@ -222,6 +245,7 @@ class _Compiler:
         self.inits, self.fact_values, self.poss = _Ints(ints, code), _Ints(ints // 4, code), _Ints(ints, "i")
         self.lines = _Out(main)  # with runs outlined into helpers, main's own source stays small
         self.hsrc = bytearray(helper)  # the helpers' source (OUTLINE_MAX and more): one buffer, reused
+        self.chunk = bytearray(256)  # moves bytes within `lines` (`_move`)
         self.helpers = 0
         self.yields = 0
 
@@ -333,13 +357,17 @@ class _Compiler:
             m += 4 + len(line)
             i = j + 1
         self.out.write(memoryview(src)[:m])
-        tail = bytes(out.buf[b:out.n])
-        out.n = a
-        out.count -= 1
-        out.append("%sF%d(L, R, W, C, D, S)" % (ind, k))
-        if tail:
-            out.buf[out.n:out.n + len(tail)] = tail
-            out.n += len(tail)
+        # the call takes the run's place; what follows the run (the pausing statement, which can
+        # hold most of the program) moves within the buffer: a copy of it would need a block of
+        # its size among the tokens' leftovers, which a heap near its limit may not have
+        call = ("%sF%d(L, R, W, C, D, S)\n" % (ind, k)).encode()
+        n = out.n - b
+        dst = a + len(call)
+        if dst + n > len(out.buf):  # a call longer than the run (deep indentation): grow first
+            out.buf.extend(bytearray(dst + n - len(out.buf)))
+        _move(out.buf, b, dst, n, self.chunk)
+        out.buf[a:dst] = call
+        out.n = dst + n
 
     # --- program -------------------------------------------------------------------------------
     def program(self):

@@ -35,12 +35,7 @@ def _compile(text, int_bits, path, gen):
     """(main, positions, initial values, generated source bytes) of the program in `text` or in
     file `path`. The generated source goes to the file `gen` (removed after) or, when it is None,
     to memory."""
-    if gen is None:
-        import io
-
-        f = io.BytesIO()
-    else:
-        f = open(gen, "wb")
+    f = _Source(_source_room(text, path)) if gen is None else open(gen, "wb")
     try:
         poss, inits, n = _translate(text, int_bits, path, f)
         text = None
@@ -56,6 +51,57 @@ def _compile(text, int_bits, path, gen):
         if gen is not None:
             remove_file(gen)
         _collect()
+
+
+def _source_room(text, path):
+    """Bytes to set aside for the generated source of the program in `text` or file `path`: it
+    comes to 0.75-1.0 times the program's size (Appendix B, and Appendix B with its loop body
+    three times over), so a quarter more than that and a little."""
+    if path is None:
+        size = len(text)
+    else:
+        import os
+
+        size = os.stat(path)[6]
+    return size + size // 4 + 256
+
+
+class _Source:
+    """The generated source in memory: one buffer, allocated before the translator is imported
+    (while the heap is still in one piece) and grown only if the source outgrows it, where a
+    growing BytesIO would need ever larger blocks among the translator's leftovers. Written by
+    the translator, then read a line at a time by `_define`."""
+
+    def __init__(self, capacity):
+        self.buf = bytearray(capacity)
+        self.n = 0
+        self.pos = 0
+
+    def write(self, data):
+        end = self.n + len(data)
+        if end > len(self.buf):
+            self.buf.extend(bytearray(max(end - len(self.buf), len(self.buf) // 2)))
+        self.buf[self.n:end] = data
+        self.n = end
+        return len(data)
+
+    def tell(self):
+        return self.n
+
+    def seek(self, pos):
+        self.pos = pos
+
+    def readline(self):
+        if self.pos >= self.n:
+            return b""
+        j = self.buf.find(b"\n", self.pos, self.n)
+        end = self.n if j < 0 else j + 1
+        line = bytes(self.buf[self.pos:end])
+        self.pos = end
+        return line
+
+    def close(self):
+        self.buf = None
 
 
 def _translate(text, int_bits, path, f):

@@ -239,8 +239,12 @@ def test_a_large_program_compiles_in_a_heap_of_its_largest_run(tmp_path):
     """Appendix B with its loop body three times over (about 12 KB of CPL) compiles and runs
     within a 192 KB MicroPython heap: each run of pause-free statements is compiled on its own,
     so the compiler never holds the whole program's syntax tree (compiled as one function, it
-    needed 384 KB). Its motor words equal Appendix B's own for the same readings (the body
-    repeated computes the same thing three times). Truth: the interpreter on the host."""
+    needed 384 KB). It does so in every heap from 160 KB to 256 KB: neither the translator nor
+    the in-memory source asks for a block the size of the program once the heap is cut up (a copy
+    of the statement after an outlined run did, and failed at 192 KB where 180 KB passed, as the
+    heap's layout fell). Its motor words equal Appendix B's own for the same readings (the body
+    repeated computes the same thing three times). Truth: the interpreter on the host, and
+    MicroPython's own allocator."""
     t = (DATA / "appendix-b.cpl").read_text()
     i, j = t.index("(while true") + len("(while true"), t.rindex("(send main")
     big = tmp_path / "tripled.cpl"
@@ -253,9 +257,10 @@ def test_a_large_program_compiles_in_a_heap_of_its_largest_run(tmp_path):
     cases = tmp_path / "cases.json"
     cases.write_text(json.dumps([{"program": big.read_text(), "rows": rows}]))
     out = tmp_path / "out.json"
-    r = subprocess.run([MP, "-X", "heapsize=192k", str(DRIVER), str(FIRMWARE), str(cases), str(out)],
-                       capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0, r.stdout[-500:]
+    for heap in (160, 176, 192, 208, 224, 256):
+        r = subprocess.run([MP, "-X", f"heapsize={heap}k", str(DRIVER), str(FIRMWARE), str(cases), str(out)],
+                           capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0, f"{heap} KB heap: " + r.stdout[-500:]
     got = json.loads(out.read_text())[0]
     dev = StaticDevices()
     host = Machine(t, dev)  # Appendix B itself
