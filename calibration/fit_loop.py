@@ -88,9 +88,11 @@ def fit_loop_period(
 
     Telemetry lines come every P seconds, so any period up to P explains every change (each
     change's interval is P wide); only loops longer than the telemetry period can be seen, and
-    the search starts just above the longest gap between lines. Each `window_s` of a run is fitted
-    on its own (a loop whose compute time varies drifts against any one grid over a long record);
-    the estimate is the windows' median and the interval their spread."""
+    the search starts just above the longest gap between lines. A run is cut into windows of
+    about `window_s` each, all of one length (a 12.2 s trial is one window, not 12 s and a 0.2 s
+    sliver whose changes would be lost), and each is fitted on its own (a loop whose compute time
+    varies drifts against any one grid over a long record); the estimate is the windows' median
+    and the interval their spread."""
     per_window: list[float] = []
     per_run: list[float] = []
     n = 0
@@ -102,8 +104,11 @@ def fit_loop_period(
         a, w = mid - half - tolerance_s, 2 * half + 2 * tolerance_s
         lo = 2.05 * float(np.percentile(np.diff(t), 95))  # shorter loops alias (intervals too wide)
         mine = []
-        for s0 in np.arange(t[0], t[-1], window_s):
-            m = (a >= s0) & (a < s0 + window_s)
+        k = max(1, int(round((t[-1] - t[0]) / window_s)))
+        edges = np.linspace(t[0], t[-1], k + 1)
+        edges[0], edges[-1] = -np.inf, np.inf  # the first and last windows hold every change to the ends
+        for s0, s1 in zip(edges[:-1], edges[1:], strict=True):
+            m = (a >= s0) & (a < s1)
             got = _window_period(a[m], w[m], lo, GRID_MAX_S)
             if got is not None:
                 mine.append(got)

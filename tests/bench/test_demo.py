@@ -2,13 +2,29 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import subprocess
+from pathlib import Path
 
 from calibration.recording import read_recording
 from sim.envelope import read_envelope
 
 from ..conftest import gapbench_cmd, render_in_chromium, skip_if_refused_for_timing
+
+
+def word_changes(recordings: list[Path]) -> list[int]:
+    """Per recording and robot, how often the motor words changed between telemetry lines
+    (read with the csv module, not the calibration's reader). A quick trial (12 s) is one of the
+    loop fit's windows."""
+    counts = []
+    for rec in recordings:
+        with open(rec / "telemetry.csv", newline="") as f:
+            rows = list(csv.DictReader(f))
+        for robot in sorted({r["robot"] for r in rows}):
+            words = [(r["motor_left"], r["motor_right"]) for r in rows if r["robot"] == robot]
+            counts.append(sum(a != b for a, b in zip(words, words[1:])))
+    return counts
 
 
 def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
@@ -102,8 +118,19 @@ def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
     # only controllers' recordings show (the scripts hold each command for seconds)
     assert env2.fit["samples"]["motor"] > env1.fit["samples"]["motor"]
     assert env2.fit["samples"]["ir"] > env1.fit["samples"]["ir"]
-    assert "control_loop" in env2.fit and "control_loop" not in env1.fit
-    assert abs(env2.control_period_s.estimate - 0.1) < 0.01  # the genomes' 100 ms loop
+    assert "control_loop" not in env1.fit
+    # The loop shows only where the champions change their motor words often enough (the fit asks
+    # for MIN_WINDOW_CHANGES in a window and MIN_CHANGES in all), which depends on what evolution
+    # made of this run's calibration. The changes are counted here from the telemetry files.
+    from calibration.fit_loop import MIN_CHANGES, MIN_WINDOW_CHANGES
+
+    counts = word_changes([Path(p) for p in env2.fit["recordings"] if "contest-" in Path(p).name])
+    if sum(n for n in counts if n >= MIN_WINDOW_CHANGES) >= MIN_CHANGES:
+        assert "control_loop" in env2.fit, (counts, env2.fit["notes"])
+        assert abs(env2.control_period_s.estimate - 0.1) < 0.01  # the genomes' 100 ms loop
+    else:  # too few changes: the prior's period, and a note that says so
+        assert "control_loop" not in env2.fit
+        assert any(n.startswith("control_period_s: the motor-word changes show no loop") for n in env2.fit["notes"])
     want = envelope_change(env1, env2)
     assert abs(rounds[1]["envelope_change"]["mean"] - want["mean"]) < 1e-3
     assert rounds[1]["catch_brier"]["fitted"] == summary["controllers"]["fitted"]["catch_brier"]

@@ -42,6 +42,24 @@ def test_a_loop_longer_than_two_telemetry_periods_is_measured(loop_s, telemetry_
     assert fit.low_s <= loop_s + 0.001 and fit.high_s >= loop_s - 0.001
 
 
+def test_a_quick_trials_changes_are_all_counted():
+    """Two 12.3 s runs (a quick trial's length) on a 0.1 s loop, each with 15 changes, one of them
+    after 12 s: each run is one window of 15 changes, 30 in all, which is what the fit asks for.
+    Cut into 12 s windows and a 0.3 s sliver, each run had only 14 in its window, and no period
+    was found. Truth: the analytic grid."""
+    runs = []
+    for seed in (5, 6):
+        rng = np.random.default_rng(seed)
+        t = np.arange(0.0, 12.3, 0.02) + rng.uniform(0, 0.02)
+        at = np.sort(rng.choice(np.arange(1, 119), 14, replace=False)) * 0.1 + 0.013  # on the grid
+        at = np.append(at, 12.213)  # the 15th, after 12 s
+        words = np.searchsorted(at, t, side="right") % 5  # a new word at each change
+        runs.append((np.round(t * 1000), words, (words + 1) % 5))
+    fit = fit_loop_period(runs)
+    assert fit is not None and fit.changes == 30 and fit.windows == 2
+    assert abs(fit.period_s - 0.1) < 0.001
+
+
 def test_no_loop_no_period():
     """Changes at random times (no loop) and too few changes give no period, not a guess."""
     rng = np.random.default_rng(3)
