@@ -9,7 +9,7 @@
 
 from array import array
 
-from cplrun import MOTOR_WORDS, CplFault, Program  # noqa: F401 - Program: for callers importing cpl
+from cplrun import MOTOR_WORDS, CplFault, Program, program_bytes  # noqa: F401 - Program: for callers importing cpl
 
 MAX_DEPTH = 100
 OUTLINE_MIN = 160  # bytes of generated code: shorter runs stay in place (a call costs more than it saves)
@@ -108,14 +108,6 @@ def sizes(size):
     """(names, ints, main, helper) for a program of `size` bytes: the bytes of the name table, the
     entries of the integer tables, and the bytes of main's and of the helpers' source buffers."""
     return max(256, size // 4), max(32, size // 40), max(1024, size // 6), 2 * OUTLINE_MAX + 256
-
-
-def program_bytes(text, path):
-    if path is None:
-        return len(text)
-    import os
-
-    return os.stat(path)[6]
 
 
 def _move(buf, src, dst, n, chunk):

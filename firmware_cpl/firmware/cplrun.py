@@ -53,16 +53,20 @@ def _compile(text, int_bits, path, gen):
         _collect()
 
 
+def program_bytes(text, path):
+    """The size of the program in `text`, or in file `path`."""
+    if path is None:
+        return len(text)
+    import os
+
+    return os.stat(path)[6]
+
+
 def _source_room(text, path):
     """Bytes to set aside for the generated source of the program in `text` or file `path`: it
     comes to 0.75-1.0 times the program's size (Appendix B, and Appendix B with its loop body
     three times over), so a quarter more than that and a little."""
-    if path is None:
-        size = len(text)
-    else:
-        import os
-
-        size = os.stat(path)[6]
+    size = program_bytes(text, path)
     return size + size // 4 + 256
 
 
