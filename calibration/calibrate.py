@@ -348,6 +348,10 @@ def surface_notes(ir: IrFit) -> list[str]:
             "robots by it (envelope extension)"]
 
 
+# a slanted wall's cut-off this much nearer than square on (the range's goal is 5 %) is said
+RANGE_ANGLE_TOLERANCE = 0.05
+
+
 def range_notes(ir: IrFit) -> list[str]:
     """What the IR range rests on, when it is not simply every reading pooled: too few readings of
     walls met square on, or a cut-off that moves with the angle of incidence."""
@@ -356,7 +360,7 @@ def range_notes(ir: IrFit) -> list[str]:
                 f"cut-off; the range ({ir.max_range_cm:.1f} cm) pools every angle and surface"]
     walls = [b for b in ir.range_by_incidence if b.surface == "wall" and np.isfinite(b.range_cm)]
     far = min(walls, key=lambda b: b.range_cm, default=None)
-    if far is None or far.range_cm >= 0.9 * ir.square_on_range_cm:
+    if far is None or far.range_cm >= (1 - RANGE_ANGLE_TOLERANCE) * ir.square_on_range_cm:
         return []
     return [f"ir.max_range_cm: the cut-off comes nearer with the angle of incidence ({ir.square_on_range_cm:.1f} cm "
             f"square on, {far.range_cm:.1f} cm at {far.lo_deg:g}-{far.hi_deg:g} deg, by the beam's "

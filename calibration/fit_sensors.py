@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from calibration.fit_motion import RobotRun, _refine
-from calibration.geometry import IR_CONE_HALF_ANGLE_DEG, beam_axis_hits, beam_distances, brush_touching
+from calibration.geometry import IR_CONE_HALF_ANGLE_DEG, beam_axis_hits, beam_distances, brush_reach
 from calibration.recording import SensorMount
 
 IR_LATENCY_GRID_S = np.round(np.arange(0.0, 0.6001, 0.01), 4)
@@ -384,14 +384,24 @@ def surface_response(chans: list[IrChannel], rows: list[tuple[float, float, floa
     return out
 
 
+# A wire whose tip is this close to a surface (along the wire) is not counted for the error rates:
+# the tracks place the tip to about half a centimetre (a 1 degree heading error moves a 20 cm
+# wire's tip by 0.35 cm), so there the geometry cannot say whether the wire touches. A robot that
+# stops with its wire's tip at a wall would otherwise count every sample of the stop as a miss
+# or as a false contact (docs/calibration.md, brushes).
+BRUSH_GUARD_CM = 1.0
+
+
 @dataclass
 class BrushFit:
     latency_grid: np.ndarray
     mismatch: np.ndarray
     latency_s: float
-    p_miss: tuple[float, int, int]  # estimate, misses, touching samples
-    p_false: tuple[float, int, int]  # estimate, false contacts, free samples
+    p_miss: tuple[float, int, int]  # estimate, misses, touching samples (beyond the guard)
+    p_false: tuple[float, int, int]  # estimate, false contacts, free samples (beyond the guard)
     samples: int
+    guard_cm: float = BRUSH_GUARD_CM
+    undecided: int = 0  # samples whose wire tip was within the guard of a surface
 
 
 def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -405,9 +415,10 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return max(0.0, mid - half), min(1.0, mid + half)
 
 
-def fit_brush(runs: list[RobotRun], min_touching: int = 10) -> BrushFit | None:
+def fit_brush(runs: list[RobotRun], min_touching: int = 10, guard_cm: float = BRUSH_GUARD_CM) -> BrushFit | None:
     """Latency minimising disagreements between switch readings and contact geometry; then p_miss
-    and p_false at that latency."""
+    and p_false at that latency, from the samples whose wire reaches `guard_cm` past a surface
+    (touching) or stops `guard_cm` short of one (free)."""
     data = []
     for run in runs:
         st = run.sample_t
@@ -417,9 +428,10 @@ def fit_brush(runs: list[RobotRun], min_touching: int = 10) -> BrushFit | None:
     if not data:
         return None
     grid = BRUSH_LATENCY_GRID_S
-    touches = []
+    reaches = []
     for run, s, t, _ in data:
-        touches.append(np.stack([brush_touching(run.rec, run.robot, s, _poses_at(run, t - lat)) for lat in grid]))
+        reaches.append(np.stack([brush_reach(run.rec, run.robot, s, _poses_at(run, t - lat)) for lat in grid]))
+    touches = [rr <= s.length_cm for rr, (_, s, _, _) in zip(reaches, data, strict=True)]
     mism = np.zeros(len(grid))
     for (_, _, _, r), tt in zip(data, touches, strict=True):
         mism += (tt != r[None, :]).sum(axis=1)
@@ -427,12 +439,15 @@ def fit_brush(runs: list[RobotRun], min_touching: int = 10) -> BrushFit | None:
         return None
     lat = _refine(grid, mism.astype(float))
     j = int(np.argmin(np.abs(grid - lat)))
-    touch = np.concatenate([tt[j] for tt in touches])
+    reach = np.concatenate([rr[j] for rr in reaches])
+    length = np.concatenate([np.full(len(d[2]), d[1].length_cm) for d in data])
     reading = np.concatenate([d[3] for d in data])
+    touch, free = reach <= length - guard_cm, reach > length + guard_cm
     misses, n_touch = int((touch & ~reading).sum()), int(touch.sum())
-    falses, n_free = int((~touch & reading).sum()), int((~touch).sum())
+    falses, n_free = int((free & reading).sum()), int(free.sum())
     if n_touch < min_touching:
         return None
     return BrushFit(
-        grid, mism, lat, (misses / n_touch, misses, n_touch), (falses / max(n_free, 1), falses, n_free), int(len(touch))
+        grid, mism, lat, (misses / n_touch, misses, n_touch), (falses / max(n_free, 1), falses, n_free),
+        int(len(reach)), guard_cm, int(len(reach) - n_touch - n_free),
     )

@@ -327,6 +327,12 @@ def beam_axis_hits(
 def brush_touching(rec: Recording, robot: str, sensor: SensorMount, poses: dict[str, np.ndarray]) -> np.ndarray:
     """Whether the brush wire reaches a wall, an obstacle or another robot at each row (its parts
     when the recording gives both bodies, else its footprint)."""
+    return brush_reach(rec, robot, sensor, poses) <= sensor.length_cm
+
+
+def brush_reach(rec: Recording, robot: str, sensor: SensorMount, poses: dict[str, np.ndarray]) -> np.ndarray:
+    """How far along the brush wire, from its base, the first wall, obstacle or other robot is at
+    each row (inf: nothing on the line): the wire touches where this is at most its length."""
     org, d = sensor_rays(sensor, poses[robot], 0.0)
     p, u = org[:, 0, :], d[:, 0, :]
     reach = raycast(p, u, static_segments(rec))
@@ -337,4 +343,4 @@ def brush_touching(rec: Recording, robot: str, sensor: SensorMount, poses: dict[
     if met is not None:
         reach = np.minimum(reach, cast_bodies(sensor, met[0], poses[robot],
                                               {o: (b, poses[o]) for o, b in met[1].items()}, np.zeros((1, 2))))
-    return reach <= sensor.length_cm
+    return reach

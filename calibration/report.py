@@ -254,6 +254,9 @@ def residuals(cal: Calibration) -> list[tuple[str, str, int]]:
         k = int(np.argmin(np.abs(cal.brush.latency_grid - cal.brush.latency_s)))
         out.append(("brush", f"{cal.brush.mismatch[k] / max(cal.brush.samples, 1):.1%} of readings disagree "
                     "with contact at the fitted latency", cal.brush.samples))
+        out.append(("brush error rates", f"{cal.brush.p_miss[2]} touching and {cal.brush.p_false[2]} free samples; "
+                    f"{cal.brush.undecided} with the wire's tip within {cal.brush.guard_cm:g} cm of a surface "
+                    "are not counted", cal.brush.p_miss[2] + cal.brush.p_false[2]))
     return out
 
 

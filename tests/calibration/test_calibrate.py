@@ -19,6 +19,8 @@ from calibration.synth import SynthTruth, write_synthetic
 from sim.envelope import COMMANDS, read_envelope, thesis_preset, write_envelope
 from tests.calibration.synthetic import small_scene, truth, write_protocols
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 
 @pytest.fixture(scope="module")
 def protocols(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[Path, SynthTruth]]:
@@ -94,6 +96,11 @@ def test_ir_range_response_and_brush_errors_are_recovered(calibration) -> None: 
     assert np.all(np.abs(mid[inside] - (true_lo + true_hi)[inside] / 2) < 10)
     assert env.brush_p_miss.low <= real.brush_p_miss.estimate <= env.brush_p_miss.high
     assert env.brush_p_false.low <= real.brush_p_false.estimate <= env.brush_p_false.high
+    # the synthetic world's beam is the simulator's cone, with one range at every angle: the fits
+    # must not say that the cut-off comes nearer with the angle (the independent world's cosine
+    # return does: tests/bench/test_independent_reality.py)
+    walls = [b.range_cm for b in calibration.ir.range_by_incidence if b.surface == "wall" and np.isfinite(b.range_cm)]
+    assert walls and not any("the cut-off comes nearer with the angle" in n for n in calibration.notes), walls
 
 
 def test_the_envelope_is_a_valid_document_with_provenance(calibration, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
