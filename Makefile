@@ -22,8 +22,10 @@ browser:
 	   apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null) || \
 	  echo "no chromium: the report rendering checks will be skipped"
 
+# Two lanes: the real-time tests, and beside them the tests marked `cpu` at the lowest priority
+# (tests/lanes.py; `$(PY) -m pytest` runs the same tests one after another).
 test: $(STAMP) browser
-	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) -m pytest -q
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(PY) -m tests.lanes -- -q
 
 # The default suite with two CPU-bound processes beside it (a busy 2-core host).
 test-load: $(STAMP) browser

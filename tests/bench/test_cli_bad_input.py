@@ -11,6 +11,8 @@ import pytest
 
 from ..conftest import DATA, gapbench_cmd
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 PRED, PREY, CPL = DATA / "standard-predator-20.xml", DATA / "standard-prey-20.xml", DATA / "appendix-b.cpl"
 
 

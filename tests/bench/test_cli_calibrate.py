@@ -12,6 +12,8 @@ import pytest
 from sim.envelope import read_envelope
 from tests.conftest import gapbench_cmd
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 
 def run(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
     return subprocess.run(gapbench_cmd() + list(args), capture_output=True, text=True, cwd=cwd, timeout=600)

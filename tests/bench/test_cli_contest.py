@@ -10,6 +10,8 @@ import pytest
 
 from ..conftest import DATA, gapbench_cmd
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 PRED = str(DATA / "standard-predator-20.xml")
 PREY = str(DATA / "standard-prey-20.xml")
 

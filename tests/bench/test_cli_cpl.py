@@ -4,7 +4,11 @@ from __future__ import annotations
 
 import subprocess
 
+import pytest
+
 from ..conftest import DATA, appendix_b_path, gapbench_cmd
+
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
 
 
 def run(*args):

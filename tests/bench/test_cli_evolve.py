@@ -9,6 +9,8 @@ import pytest
 
 from ..conftest import gapbench_cmd
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 
 def run(*args):
     return subprocess.run(gapbench_cmd() + list(args), capture_output=True, text=True, timeout=600)

@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import subprocess
 
+import pytest
 from lxml import etree
 
 from sim.genome import read_genome
 
 from ..conftest import DATA, gapbench_cmd
+
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
 
 
 def run(*args, cwd=None):

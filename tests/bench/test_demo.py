@@ -7,6 +7,8 @@ import json
 import subprocess
 from pathlib import Path
 
+import pytest
+
 from calibration.recording import read_recording
 from sim.envelope import read_envelope
 
@@ -27,19 +29,20 @@ def word_changes(recordings: list[Path]) -> list[int]:
     return counts
 
 
-def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
-    """Two rounds of the loop: the second recalibrates from the scripts and every contest trial
-    of the first and evolves on; every figure is checked against the trials' own score files."""
+def _run_demo(tmp_path: Path, rounds: int) -> tuple[Path, str]:
     out = tmp_path / "demo"
-    r = subprocess.run(
-        gapbench_cmd() + ["demo", "--out", str(out), "--quick", "--rounds", "2"], capture_output=True, text=True,
-        timeout=900,
-    )
+    r = subprocess.run(gapbench_cmd() + ["demo", "--out", str(out), "--quick", "--rounds", str(rounds)],
+                       capture_output=True, text=True, timeout=900)
     if r.returncode != 0:
         skip_if_refused_for_timing(r.stderr)
     assert r.returncode == 0, r.stderr[-2000:]
     assert "[demo] calibration trial ir-approach" in r.stdout and "gen 15/15" in r.stdout + r.stderr
-    assert "[demo] round 2: recalibrating from all 8 recordings so far" in r.stdout
+    return out, r.stdout
+
+
+def _check_round_one(out: Path, rounds: int, tmp_path: Path) -> tuple[dict, str]:
+    """Calibration, the two controller sets, champions, cross-play and the report: every figure
+    against the trials' own score files. Returns the summary and the report's text."""
     summary = json.loads((out / "summary.json").read_text())
     # the fitted envelope is near the thesis-like reality behind the twin (through serial, camera, tracking)
     fitted, real = summary["fitted_envelope"], summary["reality_profile"]
@@ -50,7 +53,7 @@ def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
         want = real["motor_fastforward_cm_s"][w]
         assert abs(fitted["motor_fastforward_cm_s"][w] - want) <= 0.05 * want
     env = read_envelope(out / "envelope.json")
-    assert env.fit and len(env.fit["recordings"]) == 8  # the last round's: scripts and contests
+    assert env.fit and len(env.fit["recordings"]) == 4 * rounds  # the last round's: scripts and contests
     # the refresh is resolved, so the fitted envelope carries the sample-and-hold model for the simulator
     # (summary.json gives the reality's truths for the extensions, typed in the profile)
     assert real["ir_delay_s"] == 0.15 and real["ir_refresh_s"] == 0.1 and real["ir_latency_s"] == 0.2
@@ -79,7 +82,8 @@ def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
     from sim.evolve.store import genome_hash
     from sim.genome.xmlio import read_genome
 
-    assert set(summary["champions"]) == {"fitted", "perfect", "fitted-round2", "perfect-round2"}
+    assert set(summary["champions"]) == {"fitted", "perfect"} | ({"fitted-round2", "perfect-round2"} if rounds == 2
+                                                                 else set())
     for name, per in summary["champions"].items():
         doc = json.loads((out / "champions" / f"{name}.json").read_text())
         assert doc["format"] == "gapbench.champions/1"
@@ -105,6 +109,37 @@ def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
             assert abs(play[sp][champ]["mean"] - sum(mine) / len(mine)) < 1e-3
             assert len(play[sp][champ]["ci95"]) == 2
     assert "Cross-play on the bench" in text and "master tournament" in text
+    for rec in (out / "recordings").iterdir():
+        read_recording(rec)
+    assert "Controllers: simulation vs bench" in text and "calibration/report.html" in text
+    assert "as simulated: 95 % band" in text
+    assert "Brier score" in text and f"{summary['controllers']['fitted']['catch_brier']:.3f}" in text
+    assert (out / "transfer.png").exists() and (out / "calibration" / "report.html").exists()
+    assert not render_in_chromium(page, tmp_path / "shot.png", 1800)
+    return summary, text
+
+
+def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
+    """One round of the loop (`demo --quick`): calibration through serial, camera and tracking,
+    both controller sets evolved, run and scored, cross-play and the report; every figure is
+    checked against the trials' own score files. The two-round run is the slow test below."""
+    out, _ = _run_demo(tmp_path, 1)
+    summary, text = _check_round_one(out, 1, tmp_path)
+    rounds = summary["rounds"]
+    assert [x["round"] for x in rounds] == [1] and [x["recordings"] for x in rounds] == [4]
+    assert rounds[0]["envelope_change"] is None
+    assert rounds[0]["catch_brier"]["fitted"] == summary["controllers"]["fitted"]["catch_brier"]
+    assert "control_loop" not in read_envelope(out / "envelope.json").fit  # the scripts hold each command
+
+
+@pytest.mark.slow
+def test_quick_demo_with_two_rounds_recalibrates_from_its_contests(tmp_path):
+    """Two rounds of the loop (`demo --quick --rounds 2`, the 5-minute goal): the second
+    recalibrates from the scripts and every contest trial of the first and evolves on; the one-round
+    checks hold for its last round, and the rounds' figures are checked against their envelopes."""
+    out, stdout = _run_demo(tmp_path, 2)
+    assert "[demo] round 2: recalibrating from all 8 recordings so far" in stdout
+    summary, text = _check_round_one(out, 2, tmp_path)
     # the refinement rounds: round 2 calibrated from the 4 scripts and round 1's 4 contest trials
     rounds = summary["rounds"]
     assert [x["round"] for x in rounds] == [1, 2] and [x["recordings"] for x in rounds] == [4, 8]
@@ -135,10 +170,3 @@ def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):
     assert abs(rounds[1]["envelope_change"]["mean"] - want["mean"]) < 1e-3
     assert rounds[1]["catch_brier"]["fitted"] == summary["controllers"]["fitted"]["catch_brier"]
     assert "Refinement rounds" in text
-    for rec in (out / "recordings").iterdir():
-        read_recording(rec)
-    assert "Controllers: simulation vs bench" in text and "calibration/report.html" in text
-    assert "as simulated: 95 % band" in text
-    assert "Brier score" in text and f"{summary['controllers']['fitted']['catch_brier']:.3f}" in text
-    assert (out / "transfer.png").exists() and (out / "calibration" / "report.html").exists()
-    assert not render_in_chromium(page, tmp_path / "shot.png", 1800)

@@ -19,6 +19,8 @@ from bench.demo import QUICK, _prepare, _prepare_sets
 from bench.errors import CliError
 from sim.envelope import perfect_preset, thesis_preset
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 PLAN = dataclasses.replace(QUICK, population=4, generations=3, champion_hall=1, champion_history=1)
 
 

@@ -8,8 +8,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
+
 from bench.demo import TIMING_REPEATS, _repeating
 from bench.trial import TrialResult
+
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
 
 
 def _trial(rec: Path, outcomes: list[list[str]]):  # type: ignore[no-untyped-def]

@@ -7,6 +7,8 @@ import pytest
 
 from bench.gap_stats import set_figures
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 
 def _score(bench: tuple[float, float], sim: tuple[float, float], caught: bool, rate: float) -> dict:
     return {"real": {"fitness": {"predator": bench[0], "prey": bench[1]}, "caught": caught},

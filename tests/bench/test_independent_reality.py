@@ -49,6 +49,7 @@ def run(world: IndependentWorld, seconds: float, t0: float = 100.0) -> list[tupl
 STILL = IndependentPhysics(droop_per_min=0.0, slip=0.0, castor_deg_s_per_cm_s=0.0, ir_noise_sd=0.0, crosstalk=0.0)
 
 
+@pytest.mark.cpu
 def test_wheels_ramp_at_the_acceleration_limit_after_the_dead_time() -> None:
     world = one_robot((60.0, 140.0, 0.0), ("fastforward", "fastforward"), STILL)
     path = run(world, 1.5)
@@ -71,6 +72,7 @@ def _front_x(world: IndependentWorld, name: str = "pred") -> float:
     return max(x + math.cos(th) * px - math.sin(th) * py for px, py in world.robots[name].spec.footprint_cm)
 
 
+@pytest.mark.cpu
 def test_a_wall_stops_the_robot_where_its_outline_touches() -> None:
     """Truth: geometry. Driven into the wall at x = 325 cm, the robot's outline (its default
     body) ends touching it: its outermost point at the wall, not past it and not short of it;
@@ -80,6 +82,7 @@ def test_a_wall_stops_the_robot_where_its_outline_touches() -> None:
     assert _front_x(world) == pytest.approx(325.0, abs=1e-6)
 
 
+@pytest.mark.cpu
 def test_a_wall_stops_a_disc_body_where_the_disc_touches() -> None:
     """Truth: geometry. The disc body (`body` "disc", the world's body before the outline) stops at
     the outline's largest radius from the wall."""
@@ -89,6 +92,7 @@ def test_a_wall_stops_a_disc_body_where_the_disc_touches() -> None:
     assert world.robots["pred"].pose[0] == pytest.approx(325.0 - radius, abs=1e-6)
 
 
+@pytest.mark.cpu
 @pytest.mark.parametrize("yaw", [0.0, 35.0, 90.0, 180.0])
 def test_a_robot_driven_into_the_other_ends_touching_it_as_the_bench_scores_a_touch(yaw: float) -> None:
     """Truth: the bench scorer's own touch test (`bench.score`, the simulator's collision outline
@@ -132,6 +136,7 @@ def test_a_robot_driven_into_the_other_ends_touching_it_as_the_bench_scores_a_to
     assert gaps["disc"] > TOUCH_CM, gaps
 
 
+@pytest.mark.cpu
 def test_ir_follows_the_response_times_the_cosine_and_cuts_off() -> None:
     ir = (SensorMount("IR1", "ir", (10.0, 0.0), 0.0),)  # 10 cm ahead of the wheels, looking ahead
     resp = {r.distance_cm: r.estimate for r in REALITY.ir_response}
@@ -159,6 +164,7 @@ def test_ir_follows_the_response_times_the_cosine_and_cuts_off() -> None:
     assert max(seen) == 0
 
 
+@pytest.mark.cpu
 def test_a_brush_closes_when_its_tip_is_past_the_wall() -> None:
     brush = (SensorMount("Brush1", "brush", (0.0, 0.0), 0.0, 20.0),)
     quiet = replace(STILL, bounce_s=0.0)
@@ -183,6 +189,7 @@ def _profile_with(tmp_path, physics: object):  # type: ignore[no-untyped-def]
     return path
 
 
+@pytest.mark.cpu
 def test_a_profile_sets_this_worlds_numbers(tmp_path) -> None:  # type: ignore[no-untyped-def]
     """`unmodelled.independent` in a profile replaces the defaults. Truth from the model's own
     definition: with no droop and no slip the speed after the ramp is the profile's for as long
@@ -229,6 +236,7 @@ def test_a_profile_sets_this_worlds_numbers(tmp_path) -> None:  # type: ignore[n
     assert seen[0.6] == pytest.approx(0.6 * resp[d0], abs=1.0) or seen[0.6] == 0  # dimmer, or cut off
 
 
+@pytest.mark.cpu
 @pytest.mark.parametrize("physics, field", [
     ({"robot_reflectance": "bright"}, "unmodelled.independent.robot_reflectance = 'bright': must be a finite number"),
     ({"droop_per_min": 0.9}, "unmodelled.independent.droop_per_min = 0.9: must lie within [0, 0.5]"),

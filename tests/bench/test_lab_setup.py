@@ -19,6 +19,8 @@ import pytest
 
 from tests.bench.board_video import Lens, film
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 pdfium = pytest.importorskip("pypdfium2", reason="pypdfium2 (a dev dependency) rasterises the PDFs")
 
 try:

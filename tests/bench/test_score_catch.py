@@ -17,6 +17,8 @@ from sim.genome.xmlio import read_genome
 from sim.world.engine import run_contests
 from sim.world.mjcf import HULL_ROUNDING_CM
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 DATA = Path(__file__).resolve().parent.parent / "data"
 GENOMES = [read_genome(DATA / f"standard-{s}-20.xml") for s in ("predator", "prey")]
 

@@ -7,11 +7,14 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from bench.realities import read_reality
 from bench.twin.world import TwinRobot, TwinWorld
 from calibration.recording import SensorMount
 from calibration.synth import default_robot
+
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
 
 
 def world(reality_name: str = "thesis-like", **unmodelled: float) -> tuple[TwinWorld, dict[str, tuple[str, str]]]:

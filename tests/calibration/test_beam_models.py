@@ -24,6 +24,8 @@ from sim.config import Obstacle
 from sim.genome import read_genome
 from tests.conftest import DATA
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 
 def test_walls_and_obstacles_are_at_the_same_distance_to_both_beam_models() -> None:
     gp, gq = read_genome(DATA / "standard-predator-20.xml"), read_genome(DATA / "standard-prey-20.xml")

@@ -17,6 +17,8 @@ from hypothesis import strategies as st
 
 from calibration.clock import BoardClock, clock_from_json, fit_clock, from_arrivals
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 
 def simulate(
     rng: np.random.Generator,

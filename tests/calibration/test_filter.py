@@ -11,6 +11,8 @@ from hypothesis import strategies as st
 
 from calibration.filter import FilterConfig, smooth
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 
 def unicycle(n: int = 300, dt: float = 1 / 30, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """A path with speed and turn steps: times and true (x, y, yaw, v, w)."""

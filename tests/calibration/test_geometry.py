@@ -23,6 +23,8 @@ from calibration.recording import SensorMount
 from calibration.synth import _as_recording, default_robot, protocol_scene
 from tests.calibration.synthetic import truth
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 coord = st.floats(-500, 500, allow_nan=False)
 angle = st.floats(-720, 720, allow_nan=False)
 

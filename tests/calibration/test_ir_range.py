@@ -20,6 +20,8 @@ import pytest
 
 from calibration.fit_sensors import IrChannel, choose_range
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 HALF = 10.0
 
 

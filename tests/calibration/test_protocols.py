@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from bench.demo import PLACEMENTS
 from bench.lab import LabRobot, robot_spec
@@ -18,6 +19,8 @@ from calibration.protocols import FACING, PROTOCOLS, ROBOT_GAP_CM, SF, SR, ST, d
 from calibration.synth import protocol_scene
 from sim.genome.xmlio import read_genome
 from tests.conftest import DATA
+
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
 
 THESIS_SLOW_CM_S = 20.0  # Table 3.1
 WHEEL_BASE_CM = 11.0  # the chassis: wheels at y = +-5.5

@@ -13,10 +13,14 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
+import pytest
+
 from bench.realities import read_reality
 from calibration.calibrate import calibrate
 from calibration.protocols import motor_steps
 from calibration.synth import protocol_scene, write_synthetic
+
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
 
 
 def test_quick_switching_leaves_the_dead_time_where_the_steps_put_it(tmp_path: Path) -> None:

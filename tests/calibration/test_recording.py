@@ -16,6 +16,8 @@ from calibration.synth import write_synthetic
 from calibration.track import track_recording
 from tests.calibration.synthetic import small_scene
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 
 @pytest.fixture(scope="module")
 def small(tmp_path_factory: pytest.TempPathFactory) -> Path:

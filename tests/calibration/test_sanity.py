@@ -14,6 +14,8 @@ import pytest
 from calibration.sanity import find_problems, from_prior
 from sim.envelope import COMMANDS, WHEELS, Interval, thesis_preset
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 
 def counts(**over: object) -> dict:  # type: ignore[type-arg]
     base: dict = {"motor": {w: dict.fromkeys(COMMANDS, 4) for w in WHEELS}, "actuation": 20, "ir": 500,  # type: ignore[type-arg]

@@ -11,9 +11,12 @@ drift, as a slope pooled over every segment would be.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from calibration.fit_motion import MotorFit, MotorSample, speed_drift
 from sim.envelope import COMMANDS
+
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
 
 FF, SF, SR, FR = (COMMANDS.index(c) for c in ("fastforward", "slowforward", "slowreverse", "fastreverse"))
 BASE = {FF: 31.0, SF: 18.5, SR: -19.0, FR: -32.0}

@@ -12,6 +12,8 @@ import pytest
 
 from calibration.fit_motion import steady_motion
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 
 def circle(v: float, w: float, seconds: float, fps: float = 30.0, noise_cm: float = 0.0,
            seed: int = 0) -> tuple[np.ndarray, np.ndarray]:

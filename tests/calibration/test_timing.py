@@ -23,6 +23,8 @@ from calibration.timing import check_timing, timing_problems
 from tests.calibration.synthetic import truth
 from tests.conftest import gapbench_cmd
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 CAMERA_LATENCY_S = 0.1
 
 

@@ -21,6 +21,8 @@ from calibration.synth import SynthCamera, protocol_scene, write_synthetic
 from calibration.track import TrackConfig, detect_video
 from tests.calibration.synthetic import truth
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 
 def harden(src: Path, dst: Path, seed: int = 1) -> None:
     rng = np.random.default_rng(seed)

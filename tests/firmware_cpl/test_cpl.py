@@ -16,6 +16,8 @@ from sim.genome.model import Controller, HiddenNode, OutputNode
 
 from ..conftest import appendix_b_path
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 APPENDIX_B = appendix_b_path().read_text()
 
 

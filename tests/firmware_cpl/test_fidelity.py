@@ -17,6 +17,8 @@ from sim.genome.model import Controller, HiddenNode, OutputNode
 
 from ..conftest import DATA
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 raw_rows = st.lists(
     st.tuples(st.tuples(*[st.integers(0, 255)] * 4), st.tuples(*[st.integers(0, 1)] * 4), st.integers(0, 1)),
     min_size=1, max_size=30)

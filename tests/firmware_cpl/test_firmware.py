@@ -38,6 +38,7 @@ def run_driver(cases: list[dict], tmp: Path) -> list:
 
 
 @needs_mp
+@pytest.mark.cpu
 def test_motor_words_equal_the_controllers_on_10000_random_cases(tmp_path):
     """200 random genomes (1-9 hidden nodes, with and without Hall, both IR mappings) x 50 random
     inputs, run on MicroPython: every pause and motor pair is the controller's."""
@@ -58,6 +59,7 @@ def test_motor_words_equal_the_controllers_on_10000_random_cases(tmp_path):
 
 
 @needs_mp
+@pytest.mark.cpu
 def test_appendix_b_runs_as_the_host_interpreter_runs_it(tmp_path):
     text = (DATA / "appendix-b.cpl").read_text()
     rng = np.random.default_rng(2)
@@ -73,6 +75,7 @@ def test_appendix_b_runs_as_the_host_interpreter_runs_it(tmp_path):
 
 
 @needs_mp
+@pytest.mark.cpu
 def test_faults_are_the_interpreters(tmp_path):
     """Overflow, division by zero and a loop without a pause stop the program on both."""
     head = "(team T (config {x} (fact (int (MUL 100)))) (cp main () (env (local (int (x 0))))"
@@ -94,6 +97,7 @@ def test_faults_are_the_interpreters(tmp_path):
 
 
 @needs_mp
+@pytest.mark.cpu
 def test_no_heap_growth_while_running(tmp_path):
     """Appendix B compiled from its file and run for 50,000 steps in a 64 KB heap (the issue's
     figure), with the modules precompiled as a board holds them: the heap in use after a
@@ -235,6 +239,7 @@ def test_the_whole_firmware_runs_ten_minutes_in_a_64k_heap_without_growth(tmp_pa
 
 
 @needs_mp
+@pytest.mark.cpu
 def test_a_large_program_compiles_in_a_heap_of_its_largest_run(tmp_path):
     """Appendix B with its loop body three times over (about 12 KB of CPL) compiles and runs
     within a 192 KB MicroPython heap: each run of pause-free statements is compiled on its own,

@@ -8,6 +8,8 @@ from hypothesis import strategies as st
 
 from firmware_cpl import protocol as p
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 
 def test_crc_check_values():
     assert p.crc16(b"123456789") == 0x29B1  # CRC-16/CCITT-FALSE

@@ -29,6 +29,8 @@ from sim.world.engine import run_contest
 from tests.conftest import gapbench_cmd
 from tests.sim.test_world import PRED, PREY, constant
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 STEPS = 50  # 5 s contests
 CFG = ContestConfig(steps=STEPS)
 

@@ -6,6 +6,8 @@ import pytest
 
 from sim.config import ConfigError, ContestConfig, config_from_dict, read_config
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 
 def test_defaults_are_the_thesis_trial():
     cfg = ContestConfig()

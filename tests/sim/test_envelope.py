@@ -23,6 +23,8 @@ from sim.envelope import (
     write_envelope,
 )
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 
 def test_presets_round_trip(tmp_path):
     for env in (thesis_preset(), perfect_preset()):

@@ -23,6 +23,8 @@ from sim.evolve.store import RunStore, StoreError
 from sim.genome.generate import random_genome
 from tests.conftest import gapbench_cmd
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 TINY = EvolveConfig(population=4, generations=3, seed=5, contest=ContestConfig(steps=40))
 
 

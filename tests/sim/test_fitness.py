@@ -7,6 +7,8 @@ import pytest
 
 from sim.fitness import contest_fitness, second_marks
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 T = np.round(np.arange(0, 60.01, 0.1), 10)  # 601 samples: 0 .. 60 s
 
 

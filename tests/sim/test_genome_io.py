@@ -10,6 +10,8 @@ from sim.genome import GenotypeError, genome_to_xml, mirror, parse_genome, rando
 
 from ..conftest import DATA
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 EXAMPLE = (DATA / "example-predator.xml").read_bytes()
 
 

@@ -9,6 +9,8 @@ from sim.controller import IR_THREE_LEVEL_BANDS, MUL, NetworkArrays, evaluate, n
 from sim.genome.generate import random_controller
 from sim.world.kernels import networks
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 
 @pytest.mark.parametrize("semantics", ["cpl", "float"])
 @pytest.mark.parametrize("ir", ["linear", "three-level"])

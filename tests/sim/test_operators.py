@@ -26,6 +26,8 @@ from sim.genome import (
 )
 from sim.genome.model import LEFT_SENSOR_IDS, get_brick
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 
 def assert_valid(g):
     """Valid = the strict reader accepts its XML and reads back an equal genome."""

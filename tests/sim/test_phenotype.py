@@ -10,6 +10,8 @@ from sim.chassis import WHEEL_BASE_CM, cell_center_xy
 from sim.genome import mirror, parse_genome, random_genome
 from sim.phenotype import brick_cells, phenotype, sensor_yaw_deg
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 
 def doc(brick_xml: str, extra: str = "") -> bytes:
     hidden = "".join(

@@ -20,6 +20,8 @@ from sim.world.engine import ContestBatch, run_contest, run_contests
 from sim.world.mjcf import contest_xml, robot_xml
 from tests.conftest import DATA
 
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
 PRED = read_genome(DATA / "standard-predator-20.xml")
 PREY = read_genome(DATA / "standard-prey-20.xml")
 ARENA = ContestConfig(arena_width_cm=(400.0, 400.0), arena_height_cm=(300.0, 300.0), steps=50)
