@@ -71,10 +71,13 @@ def main(argv: list[str]) -> int:
         bg = subprocess.Popen(back, stdout=log, stderr=subprocess.STDOUT, preexec_fn=lowest_priority)
         fg = subprocess.Popen(front)
         try:
-            fg_code = fg.wait()
-            fg_s = time.monotonic() - t0
-            bg_code = bg.wait()
-            bg_s = time.monotonic() - t0
+            ended: dict[str, float] = {}
+            while len(ended) < 2:  # each lane's own end, whichever ends first
+                for name, p in (("fg", fg), ("bg", bg)):
+                    if name not in ended and p.poll() is not None:
+                        ended[name] = time.monotonic() - t0
+                time.sleep(0.2)
+            fg_code, bg_code, fg_s, bg_s = fg.returncode, bg.returncode, ended["fg"], ended["bg"]
         except KeyboardInterrupt:
             for p in (fg, bg):
                 if p.poll() is None:
