@@ -48,8 +48,9 @@ def main() -> int:
     runs = [] if a.lanes_only else [run("serial", a.pytest_args)]
     runs.append(run("lanes", a.pytest_args))
     for r in runs:
+        failed = f"  FAILED {r['failed_tests']}" if r["failed"] else ""
         print(f"{r['mode']:6s} {r['wall_s']:7.1f} s  exit {r['exit']}  passed {r['passed']}  failed {r['failed']}  "
-              f"skipped {r['skipped']}  load {r['load_avg']}" + (f"  FAILED {r['failed_tests']}" if r["failed"] else ""))
+              f"skipped {r['skipped']}  load {r['load_avg']}{failed}")
     out = {"runs": runs}
     if len(runs) == 2:
         out["lanes_over_serial"] = round(runs[1]["wall_s"] / runs[0]["wall_s"], 3)
