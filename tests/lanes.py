@@ -13,6 +13,7 @@ while a timing test marked `cpu` by mistake would be starved (docs/performance.m
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import os
 import signal
 import subprocess
@@ -23,8 +24,17 @@ import time
 NO_TESTS = 5  # pytest's exit status when a selection is empty
 
 
+def die_with_runner() -> None:
+    """In a lane's process before exec: the kernel kills it when the runner dies (a killed
+    `make test` leaves no lane running; PR_SET_PDEATHSIG outlives exec)."""
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
+
+
 def lowest_priority() -> None:
-    """In the child before exec: SCHED_IDLE where the kernel allows it, and nice 19 in any case."""
+    """In the background lane before exec: SCHED_IDLE where the kernel allows it, and nice 19 in
+    any case."""
+    die_with_runner()
     with contextlib.suppress(AttributeError, OSError):
         os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
     os.nice(19)
@@ -69,7 +79,7 @@ def main(argv: list[str]) -> int:
     with tempfile.TemporaryFile("w+") as log:
         t0 = time.monotonic()
         bg = subprocess.Popen(back, stdout=log, stderr=subprocess.STDOUT, preexec_fn=lowest_priority)
-        fg = subprocess.Popen(front)
+        fg = subprocess.Popen(front, preexec_fn=die_with_runner)
         try:
             ended: dict[str, float] = {}
             while len(ended) < 2:  # each lane's own end, whichever ends first

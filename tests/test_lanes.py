@@ -1,5 +1,6 @@
 """`make test`'s two lanes (tests/lanes.py): the tests marked `cpu` run in a second pytest process
-beside the rest, at the lowest priority, and a failure in either lane fails the suite.
+beside the rest, at the lowest priority; a failure in either lane fails the suite, and a killed
+runner leaves neither lane running.
 
 Truth: the kernel. Each test of a small suite written here records, from inside its own process,
 its pid, its scheduling policy (`os.sched_getscheduler`) and its nice value, and the wall-clock
@@ -12,9 +13,12 @@ import os
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
-from tests.lanes import combined_status, split_marker
+import pytest
+
+from tests.lanes import combined_status, lowest_priority, split_marker
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -41,6 +45,18 @@ def test_in_real_time():
 def test_long():
     _record("slow")
 
+def _hold():
+    if os.environ.get("LANES_HOLD") == "1":  # the kill test: say who we are, then wait
+        Path(os.environ["LANES_OUT"], "held-%d.json" % os.getpid()).write_text(str(os.getpid()))
+        time.sleep(120)
+
+@pytest.mark.cpu
+def test_holds_in_the_background():
+    _hold()
+
+def test_holds_in_front():
+    _hold()
+
 @pytest.mark.cpu
 def test_may_fail():
     assert os.environ.get("LANES_FAIL") != "1", "the background lane's failure"
@@ -54,7 +70,33 @@ addopts = -m 'not slow' -p no:cacheprovider
 """
 
 
-def _run(tmp_path: Path, *args: str, fail: bool = False) -> tuple[subprocess.CompletedProcess[str], dict[str, dict]]:
+def _starved() -> bool:
+    """Whether a process at the lanes' lowest priority cannot start Python within 3 s (30 ms on
+    an idle host): every core is taken at normal priority."""
+    p = subprocess.Popen([sys.executable, "-c", "pass"], preexec_fn=lowest_priority)
+    try:
+        p.wait(timeout=3.0)
+        return False
+    except subprocess.TimeoutExpired:
+        p.kill()
+        p.wait()
+        return True
+
+
+STARVED = "no idle CPU on this host: a process at SCHED_IDLE did not start Python within 3 s"
+
+
+@pytest.fixture
+def idle_cpu() -> None:
+    """The background lane runs only on CPU time nothing else wants (SCHED_IDLE). On a host whose
+    cores are all taken at normal priority (`make test-load`'s two spinners) it waits, as it
+    should, and these tests could not end: they are skipped, before and whenever they wait too
+    long, when a process at that priority cannot start Python within 3 s."""
+    if _starved():
+        pytest.skip(STARVED)
+
+
+def _suite(tmp_path: Path, fail: bool = False, hold: bool = False) -> tuple[Path, Path, dict[str, str]]:
     suite = tmp_path / "suite"
     out = tmp_path / "out"
     suite.mkdir(exist_ok=True)
@@ -63,14 +105,24 @@ def _run(tmp_path: Path, *args: str, fail: bool = False) -> tuple[subprocess.Com
         f.unlink()
     (suite / "pytest.ini").write_text(INI)
     (suite / "test_small.py").write_text(textwrap.dedent(SUITE))
-    env = dict(os.environ, LANES_OUT=str(out), LANES_FAIL="1" if fail else "0",
+    env = dict(os.environ, LANES_OUT=str(out), LANES_FAIL="1" if fail else "0", LANES_HOLD="1" if hold else "0",
                PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    r = subprocess.run([sys.executable, "-m", "tests.lanes", *args], cwd=suite, env=env,
-                       capture_output=True, text=True, timeout=300)
+    return suite, out, env
+
+
+def _run(tmp_path: Path, *args: str, fail: bool = False) -> tuple[subprocess.CompletedProcess[str], dict[str, dict]]:
+    suite, out, env = _suite(tmp_path, fail)
+    try:
+        r = subprocess.run([sys.executable, "-m", "tests.lanes", *args], cwd=suite, env=env,
+                           capture_output=True, text=True, timeout=300)
+    except subprocess.TimeoutExpired:
+        if _starved():
+            pytest.skip(STARVED)
+        raise
     return r, {f.stem: json.loads(f.read_text()) for f in out.iterdir()}
 
 
-def test_the_cpu_tests_run_beside_the_rest_at_the_lowest_priority(tmp_path: Path) -> None:
+def test_the_cpu_tests_run_beside_the_rest_at_the_lowest_priority(tmp_path: Path, idle_cpu: None) -> None:
     r, seen = _run(tmp_path, "--", "-q")
     assert r.returncode == 0, r.stdout + r.stderr
     assert set(seen) == {"cpu", "front"}  # `slow` stays deselected in both lanes
@@ -83,13 +135,13 @@ def test_the_cpu_tests_run_beside_the_rest_at_the_lowest_priority(tmp_path: Path
     assert "the computation lane" in r.stdout and "2 passed" not in r.stdout.split("the computation lane")[0]
 
 
-def test_a_failure_in_the_background_lane_fails_the_suite_and_is_shown(tmp_path: Path) -> None:
+def test_a_failure_in_the_background_lane_fails_the_suite_and_is_shown(tmp_path: Path, idle_cpu: None) -> None:
     r, seen = _run(tmp_path, "--", "-q", fail=True)
     assert r.returncode == 1 and set(seen) == {"cpu", "front"}
     assert "the background lane's failure" in r.stdout
 
 
-def test_a_marker_expression_is_kept_in_both_lanes_and_serial_runs_one_process(tmp_path: Path) -> None:
+def test_a_marker_expression_is_kept_in_both_lanes_and_serial_runs_one_process(tmp_path: Path, idle_cpu: None) -> None:
     r, seen = _run(tmp_path, "--", "-q", "-m", "slow or cpu")
     assert r.returncode == 0 and set(seen) == {"cpu", "slow"}, r.stdout
     assert seen["slow"]["nice"] == os.nice(0) and seen["cpu"]["nice"] == 19
@@ -103,3 +155,33 @@ def test_the_exit_status_and_marker_parsing() -> None:
     assert combined_status([0, 1]) == 1 and combined_status([2, 1]) == 2
     assert split_marker(["-q", "-m", "slow", "x.py"]) == ("slow", ["-q", "x.py"])
     assert split_marker(["-mslow"]) == ("slow", []) and split_marker([]) == ("not slow", [])
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def test_a_killed_runner_leaves_no_lane_running(tmp_path: Path, idle_cpu: None) -> None:
+    """SIGKILL to the runner (a CI timeout, a closed terminal): both lanes' pytest processes end
+    with it. Truth: /proc, for the pids the lanes' own tests wrote."""
+    suite, out, env = _suite(tmp_path, hold=True)
+    proc = subprocess.Popen([sys.executable, "-m", "tests.lanes", "--", "-q"], cwd=suite, env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        while len(list(out.glob("held-*.json"))) < 2 and time.monotonic() < deadline:
+            time.sleep(0.2)
+        pids = [int(f.read_text()) for f in out.glob("held-*.json")]
+        if len(pids) < 2 and _starved():
+            pytest.skip(STARVED)
+        assert len(pids) == 2 and all(_alive(p) for p in pids)
+    finally:
+        proc.kill()
+        proc.wait()
+    deadline = time.monotonic() + 10
+    while any(_alive(p) for p in pids) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(_alive(p) for p in pids), pids
