@@ -132,7 +132,9 @@ def test_the_cpu_tests_run_beside_the_rest_at_the_lowest_priority(tmp_path: Path
     assert front["policy"] == os.sched_getscheduler(0) and front["nice"] == os.nice(0)
     # side by side: the two spans overlap (each test sleeps 1.5 s)
     assert min(cpu["span"][1], front["span"][1]) > max(cpu["span"][0], front["span"][0])
-    assert "the computation lane" in r.stdout and "2 passed" not in r.stdout.split("the computation lane")[0]
+    # the front lane's output streams first (its 2 tests); the background lane's (3 tests) after it
+    front_out, back_out = r.stdout.split("the computation lane")
+    assert "2 passed" in front_out and "3 passed" not in front_out and "3 passed" in back_out
 
 
 def test_a_failure_in_the_background_lane_fails_the_suite_and_is_shown(tmp_path: Path, idle_cpu: None) -> None:
