@@ -32,13 +32,19 @@ def _watch(parent: int, period_s: float) -> None:
             os._exit(1)  # the parent is gone: no cleanup can be wanted from an orphan
 
 
-def die_with_parent(parent: int | None = None, period_s: float = 1.0) -> None:
-    """Exit when the parent process dies (see the module's docstring)."""
-    parent = os.getppid() if parent is None else parent
+def killed_with_parent() -> None:
+    """Ask the kernel to SIGKILL this process when its parent dies (Linux; the request outlives
+    exec, and starts no thread, so it may run in a child between fork and exec)."""
     if sys.platform.startswith("linux"):
         with contextlib.suppress(OSError, AttributeError):
             libc = ctypes.CDLL(None, use_errno=True)
             libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+
+
+def die_with_parent(parent: int | None = None, period_s: float = 1.0) -> None:
+    """Exit when the parent process dies (see the module's docstring)."""
+    parent = os.getppid() if parent is None else parent
+    killed_with_parent()
     if os.getppid() != parent:  # it died before the request took hold
         os._exit(1)
     threading.Thread(target=_watch, args=(parent, period_s), daemon=True, name="lifeline").start()

@@ -66,3 +66,12 @@ def render_in_chromium(page: Path, shot: Path, height: int = 2200) -> list[str]:
                        capture_output=True, text=True, timeout=120)
     assert shot.exists() and shot.stat().st_size > 20000, b.stderr[-1000:]
     return [ln for ln in b.stderr.splitlines() if "CONSOLE" in ln or "ERR_FILE_NOT_FOUND" in ln or "Uncaught" in ln]
+
+
+def process_alive(pid: int) -> bool:
+    """Whether process `pid` exists and is not a zombie, read from /proc (not from the code under test)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"

@@ -13,7 +13,6 @@ while a timing test marked `cpu` by mistake would be starved (docs/performance.m
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import os
 import signal
 import subprocess
@@ -21,20 +20,15 @@ import sys
 import tempfile
 import time
 
+from sim.lifeline import killed_with_parent  # a killed `make test` leaves no lane running
+
 NO_TESTS = 5  # pytest's exit status when a selection is empty
-
-
-def die_with_runner() -> None:
-    """In a lane's process before exec: the kernel kills it when the runner dies (a killed
-    `make test` leaves no lane running; PR_SET_PDEATHSIG outlives exec)."""
-    with contextlib.suppress(OSError, AttributeError):
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
 
 
 def lowest_priority() -> None:
     """In the background lane before exec: SCHED_IDLE where the kernel allows it, and nice 19 in
     any case."""
-    die_with_runner()
+    killed_with_parent()
     with contextlib.suppress(AttributeError, OSError):
         os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
     os.nice(19)
@@ -79,7 +73,7 @@ def main(argv: list[str]) -> int:
     with tempfile.TemporaryFile("w+") as log:
         t0 = time.monotonic()
         bg = subprocess.Popen(back, stdout=log, stderr=subprocess.STDOUT, preexec_fn=lowest_priority)
-        fg = subprocess.Popen(front, preexec_fn=die_with_runner)
+        fg = subprocess.Popen(front, preexec_fn=killed_with_parent)
         try:
             ended: dict[str, float] = {}
             while len(ended) < 2:  # each lane's own end, whichever ends first

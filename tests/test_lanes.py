@@ -18,6 +18,7 @@ from pathlib import Path
 
 import pytest
 
+from tests.conftest import process_alive
 from tests.lanes import combined_status, lowest_priority, split_marker
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -159,13 +160,6 @@ def test_the_exit_status_and_marker_parsing() -> None:
     assert split_marker(["-mslow"]) == ("slow", []) and split_marker([]) == ("not slow", [])
 
 
-def _alive(pid: int) -> bool:
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
-
-
 def test_a_killed_runner_leaves_no_lane_running(tmp_path: Path, idle_cpu: None) -> None:
     """SIGKILL to the runner (a CI timeout, a closed terminal): both lanes' pytest processes end
     with it. Truth: /proc, for the pids the lanes' own tests wrote."""
@@ -179,11 +173,11 @@ def test_a_killed_runner_leaves_no_lane_running(tmp_path: Path, idle_cpu: None) 
         pids = [int(f.read_text()) for f in out.glob("held-*.json")]
         if len(pids) < 2 and _starved():
             pytest.skip(STARVED)
-        assert len(pids) == 2 and all(_alive(p) for p in pids)
+        assert len(pids) == 2 and all(process_alive(p) for p in pids)
     finally:
         proc.kill()
         proc.wait()
     deadline = time.monotonic() + 10
-    while any(_alive(p) for p in pids) and time.monotonic() < deadline:
+    while any(process_alive(p) for p in pids) and time.monotonic() < deadline:
         time.sleep(0.1)
-    assert not any(_alive(p) for p in pids), pids
+    assert not any(process_alive(p) for p in pids), pids

@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 from ..conftest import DATA, gapbench_cmd
+from ..conftest import process_alive as alive
 
 
 def children_of() -> dict[int, list[int]]:
@@ -40,14 +41,6 @@ def descendants(pid: int) -> set[int]:
                 seen.add(c)
                 todo.append(c)
     return seen
-
-
-def alive(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return False
-    return state != "Z"
 
 
 def kill_and_count(cmd: list[str], ready: int, cwd: Path, within_s: float = 90.0) -> tuple[int, int]:
