@@ -658,6 +658,7 @@ def key_values(env: Any) -> dict[str, Any]:
         # the envelope's extensions (None when not fitted)
         "actuation_time_constant_s": None if env.actuation_time_constant_s is None
         else env.actuation_time_constant_s.estimate,
+        "actuation_accel_cm_s2": None if env.actuation_accel_cm_s2 is None else env.actuation_accel_cm_s2.estimate,
         "ir_delay_s": None if env.ir_delay_s is None else env.ir_delay_s.estimate,
         "ir_refresh_s": None if env.ir_refresh_s is None else env.ir_refresh_s.estimate,
     }

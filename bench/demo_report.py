@@ -97,8 +97,10 @@ def write_demo_report(out: Path, summary: dict[str, Any], fitted: Envelope, real
     real_rows = {n: f"{iv.estimate:.4g}" for n, iv in envelope_rows(reality)}
     truth = summary["reality_profile"]  # with the extensions' truths (demo.reality_key_values)
     for name, key in (("ir.delay_s", "ir_delay_s"), ("ir.refresh_s", "ir_refresh_s"),
-                      ("actuation_time_constant_s", "actuation_time_constant_s")):
-        real_rows.setdefault(name, f"{truth[key]:.4g}")
+                      ("actuation_time_constant_s", "actuation_time_constant_s"),
+                      ("actuation_accel_cm_s2", "actuation_accel_cm_s2")):
+        if truth.get(key) is not None:
+            real_rows.setdefault(name, f"{truth[key]:.4g}")
     env_rows = "".join(
         f"<tr><td>{html.escape(n)}</td><td>{iv.estimate:.4g}</td><td>{iv.low:.4g}</td><td>{iv.high:.4g}</td>"
         f"<td>{real_rows.get(n, '-')}</td></tr>"

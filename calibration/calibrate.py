@@ -25,7 +25,16 @@ from calibration.recording import Recording, read_recording
 from calibration.sanity import find_problems, from_prior
 from calibration.timing import check_timing
 from calibration.track import TrackConfig, Tracks, track_recording
-from sim.envelope import COMMANDS, ROBOT_FACTOR_MAX, WHEELS, Envelope, Interval, ResponseRow, thesis_preset
+from sim.envelope import (
+    ACCEL_MIN_CM_S2,
+    COMMANDS,
+    ROBOT_FACTOR_MAX,
+    WHEELS,
+    Envelope,
+    Interval,
+    ResponseRow,
+    thesis_preset,
+)
 
 INITIAL_LATENCY_S = 0.3  # assumed while speeds are first fitted (segments then start late enough)
 
@@ -194,18 +203,23 @@ def _drive(
     if actuation is not None and actuation.verdict():
         notes.append(f"actuation: {actuation.verdict()}")
     if actuation is not None:
-        motor = fit_motor_speeds(runs, max(actuation.estimate, 0.0))
-        p10, p90 = (
-            np.percentile(actuation.per_change, [10, 90])
-            if actuation.per_change
-            else (actuation.estimate, actuation.estimate)
-        )
-        env = replace(env, actuation_latency_s=_widen(p10, actuation.estimate, p90, margin, floor=0.0))
-        if actuation.time_constant_s > 0:  # the wheels' lag after the dead time (envelope extension)
+        # the dead time of the transient model the envelope holds: the ramp where it explains the
+        # changes better than the lag (an acceleration limit, envelope extension), else the lag
+        dead, per_change = ((actuation.ramp_estimate, actuation.ramp_per_change) if actuation.ramp
+                            else (actuation.estimate, actuation.per_change))
+        motor = fit_motor_speeds(runs, max(dead, 0.0))
+        p10, p90 = np.percentile(per_change, [10, 90]) if per_change else (dead, dead)
+        env = replace(env, actuation_latency_s=_widen(p10, dead, p90, margin, floor=0.0))
+        if actuation.ramp:  # the wheels' acceleration limit after the dead time, without a lag
+            a = actuation.accel_cm_s2
+            env = replace(env, actuation_time_constant_s=None,
+                          actuation_accel_cm_s2=_widen(a, a, a, margin, floor=ACCEL_MIN_CM_S2))
+        elif actuation.time_constant_s > 0:  # the wheels' lag after the dead time (envelope extension)
             tau = actuation.time_constant_s
-            env = replace(env, actuation_time_constant_s=_widen(tau, tau, tau, margin, floor=0.0))
-        else:  # fitted without a lag: a prior's lag does not apply
-            env = replace(env, actuation_time_constant_s=None)
+            env = replace(env, actuation_time_constant_s=_widen(tau, tau, tau, margin, floor=0.0),
+                          actuation_accel_cm_s2=None)
+        else:  # fitted without a transient: a prior's lag or ramp does not apply
+            env = replace(env, actuation_time_constant_s=None, actuation_accel_cm_s2=None)
     per = motor.per_command()
     speeds: dict[str, dict[str, Interval]] = {}
     segments: dict[str, dict[str, int]] = {w: {} for w in WHEELS}
@@ -411,6 +425,8 @@ def _fit_record(
                                       "readings": ir.robot_factor[3]}
     if actuation is not None:
         fit["motor_time_constant_s"] = actuation.time_constant_s
+        if actuation.ramp:
+            fit["motor_accel_cm_s2"] = actuation.accel_cm_s2
         best = actuation.best_shape()
         if best is not None:  # the dead time by the model that explains the transients best
             fit["actuation_dead_time_s"] = {"model": best.model, "estimate": round(best.latency_s, 4)}

@@ -270,15 +270,19 @@ TIME_CONSTANT_GRID_S = np.round(np.arange(0.0, 0.2001, 0.01), 4)
 
 
 def commanded(
-    run: RobotRun, speeds: dict[str, dict[str, float]], t: np.ndarray, latency_s: float, tau_s: float = 0.0
+    run: RobotRun, speeds: dict[str, dict[str, float]], t: np.ndarray, latency_s: float, tau_s: float = 0.0,
+    accel_cm_s2: float = math.inf,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Left and right wheel speeds the commands ask for at host times t: each command takes effect
-    `latency_s` after it was issued and is approached with time constant `tau_s` (first order)."""
+    `latency_s` after it was issued and is approached with time constant `tau_s` (first order) and,
+    when `accel_cm_s2` is finite, no faster than that acceleration."""
     segs = segments(run)
     starts = np.array([s.start for s in segs])
-    idx = np.clip(np.searchsorted(starts, t - latency_s, side="right") - 1, 0, len(segs) - 1)
     lut_l = np.array([speeds["left"][COMMANDS[s.left]] for s in segs])
     lut_r = np.array([speeds["right"][COMMANDS[s.right]] for s in segs])
+    if math.isfinite(accel_cm_s2) and len(t):
+        return _limited(starts, lut_l, lut_r, np.asarray(t, float), latency_s, tau_s, accel_cm_s2)
+    idx = np.clip(np.searchsorted(starts, t - latency_s, side="right") - 1, 0, len(segs) - 1)
     left, right = lut_l[idx], lut_r[idx]
     if tau_s > 0:
         prev = np.clip(idx - 1, 0, None)
@@ -289,7 +293,43 @@ def commanded(
     return left, right
 
 
-ACCEL_GRID_CM_S2 = np.array([25.0, 50, 75, 100, 150, 200, 300, 400, 600, 800, 1200, 1600, 2400])
+def _gap_left(gap: np.ndarray, s: np.ndarray, tau_s: float, accel: float) -> np.ndarray:
+    """How much of a speed gap `gap` (>= 0, cm/s) is left `s` seconds later for wheels with
+    dv/dt = clip(gap / tau, -accel, accel): a ramp at `accel` while the gap is above accel * tau,
+    then a first-order decay with tau (tau 0: a ramp to the end)."""
+    if tau_s <= 0:
+        return np.maximum(gap - accel * s, 0.0)
+    knee = accel * tau_s
+    s1 = np.maximum(gap - knee, 0.0) / accel  # the ramp's length (0 when the gap starts below the knee)
+    with np.errstate(over="ignore"):
+        return np.where(s < s1, gap - accel * s, np.minimum(gap, knee) * np.exp(-(s - s1) / tau_s))
+
+
+def _limited(starts: np.ndarray, lut_l: np.ndarray, lut_r: np.ndarray, t: np.ndarray, latency_s: float,
+             tau_s: float, accel_cm_s2: float) -> tuple[np.ndarray, np.ndarray]:
+    """`commanded` for acceleration-limited wheels, in closed form segment by segment: the wheels
+    start at the first command's speed; each command, from its effect on, moves them from where
+    the one before left them (`_gap_left`)."""
+    eff = starts + latency_s
+    idx = np.clip(np.searchsorted(eff, t, side="right") - 1, 0, len(eff) - 1)
+    since = np.clip(t - eff[idx], 0.0, None)
+    lengths = np.diff(eff)
+    out = []
+    for lut in (lut_l, lut_r):
+        v0 = np.empty(len(lut))  # each segment's wheel speed when it takes effect
+        v0[0] = lut[0]
+        for k in range(1, len(lut)):
+            g = lut[k - 1] - v0[k - 1]
+            left = _gap_left(np.array([abs(g)]), np.array([lengths[k - 1]]), tau_s, accel_cm_s2)[0]
+            v0[k] = lut[k - 1] - math.copysign(left, g)
+        g = lut[idx] - v0[idx]
+        out.append(lut[idx] - np.sign(g) * _gap_left(np.abs(g), since, tau_s, accel_cm_s2))
+    return out[0], out[1]
+
+
+# wheel accelerations a ramp is fitted with: 5 % apart from 20 to about 3,000 cm/s^2 (a wheel at
+# 30 cm/s reaches its speed within 1.5 s at the low end and 10 ms, half a tick, at the high end)
+ACCEL_GRID_CM_S2 = np.round(20.0 * 1.05 ** np.arange(0, 104), 3)
 
 
 @dataclass
@@ -315,20 +355,39 @@ class LatencyFit:
     per_change: list[float]
     time_constant_s: float = 0.0
     shapes: dict[str, TransientShape] = field(default_factory=dict)
+    # the ramp's dead time refined on its curve, and each change's own (as `estimate`, `per_change`)
+    ramp_estimate: float = 0.0
+    ramp_per_change: list[float] = field(default_factory=list)
 
     def best_shape(self) -> TransientShape | None:
         return min(self.shapes.values(), key=lambda sh: sh.rms) if self.shapes else None
 
-    def verdict(self) -> str | None:
-        """A line when a ramp (acceleration limit) explains the transients better than the
-        envelope's first-order lag: residuals more than 10 % apart (tracking noise is in both)."""
+    @property
+    def ramp(self) -> bool:
+        """True when a ramp (acceleration limit) explains the transients better than the first-order
+        lag: the lag's residual more than 10 % above the ramp's (tracking noise is in both). The
+        envelope then holds the ramp (`actuation_accel_cm_s2`) instead of the lag."""
         lag, ramp = self.shapes.get("lag"), self.shapes.get("ramp")
-        if lag is None or ramp is None or ramp.rms <= 0 or lag.rms < 1.1 * ramp.rms:
+        return lag is not None and ramp is not None and ramp.rms > 0 and lag.rms >= RAMP_PREFERRED * ramp.rms
+
+    @property
+    def accel_cm_s2(self) -> float:
+        """The ramp's acceleration (cm/s^2), when the ramp is preferred; inf otherwise."""
+        return self.shapes["ramp"].parameter if self.ramp else math.inf
+
+    def verdict(self) -> str | None:
+        """A line when the ramp is preferred to the lag (`ramp`)."""
+        if not self.ramp:
             return None
+        lag, ramp = self.shapes["lag"], self.shapes["ramp"]
         return (f"acceleration-limited motors: first-order-lag residual {lag.rms / ramp.rms:.2f}x the ramp's "
-                f"({lag.rms:.2f} vs {ramp.rms:.2f} cm/s; ramp at {ramp.parameter:g} cm/s^2 after a "
-                f"{ramp.latency_s:.3f} s dead time); the envelope holds the closest lag "
-                f"({lag.latency_s:.3f} s, tau {lag.parameter:g} s)")
+                f"({lag.rms:.2f} vs {ramp.rms:.2f} cm/s; the closest lag: {lag.latency_s:.3f} s, tau "
+                f"{lag.parameter:g} s); the envelope holds the ramp, {ramp.parameter:g} cm/s^2 after a "
+                f"{ramp.latency_s:.3f} s dead time (actuation_accel_cm_s2)")
+
+
+# the lag's residual must be this many times the ramp's for the envelope to hold the ramp
+RAMP_PREFERRED = 1.1
 
 
 def _refine(grid: np.ndarray, obj: np.ndarray) -> float:
@@ -390,6 +449,7 @@ def fit_actuation_latency(
     ramp_total = np.zeros((len(LATENCY_GRID_S), len(ACCEL_GRID_CM_S2)))
     count = 0
     per_change: list[float] = []
+    per_ramp: list[np.ndarray] = []  # each change's ramp errors (latency x acceleration)
     for run in runs:
         sm = run.tracks.smoothed[run.robot]
         tl, tr = wheel_speeds(sm.x[:, 3], sm.x[:, 4], run.wheel_base)
@@ -407,7 +467,9 @@ def fit_actuation_latency(
                 continue  # a change the wheels barely show: no information on timing
             errs = _change_errors(sm.t[m], tl[m], tr[m], seg.start, before, after)
             total += errs
-            ramp_total += _ramp_errors(sm.t[m], tl[m], tr[m], seg.start, before, after)
+            r_errs = _ramp_errors(sm.t[m], tl[m], tr[m], seg.start, before, after)
+            ramp_total += r_errs
+            per_ramp.append(r_errs)
             count += 1
             j = int(np.unravel_index(np.argmin(errs), errs.shape)[1])
             per_change.append(_refine(LATENCY_GRID_S, errs[:, j]))
@@ -423,10 +485,11 @@ def fit_actuation_latency(
         "step": TransientShape("step", float(LATENCY_GRID_S[i_s]), 0.0, float(np.sqrt(obj[i_s, 0]))),
         "lag": TransientShape("lag", float(LATENCY_GRID_S[i_l]), float(TIME_CONSTANT_GRID_S[j_l]),
                               float(np.sqrt(obj[i_l, j_l]))),
-        "ramp": TransientShape("ramp", float(LATENCY_GRID_S[i_r]), float(ACCEL_GRID_CM_S2[j_r]),
+        "ramp": TransientShape("ramp", _refine(LATENCY_GRID_S, ramp[:, j_r]), float(ACCEL_GRID_CM_S2[j_r]),
                                float(np.sqrt(ramp[i_r, j_r]))),
     }
+    ramp_per_change = [_refine(LATENCY_GRID_S, e[:, int(np.argmin(e.min(axis=0)))]) for e in per_ramp]
     return LatencyFit(
         LATENCY_GRID_S, obj[:, j], _refine(LATENCY_GRID_S, obj[:, j]), per_change, float(TIME_CONSTANT_GRID_S[j]),
-        shapes,
+        shapes, shapes["ramp"].latency_s, ramp_per_change,
     )

@@ -47,7 +47,8 @@ def envelope_rows(env: Envelope) -> list[tuple[str, Interval]]:
         ("brush.p_miss", env.brush_p_miss),
         ("brush.p_false", env.brush_p_false),
     ]
-    extensions = [("actuation_time_constant_s", env.actuation_time_constant_s), ("ir.delay_s", env.ir_delay_s),
+    extensions = [("actuation_time_constant_s", env.actuation_time_constant_s),
+                  ("actuation_accel_cm_s2", env.actuation_accel_cm_s2), ("ir.delay_s", env.ir_delay_s),
                   ("ir.refresh_s", env.ir_refresh_s), ("ir.robot_factor", env.ir_robot_factor),
                   ("ir.robot_max_range_cm", env.ir_robot_max_range_cm)]
     rows += [(name, iv) for name, iv in extensions if iv is not None]
@@ -186,8 +187,8 @@ def plot_tracks(cal: Calibration, path: Path) -> None:
             sm = tr.smoothed[run.robot]
             left, right = wheel_speeds(sm.x[:, 3], sm.x[:, 4], run.wheel_base)
             speeds = {wh: {c: cal.envelope.motor_speed_cm_s[wh][c].estimate for c in COMMANDS} for wh in WHEELS}
-            tau = cal.actuation.time_constant_s if cal.actuation else 0.0
-            cl, _ = commanded(run, speeds, sm.t, cal.envelope.actuation_latency_s.estimate, tau)
+            cl, _ = commanded(run, speeds, sm.t, cal.envelope.actuation_latency_s.estimate, cal.envelope.lag_s,
+                              cal.envelope.accel_cm_s2)
             sp.plot(sm.t - sm.t[0], left, lw=0.8, label=f"{run.robot} left (tracked)")
             sp.plot(sm.t - sm.t[0], cl, lw=0.8, ls="--", label=f"{run.robot} left (commands + latency)")
         sp.set_xlabel("time, s")

@@ -115,7 +115,8 @@ def from_prior(env: Envelope, prior: Envelope, aspect: str) -> Envelope:
         return replace(env, motor_speed_cm_s=speeds)
     if aspect == "actuation_latency_s":
         return replace(env, actuation_latency_s=prior.actuation_latency_s,
-                       actuation_time_constant_s=prior.actuation_time_constant_s)
+                       actuation_time_constant_s=prior.actuation_time_constant_s,
+                       actuation_accel_cm_s2=prior.actuation_accel_cm_s2)
     if aspect == "ir":
         return replace(env, ir_latency_s=prior.ir_latency_s, ir_max_range_cm=prior.ir_max_range_cm,
                        ir_response=prior.ir_response, ir_delay_s=prior.ir_delay_s, ir_refresh_s=prior.ir_refresh_s,

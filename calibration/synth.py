@@ -184,11 +184,12 @@ def simulate_motion(scene: SynthScene, dt: float = 1 / 600) -> tuple[np.ndarray,
     """Board-clock times (n,) and each robot's true poses (n, 3: x, y cm, yaw rad).
 
     Wheels follow the command issued `actuation_latency_s` earlier (with an optional first-order
-    lag); a step that would push the footprint into a wall or an obstacle is not taken.
+    lag and acceleration limit); a step that would push the footprint into a wall or an obstacle is not taken.
     """
     env = typed_timing(scene.reality)
     lat = env.actuation_latency_s.estimate
     tau = env.lag_s
+    accel = env.accel_cm_s2
     tick = scene.link.tick_s
     n = int(math.ceil(scene.length_s / dt)) + 1
     t = np.arange(n) * dt
@@ -207,12 +208,10 @@ def simulate_motion(scene: SynthScene, dt: float = 1 / 600) -> tuple[np.ndarray,
             cl, cr = command_at(r.schedule, issued)
             tl = env.motor_speed_cm_s["left"][cl].estimate
             tr = env.motor_speed_cm_s["right"][cr].estimate
-            if tau > 0:
-                a = 1 - math.exp(-dt / tau)
-                vl += a * (tl - vl)
-                vr += a * (tr - vr)
-            else:
-                vl, vr = tl, tr
+            a = 1 - math.exp(-dt / tau) if tau > 0 else 1.0
+            lim = accel * dt if math.isfinite(accel) else math.inf  # the wheels' acceleration limit
+            vl += max(-lim, min(lim, a * (tl - vl)))
+            vr += max(-lim, min(lim, a * (tr - vr)))
             v, om = (vl + vr) / 2, (vr - vl) / b
             th = pose[2] + om * dt / 2
             nxt = pose + np.array([v * math.cos(th) * dt, v * math.sin(th) * dt, om * dt])

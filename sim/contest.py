@@ -192,6 +192,8 @@ def _extension_draws(d: TrialDraw) -> dict[str, Any]:
     out: dict[str, Any] = {}
     if d.actuation_time_constant_s > 0:
         out["actuation_time_constant_s"] = d.actuation_time_constant_s
+    if math.isfinite(d.actuation_accel_cm_s2):
+        out["actuation_accel_cm_s2"] = d.actuation_accel_cm_s2
     if d.ir_delay_s is not None:
         out.update(ir_delay_s=d.ir_delay_s, ir_refresh_s=d.ir_refresh_s, ir_phase_s=list(d.ir_phase_s))
     if d.ir_robot_factor != 1.0:

@@ -24,6 +24,7 @@ class EnvelopeError(SimError, ValueError):
 
 
 ROBOT_FACTOR_MAX = 4.0  # ir.robot_factor: a robot reading beyond 4 times a wall's is not a reflectance
+ACCEL_MIN_CM_S2 = 1.0  # actuation_accel_cm_s2: a wheel limited below 1 cm/s^2 would take a minute to start
 
 
 @dataclass(frozen=True)
@@ -77,6 +78,9 @@ class Envelope:
     # a first-order lag of the wheels after the dead time, and a sample-and-hold IR timing model
     # (a delay plus a refresh period) that refines ir.latency_s for readers that know it
     actuation_time_constant_s: Interval | None = None
+    # the wheels' acceleration limit after the dead time (cm/s^2): each wheel's speed moves toward
+    # its set-point no faster than this (with the lag, when both are given); None: no limit
+    actuation_accel_cm_s2: Interval | None = None
     ir_delay_s: Interval | None = None
     ir_refresh_s: Interval | None = None
     # the other robot's IR reflectance relative to the walls': a beam whose nearest surface is a
@@ -108,6 +112,8 @@ class Envelope:
         }
         if self.actuation_time_constant_s is not None:
             doc["actuation_time_constant_s"] = self.actuation_time_constant_s.to_json()
+        if self.actuation_accel_cm_s2 is not None:
+            doc["actuation_accel_cm_s2"] = self.actuation_accel_cm_s2.to_json()
         if self.ir_delay_s is not None and self.ir_refresh_s is not None:
             doc["ir"]["delay_s"] = self.ir_delay_s.to_json()
             doc["ir"]["refresh_s"] = self.ir_refresh_s.to_json()
@@ -148,6 +154,11 @@ class Envelope:
     def lag_s(self) -> float:
         """The wheels' first-order time constant after the dead time (0 without the extension)."""
         return 0.0 if self.actuation_time_constant_s is None else self.actuation_time_constant_s.estimate
+
+    @property
+    def accel_cm_s2(self) -> float:
+        """The wheels' acceleration limit after the dead time (inf without the extension)."""
+        return math.inf if self.actuation_accel_cm_s2 is None else self.actuation_accel_cm_s2.estimate
 
 
 def _rows_json(rows: tuple[ResponseRow, ...]) -> list[dict[str, float]]:
@@ -227,6 +238,8 @@ class _Reader:
         act = self.interval(self.get(doc, "actuation_latency_s", ""), "actuation_latency_s", 0.0)
         tau = (self.interval(doc["actuation_time_constant_s"], "actuation_time_constant_s", 0.0)
                if "actuation_time_constant_s" in doc else None)
+        accel = (self.interval(doc["actuation_accel_cm_s2"], "actuation_accel_cm_s2", ACCEL_MIN_CM_S2)
+                 if "actuation_accel_cm_s2" in doc else None)
         ir = self.get(doc, "ir", "")
         ir_lat = self.interval(self.get(ir, "latency_s", "ir"), "ir.latency_s", 0.0)
         ir_delay = self.interval(ir["delay_s"], "ir.delay_s", 0.0) if "delay_s" in ir else None
@@ -258,7 +271,8 @@ class _Reader:
         return Envelope(robot=robot, control_period_s=period, motor_speed_cm_s=speeds, actuation_latency_s=act,
                         ir_latency_s=ir_lat, ir_max_range_cm=ir_range, ir_response=tuple(rows),
                         brush_latency_s=b_lat, brush_p_miss=p_miss, brush_p_false=p_false,
-                        unmodelled=unmodelled, fit=fit, actuation_time_constant_s=tau, ir_delay_s=ir_delay,
+                        unmodelled=unmodelled, fit=fit, actuation_time_constant_s=tau, actuation_accel_cm_s2=accel,
+                        ir_delay_s=ir_delay,
                         ir_refresh_s=ir_refresh, ir_robot_factor=robot_factor, ir_robot_response=robot_rows,
                         ir_robot_max_range_cm=robot_range)
 
@@ -383,6 +397,7 @@ class TrialDraw:
     ir_phase_s: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # each IR sensor's first sample
     ir_robot_factor: float = 1.0  # a beam meeting the other robot reads this times the response
     ir_robot_max_range_cm: float | None = None  # with the robot's own table: 0 beyond this (None: no table)
+    actuation_accel_cm_s2: float = math.inf  # the wheels' acceleration limit (inf: none)
 
     def latency_steps(self, dt_s: float) -> tuple[int, int, int]:
         """(actuation, IR, brush) latencies in physics steps of dt_s (IR: the delay under sample-and-hold)."""
@@ -411,8 +426,8 @@ def draw_trial(env: Envelope, rng: np.random.Generator) -> TrialDraw:
 
     The spec's aspects come first, in the spec's order; the extensions (lag, then IR delay,
     refresh and the four sensors' phases) are drawn after them and only when the envelope
-    gives them, so an envelope without them draws exactly what it always did (the robot factor
-    last of all)."""
+    gives them, so an envelope without them draws exactly what it always did (the robot factor,
+    the robot's own range, then the acceleration limit last of all)."""
     period = env.control_period_s.draw(rng)
     speeds = {w: {c: env.motor_speed_cm_s[w][c].draw(rng) for c in COMMANDS} for w in WHEELS}
     base = (period, speeds, env.actuation_latency_s.draw(rng), env.ir_latency_s.draw(rng),
@@ -427,8 +442,9 @@ def draw_trial(env: Envelope, rng: np.random.Generator) -> TrialDraw:
                 "ir_phase_s": (float(p[0]), float(p[1]), float(p[2]), float(p[3]))}
     factor = env.ir_robot_factor.draw(rng) if env.ir_robot_factor is not None else 1.0
     robot_range = env.robot_own[1].draw(rng) if env.robot_own is not None else None
+    accel = env.actuation_accel_cm_s2.draw(rng) if env.actuation_accel_cm_s2 is not None else math.inf
     return TrialDraw(*base, actuation_time_constant_s=tau, ir_robot_factor=factor,
-                     ir_robot_max_range_cm=robot_range, **held)
+                     ir_robot_max_range_cm=robot_range, actuation_accel_cm_s2=accel, **held)
 
 
 def response_bounds(env: Envelope, distance_cm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -3,7 +3,8 @@
 Motion is the simulator's: a MuJoCo model of the arena and the robots' bodies on the engine's
 drives (`sim.world.live`), so walls, obstacles and the other robot block and push as in a
 simulated contest. The wheels follow each command after the profile's actuation dead time,
-with an optional first-order lag (`actuation_time_constant_s`) on top of the drive servos; `unmodelled.wheel_slip` (a
+with an optional first-order lag (`actuation_time_constant_s`) and acceleration limit
+(`actuation_accel_cm_s2`) on top of the drive servos; `unmodelled.wheel_slip` (a
 fraction) makes each wheel lose a random part of its speed, redrawn every 0.5 s. IR readings
 are sampled and held every `ir.refresh_s`, delivered after `ir.delay_s` (else every reading is
 `ir.latency_s` old), drawn
@@ -98,6 +99,7 @@ class TwinWorld(PoseLog):
             self.physics.place(r.spec.name, r.pose)
         self.ir_delay, self.refresh = reality.ir_timing()
         self.tau = reality.lag_s
+        self.accel = reality.accel_cm_s2  # the wheels' acceleration limit (inf: none)
         self.slip = float(reality.unmodelled.get("wheel_slip", 0.0))  # up to this fraction of speed lost
         self.slip_now = {n: [0.0, 0.0] for n in self.robots}
         self.slip_next = {n: 0.0 for n in self.robots}
@@ -156,8 +158,9 @@ class TwinWorld(PoseLog):
                 )
                 wv = self.wheel[name]
                 a = 1.0 if self.tau <= 0 else 1 - math.exp(-dt / self.tau)
-                wv[0] += a * (target[0] - wv[0])
-                wv[1] += a * (target[1] - wv[1])
+                lim = self.accel * dt if math.isfinite(self.accel) else math.inf  # dt may be 0
+                wv[0] += max(-lim, min(lim, a * (target[0] - wv[0])))
+                wv[1] += max(-lim, min(lim, a * (target[1] - wv[1])))
                 self.physics.drive(name, (wv[0] + wv[1]) / 2, (wv[1] - wv[0]) / r.spec.wheel_base_cm)
             self._sense(t)
 

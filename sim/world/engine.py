@@ -159,6 +159,11 @@ class _Robots:
         self.lag_decay = np.where(lag, np.exp(-dt / np.where(lag, taus, 1.0)), 0.0)
         self.lag_mean = np.where(lag, taus / dt * (1 - self.lag_decay), 0.0)
         self.lagged = bool(lag.any())
+        # the wheels' acceleration limit (envelope extension): the most a wheel's speed may change
+        # over one physics step (cm/s; inf: no limit)
+        accels = np.array([[d.actuation_accel_cm_s2 for d in row] for row in draws], float)
+        self.dv_max = accels * dt
+        self.limited = bool(np.isfinite(accels).any())
         self.dt = dt
         n_phys = cfg.steps * cfg.substeps
         self.updates = n_phys // self.period + 1
@@ -216,14 +221,18 @@ class _Robots:
 
 def _segment_control(rob: _Robots, ids: np.ndarray, n0: int, n1: int, state: np.ndarray | None = None) -> np.ndarray:
     """ctrl (len(ids), n1 - n0, 6) for physics steps n0..n1-1: the commands in force at each step,
-    through the wheels' first-order lag when the envelope gives one (`state`, (K, 6): the lagged
-    set-points after step n0 - 1, updated in place; zeros at the start)."""
+    through the wheels' first-order lag and acceleration limit when the envelope gives them
+    (`state`, (K, 6): the lagged set-points after step n0 - 1, updated in place; zeros at the start)."""
     out = np.empty((len(ids), n1 - n0, 6))
     kernels.drive_setpoints(ids, n0, n1, rob.l_act, rob.period, rob.cmd, rob.fwd, rob.turn, CODES[0], STOP, out)
-    if rob.lagged:
+    if rob.lagged or rob.limited:
         if state is None:
             raise ValueError("a lagged drive needs its state")
-        kernels.lag_setpoints(ids, out, state, rob.lag_decay, rob.lag_mean)
+        if rob.limited:
+            kernels.limited_setpoints(ids, out, state, rob.lag_decay, rob.lag_mean, rob.dv_max,
+                                      ch.WHEEL_BASE_CM / 2, CM)
+        else:
+            kernels.lag_setpoints(ids, out, state, rob.lag_decay, rob.lag_mean)
     return out
 
 

@@ -194,6 +194,43 @@ def lag_setpoints(ids, out, state, decay, mean):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
+def limited_setpoints(ids, out, state, decay, mean, dv_max, half_base_cm, cm):  # pragma: no cover - compiled
+    """The drive set-points through the wheels' lag (as lag_setpoints; decay = mean = 0: none) and
+    then an acceleration limit per wheel: over a physics step neither wheel's speed changes by more
+    than dv_max (cm/s; inf: no limit). Set-points are (forward m/s, lateral, yaw rad/s); a wheel's
+    speed is forward / cm -/+ yaw * half_base_cm. A limited wheel moves linearly over the step, so
+    the step is given the mean of its two ends; an unlimited one keeps the lag's mean. state (K, 6)
+    carries the set-points between segments; out (len(ids), steps, 6) is filtered in place."""
+    for a in range(ids.shape[0]):
+        si = ids[a]
+        for t in range(out.shape[1]):
+            for ri in range(2):
+                dk, mn, lim = decay[si, ri], mean[si, ri], dv_max[si, ri]
+                q = 3 * ri
+                yf, yy, yt = state[si, q], state[si, q + 1], state[si, q + 2]
+                uf, uy, ut = out[a, t, q], out[a, t, q + 1], out[a, t, q + 2]
+                nf, nt = uf + (yf - uf) * dk, ut + (yt - ut) * dk
+                mf, mt = uf + (yf - uf) * mn, ut + (yt - ut) * mn
+                out[a, t, q + 1] = uy + (yy - uy) * mn
+                state[si, q + 1] = uy + (yy - uy) * dk
+                yl, yr = yf / cm - yt * half_base_cm, yf / cm + yt * half_base_cm
+                nl, nr = nf / cm - nt * half_base_cm, nf / cm + nt * half_base_cm
+                ml, mr = mf / cm - mt * half_base_cm, mf / cm + mt * half_base_cm
+                if nl - yl > lim:
+                    nl, ml = yl + lim, yl + 0.5 * lim
+                elif yl - nl > lim:
+                    nl, ml = yl - lim, yl - 0.5 * lim
+                if nr - yr > lim:
+                    nr, mr = yr + lim, yr + 0.5 * lim
+                elif yr - nr > lim:
+                    nr, mr = yr - lim, yr - 0.5 * lim
+                state[si, q] = (nl + nr) * 0.5 * cm
+                state[si, q + 2] = (nr - nl) / (2.0 * half_base_cm)
+                out[a, t, q] = (ml + mr) * 0.5 * cm
+                out[a, t, q + 2] = (mr - ml) / (2.0 * half_base_cm)
+
+
+@njit(cache=True)
 def networks(raw, net, w_in, thr, w_out, lower, upper, h_mask, integer, three_level, lo_band, hi_band,
              mul, cmd):  # pragma: no cover - compiled
     """Motor commands (left, right) of networks net[i] for raw channels raw[i], as sim.controller.evaluate.

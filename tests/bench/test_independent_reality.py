@@ -285,7 +285,10 @@ def calibrated(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-unt
 def test_the_ramp_is_recognised_and_its_dead_time_measured(calibrated) -> None:  # type: ignore[no-untyped-def]
     """This world's wheels ramp at an acceleration limit after the dead time (not a lag): the ramp
     model must fit the transients better than the lag, with the dead time within 33 ms and the
-    acceleration within a factor 1.5 (measured: 0.130 s and 150 cm/s^2, residual 3.61 vs 4.20 cm/s)."""
+    acceleration within a factor 1.5 (measured: 0.130 s and 150 cm/s^2, residual 3.61 vs 4.20 cm/s).
+    Where the lag's residual is 1.1 times the ramp's or more, the envelope holds the ramp
+    (`actuation_accel_cm_s2`) and its dead time. The truth is this world's own ramp
+    (`IndependentPhysics.accel_cm_s2`), stepped by code the fits do not share."""
     shapes = calibrated.actuation.shapes
     assert shapes["ramp"].rms < shapes["lag"].rms < shapes["step"].rms
     assert abs(shapes["ramp"].latency_s - REALITY.actuation_latency_s.estimate) < 0.033
@@ -294,7 +297,15 @@ def test_the_ramp_is_recognised_and_its_dead_time_measured(calibrated) -> None: 
     dead = calibrated.envelope.fit["actuation_dead_time_s"]
     assert dead["model"] == "ramp" and dead["estimate"] == pytest.approx(shapes["ramp"].latency_s, abs=1e-4)
     said = any(n.startswith("actuation: acceleration-limited motors") for n in calibrated.notes)
-    assert said == (shapes["lag"].rms >= 1.1 * shapes["ramp"].rms)  # the note when the gap is clear
+    clear = shapes["lag"].rms >= 1.1 * shapes["ramp"].rms
+    assert said == clear == calibrated.actuation.ramp  # the note, and the ramp held, when the gap is clear
+    env = calibrated.envelope
+    if clear:  # the envelope holds the ramp: its acceleration and dead time, and no lag
+        assert env.actuation_accel_cm_s2 is not None and env.actuation_time_constant_s is None
+        assert accel / 1.5 <= env.actuation_accel_cm_s2.estimate <= accel * 1.5
+        assert abs(env.actuation_latency_s.estimate - REALITY.actuation_latency_s.estimate) < 0.033
+    else:
+        assert env.actuation_accel_cm_s2 is None
 
 
 def test_speeds_and_latencies_fitted_on_the_independent_world(calibrated) -> None:  # type: ignore[no-untyped-def]
@@ -311,9 +322,10 @@ def test_speeds_and_latencies_fitted_on_the_independent_world(calibrated) -> Non
             for w in ("left", "right") for c in ("fastforward", "slowforward", "slowreverse", "fastreverse")}
     assert np.median(np.abs(list(errs.values()))) < 0.03, errs
     assert max(abs(e) for e in errs.values()) < 0.08, errs
-    # the goal (33 ms) is met by the ramp's dead time (test above); the envelope's lag-model dead
-    # time came out 19-31 ms long on a quiet host and 57 ms long once under load (a ramp fitted as
-    # a dead time and a lag), so it is held to 70 ms
+    # the goal (33 ms) is met by the ramp's dead time (test above), which the envelope holds when
+    # the ramp is clear; where it holds a lag instead, the lag-model dead time came out 19-31 ms
+    # long on a quiet host and 57 ms long once under load (a ramp fitted as a dead time and a
+    # lag), so it is held to 70 ms
     assert abs(env.actuation_latency_s.estimate - REALITY.actuation_latency_s.estimate) < 0.07
     # the brush latency's goal is 33 ms; with the quick bump script it came out 16 ms off in one run
     # and 35 ms off (0.085 s against 0.050) in a fresh-clone run, so it is held to 50 ms

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 
 import numpy as np
 import pytest
@@ -49,6 +50,10 @@ def _doc():
     (lambda d: d.pop("control_period_s"), "field control_period_s is missing"),
     (lambda d: d.update(actuation_time_constant_s={"estimate": -0.1, "low": -0.1, "high": 0}),
      "field actuation_time_constant_s"),
+    (lambda d: d.update(actuation_accel_cm_s2={"estimate": 0.5, "low": 0.5, "high": 0.5}),
+     "field actuation_accel_cm_s2"),
+    (lambda d: d.update(actuation_accel_cm_s2={"estimate": 150, "low": 160, "high": 170}),
+     "field actuation_accel_cm_s2"),
     (lambda d: d["ir"].update(refresh_s={"estimate": 0.1, "low": 0.1, "high": 0.1}),
      "field ir.delay_s is missing (it comes with ir.refresh_s)"),
     (lambda d: d["ir"].update(delay_s={"estimate": 0.1, "low": 0.2, "high": 0.3},
@@ -203,3 +208,19 @@ def test_the_robots_own_table_round_trips_and_is_drawn_after_the_factor(tmp_path
     a, b = draw_trial(plain, np.random.default_rng(4)), draw_trial(env, np.random.default_rng(4))
     assert dataclasses.replace(b, ir_robot_max_range_cm=None) == a and a.ir_robot_max_range_cm is None
     assert b.ir_robot_max_range_cm is not None and 48.0 <= b.ir_robot_max_range_cm <= 56.0
+
+
+def test_the_acceleration_limit_round_trips_is_drawn_last_and_is_checked(tmp_path):
+    """`actuation_accel_cm_s2` (docs/envelope.md): written and read back as given, absent unless
+    given, drawn after every other draw (an envelope with it draws the same robot table, factor,
+    delays and phases as one without), and a limit under 1 cm/s^2 refused naming the field."""
+    plain = dataclasses.replace(_extended(), ir_robot_factor=Interval(0.8, 0.7, 0.9))
+    env = dataclasses.replace(plain, actuation_accel_cm_s2=Interval(150.0, 140.0, 160.0))
+    write_envelope(env, tmp_path / "e.json")
+    doc = json.loads((tmp_path / "e.json").read_text())
+    assert doc["actuation_accel_cm_s2"] == {"estimate": 150.0, "low": 140.0, "high": 160.0}
+    assert read_envelope(tmp_path / "e.json") == env and env.accel_cm_s2 == 150.0
+    assert "actuation_accel_cm_s2" not in plain.to_json() and math.isinf(plain.accel_cm_s2)
+    a, b = draw_trial(plain, np.random.default_rng(4)), draw_trial(env, np.random.default_rng(4))
+    assert dataclasses.replace(b, actuation_accel_cm_s2=math.inf) == a and math.isinf(a.actuation_accel_cm_s2)
+    assert 140.0 <= b.actuation_accel_cm_s2 <= 160.0

@@ -12,7 +12,7 @@ import pytest
 from sim.config import ContestConfig
 from sim.contest import Pose
 from sim.controller import FASTFORWARD, SLOWREVERSE, STOP
-from sim.envelope import Interval, ResponseRow, perfect_preset, thesis_preset
+from sim.envelope import Interval, ResponseRow, draw_trial, perfect_preset, thesis_preset
 from sim.genome.model import Controller, Genome, HiddenNode, OutputNode
 from sim.genome.xmlio import read_genome
 from sim.phenotype import phenotype
@@ -460,6 +460,55 @@ def test_the_wheels_follow_a_command_through_the_first_order_lag() -> None:
     assert gap[10:40] == pytest.approx(33.0 * tau, abs=0.05)
     assert np.ptp(gap[10:40]) < 0.02  # the same top speed: the lag only delays
     assert gap[1] > 0.3
+
+
+def test_acceleration_limited_wheels_lose_the_distance_and_heading_of_their_ramps() -> None:
+    """The envelope's acceleration limit (extension `actuation_accel_cm_s2`). Truth: the closed-form
+    kinematics of a wheel that starts from rest, not the simulator's stepping.
+    - A ramp at A to speed v loses v^2 / (2A) of distance for good (A = 150: 3.63 cm; A = 60: 9.08).
+    - With a lag tau as well (dv/dt = min(A, (v - u) / tau)), the ramp runs until the gap is A tau
+      and then decays with tau: lost v t1 - A t1^2 / 2 + A tau^2, t1 = (v - A tau) / A (3.75 cm).
+    - A spin (left +33, right -20 cm/s) loses (33^2 + 20^2) / (2A) / base of heading (25.9 deg)."""
+    start = Pose(x_cm=100.0, y_cm=150.0, yaw_deg=0.0)
+    now = drive(FASTFORWARD, FASTFORWARD, start, env=_with_latency())
+    v = 33.0
+    for accel, tau in ((150.0, 0.0), (60.0, 0.0), (150.0, 0.04)):
+        env = dataclasses.replace(_with_latency(), actuation_accel_cm_s2=Interval.fixed(accel),
+                                  actuation_time_constant_s=Interval.fixed(tau) if tau else None)
+        res = drive(FASTFORWARD, FASTFORWARD, start, env=env)
+        assert res.robots[0].draw.actuation_accel_cm_s2 == accel
+        if tau == 0:
+            lost = v * v / (2 * accel)
+        else:
+            t1 = (v - accel * tau) / accel
+            lost = v * t1 - accel * t1**2 / 2 + accel * tau**2
+        gap = now.poses[:, 0, 0] - res.poses[:, 0, 0]
+        assert gap[10:40] == pytest.approx(lost, rel=0.02), (accel, tau)
+        assert np.ptp(gap[10:40]) < 0.02  # the same top speed: the ramp only delays
+    spin = {}
+    for name, env in (("now", _with_latency()),
+                      ("ramp", dataclasses.replace(_with_latency(), actuation_accel_cm_s2=Interval.fixed(150.0)))):
+        spin[name] = np.unwrap(np.radians(drive(FASTFORWARD, SLOWREVERSE, start, env=env).poses[:, 0, 2]))
+    w_now = (spin["now"][20] - spin["now"][10]) / 1.0  # rad/s once turning
+    base = (-20.0 - 33.0) / w_now  # the wheel base the drive turns with, from its own yaw rate
+    lost = (33.0**2 + 20.0**2) / (2 * 150.0) / base
+    assert -(spin["now"][10:30] - spin["ramp"][10:30]) == pytest.approx(lost, rel=0.02)
+
+
+def test_an_envelope_without_the_acceleration_limit_draws_and_drives_as_before() -> None:
+    """The extension is drawn last and only when given, so an envelope without it draws what it
+    always did; an acceleration far above anything the wheels need changes nothing."""
+    env = thesis_preset()
+    plain = draw_trial(env, np.random.default_rng(5))
+    limited = draw_trial(dataclasses.replace(env, actuation_accel_cm_s2=Interval(200.0, 100.0, 300.0)),
+                         np.random.default_rng(5))
+    assert math.isinf(plain.actuation_accel_cm_s2) and 100.0 <= limited.actuation_accel_cm_s2 <= 300.0
+    assert dataclasses.replace(limited, actuation_accel_cm_s2=math.inf) == plain
+    start = Pose(x_cm=100.0, y_cm=150.0, yaw_deg=0.0)
+    free = drive(FASTFORWARD, SLOWREVERSE, start, env=_with_latency())
+    huge = drive(FASTFORWARD, SLOWREVERSE, start,
+                 env=dataclasses.replace(_with_latency(), actuation_accel_cm_s2=Interval.fixed(1e6)))
+    assert np.allclose(free.poses, huge.poses, atol=1e-9)
 
 
 def test_compiled_part_rays_agree_with_mujoco_ray_casting() -> None:

@@ -1,0 +1,95 @@
+"""Acceleration-limited wheels: the envelope holds the ramp where it explains the transients better
+than the lag, and the lag where the lag does.
+
+Truth: the profile the synthetic recording's robot obeys (`calibration.synth`: each wheel's speed
+moves toward its command, after the dead time, by the lag's step clipped to the acceleration
+limit, integrated at the camera's frames). The fits judge the transients in closed form (a ramp
+`min(|b - a|, A t)`, a lag `1 - exp(-t / tau)`), so the two share the model's definition but no
+code. The same question on a world built differently (bench/twin/independent.py's ramp) is asked
+in tests/bench/test_independent_reality.py."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from bench.realities import read_reality
+from calibration.calibrate import calibrate
+from calibration.synth import protocol_scene, write_synthetic
+from sim.envelope import Interval
+
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
+
+def _calibrated(real, tmp_path: Path):  # type: ignore[no-untyped-def]
+    scene = protocol_scene(real, "motor-steps", robots=("pred",), seed=11)
+    write_synthetic(scene, tmp_path / "rec")
+    return calibrate([str(tmp_path / "rec")], allow_prior=True)
+
+
+def test_a_ramp_is_held_as_the_acceleration_limit_with_its_dead_time(tmp_path: Path) -> None:
+    """Wheels that ramp at 150 cm/s^2 after 0.12 s and have no lag: the envelope holds the ramp
+    (within 10 %), no lag, and the ramp's dead time (within 33 ms, the goal); the note says so."""
+    real = replace(read_reality("thesis-like"), actuation_time_constant_s=None,
+                   actuation_accel_cm_s2=Interval.fixed(150.0))
+    cal = _calibrated(real, tmp_path)
+    env = cal.envelope
+    assert cal.actuation is not None and cal.actuation.ramp, cal.actuation.shapes
+    assert env.actuation_accel_cm_s2 is not None and env.actuation_time_constant_s is None
+    assert env.actuation_accel_cm_s2.estimate == pytest.approx(150.0, rel=0.1)
+    assert env.actuation_accel_cm_s2.low <= 150.0 <= env.actuation_accel_cm_s2.high
+    assert abs(env.actuation_latency_s.estimate - 0.12) < 0.033, env.actuation_latency_s
+    assert env.fit["motor_accel_cm_s2"] == env.actuation_accel_cm_s2.estimate
+    assert any(n.startswith("actuation: acceleration-limited motors") and "the envelope holds the ramp" in n
+               for n in env.fit["notes"])
+
+
+def test_a_lag_is_held_as_the_lag_without_an_acceleration_limit(tmp_path: Path) -> None:
+    """The thesis-like profile's wheels (0.12 s dead time, 0.04 s lag, no limit): the envelope holds
+    a lag and no acceleration limit, and says nothing of a ramp; a prior's limit does not carry over."""
+    real = read_reality("thesis-like")
+    assert real.actuation_accel_cm_s2 is None and real.lag_s > 0
+    scene = protocol_scene(real, "motor-steps", robots=("pred",), seed=11)
+    write_synthetic(scene, tmp_path / "rec")
+    prior = replace(real, actuation_accel_cm_s2=Interval.fixed(80.0))
+    cal = calibrate([str(tmp_path / "rec")], prior=prior, allow_prior=True)
+    env = cal.envelope
+    assert cal.actuation is not None and not cal.actuation.ramp, cal.actuation.shapes
+    assert env.actuation_accel_cm_s2 is None and math.isinf(env.accel_cm_s2)
+    assert env.actuation_time_constant_s is not None
+    assert not any("acceleration-limited" in n for n in env.fit["notes"])
+
+
+def test_the_commanded_speeds_of_limited_wheels_solve_their_equation() -> None:
+    """`commanded` for an acceleration limit (what the replay check and the report drive with) is
+    closed form, segment by segment. Truth: a fine Euler integration (0.1 ms) of the wheels'
+    equation dv/dt = clip((u - v) / tau, -A, A), u the command in force after the dead time,
+    over 60 random commands held 0.05-0.8 s each (mostly too short for the wheels to arrive)."""
+    import numpy as np
+
+    from calibration.fit_motion import _limited
+
+    rng = np.random.default_rng(1)
+    starts = np.cumsum(rng.uniform(0.05, 0.8, 60))
+    speeds = np.array([-33.0, -20.0, 0.0, 20.0, 33.0])
+    lut_l, lut_r = rng.choice(speeds, 60), rng.choice(speeds, 60)
+    t = np.sort(rng.uniform(0, starts[-1] + 1, 500))
+    dt, dead = 1e-4, 0.12
+    grid = np.arange(0, starts[-1] + 1.1, dt)
+    for tau, accel in ((0.0, 150.0), (0.04, 150.0), (0.1, 400.0)):
+        left, right = _limited(starts, lut_l, lut_r, t, dead, tau, accel)
+        for lut, got in ((lut_l, left), (lut_r, right)):
+            u = lut[np.clip(np.searchsorted(starts + dead, grid, side="right") - 1, 0, 59)]
+            v = np.empty(len(grid))
+            cur = float(lut[0])
+            for i, target in enumerate(u.tolist()):
+                gap = target - cur
+                rate = gap / tau if tau > 0 else math.copysign(math.inf, gap) if gap else 0.0
+                step = max(-accel, min(accel, rate)) * dt
+                cur = target if abs(step) >= abs(gap) else cur + step
+                v[i] = cur
+            assert np.abs(np.interp(t, grid, v) - got).max() < 0.05, (tau, accel)
+        assert np.ptp(left) > 40  # the wheels did move between the speeds
