@@ -819,7 +819,10 @@ def run_demo(*, out: Path, seed: int | None = None, quick: bool = False, reality
             change = None if previous is None else envelope_change(previous, fitted)
             _say(
                 f"fitted envelope -> {out / 'envelope.json'} (report {out / f'calibration{suffix}' / 'report.html'}): "
-                f"actuation latency {fitted.actuation_latency_s.estimate * 1000:.0f} ms, IR latency "
+                f"actuation latency {fitted.actuation_latency_s.estimate * 1000:.0f} ms"
+                + ("" if fitted.actuation_accel_cm_s2 is None
+                   else f" (then a ramp at {fitted.actuation_accel_cm_s2.estimate:.0f} cm/s^2)")
+                + f", IR latency "
                 f"{fitted.ir_latency_s.estimate * 1000:.0f} ms, IR range {fitted.ir_max_range_cm.estimate:.1f} cm"
                 + ("" if change is None else f"; moved {change['mean']} on average, most in {change['largest']}")
             )

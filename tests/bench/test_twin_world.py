@@ -59,6 +59,40 @@ def test_wheels_follow_commands_after_the_dead_time_at_the_profiles_speed() -> N
     assert abs(path - v * 1.0) < 0.3  # 1 s of driving at the profile's speed (its mean wheel speed)
 
 
+def test_a_profiles_acceleration_limit_ramps_the_wheels() -> None:
+    """A profile's `actuation_accel_cm_s2`: after the dead time each wheel's speed rises at that
+    acceleration. Truth: the limit's definition, a speed linear in time at slope A from the dead
+    time until the command's speed (v = 32.5 cm/s reached after 0.65 s at A = 50). The drive's
+    servos follow such a slow ramp with a constant delay, so the slope of the tracked speed is A;
+    without the limit the speed is up within 0.25 s."""
+    from sim.envelope import Interval
+
+    spec = dataclasses.replace(default_robot("pred", 10), sensors=(SensorMount("IR1", "ir", (8.0, 0.0), 0.0),))
+    base = dataclasses.replace(read_reality("thesis-like"), actuation_time_constant_s=None)
+    lat, accel = base.actuation_latency_s.estimate, 50.0
+    speeds = {}
+    for name, real in (("free", base), ("ramp", dataclasses.replace(base, actuation_accel_cm_s2=Interval.fixed(accel)))):
+        words = {"pred": ("stop", "stop")}
+        w = TwinWorld(real, [TwinRobot(spec, np.array([100.0, 140.0, 0.0]), motors=lambda words=words: words["pred"])],
+                      (325.0, 280.0), seed=1)
+        run(w, 0.0, 1.0)
+        words["pred"] = ("fastforward", "fastforward")
+        t, xs = 1.0, []
+        while t < 2.5:
+            t = run(w, t, t + 0.02)
+            xs.append((t - 1.0 - lat, w.poses()["pred"][0]))
+        a = np.array(xs)
+        speeds[name] = (a[1:, 0], np.diff(a[:, 1]) / np.diff(a[:, 0]))
+    ts, v = speeds["ramp"]
+    ramp = (ts > 0.15) & (ts < 0.5)
+    assert np.polyfit(ts[ramp], v[ramp], 1)[0] == pytest.approx(accel, rel=0.06)
+    ff = base.motor_speed_cm_s
+    top = (ff["left"]["fastforward"].estimate + ff["right"]["fastforward"].estimate) / 2
+    assert np.median(v[ts > 1.0]) == pytest.approx(top, rel=0.03)  # the same speed once up
+    tf, vf = speeds["free"]
+    assert np.median(vf[(tf > 0.25) & (tf < 0.5)]) == pytest.approx(top, rel=0.03)
+
+
 def test_ir_readings_are_held_and_delayed() -> None:
     w, words = world()
     real = w.env
