@@ -71,7 +71,8 @@ def test_a_profiles_acceleration_limit_ramps_the_wheels() -> None:
     base = dataclasses.replace(read_reality("thesis-like"), actuation_time_constant_s=None)
     lat, accel = base.actuation_latency_s.estimate, 50.0
     speeds = {}
-    for name, real in (("free", base), ("ramp", dataclasses.replace(base, actuation_accel_cm_s2=Interval.fixed(accel)))):
+    limited = dataclasses.replace(base, actuation_accel_cm_s2=Interval.fixed(accel))
+    for name, real in (("free", base), ("ramp", limited)):
         words = {"pred": ("stop", "stop")}
         w = TwinWorld(real, [TwinRobot(spec, np.array([100.0, 140.0, 0.0]), motors=lambda words=words: words["pred"])],
                       (325.0, 280.0), seed=1)
