@@ -664,13 +664,19 @@ def key_values(env: Any) -> dict[str, Any]:
     }
 
 
-def reality_key_values(real: Any) -> dict[str, Any]:
+def reality_key_values(real: Any, model: str = "engine") -> dict[str, Any]:
     """`key_values` of a reality profile, with the extensions' truths filled in where the profile
-    leaves them out (no sample-and-hold: every reading ir.latency_s old; no lag: 0)."""
+    leaves them out (no sample-and-hold: every reading ir.latency_s old; no lag: 0). On the
+    independent world the wheels ramp at its own acceleration and have no lag."""
     kv = key_values(real)
     delay, refresh = real.ir_timing()
     kv["ir_delay_s"], kv["ir_refresh_s"] = delay, refresh
     kv["actuation_time_constant_s"] = real.lag_s
+    if model == "independent":
+        from bench.twin.independent import physics_of
+
+        kv["actuation_time_constant_s"] = 0.0
+        kv["actuation_accel_cm_s2"] = physics_of(real).accel_cm_s2
     return kv
 
 
@@ -859,7 +865,7 @@ def run_demo(*, out: Path, seed: int | None = None, quick: bool = False, reality
         "seed": seed,
         "plan": dataclasses.asdict(plan),
         "fitted_envelope": key_values(fitted),
-        "reality_profile": reality_key_values(real),
+        "reality_profile": reality_key_values(real, plan.reality_model),
         "controllers": results,
         "cross_play": play,
         "cross_sets": {k: {"trials": v["trials"], "bench_fitness": v["bench_fitness"], "per_trial": v["per_trial"],

@@ -190,6 +190,20 @@ def _profile_with(tmp_path, physics: object):  # type: ignore[no-untyped-def]
 
 
 @pytest.mark.cpu
+@pytest.mark.cpu
+def test_a_runs_summary_gives_this_worlds_wheels_as_the_truth(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """The demo's `reality_profile` (what its report sets the fitted envelope against) gives this
+    world's own wheels on the independent world: its ramp (a profile's `accel_cm_s2`) and no lag,
+    whatever the profile's lag says; on the engine world, the profile's lag and no ramp."""
+    from bench.demo import reality_key_values
+
+    ramp = read_reality(str(_profile_with(tmp_path, {"accel_cm_s2": 90.0})))
+    kv = reality_key_values(ramp, "independent")
+    assert kv["actuation_accel_cm_s2"] == 90.0 and kv["actuation_time_constant_s"] == 0.0
+    engine = reality_key_values(REALITY)
+    assert engine["actuation_accel_cm_s2"] is None and engine["actuation_time_constant_s"] == REALITY.lag_s > 0
+
+
 def test_a_profile_sets_this_worlds_numbers(tmp_path) -> None:  # type: ignore[no-untyped-def]
     """`unmodelled.independent` in a profile replaces the defaults. Truth from the model's own
     definition: with no droop and no slip the speed after the ramp is the profile's for as long
