@@ -105,13 +105,14 @@ def test_a_demo_killed_in_its_first_contest_trial_resumes_and_finishes(tmp_path:
     videos = sorted(p for p in (out / "recordings").glob("calibration-*/video.mjpeg")
                     if "poor-timing" not in p.parent.name)  # a busy host's repeats are kept aside
     cal = {str(p): (p.stat().st_ino, p.stat().st_mtime_ns) for p in videos}
-    assert len(cal) == 3 and not (out / "summary.json").exists()
+    scripts = len(QUICK.calib_seconds)  # every calibration script was recorded before the kill
+    assert len(cal) == scripts and not (out / "summary.json").exists()
     r = subprocess.run(gapbench_cmd() + ["demo", "--out", str(out), "--resume"], capture_output=True, text=True,
                        timeout=1200)
     if r.returncode != 0:
         skip_if_refused_for_timing(r.stderr)
     assert r.returncode == 0, r.stderr[-2000:]
-    assert r.stdout.count("kept from the earlier start") == 3 and "(resumed)" in r.stdout
+    assert r.stdout.count("kept from the earlier start") == scripts and "(resumed)" in r.stdout
     assert {str(p): (p.stat().st_ino, p.stat().st_mtime_ns) for p in videos} == cal
     assert "evolution 'fitted': resumed" in r.stdout
     summary = json.loads((out / "summary.json").read_text())
