@@ -52,8 +52,7 @@ class Divergence:
 def _wheels(cal: Calibration, run: RobotRun, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     env = cal.envelope
     speeds = {w: {c: env.motor_speed_cm_s[w][c].estimate for c in COMMANDS} for w in WHEELS}
-    tau = env.actuation_time_constant_s.estimate if env.actuation_time_constant_s is not None else 0.0
-    return commanded(run, speeds, t, env.actuation_latency_s.estimate, tau, env.accel_cm_s2)
+    return commanded(run, speeds, t, env.actuation_latency_s.estimate, env.lag_s, env.accel_cm_s2)
 
 
 def replay(cal: Calibration, horizons: tuple[float, ...] = HORIZONS_S, every_s: float = 3.0,

@@ -33,7 +33,7 @@ from calibration.recording import (
     Telemetry,
 )
 from calibration.recording_writer import RecordingWriter, recording_meta, telemetry_row
-from sim.envelope import COMMANDS, Envelope, response_bounds, typed_timing
+from sim.envelope import COMMANDS, Envelope, response_bounds, typed_timing, wheel_step
 
 MARKER_MODULES = 6  # a 4x4 marker with its 1-module black border
 QUIET_MODULES = 2  # white margin printed around it
@@ -208,10 +208,7 @@ def simulate_motion(scene: SynthScene, dt: float = 1 / 600) -> tuple[np.ndarray,
             cl, cr = command_at(r.schedule, issued)
             tl = env.motor_speed_cm_s["left"][cl].estimate
             tr = env.motor_speed_cm_s["right"][cr].estimate
-            a = 1 - math.exp(-dt / tau) if tau > 0 else 1.0
-            lim = accel * dt if math.isfinite(accel) else math.inf  # the wheels' acceleration limit
-            vl += max(-lim, min(lim, a * (tl - vl)))
-            vr += max(-lim, min(lim, a * (tr - vr)))
+            vl, vr = wheel_step(vl, tl, dt, tau, accel), wheel_step(vr, tr, dt, tau, accel)
             v, om = (vl + vr) / 2, (vr - vl) / b
             th = pose[2] + om * dt / 2
             nxt = pose + np.array([v * math.cos(th) * dt, v * math.sin(th) * dt, om * dt])

@@ -414,6 +414,17 @@ class TrialDraw:
         return min(float(held_age(t_s, self.ir_delay_s, self.ir_refresh_s, self.ir_phase_s[sensor])), t_s)
 
 
+def wheel_step(v: float, target: float, dt_s: float, tau_s: float, accel_cm_s2: float) -> float:
+    """A wheel's speed (cm/s) after dt_s toward `target`: the first-order lag's step (tau_s 0: all
+    of the way), clipped to accel_cm_s2 * dt_s (inf: no limit). Worlds that step their wheels one
+    by one (the twin, synthetic recordings) share this; the engine steps its batch in a kernel."""
+    step = (target - v) * (1 - math.exp(-dt_s / tau_s) if tau_s > 0 else 1.0)
+    if math.isfinite(accel_cm_s2):  # dt_s may be 0 (inf * 0 would be nan)
+        lim = accel_cm_s2 * dt_s
+        step = max(-lim, min(lim, step))
+    return v + step
+
+
 def held_age(t_s: Any, delay_s: Any, refresh_s: Any, phase_s: Any) -> Any:
     """The age (s) of a sample-and-hold reading at time t_s (arrays broadcast): the sensor samples
     at phase + j * refresh and a sample shows `delay` later, so a reading is the delay plus the

@@ -28,7 +28,7 @@ from bench.twin.timeline import PoseLog, command_at, delayed
 from calibration.geometry import beam_axis_hits, beam_distances, brush_touching
 from calibration.recording import Obstacle, Recording, RobotSpec
 from sim.chassis import BRUSH_LENGTH_CM
-from sim.envelope import Envelope, table_bounds, typed_timing
+from sim.envelope import Envelope, table_bounds, typed_timing, wheel_step
 from sim.genome.model import Genome
 from sim.phenotype import phenotype
 from sim.world.live import EngineSensing, TwinPhysics, bare_chassis
@@ -157,10 +157,8 @@ class TwinWorld(PoseLog):
                     self.env.motor_speed_cm_s["right"][cr].estimate * (1 - sr),
                 )
                 wv = self.wheel[name]
-                a = 1.0 if self.tau <= 0 else 1 - math.exp(-dt / self.tau)
-                lim = self.accel * dt if math.isfinite(self.accel) else math.inf  # dt may be 0
-                wv[0] += max(-lim, min(lim, a * (target[0] - wv[0])))
-                wv[1] += max(-lim, min(lim, a * (target[1] - wv[1])))
+                wv[0] = wheel_step(wv[0], target[0], dt, self.tau, self.accel)
+                wv[1] = wheel_step(wv[1], target[1], dt, self.tau, self.accel)
                 self.physics.drive(name, (wv[0] + wv[1]) / 2, (wv[1] - wv[0]) / r.spec.wheel_base_cm)
             self._sense(t)
 
