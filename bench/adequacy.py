@@ -51,7 +51,7 @@ class Divergence:
 
 def _wheels(cal: Calibration, run: RobotRun, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     env = cal.envelope
-    speeds = {w: {c: env.motor_speed_cm_s[w][c].estimate for c in COMMANDS} for w in WHEELS}
+    speeds = {w: {c: env.speed(w, c) for c in COMMANDS} for w in WHEELS}
     return commanded(run, speeds, t, env.actuation_latency_s.estimate, env.lag_s, env.accel_cm_s2)
 
 

@@ -653,14 +653,16 @@ def key_values(env: Any) -> dict[str, Any]:
         "brush_latency_s": env.brush_latency_s.estimate,
         "brush_p_miss": env.brush_p_miss.estimate,
         "brush_p_false": env.brush_p_false.estimate,
-        "motor_fastforward_cm_s": {w: env.motor_speed_cm_s[w]["fastforward"].estimate for w in ("left", "right")},
-        "motor_slowreverse_cm_s": {w: env.motor_speed_cm_s[w]["slowreverse"].estimate for w in ("left", "right")},
+        "motor_fastforward_cm_s": {w: env.speed(w, "fastforward") for w in ("left", "right")},
+        "motor_slowreverse_cm_s": {w: env.speed(w, "slowreverse") for w in ("left", "right")},
         # the envelope's extensions (None when not fitted)
         "actuation_time_constant_s": None if env.actuation_time_constant_s is None
         else env.actuation_time_constant_s.estimate,
         "actuation_accel_cm_s2": None if env.actuation_accel_cm_s2 is None else env.actuation_accel_cm_s2.estimate,
         "ir_delay_s": None if env.ir_delay_s is None else env.ir_delay_s.estimate,
         "ir_refresh_s": None if env.ir_refresh_s is None else env.ir_refresh_s.estimate,
+        "motor_speed_scale_interval": None if env.motor_speed_scale is None
+        else [env.motor_speed_scale.low, env.motor_speed_scale.high],
     }
 
 
@@ -828,6 +830,9 @@ def run_demo(*, out: Path, seed: int | None = None, quick: bool = False, reality
                 f"actuation latency {fitted.actuation_latency_s.estimate * 1000:.0f} ms"
                 + ("" if fitted.actuation_accel_cm_s2 is None
                    else f" (then a ramp at {fitted.actuation_accel_cm_s2.estimate:.0f} cm/s^2)")
+                + ("" if fitted.motor_speed_scale is None
+                   else f", wheel speeds times {fitted.motor_speed_scale.low:.2f}-{fitted.motor_speed_scale.high:.2f}"
+                        " (battery)")
                 + f", IR latency "
                 f"{fitted.ir_latency_s.estimate * 1000:.0f} ms, IR range {fitted.ir_max_range_cm.estimate:.1f} cm"
                 + ("" if change is None else f"; moved {change['mean']} on average, most in {change['largest']}")

@@ -23,7 +23,7 @@ from sim.envelope import Envelope, Interval
 
 MIN_SCALE = 0.05  # of the older estimate, when its interval is narrower
 # aspects an envelope may leave out, and the value their absence means (robots read as walls)
-ABSENT_MEANS = {"ir.robot_factor": 1.0}
+ABSENT_MEANS = {"ir.robot_factor": 1.0, "motor_speed_scale": 1.0}
 
 
 def _floor(name: str) -> float:

@@ -176,7 +176,9 @@ def at_charge(env: Envelope, rec: Recording, robot: str) -> tuple[Envelope, floa
     """`env` with its wheel speeds at the charge `robot`'s batteries had in this recording, when the
     envelope's calibration measured a significant drift of speed with the boards' uptime
     (`fit.motor_speed_drift`): every speed interval times 1 + per_min * (uptime - ref), the
-    uptime the board's clock at the recording's middle frame. Else `env` and None."""
+    uptime the board's clock at the recording's middle frame. The charge is then known, so an
+    envelope's common speed factor (`motor_speed_scale`, which spans the charges calibration saw)
+    is not drawn on top of it. Else `env` and None."""
     drift = (env.fit or {}).get("motor_speed_drift")
     if not isinstance(drift, dict) or not drift.get("significant") or "ref_uptime_min" not in drift:
         return env, None
@@ -189,7 +191,7 @@ def at_charge(env: Envelope, rec: Recording, robot: str) -> tuple[Envelope, floa
         return env, None
     speeds = {w: {c: Interval(iv.estimate * factor, iv.low * factor, iv.high * factor) for c, iv in d.items()}
               for w, d in env.motor_speed_cm_s.items()}  # factor > 0: the order of low and high holds
-    return replace(env, motor_speed_cm_s=speeds), round(factor, 4)
+    return replace(env, motor_speed_cm_s=speeds, motor_speed_scale=None), round(factor, 4)
 
 
 def score_recording(

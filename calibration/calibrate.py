@@ -14,6 +14,8 @@ from calibration.fit_motion import (
     LatencyFit,
     MotorFit,
     RobotRun,
+    SpeedDrift,
+    at_reference_charge,
     fit_actuation_latency,
     fit_motor_speeds,
     make_run,
@@ -29,6 +31,7 @@ from sim.envelope import (
     ACCEL_MIN_CM_S2,
     COMMANDS,
     ROBOT_FACTOR_MAX,
+    SPEED_SCALE_RANGE,
     WHEELS,
     Envelope,
     Interval,
@@ -220,7 +223,18 @@ def _drive(
                           actuation_accel_cm_s2=None)
         else:  # fitted without a transient: a prior's lag or ramp does not apply
             env = replace(env, actuation_time_constant_s=None, actuation_accel_cm_s2=None)
-    per = motor.per_command()
+    env, segments = speed_envelope(env, prior, motor, margin, notes)
+    return env, motor, actuation, segments
+
+
+def speed_envelope(env: Envelope, prior: Envelope, motor: MotorFit, margin: float, notes: list[str]
+                   ) -> tuple[Envelope, dict[str, dict[str, int]]]:
+    """`env` with the wheel speeds' intervals (and their common factor, when the speeds drift with
+    uptime) from the steady segments, and the segments kept per wheel and command."""
+    drift = speed_drift(motor)
+    if drift is not None and drift.verdict():
+        notes.append(str(drift.verdict()))
+    env, per = _speed_basis(env, motor, drift)
     speeds: dict[str, dict[str, Interval]] = {}
     segments: dict[str, dict[str, int]] = {w: {} for w in WHEELS}
     for w in WHEELS:
@@ -240,10 +254,23 @@ def _drive(
                 speeds[w][c] = _widen(min(vals), float(np.median(vals)), max(vals), margin)
             else:  # checked by the sanity checks: too few segments
                 speeds[w][c] = prior.motor_speed_cm_s[w][c]
-    drift = speed_drift(motor)
-    if drift is not None and drift.verdict():
-        notes.append(str(drift.verdict()))
-    return replace(env, motor_speed_cm_s=speeds), motor, actuation, segments
+    return replace(env, motor_speed_cm_s=speeds), segments
+
+
+def _speed_basis(env: Envelope, motor: MotorFit, drift: SpeedDrift | None
+                 ) -> tuple[Envelope, dict[str, dict[str, list[float]]]]:
+    """The segments' speeds the intervals are taken from, and the envelope with its common speed
+    factor (envelope extension `motor_speed_scale`). Where the speeds drift with the boards'
+    uptime, as a battery running down makes them, each segment's speeds are taken back to the
+    drift's reference uptime and the factor spans the drift over the segments' uptimes: a robot
+    then draws one charge per trial for both wheels and every command, instead of each speed its
+    own point in the whole span (two wheels at opposite ends of it turn a robot that drives
+    straight). Without a clear drift the speeds are as measured and there is no factor."""
+    if drift is None or not drift.significant:
+        return replace(env, motor_speed_scale=None), motor.per_command()
+    lo, hi = drift.factor_span
+    scale = _widen(lo, 1.0, hi, 0.0, floor=SPEED_SCALE_RANGE[0], ceil=SPEED_SCALE_RANGE[1])
+    return replace(env, motor_speed_scale=scale), at_reference_charge(motor, drift).per_command()
 
 
 def latency_bounds(estimate: float, spread: float, boot: tuple[float, float]) -> tuple[float, float]:

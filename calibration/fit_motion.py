@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -206,17 +207,40 @@ class SpeedDrift:
         return (span * 60 >= DRIFT_MIN_SPAN_S and abs(self.per_min) >= DRIFT_T * self.se_per_min
                 and abs(self.per_min) * span >= DRIFT_MIN_CHANGE)
 
+    def factor(self, uptime_min: Any) -> Any:
+        """The speeds at `uptime_min` over those at the segments' mean uptime (arrays broadcast)."""
+        return 1.0 + self.per_min * (np.asarray(uptime_min, dtype=float) - self.ref_min)
+
+    @property
+    def factor_span(self) -> tuple[float, float]:
+        """(lowest, highest) factor over the segments' uptimes."""
+        ends = [float(self.factor(u)) for u in self.uptime_min]
+        return min(ends), max(ends)
+
     def verdict(self) -> str | None:
         if not self.significant:
             return None
         lo, hi = self.uptime_min
+        f_lo, f_hi = self.factor_span
         word = "fall" if self.per_min < 0 else "rise"
         return (f"motor_speed_cm_s: the wheels' speeds {word} {abs(self.per_min) * 100:.1f} % of their median per "
                 f"minute of the boards' uptime (+-{self.se_per_min * 100:.2f}; {self.samples} segments, uptime "
                 f"{lo:.1f}-{hi:.1f} min: {abs(self.per_min) * (hi - lo) * 100:.0f} % over the span), as a battery "
-                "running down does; "
-                "each speed's interval spans the whole span, and trials at another charge move as the speeds "
-                "at that uptime (charge or swap batteries before trials, or calibrate at the charge they run at)")
+                f"running down does; the envelope holds the speeds at {self.ref_min:.1f} min and the change as one "
+                f"factor on all of a robot's speeds, {f_lo:.3f}-{f_hi:.3f} over the span (motor_speed_scale), so "
+                "both wheels slow together; trials at a charge outside the span move outside it (charge or swap "
+                "batteries before trials, or calibrate at the charge they run at)")
+
+
+def at_reference_charge(fit: MotorFit, drift: SpeedDrift) -> MotorFit:
+    """The segments' speeds as they would be at the drift's reference uptime: each divided by the
+    drift's factor at its own uptime (a segment without a known uptime is kept as measured)."""
+    out = MotorFit(skipped_blocked=fit.skipped_blocked, skipped_short=fit.skipped_short)
+    for s in fit.samples:
+        f = float(drift.factor(s.uptime_s / 60.0)) if math.isfinite(s.uptime_s) else 1.0
+        f = f if f > 0.05 else 0.05  # a line extrapolated past a flat battery
+        out.samples.append(replace(s, left=s.left / f, right=s.right / f))
+    return out
 
 
 def speed_drift(fit: MotorFit) -> SpeedDrift | None:

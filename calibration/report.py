@@ -48,7 +48,8 @@ def envelope_rows(env: Envelope) -> list[tuple[str, Interval]]:
         ("brush.p_false", env.brush_p_false),
     ]
     extensions = [("actuation_time_constant_s", env.actuation_time_constant_s),
-                  ("actuation_accel_cm_s2", env.actuation_accel_cm_s2), ("ir.delay_s", env.ir_delay_s),
+                  ("actuation_accel_cm_s2", env.actuation_accel_cm_s2), ("motor_speed_scale", env.motor_speed_scale),
+                  ("ir.delay_s", env.ir_delay_s),
                   ("ir.refresh_s", env.ir_refresh_s), ("ir.robot_factor", env.ir_robot_factor),
                   ("ir.robot_max_range_cm", env.ir_robot_max_range_cm)]
     rows += [(name, iv) for name, iv in extensions if iv is not None]
@@ -79,6 +80,10 @@ def plot_motor(cal: Calibration, path: Path) -> None:
             iv = cal.envelope.motor_speed_cm_s[w][c]
             vals = [v for v in per[w][c] if abs(v) <= MAX_SPEED_CM_S]  # the rest are listed on the page
             ax.add_patch(plt.Rectangle((i - 0.3, iv.low), 0.6, iv.high - iv.low, alpha=0.2, color="C0"))
+            if (sc := cal.envelope.motor_speed_scale) is not None:  # the speeds times the common factor
+                ends = [e * f for e in (iv.low, iv.high) for f in (sc.low, sc.high)]
+                ax.add_patch(plt.Rectangle((i - 0.3, min(ends)), 0.6, max(ends) - min(ends), fill=False,
+                                           ls=":", color="C0"))
             ax.plot([i - 0.3, i + 0.3], [iv.estimate] * 2, color="C0")
             if vals:
                 jitter = np.linspace(-0.15, 0.15, len(vals))
@@ -186,7 +191,7 @@ def plot_tracks(cal: Calibration, path: Path) -> None:
                 continue
             sm = tr.smoothed[run.robot]
             left, right = wheel_speeds(sm.x[:, 3], sm.x[:, 4], run.wheel_base)
-            speeds = {wh: {c: cal.envelope.motor_speed_cm_s[wh][c].estimate for c in COMMANDS} for wh in WHEELS}
+            speeds = {wh: {c: cal.envelope.speed(wh, c) for c in COMMANDS} for wh in WHEELS}
             cl, _ = commanded(run, speeds, sm.t, cal.envelope.actuation_latency_s.estimate, cal.envelope.lag_s,
                               cal.envelope.accel_cm_s2)
             sp.plot(sm.t - sm.t[0], left, lw=0.8, label=f"{run.robot} left (tracked)")

@@ -194,6 +194,8 @@ def _extension_draws(d: TrialDraw) -> dict[str, Any]:
         out["actuation_time_constant_s"] = d.actuation_time_constant_s
     if math.isfinite(d.actuation_accel_cm_s2):
         out["actuation_accel_cm_s2"] = d.actuation_accel_cm_s2
+    if d.motor_speed_scale != 1.0:
+        out["motor_speed_scale"] = d.motor_speed_scale
     if d.ir_delay_s is not None:
         out.update(ir_delay_s=d.ir_delay_s, ir_refresh_s=d.ir_refresh_s, ir_phase_s=list(d.ir_phase_s))
     if d.ir_robot_factor != 1.0:

@@ -25,6 +25,7 @@ class EnvelopeError(SimError, ValueError):
 
 ROBOT_FACTOR_MAX = 4.0  # ir.robot_factor: a robot reading beyond 4 times a wall's is not a reflectance
 ACCEL_MIN_CM_S2 = 1.0  # actuation_accel_cm_s2: a wheel limited below 1 cm/s^2 would take a minute to start
+SPEED_SCALE_RANGE = (0.1, 2.0)  # motor_speed_scale: a common factor on a robot's wheel speeds (its battery's charge)
 
 
 @dataclass(frozen=True)
@@ -91,6 +92,10 @@ class Envelope:
     # response) and 0 beyond this range; robots seldom fall off with distance as flat walls do
     ir_robot_response: tuple[ResponseRow, ...] | None = None
     ir_robot_max_range_cm: Interval | None = None
+    # one factor on all of a robot's wheel speeds, drawn per trial and robot (a battery's charge:
+    # both wheels and every command faster or slower together); motor_speed_cm_s then holds the
+    # speeds at the factor 1. None: 1, each speed drawn on its own as the spec says
+    motor_speed_scale: Interval | None = None
 
     def to_json(self) -> dict[str, Any]:
         """The document as JSON-ready data."""
@@ -114,6 +119,8 @@ class Envelope:
             doc["actuation_time_constant_s"] = self.actuation_time_constant_s.to_json()
         if self.actuation_accel_cm_s2 is not None:
             doc["actuation_accel_cm_s2"] = self.actuation_accel_cm_s2.to_json()
+        if self.motor_speed_scale is not None:
+            doc["motor_speed_scale"] = self.motor_speed_scale.to_json()
         if self.ir_delay_s is not None and self.ir_refresh_s is not None:
             doc["ir"]["delay_s"] = self.ir_delay_s.to_json()
             doc["ir"]["refresh_s"] = self.ir_refresh_s.to_json()
@@ -159,6 +166,15 @@ class Envelope:
     def accel_cm_s2(self) -> float:
         """The wheels' acceleration limit after the dead time (inf without the extension)."""
         return math.inf if self.actuation_accel_cm_s2 is None else self.actuation_accel_cm_s2.estimate
+
+    @property
+    def speed_scale(self) -> float:
+        """The common factor on the wheel speeds' estimates (1 without the extension)."""
+        return 1.0 if self.motor_speed_scale is None else self.motor_speed_scale.estimate
+
+    def speed(self, wheel: str, command: str) -> float:
+        """A wheel's estimated speed (cm/s) for a command: its estimate times the common factor's."""
+        return self.motor_speed_cm_s[wheel][command].estimate * self.speed_scale
 
 
 def _rows_json(rows: tuple[ResponseRow, ...]) -> list[dict[str, float]]:
@@ -240,6 +256,8 @@ class _Reader:
                if "actuation_time_constant_s" in doc else None)
         accel = (self.interval(doc["actuation_accel_cm_s2"], "actuation_accel_cm_s2", ACCEL_MIN_CM_S2)
                  if "actuation_accel_cm_s2" in doc else None)
+        scale = (self.interval(doc["motor_speed_scale"], "motor_speed_scale", *SPEED_SCALE_RANGE)
+                 if "motor_speed_scale" in doc else None)
         ir = self.get(doc, "ir", "")
         ir_lat = self.interval(self.get(ir, "latency_s", "ir"), "ir.latency_s", 0.0)
         ir_delay = self.interval(ir["delay_s"], "ir.delay_s", 0.0) if "delay_s" in ir else None
@@ -274,7 +292,7 @@ class _Reader:
                         unmodelled=unmodelled, fit=fit, actuation_time_constant_s=tau, actuation_accel_cm_s2=accel,
                         ir_delay_s=ir_delay,
                         ir_refresh_s=ir_refresh, ir_robot_factor=robot_factor, ir_robot_response=robot_rows,
-                        ir_robot_max_range_cm=robot_range)
+                        ir_robot_max_range_cm=robot_range, motor_speed_scale=scale)
 
     def rows(self, rows_doc: Any, path: str) -> tuple[ResponseRow, ...]:
         """A response table: a non-empty list of rows in ascending distance, readings in 0..255."""
@@ -398,6 +416,7 @@ class TrialDraw:
     ir_robot_factor: float = 1.0  # a beam meeting the other robot reads this times the response
     ir_robot_max_range_cm: float | None = None  # with the robot's own table: 0 beyond this (None: no table)
     actuation_accel_cm_s2: float = math.inf  # the wheels' acceleration limit (inf: none)
+    motor_speed_scale: float = 1.0  # the common factor wheel_speed_cm_s already holds (1: none)
 
     def latency_steps(self, dt_s: float) -> tuple[int, int, int]:
         """(actuation, IR, brush) latencies in physics steps of dt_s (IR: the delay under sample-and-hold)."""
@@ -438,7 +457,8 @@ def draw_trial(env: Envelope, rng: np.random.Generator) -> TrialDraw:
     The spec's aspects come first, in the spec's order; the extensions (lag, then IR delay,
     refresh and the four sensors' phases) are drawn after them and only when the envelope
     gives them, so an envelope without them draws exactly what it always did (the robot factor,
-    the robot's own range, then the acceleration limit last of all)."""
+    the robot's own range, the acceleration limit, then the speeds' common factor last of all,
+    which multiplies every drawn wheel speed)."""
     period = env.control_period_s.draw(rng)
     speeds = {w: {c: env.motor_speed_cm_s[w][c].draw(rng) for c in COMMANDS} for w in WHEELS}
     base = (period, speeds, env.actuation_latency_s.draw(rng), env.ir_latency_s.draw(rng),
@@ -454,8 +474,13 @@ def draw_trial(env: Envelope, rng: np.random.Generator) -> TrialDraw:
     factor = env.ir_robot_factor.draw(rng) if env.ir_robot_factor is not None else 1.0
     robot_range = env.robot_own[1].draw(rng) if env.robot_own is not None else None
     accel = env.actuation_accel_cm_s2.draw(rng) if env.actuation_accel_cm_s2 is not None else math.inf
+    scale = 1.0
+    if env.motor_speed_scale is not None:
+        scale = env.motor_speed_scale.draw(rng)
+        speeds = {w: {c: v * scale for c, v in speeds[w].items()} for w in WHEELS}
+        base = (period, speeds, *base[2:])
     return TrialDraw(*base, actuation_time_constant_s=tau, ir_robot_factor=factor,
-                     ir_robot_max_range_cm=robot_range, actuation_accel_cm_s2=accel, **held)
+                     ir_robot_max_range_cm=robot_range, actuation_accel_cm_s2=accel, motor_speed_scale=scale, **held)
 
 
 def response_bounds(env: Envelope, distance_cm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

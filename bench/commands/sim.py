@@ -26,6 +26,8 @@ def cmd_show(args: argparse.Namespace) -> int:
         print(f"  actuation lag tau (s)    {_iv(env.actuation_time_constant_s)}")
     if env.actuation_accel_cm_s2 is not None:
         print(f"  wheel accel (cm/s^2)     {_iv(env.actuation_accel_cm_s2)}  (acceleration limit)")
+    if env.motor_speed_scale is not None:
+        print(f"  wheel speed factor       {_iv(env.motor_speed_scale)}  (one per robot and trial, on every speed)")
     print("  wheel speed (cm/s)       left                  right")
     for c in COMMANDS:
         left, right = env.motor_speed_cm_s["left"][c], env.motor_speed_cm_s["right"][c]

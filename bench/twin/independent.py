@@ -241,8 +241,8 @@ class IndependentWorld(PoseLog):
         if t >= self.slip_next[name]:
             self.slip_now[name] = (float(self.rng.uniform(0, ph.slip)), float(self.rng.uniform(0, ph.slip)))
             self.slip_next[name] = t + 0.5
-        target = (self.env.motor_speed_cm_s["left"][cl].estimate * battery * (1 - self.slip_now[name][0]),
-                  self.env.motor_speed_cm_s["right"][cr].estimate * battery * (1 - self.slip_now[name][1]))
+        target = (self.env.speed("left", cl) * battery * (1 - self.slip_now[name][0]),
+                  self.env.speed("right", cr) * battery * (1 - self.slip_now[name][1]))
         wv = self.wheel[name]
         for k in range(2):
             step = ph.accel_cm_s2 * dt

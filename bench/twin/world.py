@@ -153,8 +153,8 @@ class TwinWorld(PoseLog):
                     self.slip_next[name] = t + 0.5
                 sl, sr = self.slip_now[name]
                 target = (
-                    self.env.motor_speed_cm_s["left"][cl].estimate * (1 - sl),
-                    self.env.motor_speed_cm_s["right"][cr].estimate * (1 - sr),
+                    self.env.speed("left", cl) * (1 - sl),
+                    self.env.speed("right", cr) * (1 - sr),
                 )
                 wv = self.wheel[name]
                 wv[0] = wheel_step(wv[0], target[0], dt, self.tau, self.accel)

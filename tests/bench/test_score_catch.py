@@ -107,7 +107,7 @@ def test_the_speeds_are_taken_at_the_trials_charge_when_calibration_measured_a_d
 
     from bench.score import at_charge
     from calibration.clock import BoardClock
-    from sim.envelope import thesis_preset
+    from sim.envelope import Interval, thesis_preset
 
     clocks = {"pred": BoardClock(offset_s=1000.0), "prey": BoardClock(offset_s=1600.0)}
     rec = SimpleNamespace(frame_t=np.array([1630.0, 1690.0]), robots={"pred": None, "prey": None},
@@ -122,6 +122,11 @@ def test_the_speeds_are_taken_at_the_trials_charge_when_calibration_measured_a_d
                 new = got.motor_speed_cm_s[w][c]
                 assert (new.estimate, new.low, new.high) == pytest.approx((iv.estimate * factor, iv.low * factor,
                                                                            iv.high * factor))
+    # the charge known, an envelope's common speed factor (which spans the session's) is not drawn too
+    scaled = dataclasses.replace(env, motor_speed_scale=Interval(1.0, 0.8, 1.2))
+    got, f = at_charge(scaled, rec, "pred")  # type: ignore[arg-type]
+    assert f == pytest.approx(0.9) and got.motor_speed_scale is None
+    assert got.motor_speed_cm_s == at_charge(env, rec, "pred")[0].motor_speed_cm_s  # type: ignore[arg-type]
     quiet = dataclasses.replace(env, fit={"motor_speed_drift": dict(drift, significant=False)})
     assert at_charge(quiet, rec, "pred") == (quiet, None)  # type: ignore[arg-type]
     assert at_charge(thesis_preset(), rec, "pred")[1] is None  # type: ignore[arg-type]

@@ -54,6 +54,10 @@ def _doc():
      "field actuation_accel_cm_s2"),
     (lambda d: d.update(actuation_accel_cm_s2={"estimate": 150, "low": 160, "high": 170}),
      "field actuation_accel_cm_s2"),
+    (lambda d: d.update(motor_speed_scale={"estimate": 0.5, "low": 0.05, "high": 1.0}),
+     "field motor_speed_scale"),
+    (lambda d: d.update(motor_speed_scale={"estimate": 1.0, "low": 0.9, "high": 2.5}),
+     "field motor_speed_scale"),
     (lambda d: d["ir"].update(refresh_s={"estimate": 0.1, "low": 0.1, "high": 0.1}),
      "field ir.delay_s is missing (it comes with ir.refresh_s)"),
     (lambda d: d["ir"].update(delay_s={"estimate": 0.1, "low": 0.2, "high": 0.3},
@@ -224,3 +228,31 @@ def test_the_acceleration_limit_round_trips_is_drawn_last_and_is_checked(tmp_pat
     a, b = draw_trial(plain, np.random.default_rng(4)), draw_trial(env, np.random.default_rng(4))
     assert dataclasses.replace(b, actuation_accel_cm_s2=math.inf) == a and math.isinf(a.actuation_accel_cm_s2)
     assert 140.0 <= b.actuation_accel_cm_s2 <= 160.0
+
+
+def test_the_speeds_common_factor_round_trips_is_drawn_last_and_scales_every_speed_alike(tmp_path):
+    """`motor_speed_scale` (docs/envelope.md): written and read back as given, absent unless given,
+    drawn after every other draw (an envelope with it draws the same values for everything else),
+    and multiplying each of the robot's ten drawn wheel speeds by the same factor, so their ratios
+    are those of the unscaled draws (truth: the definition; a battery slows both wheels alike)."""
+    plain = dataclasses.replace(_extended(), actuation_accel_cm_s2=Interval(150.0, 140.0, 160.0))
+    env = dataclasses.replace(plain, motor_speed_scale=Interval(1.0, 0.8, 1.1))
+    write_envelope(env, tmp_path / "e.json")
+    doc = json.loads((tmp_path / "e.json").read_text())
+    assert doc["motor_speed_scale"] == {"estimate": 1.0, "low": 0.8, "high": 1.1}
+    assert read_envelope(tmp_path / "e.json") == env and plain.speed_scale == 1.0
+    assert "motor_speed_scale" not in plain.to_json()
+    half = dataclasses.replace(env, motor_speed_scale=Interval(0.5, 0.5, 0.5))
+    ff = plain.motor_speed_cm_s["right"]["fastforward"].estimate
+    assert half.speed("right", "fastforward") == pytest.approx(ff / 2)
+    factors = []
+    for seed in range(40):
+        a, b = draw_trial(plain, np.random.default_rng(seed)), draw_trial(env, np.random.default_rng(seed))
+        f = b.motor_speed_scale
+        assert 0.8 <= f <= 1.1 and a.motor_speed_scale == 1.0
+        for w in ("left", "right"):
+            for c in a.wheel_speed_cm_s[w]:
+                assert b.wheel_speed_cm_s[w][c] == pytest.approx(a.wheel_speed_cm_s[w][c] * f, abs=1e-12)
+        assert dataclasses.replace(b, wheel_speed_cm_s=a.wheel_speed_cm_s, motor_speed_scale=1.0) == a
+        factors.append(f)
+    assert min(factors) < 0.85 and max(factors) > 1.05  # uniform over the interval, not its estimate

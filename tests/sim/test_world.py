@@ -236,6 +236,28 @@ def test_commands_reach_the_wheels_after_the_actuation_latency() -> None:
     assert np.allclose(late.poses[2:40, 0, 0], now.poses[:38, 0, 0], atol=1e-9)
 
 
+def test_a_common_speed_factor_slows_both_wheels_alike() -> None:
+    """`motor_speed_scale` fixed at 0.8: fast-forward covers 0.8 of its 33 cm/s, still straight; a
+    one-wheel turn keeps its radius (half the wheel base: the ratio of the wheels is unchanged)
+    and turns at 0.8 of the rate. Truth: the definition, and differential-drive kinematics."""
+    slow = dataclasses.replace(perfect_preset(), motor_speed_scale=Interval.fixed(0.8))
+    res = drive(FASTFORWARD, FASTFORWARD, Pose(x_cm=100.0, y_cm=150.0, yaw_deg=0.0), env=slow)
+    assert res.robots[0].draw.motor_speed_scale == 0.8
+    speed = (res.poses[30, 0, 0] - res.poses[10, 0, 0]) / 2.0
+    assert speed == pytest.approx(0.8 * 33.0, abs=0.3)
+    assert abs(res.poses[30, 0, 1] - 150.0) < 0.05 and abs(res.poses[30, 0, 2]) < 0.05
+    start = Pose(x_cm=200.0, y_cm=150.0, yaw_deg=0.0)
+    full, part = drive(STOP, FASTFORWARD, start), drive(STOP, FASTFORWARD, start, env=slow)
+    turned = [np.unwrap(np.radians(r.poses[:21, 0, 2]))[-1] for r in (full, part)]
+    assert turned[1] == pytest.approx(0.8 * turned[0], rel=0.03)
+    radius = []
+    for r in (full, part):  # the circle through the positions (algebraic least squares)
+        x, y = r.poses[:30, 0, 0] - r.poses[:30, 0, 0].mean(), r.poses[:30, 0, 1] - r.poses[:30, 0, 1].mean()
+        (cx, cy, c0), *_ = np.linalg.lstsq(np.stack([x, y, np.ones(len(x))], 1), (x**2 + y**2) / 2, rcond=None)
+        radius.append(math.sqrt(2 * c0 + cx * cx + cy * cy))
+    assert radius[1] == pytest.approx(radius[0], rel=0.01)
+
+
 # --- contests -------------------------------------------------------------------------------------------
 def test_robots_driving_at_each_other_end_the_contest_with_a_catch() -> None:
     cfg = dataclasses.replace(ARENA, steps=100)
