@@ -454,3 +454,49 @@ def test_the_other_robots_reflectance_is_measured_by_the_ir_robot_script(calibra
     for cal, factor in ((calibrated, dim), (bright_cal, bright)):
         said = any(n.startswith("ir.robot_factor: the other robot reads") for n in cal.notes)
         assert said == (abs(factor.estimate - 1) > 0.1), (factor, cal.notes)
+
+
+FAST_DROOP = 0.1  # 10 % of the fresh speed a minute: the quick scripts' 1.3 minutes show it clearly
+
+
+@pytest.mark.slow
+def test_a_fast_battery_droop_is_held_as_one_factor_on_the_speeds(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """This world's batteries run down by `droop_per_min` of the fresh speed each minute from the
+    twin's start (where the boards' clocks start), both wheels alike; here 10 % a minute, so the
+    demo's quick scripts (about 1.3 minutes of uptime) lose about 13 %. Truth: the world's own
+    definition (speed = profile speed x (1 - droop x uptime) x the slip's mean, 1 - slip / 2),
+    code the fits do not share. The calibration must find the drift (within 3 standard errors of
+    -droop / (1 - droop x the reference uptime)), hold it as `motor_speed_scale`, whose ends are
+    the battery at the span's ends over the battery at the reference (within 0.03), and give
+    speeds at the reference uptime as the world has them there (the same bounds as the speeds
+    test above, which meets 2 % a minute: median error under 3 %, none over 8 %)."""
+    from bench.demo import QUICK, _calibration
+    from calibration.calibrate import calibrate
+    from calibration.errors import PoorTimingError
+
+    bodies = {"predator": tmp_path / "predator.xml", "prey": tmp_path / "prey.xml"}
+    shutil.copy(DATA / "standard-predator-20.xml", bodies["predator"])
+    shutil.copy(DATA / "standard-prey-20.xml", bodies["prey"])
+    profile = _profile_with(tmp_path, {"droop_per_min": FAST_DROOP})
+    plan = replace(QUICK, reality_model="independent", board_runtime="emulator")
+    recs = _calibration(tmp_path, str(profile), bodies, plan, seed=3)
+    try:
+        cal = calibrate([str(r) for r in recs])
+    except PoorTimingError as exc:
+        pytest.skip(f"the host was too busy for the twin's real-time camera: {str(exc)[-160:]}")
+    env = cal.envelope
+    drift = env.fit["motor_speed_drift"]
+    ref, (lo, hi) = drift["ref_uptime_min"], drift["uptime_min"]
+    truth = -FAST_DROOP / (1 - FAST_DROOP * ref)
+    assert drift["significant"] and abs(drift["per_min"] - truth) < 3 * drift["se_per_min"], drift
+    scale = env.motor_speed_scale
+    assert scale is not None and scale.estimate == 1.0, env.to_json().get("motor_speed_scale")
+    battery = lambda u: 1 - FAST_DROOP * u  # noqa: E731
+    assert scale.low == pytest.approx(battery(hi) / battery(ref), abs=0.03)
+    assert scale.high == pytest.approx(battery(lo) / battery(ref), abs=0.03)
+    slip = 1 - IndependentPhysics().slip / 2
+    errs = {(w, c): env.motor_speed_cm_s[w][c].estimate
+            / (REALITY.motor_speed_cm_s[w][c].estimate * battery(ref) * slip) - 1
+            for w in ("left", "right") for c in ("fastforward", "slowforward", "slowreverse", "fastreverse")}
+    assert np.median(np.abs(list(errs.values()))) < 0.03, errs
+    assert max(abs(e) for e in errs.values()) < 0.08, errs
