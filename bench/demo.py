@@ -700,6 +700,9 @@ def _round_row(r: int, results: dict[str, Any], play: dict[str, Any], change: di
         "recordings": recordings,
         "envelope_change": change,
         "catch_brier": {k: v["catch_brier"] for k, v in results.items()},
+        # the Brier score an exactly right simulation expects with these trials (its floor)
+        "catch_brier_expected": {k: ((v.get("sim_null") or {}).get("catch_brier") or {}).get("expected")
+                                 for k, v in results.items()},
         "band_p": {k: p_values(v) for k, v in results.items()},
         "bench_fitness": {k: v["bench_fitness"] for k, v in results.items()},
         "cross_play": {sp: {"fitted": play[sp]["fitted"]["mean"], "perfect": play[sp]["perfect"]["mean"]}

@@ -43,6 +43,11 @@ def _null(entry: dict[str, Any] | None) -> str:
     return f"<td>{_span(entry['band95'])}</td><td>{entry['p']:.3f}</td>"
 
 
+def _expected(entry: dict[str, Any] | None) -> str:
+    """The Brier score an exactly right simulation expects (gap_stats.sim_null; older summaries lack it)."""
+    return "-" if entry is None or entry.get("expected") is None else f"{entry['expected']:.3f}"
+
+
 def _rounds_html(rounds: list[dict[str, Any]]) -> str:
     """The refinement rounds: prediction quality, bench fitness and how far the envelope moved."""
     if len(rounds) < 2:
@@ -91,7 +96,8 @@ def write_demo_report(out: Path, summary: dict[str, Any], fitted: Envelope, real
     catch_rows = "".join(
         f"<tr><td>{name}</td><td>{r['bench_catches']} of {len(r['trials'])}</td><td>{r['sim_catch_rate']:.2f}</td>"
         f"<td>{r['catch_brier']:.3f}</td><td>{_span(r['ci95']['catch_brier'])}</td>"
-        f"{_null((r.get('sim_null') or {}).get('catch_brier'))}</tr>"
+        f"{_null((r.get('sim_null') or {}).get('catch_brier'))}"
+        f"<td>{_expected((r.get('sim_null') or {}).get('catch_brier'))}</td></tr>"
         for name, r in ctl.items()
     )
     real_rows = {n: f"{iv.estimate:.4g}" for n, iv in envelope_rows(reality)}
@@ -165,9 +171,10 @@ how well the simulation foretells each trial, 0 exactly, 0.25 no better than a c
 one more simulated contest (one of its contests stands in for the bench run, the others predict it); p is the
 share of such stand-ins at least as far out as the bench figure (two-sided for ratios, one-sided for the Brier
 score). A figure inside its band is no evidence of a reality gap at this number of trials; a deterministic
-simulation (the perfect world) has a point band.</p>
+simulation (the perfect world) has a point band. "Expected" is the Brier score an exactly right simulation
+scores on average with these trials: with catch rates near one half no forecast can score much below it.</p>
 <table><tr><th>evolved with</th><th>bench catches</th><th>simulated catch rate</th><th>Brier score</th>
-<th>95 % interval</th><th>as simulated: 95 % band</th><th>p</th></tr>
+<th>95 % interval</th><th>as simulated: 95 % band</th><th>p</th><th>as simulated: expected</th></tr>
 {catch_rows}</table>
 {champ_html}
 {cross_html}

@@ -140,11 +140,17 @@ def sim_null(scores: Sequence[dict[str, Any]], observed: tuple[np.ndarray, np.nd
         return {"band95": _band95(v), "p": _two_sided_p(v, obs)}
 
     briers = sq.mean(1)
+    # what an exactly right simulation scores on average: each trial's leave-one-out squared error
+    # over its contests, in closed form (c catches of n: c of them miss by 1 - (c-1)/(n-1), the
+    # rest by c/(n-1)); no set of these trials can expect a lower Brier score
+    expected = float(np.mean([(f.sum() * (1 - (f.sum() - 1) / (len(f) - 1)) ** 2
+                               + (len(f) - f.sum()) * (f.sum() / (len(f) - 1)) ** 2) / len(f) for f in flags]))
     return {
         "transfer_ratio": {sp: entry(per[:, i], _ratio(mb[i], ms[i])) for i, sp in enumerate(SPECIES)},
         "transfer_ratio_total": entry(tot, _ratio(float(mb.sum()), float(ms.sum()))),
         # one-sided: only a Brier score above the simulation's own is a gap
-        "catch_brier": {"band95": _band95(briers), "p": round(float(np.mean(briers >= brier - 1e-9)), 4)},
+        "catch_brier": {"band95": _band95(briers), "p": round(float(np.mean(briers >= brier - 1e-9)), 4),
+                        "expected": round(expected, 4)},
         "resamples": resamples,
     }
 

@@ -86,7 +86,7 @@ def test_a_deterministic_simulation_has_a_point_band_and_without_contests_there_
                         "catch_rate": 0.0, "caught": [False] * 4}}
     exact = set_figures([trial(3.0, False)] * 5)["sim_null"]
     assert exact["transfer_ratio"]["predator"] == {"band95": [1.0, 1.0], "p": 1.0}
-    assert exact["catch_brier"] == {"band95": [0.0, 0.0], "p": 1.0}
+    assert exact["catch_brier"] == {"band95": [0.0, 0.0], "p": 1.0, "expected": 0.0}
     off = set_figures([trial(3.0, False)] * 4 + [trial(11.0, True)])["sim_null"]
     assert off["transfer_ratio"]["predator"]["p"] == 0.0 and off["transfer_ratio"]["prey"]["p"] == 1.0
     assert off["catch_brier"]["p"] == 0.0
@@ -148,3 +148,23 @@ def test_envelope_change_in_interval_widths():
     dim = dataclasses.replace(env, ir_robot_factor=Interval(0.8, 0.8, 0.8))
     ch = envelope_change(env, dim)
     assert ch["largest"] == "ir.robot_factor" and abs(ch["per_aspect"]["ir.robot_factor"] - 4.0) < 1e-3
+
+
+def test_the_brier_score_an_exactly_right_simulation_expects() -> None:
+    """`sim_null.catch_brier.expected`: the mean Brier score if each bench trial were one more of its
+    own simulated contests. Truth: by hand, leaving one contest out of n with c catches, a left-out
+    catch is forecast (c - 1) / (n - 1) and a left-out miss c / (n - 1): 2 of 4 gives
+    (2 (1 - 1/3)^2 + 2 (2/3)^2) / 4 = 4/9; 1 of 5 gives (1 + 4 (1/4)^2) / 5 = 1/4; none or all, 0.
+    The resampled band's centre agrees with it (the same quantity drawn at random)."""
+    def trial(caught: list[bool]) -> dict:
+        n = len(caught)
+        return {"real": {"fitness": {"predator": 3.0, "prey": 5.0}, "caught": False},
+                "sim": {"fitness": {"predator": {"mean": 3.0, "all": [3.0] * n},
+                                    "prey": {"mean": 5.0, "all": [5.0] * n}},
+                        "catch_rate": sum(caught) / n, "caught": caught}}
+    sets = [trial([True, True, False, False]), trial([True, False, False, False, False]), trial([False] * 6),
+            trial([True] * 3)]
+    null = set_figures(sets, resamples=4000)["sim_null"]["catch_brier"]
+    assert null["expected"] == pytest.approx((4 / 9 + 1 / 4 + 0 + 0) / 4, abs=1e-4)
+    lo, hi = null["band95"]
+    assert lo < null["expected"] < hi
