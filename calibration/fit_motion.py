@@ -382,6 +382,13 @@ class LatencyFit:
     # the ramp's dead time refined on its curve, and each change's own (as `estimate`, `per_change`)
     ramp_estimate: float = 0.0
     ramp_per_change: list[float] = field(default_factory=list)
+    # how clearly the ramp beats the lag change by change: the paired t statistic of each change's
+    # lag error minus its ramp error (both at their pooled best parameters; positive: the ramp better)
+    ramp_t: float = 0.0
+    # each robot run's own dead time (lag, ramp), at the pooled time constant or acceleration, for
+    # runs with at least PER_RUN_MIN_CHANGES changes: a trial's dead time, not one change's
+    per_run: list[float] = field(default_factory=list)
+    ramp_per_run: list[float] = field(default_factory=list)
 
     def best_shape(self) -> TransientShape | None:
         return min(self.shapes.values(), key=lambda sh: sh.rms) if self.shapes else None
@@ -389,10 +396,16 @@ class LatencyFit:
     @property
     def ramp(self) -> bool:
         """True when a ramp (acceleration limit) explains the transients better than the first-order
-        lag: the lag's residual more than 10 % above the ramp's (tracking noise is in both). The
-        envelope then holds the ramp (`actuation_accel_cm_s2`) instead of the lag."""
+        lag: the lag's residual at least 10 % above the ramp's, or above it and the ramp better
+        change by change beyond chance (paired t at least RAMP_T over at least RAMP_MIN_CHANGES
+        changes). Contest recordings need the second: their pushes, slips and the castor's drag
+        are in both residuals and bring their ratio near 1 although the ramp wins clearly over
+        hundreds of changes. The envelope then holds the ramp (`actuation_accel_cm_s2`)."""
         lag, ramp = self.shapes.get("lag"), self.shapes.get("ramp")
-        return lag is not None and ramp is not None and ramp.rms > 0 and lag.rms >= RAMP_PREFERRED * ramp.rms
+        if lag is None or ramp is None or ramp.rms <= 0:
+            return False
+        paired = len(self.per_change) >= RAMP_MIN_CHANGES and self.ramp_t >= RAMP_T
+        return lag.rms >= RAMP_PREFERRED * ramp.rms or (lag.rms > ramp.rms and paired)
 
     @property
     def accel_cm_s2(self) -> float:
@@ -405,13 +418,18 @@ class LatencyFit:
             return None
         lag, ramp = self.shapes["lag"], self.shapes["ramp"]
         return (f"acceleration-limited motors: first-order-lag residual {lag.rms / ramp.rms:.2f}x the ramp's "
-                f"({lag.rms:.2f} vs {ramp.rms:.2f} cm/s; the closest lag: {lag.latency_s:.3f} s, tau "
+                f"({lag.rms:.2f} vs {ramp.rms:.2f} cm/s, the ramp better by paired t {self.ramp_t:.1f} over "
+                f"{len(self.per_change)} changes; the closest lag: {lag.latency_s:.3f} s, tau "
                 f"{lag.parameter:g} s); the envelope holds the ramp, {ramp.parameter:g} cm/s^2 after a "
                 f"{ramp.latency_s:.3f} s dead time (actuation_accel_cm_s2)")
 
 
-# the lag's residual must be this many times the ramp's for the envelope to hold the ramp
+# the lag's residual must be this many times the ramp's for the envelope to hold the ramp, or
+# above it with the ramp better change by change by a paired t of RAMP_T over RAMP_MIN_CHANGES
 RAMP_PREFERRED = 1.1
+RAMP_T = 4.0
+RAMP_MIN_CHANGES = 30
+PER_RUN_MIN_CHANGES = 10  # a run's own dead time needs this many changes
 
 
 def _refine(grid: np.ndarray, obj: np.ndarray) -> float:
@@ -474,10 +492,13 @@ def fit_actuation_latency(
     count = 0
     per_change: list[float] = []
     per_ramp: list[np.ndarray] = []  # each change's ramp errors (latency x acceleration)
+    per_lag: list[np.ndarray] = []  # and its lag errors (latency x time constant)
+    run_sums: list[tuple[np.ndarray, np.ndarray]] = []  # per run with enough changes: (lag, ramp) sums
     for run in runs:
         sm = run.tracks.smoothed[run.robot]
         tl, tr = wheel_speeds(sm.x[:, 3], sm.x[:, 4], run.wheel_base)
         segs = segments(run)
+        run_lag, run_ramp, run_n = np.zeros_like(total), np.zeros_like(ramp_total), 0
         for prev, seg in zip(segs[:-1], segs[1:], strict=True):
             if min(prev.end - prev.start, seg.end - seg.start) < MIN_STEP_S:
                 continue  # a controller's quick switching: the wheels are still on their way, not steady
@@ -491,12 +512,18 @@ def fit_actuation_latency(
                 continue  # a change the wheels barely show: no information on timing
             errs = _change_errors(sm.t[m], tl[m], tr[m], seg.start, before, after)
             total += errs
+            per_lag.append(errs)
             r_errs = _ramp_errors(sm.t[m], tl[m], tr[m], seg.start, before, after)
             ramp_total += r_errs
             per_ramp.append(r_errs)
+            run_lag += errs
+            run_ramp += r_errs
+            run_n += 1
             count += 1
             j = int(np.unravel_index(np.argmin(errs), errs.shape)[1])
             per_change.append(_refine(LATENCY_GRID_S, errs[:, j]))
+        if run_n >= PER_RUN_MIN_CHANGES:
+            run_sums.append((run_lag, run_ramp))
     if count == 0:
         return None
     obj = total / count
@@ -513,7 +540,12 @@ def fit_actuation_latency(
                                float(np.sqrt(ramp[i_r, j_r]))),
     }
     ramp_per_change = [_refine(LATENCY_GRID_S, e[:, int(np.argmin(e.min(axis=0)))]) for e in per_ramp]
+    d = np.array([lg[i_l, j_l] - rp[i_r, j_r] for lg, rp in zip(per_lag, per_ramp, strict=True)])
+    sd = float(d.std(ddof=1)) if len(d) > 1 else 0.0
+    ramp_t = float(d.mean() / (sd / math.sqrt(len(d)))) if sd > 0 else 0.0
+    per_run = [_refine(LATENCY_GRID_S, lg[:, j]) for lg, _ in run_sums]
+    ramp_per_run = [_refine(LATENCY_GRID_S, rp[:, j_r]) for _, rp in run_sums]
     return LatencyFit(
         LATENCY_GRID_S, obj[:, j], _refine(LATENCY_GRID_S, obj[:, j]), per_change, float(TIME_CONSTANT_GRID_S[j]),
-        shapes, shapes["ramp"].latency_s, ramp_per_change,
+        shapes, shapes["ramp"].latency_s, ramp_per_change, round(ramp_t, 3), per_run, ramp_per_run,
     )

@@ -93,3 +93,51 @@ def test_the_commanded_speeds_of_limited_wheels_solve_their_equation() -> None:
                 v[i] = cur
             assert np.abs(np.interp(t, grid, v) - got).max() < 0.05, (tau, accel)
         assert np.ptp(left) > 40  # the wheels did move between the speeds
+
+
+@pytest.mark.parametrize(("lag_rms", "t", "changes", "ramp"), [
+    (11.0, 0.0, 5, True),  # the lag's residual 10 % above the ramp's: the ramp, whatever the count
+    (10.2, 6.0, 200, True),  # 2 % above, but the ramp better change by change over many changes
+    (10.2, 2.0, 200, False),  # 2 % above and within chance
+    (10.2, 6.0, 10, False),  # too few changes to judge change by change
+    (9.9, 6.0, 200, False),  # the lag's pooled residual the lower: the lag
+])
+def test_the_ramp_is_held_on_a_clear_residual_or_a_clear_paired_win(lag_rms: float, t: float, changes: int,
+                                                                     ramp: bool) -> None:
+    """`LatencyFit.ramp`'s rule as docs/calibration.md states it (the ramp's residual 10.0 cm/s)."""
+    import numpy as np
+
+    from calibration.fit_motion import LatencyFit, TransientShape
+
+    shapes = {"lag": TransientShape("lag", 0.15, 0.1, lag_rms), "ramp": TransientShape("ramp", 0.12, 150.0, 10.0)}
+    fit = LatencyFit(np.zeros(1), np.zeros(1), 0.15, [0.15] * changes, 0.1, shapes, 0.12, [0.12] * changes, t)
+    assert fit.ramp is ramp and (fit.accel_cm_s2 == 150.0) is ramp
+
+
+def test_the_dead_times_interval_spans_the_runs_own_dead_times_when_there_are_enough(tmp_path: Path) -> None:
+    """Six robot runs (two recordings of three robots, 20 s of the motor-steps script each, 14
+    changes a run) of wheels that ramp after 0.12 s: each run's own dead time is within 15 ms of
+    the truth, and the interval spans those (p10-p90 and the margin), not the single changes'
+    estimates, which scatter more; a simulated trial draws one dead time for all its changes.
+    Truth: the profile the synthetic robots obey (`calibration.synth`)."""
+    import numpy as np
+
+    real = replace(read_reality("thesis-like"), actuation_time_constant_s=None,
+                   actuation_accel_cm_s2=Interval.fixed(150.0))
+    recs = []
+    for seed in (21, 22):
+        scene = replace(protocol_scene(real, "motor-steps", robots=("pred", "prey", "third"), seed=seed),
+                        duration_s=20.0)
+        write_synthetic(scene, tmp_path / f"rec{seed}")
+        recs.append(str(tmp_path / f"rec{seed}"))
+    cal = calibrate(recs, allow_prior=True)
+    fit, env = cal.actuation, cal.envelope
+    assert fit is not None and fit.ramp and len(fit.ramp_per_run) == 6
+    assert env.fit["actuation_latency_spread"]["from"] == "runs"
+    assert all(abs(d - 0.12) < 0.015 for d in fit.ramp_per_run), fit.ramp_per_run
+    lo, hi = np.percentile(fit.ramp_per_run, [10, 90])
+    pad = 0.05 * env.actuation_latency_s.estimate
+    assert env.actuation_latency_s.low == pytest.approx(min(lo, env.actuation_latency_s.estimate) - pad, abs=1e-4)
+    assert env.actuation_latency_s.high == pytest.approx(max(hi, env.actuation_latency_s.estimate) + pad, abs=1e-4)
+    c_lo, c_hi = np.percentile(fit.ramp_per_change, [10, 90])
+    assert c_hi - c_lo > hi - lo
