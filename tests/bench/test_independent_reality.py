@@ -300,8 +300,10 @@ def test_the_ramp_is_recognised_and_its_dead_time_measured(calibrated) -> None: 
     """This world's wheels ramp at an acceleration limit after the dead time (not a lag): the ramp
     model must fit the transients better than the lag, with the dead time within 33 ms and the
     acceleration within a factor 1.5 (measured: 0.130 s and 150 cm/s^2, residual 3.61 vs 4.20 cm/s).
-    Where the lag's residual is 1.1 times the ramp's or more, the envelope holds the ramp
-    (`actuation_accel_cm_s2`) and its dead time. The truth is this world's own ramp
+    Where the lag's residual is 1.1 times the ramp's or more, or above it with the ramp better
+    change by change (paired t 4 or more over 30 changes or more; `LatencyFit.ramp`), the
+    envelope holds the ramp (`actuation_accel_cm_s2`) and its dead time.
+    The truth is this world's own ramp
     (`IndependentPhysics.accel_cm_s2`), stepped by code the fits do not share."""
     shapes = calibrated.actuation.shapes
     assert shapes["ramp"].rms < shapes["lag"].rms < shapes["step"].rms
@@ -311,7 +313,9 @@ def test_the_ramp_is_recognised_and_its_dead_time_measured(calibrated) -> None: 
     dead = calibrated.envelope.fit["actuation_dead_time_s"]
     assert dead["model"] == "ramp" and dead["estimate"] == pytest.approx(shapes["ramp"].latency_s, abs=1e-4)
     said = any(n.startswith("actuation: acceleration-limited motors") for n in calibrated.notes)
-    clear = shapes["lag"].rms >= 1.1 * shapes["ramp"].rms
+    paired = calibrated.envelope.fit["actuation_ramp_t"]
+    clear = shapes["lag"].rms >= 1.1 * shapes["ramp"].rms or (
+        shapes["lag"].rms > shapes["ramp"].rms and paired["changes"] >= 30 and paired["t"] >= 4)
     assert said == clear == calibrated.actuation.ramp  # the note, and the ramp held, when the gap is clear
     env = calibrated.envelope
     if clear:  # the envelope holds the ramp: its acceleration and dead time, and no lag
