@@ -40,7 +40,6 @@ from sim.envelope import (
 )
 
 INITIAL_LATENCY_S = 0.3  # assumed while speeds are first fitted (segments then start late enough)
-PER_RUN_MIN_RUNS = 6  # the dead time's interval from the runs' own dead times when this many have them
 
 
 @dataclass
@@ -209,14 +208,8 @@ def _drive(
     if actuation is not None:
         # the dead time of the transient model the envelope holds: the ramp where it explains the
         # changes better than the lag (an acceleration limit, envelope extension), else the lag
-        dead, per_change, per_run = ((actuation.ramp_estimate, actuation.ramp_per_change, actuation.ramp_per_run)
-                                     if actuation.ramp else (actuation.estimate, actuation.per_change,
-                                                             actuation.per_run))
+        dead, spread, _ = actuation.held_dead_time  # the interval: the runs' own dead times, or changes'
         motor = fit_motor_speeds(runs, max(dead, 0.0))
-        # the interval: the spread of the runs' own dead times when enough runs have enough changes
-        # (contest recordings: one change's estimate is mostly its noise, and a trial draws one
-        # dead time for all its changes), else of the changes' (the calibration scripts)
-        spread = per_run if len(per_run) >= PER_RUN_MIN_RUNS else per_change
         p10, p90 = np.percentile(spread, [10, 90]) if spread else (dead, dead)
         env = replace(env, actuation_latency_s=_widen(p10, dead, p90, margin, floor=0.0))
         if actuation.ramp:  # the wheels' acceleration limit after the dead time, without a lag
@@ -470,9 +463,10 @@ def _fit_record(
         # the ramp against the lag change by change (paired t; LatencyFit.ramp)
         fit["actuation_ramp_t"] = {"t": actuation.ramp_t, "changes": len(actuation.per_change)}
         # what the dead time's interval spans: the runs' own dead times, or single changes'
-        runs_n = len(actuation.ramp_per_run if actuation.ramp else actuation.per_run)
-        fit["actuation_latency_spread"] = {"from": "runs" if runs_n >= PER_RUN_MIN_RUNS else "changes",
-                                           "runs": runs_n, "changes": len(actuation.per_change)}
+        fit["actuation_latency_spread"] = {
+            "from": actuation.held_dead_time[2],
+            "runs": len(actuation.ramp_per_run if actuation.ramp else actuation.per_run),
+            "changes": len(actuation.per_change)}
     drift = speed_drift(motor)
     if drift is not None:
         fit["motor_speed_drift"] = {"per_min": round(drift.per_min, 5), "se_per_min": round(drift.se_per_min, 5),

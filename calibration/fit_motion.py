@@ -408,6 +408,16 @@ class LatencyFit:
         return lag.rms >= RAMP_PREFERRED * ramp.rms or (lag.rms > ramp.rms and paired)
 
     @property
+    def held_dead_time(self) -> tuple[float, list[float], str]:
+        """The dead time of the model the envelope holds (the ramp's or the lag's), the estimates
+        its interval spans, and which they are: the robot runs' own when at least PER_RUN_MIN_RUNS
+        runs have them (a trial draws one dead time for all its changes, and on contest
+        recordings one change's estimate is mostly its noise), else single changes'."""
+        dead, changes, runs = ((self.ramp_estimate, self.ramp_per_change, self.ramp_per_run) if self.ramp
+                               else (self.estimate, self.per_change, self.per_run))
+        return (dead, runs, "runs") if len(runs) >= PER_RUN_MIN_RUNS else (dead, changes, "changes")
+
+    @property
     def accel_cm_s2(self) -> float:
         """The ramp's acceleration (cm/s^2), when the ramp is preferred; inf otherwise."""
         return self.shapes["ramp"].parameter if self.ramp else math.inf
@@ -430,6 +440,7 @@ RAMP_PREFERRED = 1.1
 RAMP_T = 4.0
 RAMP_MIN_CHANGES = 30
 PER_RUN_MIN_CHANGES = 10  # a run's own dead time needs this many changes
+PER_RUN_MIN_RUNS = 6  # the dead time's interval spans the runs' own dead times when this many have them
 
 
 def _refine(grid: np.ndarray, obj: np.ndarray) -> float:
