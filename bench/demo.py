@@ -340,15 +340,18 @@ def _evolve(out: Path, name: str, envelope: Any, plan: DemoPlan, seed: int, afte
     cfg = dataclasses.replace(base, population=plan.population, generations=plan.generations, seed=seed)
     run_dir = out / "runs" / name
     if resume and run_dir.exists():
+        from sim.evolve.run import stored_config
         from sim.evolve.store import RunStore, StoreError
 
         try:
             store = RunStore(run_dir)
             started = store.last_generation() is not None
+            evolved_with = stored_config(store)[1][0] if started else None
             store.close()
         except StoreError:
-            started = False
+            started, evolved_with = False, None
         if started:
+            _say_if_envelope_moved(name, run_dir, evolved_with, envelope)
             t0 = time.monotonic()
             info = evolve(None, run_dir, resume=True, workers=workers, progress=progress)
             done = ("all its generations were done" if info.first_generation > info.last_generation else
@@ -370,6 +373,28 @@ def _evolve(out: Path, name: str, envelope: Any, plan: DemoPlan, seed: int, afte
         f"{time.monotonic() - t0:.0f} s ({info.contests} contests) -> {run_dir}"
     )
     return run_dir
+
+
+def _say_if_envelope_moved(name: str, run_dir: Path, evolved_with: Any, envelope: Any) -> None:
+    """A resumed evolution goes on in the envelope it was started with. Where this start's
+    calibration of the same recordings gives another (the calibration code changed between the
+    starts, or a recording did), say so and by how much: the run's trials are forecast with this
+    start's envelope, its evolution and champions with the stored one."""
+    if evolved_with is None or envelope is None:
+        return
+    strip = ("fit", "unmodelled")  # how the numbers were found, and notes: neither changes a draw
+    old = {k: v for k, v in evolved_with.to_json().items() if k not in strip}
+    new = {k: v for k, v in envelope.to_json().items() if k not in strip}
+    if old == new:
+        return
+    from bench.refine import envelope_change
+
+    moved = envelope_change(evolved_with, envelope)
+    extra = sorted(set(new) ^ set(old))
+    _say(f"warning: evolution '{name}' goes on in the envelope it was started with ({run_dir / 'run.sqlite'}); "
+         f"this start's calibration differs from it (moved {moved['mean']} on average, most in {moved['largest']}"
+         + (f"; fields only in one of them: {', '.join(extra)}" if extra else "")
+         + "): its trials are forecast with this start's envelope")
 
 
 def _champions(run_dir: Path, out: Path, name: str, plan: DemoPlan,

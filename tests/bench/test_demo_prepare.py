@@ -17,7 +17,7 @@ import pytest
 
 from bench.demo import QUICK, _prepare, _prepare_sets
 from bench.errors import CliError
-from sim.envelope import perfect_preset, thesis_preset
+from sim.envelope import Interval, perfect_preset, thesis_preset
 
 pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
 
@@ -53,3 +53,21 @@ def test_an_error_in_the_other_process_is_one_line_naming_the_set(tmp_path: Path
         _prepare_sets(tmp_path / "a", sets, "-round2", PLAN, 11, {"perfect": gone}, False)
     msg = str(err.value)
     assert msg.startswith("evolution 'perfect-round2': ") and "\n" not in msg
+
+
+def test_a_resumed_evolution_says_when_this_starts_calibration_differs(tmp_path: Path, capsys) -> None:
+    """Truth: the envelope stored in the run (sim.evolve.run.stored_config) against the one given
+    on resume. The same envelope again (its fit record and notes aside) says nothing; one whose IR
+    range moved says so in one line naming the run and the aspect that moved most."""
+    env = thesis_preset()
+    _prepare(tmp_path, "fitted", env, PLAN, 11, None, False, 1, False)
+    capsys.readouterr()
+    same = dataclasses.replace(env, fit={"note": "another calibration's record"}, unmodelled={"note": "x"})
+    _prepare(tmp_path, "fitted", same, PLAN, 11, None, True, 1, False)
+    assert "warning" not in capsys.readouterr().out
+    moved = dataclasses.replace(env, ir_max_range_cm=Interval(60.0, 50.0, 70.0))
+    _prepare(tmp_path, "fitted", moved, PLAN, 11, None, True, 1, False)
+    said = [ln for ln in capsys.readouterr().out.splitlines() if "warning" in ln]
+    assert len(said) == 1, said
+    assert f"evolution 'fitted' goes on in the envelope it was started with ({tmp_path / 'runs' / 'fitted'}" in said[0]
+    assert "most in ir.max_range_cm" in said[0]
