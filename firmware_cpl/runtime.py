@@ -93,6 +93,8 @@ class ProcessBoard:
     def __init__(self, runtime: str, *, board_id: str = "fw-1", int_bits: int = 32, tick_ms: int = 10,
                  sensors: Path | None = None, flash: Path | None = None, heap: str | None = None,
                  extra_args: tuple[str, ...] = ()):
+        # a flash of its own lives as long as the board (removed by close); a given one is the caller's
+        self.own_flash = flash is None
         self.flash = flash or Path(tempfile.mkdtemp(prefix="gapbench-flash-"))
         args = ["--board-id", board_id, "--int-bits", str(int_bits), "--tick-ms", str(tick_ms),
                 "--flash", str(self.flash), *extra_args]
@@ -182,6 +184,8 @@ class ProcessBoard:
             self.proc.kill()
             self.proc.wait()
         self.errlog.close()
+        if self.own_flash:
+            shutil.rmtree(self.flash, ignore_errors=True)
 
 
 SENSOR_RECORD = 30  # bytes of one sensor record on a twin board's link (hal_twin.RECORD)

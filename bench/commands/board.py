@@ -34,6 +34,12 @@ def cmd_serve(args: argparse.Namespace) -> int:
         board = ProcessBoard(runtime, board_id=args.board_id, int_bits=args.int_bits, tick_ms=args.tick_ms,
                              sensors=input_file(args.sensors) if args.sensors else None, heap=args.heap,
                              extra_args=cost)
+    import signal
+
+    def stopped(signum: int, frame: object) -> None:
+        raise SystemExit(128 + signum)  # as the signal would end it, but through the cleanup below
+
+    signal.signal(signal.SIGTERM, stopped)
     try:
         if args.tcp:
             host, _, port = args.tcp.rpartition(":")
@@ -48,6 +54,9 @@ def cmd_serve(args: argparse.Namespace) -> int:
             serve_pty(board, faults, args.seed, baud=args.baud)
     except OSError as exc:
         raise CliError(f"cannot serve: {exc.strerror or exc}") from None
+    finally:
+        if hasattr(board, "close"):  # a firmware process: stop it and remove its own flash
+            board.close()
     return 0
 
 

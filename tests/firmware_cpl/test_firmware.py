@@ -308,3 +308,46 @@ def test_a_board_without_the_heap_extension_answers_none(runtime):
     finally:
         proc.kill()
         proc.wait()
+
+
+def test_a_firmware_board_removes_its_own_flash_and_link_when_closed(tmp_path):
+    """Truth: the file system. A board given no flash folder makes one of its own, and a twin's
+    board its two FIFOs' folder; both go with the board (they used to pile up in the temporary
+    directory, a folder per board ever started). A flash folder the caller gave stays."""
+    from firmware_cpl.runtime import ProcessBoard, TwinFirmwareBoard
+
+    own = ProcessBoard("cpython", board_id="fw-own")
+    given = ProcessBoard("cpython", board_id="fw-given", flash=tmp_path)
+    twin = TwinFirmwareBoard("cpython", "twin-x")
+    made = [own.flash, twin.flash, twin.link]
+    assert all(d.is_dir() for d in made) and given.flash == tmp_path
+    for b in (own, given, twin):
+        b.close()
+    assert not any(d.exists() for d in made)
+    assert tmp_path.is_dir()
+
+
+def test_board_serve_on_the_firmware_cleans_up_when_terminated(tmp_path):
+    """`board serve --runtime cpython`, ended with SIGTERM (as a service manager or `kill` ends
+    it): the firmware process is stopped and the flash folder it made is removed. Truth: the
+    temporary directory the command was given (TMPDIR), empty again afterwards."""
+    import os
+    import signal
+
+    from tests.conftest import gapbench_cmd
+
+    env = {**os.environ, "TMPDIR": str(tmp_path)}
+    proc = subprocess.Popen(gapbench_cmd() + ["board", "serve", "--pty", "--runtime", "cpython"], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        url = proc.stdout.readline().strip()
+        assert url.startswith("/dev/"), proc.stderr.read()
+        assert [p.name[:15] for p in tmp_path.iterdir()] == ["gapbench-flash-"]
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=20) == 128 + signal.SIGTERM
+        assert list(tmp_path.iterdir()) == []
+        assert proc.stderr.read() == ""
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
