@@ -378,8 +378,9 @@ def _evolve(out: Path, name: str, envelope: Any, plan: DemoPlan, seed: int, afte
 def _say_if_envelope_moved(name: str, run_dir: Path, evolved_with: Any, envelope: Any) -> None:
     """A resumed evolution goes on in the envelope it was started with. Where this start's
     calibration of the same recordings gives another (the calibration code changed between the
-    starts, or a recording did), say so and by how much: the run's trials are forecast with this
-    start's envelope, its evolution and champions with the stored one."""
+    starts, or a recording did), say so and by how much: its evolution and champions stay in the
+    stored envelope, and so do the scores of its trials already scored; a trial still to be
+    scored is forecast with this start's envelope."""
     if evolved_with is None or envelope is None:
         return
     strip = ("fit", "unmodelled")  # how the numbers were found, and notes: neither changes a draw
@@ -394,7 +395,7 @@ def _say_if_envelope_moved(name: str, run_dir: Path, evolved_with: Any, envelope
     _say(f"warning: evolution '{name}' goes on in the envelope it was started with ({run_dir / 'run.sqlite'}); "
          f"this start's calibration differs from it (moved {moved['mean']} on average, most in {moved['largest']}"
          + (f"; fields only in one of them: {', '.join(extra)}" if extra else "")
-         + "): its trials are forecast with this start's envelope")
+         + "): trials scored before keep their scores, and the others are scored with this start's envelope")
 
 
 def _champions(run_dir: Path, out: Path, name: str, plan: DemoPlan,
