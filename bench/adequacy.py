@@ -4,7 +4,9 @@ see how far the simulated robots drift from the tracked ones.
 From start times spread over each recording, every tracked robot is placed at its tracked pose in
 the simulator's MuJoCo world (`sim.world.live`, the arena, its obstacles and the robots' bodies),
 and driven by the commands its telemetry shows, through the envelope's wheel speeds, actuation
-latency and lag. The divergence at each horizon (1, 5 and 10 s by default) is the distance and
+latency and lag. Where calibration measured the speeds drifting with the boards' uptime (a
+battery running down), each robot's speeds are those at its charge in that recording, as a
+trial is scored (`bench.score.at_charge`). The divergence at each horizon (1, 5 and 10 s by default) is the distance and
 heading difference between the simulated and the tracked pose. An envelope that explains the
 data keeps the 1 s divergence to a few centimetres; wrong speeds, a wrong latency or an
 unmodelled transient show as growth with the horizon.
@@ -17,9 +19,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bench.score import at_charge
 from calibration.calibrate import Calibration
 from calibration.fit_motion import RobotRun, commanded
-from sim.envelope import COMMANDS, WHEELS
+from sim.envelope import COMMANDS, WHEELS, Envelope
 
 HORIZONS_S = (1.0, 5.0, 10.0)
 STEP_S = 0.01
@@ -49,8 +52,7 @@ class Divergence:
                 "median_deg": round(self.median_deg, 2)}
 
 
-def _wheels(cal: Calibration, run: RobotRun, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    env = cal.envelope
+def _wheels(env: Envelope, run: RobotRun, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     speeds = {w: {c: env.speed(w, c) for c in COMMANDS} for w in WHEELS}
     return commanded(run, speeds, t, env.actuation_latency_s.estimate, env.lag_s, env.accel_cm_s2)
 
@@ -67,6 +69,9 @@ def replay(cal: Calibration, horizons: tuple[float, ...] = HORIZONS_S, every_s: 
         if not runs:
             continue
         names = list(runs)
+        # each robot's speeds at the charge its battery had in this recording, where calibration
+        # measured the speeds' drift with uptime (as a trial is scored: bench.score.at_charge)
+        charged = {n: at_charge(cal.envelope, rec, n)[0] for n in names}
         physics = TwinPhysics(rec.arena_cm, rec.obstacles,
                               [(n, bare_chassis(), tuple(rec.robots[n].footprint_cm)) for n in names])
         lo = max(float(np.nanmin(tracks.smoothed[n].t)) for n in names) + 0.5
@@ -78,7 +83,7 @@ def replay(cal: Calibration, horizons: tuple[float, ...] = HORIZONS_S, every_s: 
             if not all(np.isfinite(x).all() for x in states.values()):
                 continue
             grid = np.arange(t0, min(t0 + longest, hi + min(horizons)) + STEP_S / 2, STEP_S)
-            drive = {n: _wheels(cal, runs[n], grid) for n in names}
+            drive = {n: _wheels(charged[n], runs[n], grid) for n in names}
             for n in names:
                 x = states[n]
                 physics.place(n, x[:3], float(x[3]), float(x[4]))
