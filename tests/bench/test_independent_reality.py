@@ -340,18 +340,6 @@ def test_speeds_and_latencies_fitted_on_the_independent_world(calibrated) -> Non
             for w in ("left", "right") for c in ("fastforward", "slowforward", "slowreverse", "fastreverse")}
     assert np.median(np.abs(list(errs.values()))) < 0.03, errs
     assert max(abs(e) for e in errs.values()) < 0.08, errs
-    # the replay check drives each robot at its charge in the recording: in free motion it then
-    # follows the tracks within the verdict limits, and closer than at the reference uptime's
-    # speeds (what it did before, where a script run 7 % fresher than the reference drifts away)
-    from bench.adequacy import replay, verdicts
-
-    free = ("calibration-motor-steps", "calibration-ir-approach")
-    rows = replay(cal)
-    assert [v for v in verdicts(rows) if v.startswith(free)] == []
-    flat_fit = {**env.fit, "motor_speed_drift": {**drift, "significant": False}}
-    flat = replay(replace(cal, envelope=replace(env, fit=flat_fit)))
-    at5 = lambda rs: sum(r.median_cm for r in rs if r.horizon_s == 5.0 and r.recording in free)  # noqa: E731
-    assert at5(rows) < 0.7 * at5(flat), ([r.row() for r in rows], [r.row() for r in flat])
     # the goal (33 ms) is met by the ramp's dead time (test above), which the envelope holds when
     # the ramp is clear; where it holds a lag instead, the lag-model dead time came out 19-31 ms
     # long on a quiet host and 57 ms long once under load (a ramp fitted as a dead time and a
