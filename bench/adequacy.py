@@ -131,3 +131,18 @@ def verdicts(rows: list[Divergence]) -> list[str]:
                        f"{d.median_cm:.1f} cm, {d.median_deg:.0f} deg after {d.horizon_s:g} s "
                        f"(limits {lim[0]:g} cm, {lim[1]:g} deg)")
     return out
+
+
+def briefly(said: list[str], rows: list[Divergence], cal: Calibration) -> list[str]:
+    """The verdict lines for a terminal: each calibration script's robot on a line of its own,
+    the contest recordings' in one line (a refinement round replays dozens of contests, whose
+    robots push each other where the bodies differ; the report lists every one)."""
+    contests = {r.path.name for r in cal.recordings if r.protocol == "contest"}
+    mine = [line for line in said if line.split(":", 1)[0] in contests]
+    if not mine:
+        return said
+    runs = {(d.recording, d.robot) for d in rows if d.recording in contests}
+    early = sum(" after 1 s " in line for line in mine)
+    return [line for line in said if line not in mine] + [
+        f"contest recordings: the envelope does not explain the motion of {len(mine)} of their {len(runs)} "
+        f"robot runs ({early} of them within 1 s); the report lists each"]

@@ -782,7 +782,7 @@ def run_demo(*, out: Path, seed: int | None = None, quick: bool = False, reality
     recorded and scored contest trials are kept, its evolution runs continued; calibration,
     champion selection and the figures are computed again (they are deterministic).
     """
-    from bench.adequacy import replay, verdicts
+    from bench.adequacy import briefly, replay, verdicts
     from bench.demo_report import write_demo_report
     from bench.realities import read_reality, reality_path
     from bench.refine import envelope_change
@@ -850,7 +850,7 @@ def run_demo(*, out: Path, seed: int | None = None, quick: bool = False, reality
             divergence = replay(cal)
             said = verdicts(divergence)
             write_report(cal, out / f"calibration{suffix}", ([d.row() for d in divergence], said))
-            for line in said:
+            for line in briefly(said, divergence, cal):
                 _say(f"warning: {line}")
             fitted = cal.envelope
             change = None if previous is None else envelope_change(previous, fitted)

@@ -74,14 +74,14 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
                         allow_prior=args.allow_prior)
     write_envelope(cal.envelope, out)
     if args.report:
-        from bench.adequacy import replay, verdicts
+        from bench.adequacy import briefly, replay, verdicts
         from calibration.report import write_report
 
         divergence = replay(cal)
         said = verdicts(divergence)
         page = write_report(cal, args.report, ([d.row() for d in divergence], said))
         print(f"report: {page}")
-        for line in said:
+        for line in briefly(said, divergence, cal):
             print(f"warning: {line}", file=sys.stderr)
     env = cal.envelope
     print(
