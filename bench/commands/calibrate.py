@@ -156,12 +156,15 @@ def cmd_refine(args: argparse.Namespace) -> int:
     change = envelope_change(old, cal.envelope)
     write_envelope(cal.envelope, out)
     if args.report:
-        from bench.adequacy import replay, verdicts
+        from bench.adequacy import briefly, replay, verdicts
         from calibration.report import write_report
 
         divergence = replay(cal)
-        page = write_report(cal, args.report, ([d.row() for d in divergence], verdicts(divergence)))
+        said = verdicts(divergence)
+        page = write_report(cal, args.report, ([d.row() for d in divergence], said))
         print(f"report: {page}")
+        for line in briefly(said, divergence, cal):
+            print(f"warning: {line}", file=sys.stderr)
     if args.json:
         from sim.files import write_atomic
 
