@@ -689,6 +689,7 @@ def key_values(env: Any) -> dict[str, Any]:
         "ir_refresh_s": None if env.ir_refresh_s is None else env.ir_refresh_s.estimate,
         "motor_speed_scale_interval": None if env.motor_speed_scale is None
         else [env.motor_speed_scale.low, env.motor_speed_scale.high],
+        "motor_speed_scale_shared": env.motor_speed_scale is not None and env.motor_speed_scale_shared,
     }
 
 
@@ -861,7 +862,7 @@ def run_demo(*, out: Path, seed: int | None = None, quick: bool = False, reality
                    else f" (then a ramp at {fitted.actuation_accel_cm_s2.estimate:.0f} cm/s^2)")
                 + ("" if fitted.motor_speed_scale is None
                    else f", wheel speeds times {fitted.motor_speed_scale.low:.2f}-{fitted.motor_speed_scale.high:.2f}"
-                        " (battery)")
+                        + (" (batteries, drawn together)" if fitted.motor_speed_scale_shared else " (battery)"))
                 + f", IR latency "
                 f"{fitted.ir_latency_s.estimate * 1000:.0f} ms, IR range {fitted.ir_max_range_cm.estimate:.1f} cm"
                 + ("" if change is None else f"; moved {change['mean']} on average, most in {change['largest']}")

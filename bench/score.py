@@ -191,7 +191,8 @@ def at_charge(env: Envelope, rec: Recording, robot: str) -> tuple[Envelope, floa
         return env, None
     speeds = {w: {c: Interval(iv.estimate * factor, iv.low * factor, iv.high * factor) for c, iv in d.items()}
               for w, d in env.motor_speed_cm_s.items()}  # factor > 0: the order of low and high holds
-    return replace(env, motor_speed_cm_s=speeds, motor_speed_scale=None), round(factor, 4)
+    known = replace(env, motor_speed_cm_s=speeds, motor_speed_scale=None, motor_speed_scale_shared=False)
+    return known, round(factor, 4)
 
 
 def score_recording(

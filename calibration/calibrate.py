@@ -223,7 +223,42 @@ def _drive(
         else:  # fitted without a transient: a prior's lag or ramp does not apply
             env = replace(env, actuation_time_constant_s=None, actuation_accel_cm_s2=None)
     env, segments = speed_envelope(env, prior, motor, margin, notes)
+    if env.motor_speed_scale is not None:
+        env = replace(env, motor_speed_scale_shared=charged_together(runs, speed_drift(motor), notes))
     return env, motor, actuation, segments
+
+
+SHARED_CHARGE_GAP = 0.02  # the robots' charges this close (relative speed) in every recording: drawn together
+
+
+def uptime_gaps_min(runs: list[RobotRun]) -> list[float]:
+    """Per recording with two or more robots, how far apart their boards' uptimes were (minutes):
+    the spread of their clocks' offsets on the host's clock (a board's uptime is host time minus
+    its offset, so two boards started together have the same)."""
+    by_rec: dict[int, list[float]] = {}
+    for r in runs:
+        by_rec.setdefault(id(r.rec), []).append(float(r.clock.offset_s))
+    return [(max(v) - min(v)) / 60.0 for v in by_rec.values() if len(v) >= 2]
+
+
+def charged_together(runs: list[RobotRun], drift: SpeedDrift | None, notes: list[str]) -> bool:
+    """Whether a contest's robots should draw the speeds' common factor together
+    (`motor_speed_scale_shared`): in every recording with two robots their boards' uptimes were
+    so close that, at the fitted drift, their charges differed by at most SHARED_CHARGE_GAP. With
+    no such recording nothing says so, and each robot draws its own."""
+    gaps = uptime_gaps_min(runs)
+    if drift is None or not gaps:
+        return False
+    worst = max(gaps) * abs(drift.per_min)
+    if worst > SHARED_CHARGE_GAP:
+        notes.append(f"motor_speed_scale: each robot draws its own factor: in {len(gaps)} recordings with two robots "
+                     f"the boards' uptimes were up to {max(gaps):.1f} min apart, {worst * 100:.1f} % of speed "
+                     "at the fitted drift")
+        return False
+    notes.append(f"motor_speed_scale_shared: the robots draw one factor together: in {len(gaps)} recordings with "
+                 f"two robots their boards' uptimes were at most {max(gaps) * 60:.0f} s apart ({worst * 100:.2f} % "
+                 "of speed at the fitted drift), as batteries charged together run down together")
+    return True
 
 
 def speed_envelope(env: Envelope, prior: Envelope, motor: MotorFit, margin: float, notes: list[str]
@@ -266,7 +301,7 @@ def _speed_basis(env: Envelope, motor: MotorFit, drift: SpeedDrift | None
     own point in the whole span (two wheels at opposite ends of it turn a robot that drives
     straight). Without a clear drift the speeds are as measured and there is no factor."""
     if drift is None or not drift.significant:
-        return replace(env, motor_speed_scale=None), motor.per_command()
+        return replace(env, motor_speed_scale=None, motor_speed_scale_shared=False), motor.per_command()
     lo, hi = drift.factor_span
     scale = _widen(lo, 1.0, hi, 0.0, floor=SPEED_SCALE_RANGE[0], ceil=SPEED_SCALE_RANGE[1])
     return replace(env, motor_speed_scale=scale), at_reference_charge(motor, drift).per_command()

@@ -96,6 +96,9 @@ class Envelope:
     # both wheels and every command faster or slower together); motor_speed_cm_s then holds the
     # speeds at the factor 1. None: 1, each speed drawn on its own as the spec says
     motor_speed_scale: Interval | None = None
+    # the robots of a contest draw the factor together (batteries charged together run down
+    # together): the prey takes the predator's point of the interval. False: each its own
+    motor_speed_scale_shared: bool = False
 
     def to_json(self) -> dict[str, Any]:
         """The document as JSON-ready data."""
@@ -121,6 +124,8 @@ class Envelope:
             doc["actuation_accel_cm_s2"] = self.actuation_accel_cm_s2.to_json()
         if self.motor_speed_scale is not None:
             doc["motor_speed_scale"] = self.motor_speed_scale.to_json()
+            if self.motor_speed_scale_shared:
+                doc["motor_speed_scale_shared"] = True
         if self.ir_delay_s is not None and self.ir_refresh_s is not None:
             doc["ir"]["delay_s"] = self.ir_delay_s.to_json()
             doc["ir"]["refresh_s"] = self.ir_refresh_s.to_json()
@@ -258,6 +263,12 @@ class _Reader:
                  if "actuation_accel_cm_s2" in doc else None)
         scale = (self.interval(doc["motor_speed_scale"], "motor_speed_scale", *SPEED_SCALE_RANGE)
                  if "motor_speed_scale" in doc else None)
+        shared = doc.get("motor_speed_scale_shared", False)
+        if not isinstance(shared, bool):
+            raise self.fail("motor_speed_scale_shared", shared, "must be true or false")
+        if shared and scale is None:
+            raise EnvelopeError(f"{self.source}: field motor_speed_scale is missing "
+                                "(it comes with motor_speed_scale_shared)")
         ir = self.get(doc, "ir", "")
         ir_lat = self.interval(self.get(ir, "latency_s", "ir"), "ir.latency_s", 0.0)
         ir_delay = self.interval(ir["delay_s"], "ir.delay_s", 0.0) if "delay_s" in ir else None
@@ -292,7 +303,8 @@ class _Reader:
                         unmodelled=unmodelled, fit=fit, actuation_time_constant_s=tau, actuation_accel_cm_s2=accel,
                         ir_delay_s=ir_delay,
                         ir_refresh_s=ir_refresh, ir_robot_factor=robot_factor, ir_robot_response=robot_rows,
-                        ir_robot_max_range_cm=robot_range, motor_speed_scale=scale)
+                        ir_robot_max_range_cm=robot_range, motor_speed_scale=scale,
+                        motor_speed_scale_shared=shared)
 
     def rows(self, rows_doc: Any, path: str) -> tuple[ResponseRow, ...]:
         """A response table: a non-empty list of rows in ascending distance, readings in 0..255."""
@@ -481,6 +493,24 @@ def draw_trial(env: Envelope, rng: np.random.Generator) -> TrialDraw:
         base = (period, speeds, *base[2:])
     return TrialDraw(*base, actuation_time_constant_s=tau, ir_robot_factor=factor,
                      ir_robot_max_range_cm=robot_range, actuation_accel_cm_s2=accel, motor_speed_scale=scale, **held)
+
+
+def shared_speed_scale(envs: tuple[Envelope, Envelope], draws: tuple[TrialDraw, TrialDraw]
+                       ) -> tuple[TrialDraw, TrialDraw]:
+    """The contest's two draws with the speeds' common factor drawn together, where both envelopes
+    say so (`motor_speed_scale_shared`): the second robot takes the first's point of its own
+    interval (the same fraction of the way from low to high), its speeds rescaled to match.
+    Each robot's draws are made first, in their order, so nothing else a contest draws changes."""
+    a, b = envs
+    if not (a.motor_speed_scale_shared and b.motor_speed_scale_shared) or a.motor_speed_scale is None \
+            or b.motor_speed_scale is None:
+        return draws
+    ia, ib = a.motor_speed_scale, b.motor_speed_scale
+    q = 0.5 if ia.high <= ia.low else (draws[0].motor_speed_scale - ia.low) / (ia.high - ia.low)
+    scale = ib.low + q * (ib.high - ib.low)
+    k = scale / draws[1].motor_speed_scale  # both >= SPEED_SCALE_RANGE[0] > 0
+    speeds = {w: {c: v * k for c, v in draws[1].wheel_speed_cm_s[w].items()} for w in WHEELS}
+    return draws[0], dataclasses.replace(draws[1], wheel_speed_cm_s=speeds, motor_speed_scale=scale)
 
 
 def response_bounds(env: Envelope, distance_cm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -27,7 +27,9 @@ def cmd_show(args: argparse.Namespace) -> int:
     if env.actuation_accel_cm_s2 is not None:
         print(f"  wheel accel (cm/s^2)     {_iv(env.actuation_accel_cm_s2)}  (acceleration limit)")
     if env.motor_speed_scale is not None:
-        print(f"  wheel speed factor       {_iv(env.motor_speed_scale)}  (one per robot and trial, on every speed)")
+        who = ("one per trial, the robots' drawn together" if env.motor_speed_scale_shared
+               else "one per robot and trial")
+        print(f"  wheel speed factor       {_iv(env.motor_speed_scale)}  ({who}, on every speed)")
     print("  wheel speed (cm/s)       left                  right")
     for c in COMMANDS:
         left, right = env.motor_speed_cm_s["left"][c], env.motor_speed_cm_s["right"][c]

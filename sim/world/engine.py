@@ -40,7 +40,7 @@ from sim.contest import (
     wrap_deg,
 )
 from sim.controller import COMMAND_WORDS, IR_THREE_LEVEL_BANDS, MUL, STOP, ControllerBatch
-from sim.envelope import Envelope, ResponseRow, TrialDraw, draw_trial, held_age
+from sim.envelope import Envelope, ResponseRow, TrialDraw, draw_trial, held_age, shared_speed_scale
 from sim.fitness import contest_fitness
 from sim.genome.model import Genome
 from sim.phenotype import Phenotype, phenotype
@@ -97,7 +97,8 @@ def prepare(cfg: ContestConfig, envelopes: tuple[Envelope, Envelope], phenos: tu
         draws.append(d)
         n_ir.append(rng.random((updates, 4)))
         n_br.append(rng.random((updates, 4)))
-    return ContestSetup(seed, arena, start, (draws[0], draws[1]), (n_ir[0], n_ir[1]), (n_br[0], n_br[1]))
+    pair = shared_speed_scale(envelopes, (draws[0], draws[1]))  # batteries that run down together
+    return ContestSetup(seed, arena, start, pair, (n_ir[0], n_ir[1]), (n_br[0], n_br[1]))
 
 
 _BODIES: OrderedDict[tuple, Phenotype] = OrderedDict()

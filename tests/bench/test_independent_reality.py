@@ -495,6 +495,8 @@ def test_a_fast_battery_droop_is_held_as_one_factor_on_the_speeds(tmp_path) -> N
     assert drift["significant"] and abs(drift["per_min"] - truth) < 3 * drift["se_per_min"], drift
     scale = env.motor_speed_scale
     assert scale is not None and scale.estimate == 1.0, env.to_json().get("motor_speed_scale")
+    # the twin starts both boards together and both batteries run down from then on
+    assert env.motor_speed_scale_shared, cal.notes
     battery = lambda u: 1 - FAST_DROOP * u  # noqa: E731
     assert scale.low == pytest.approx(battery(hi) / battery(ref), abs=0.03)
     assert scale.high == pytest.approx(battery(lo) / battery(ref), abs=0.03)

@@ -86,3 +86,33 @@ def test_a_prior_factor_does_not_carry_over_without_a_drift() -> None:
     prior = replace(thesis_preset(), motor_speed_scale=Interval(1.0, 0.8, 1.2))
     env, _ = speed_envelope(prior, prior, MotorFit(_session(0.0, np.random.default_rng(13))), 0.05, [])
     assert env.motor_speed_scale is None
+
+
+def test_the_factor_is_drawn_together_where_the_boards_ran_down_together() -> None:
+    """`charged_together` (calibration.calibrate): the robots share one factor when, in every
+    recording with two of them, their boards' uptimes were close enough that at the fitted drift
+    their charges differed by at most 2 %. Truth: the uptime gaps written here and that rule
+    worked by hand (2.4 %/min: 0.5 min apart is 1.2 %, 1.5 min is 3.6 %)."""
+    from types import SimpleNamespace
+
+    from calibration.calibrate import charged_together, uptime_gaps_min
+    from calibration.fit_motion import SpeedDrift
+
+    drift = SpeedDrift(per_min=-0.024, se_per_min=0.001, uptime_min=(0.0, 16.0), samples=500, ref_min=7.0)
+
+    def runs(offsets_s: list[tuple[float, ...]]) -> list:
+        out = []
+        for k, offs in enumerate(offsets_s):
+            rec = SimpleNamespace(name=f"rec{k}")
+            out += [SimpleNamespace(rec=rec, clock=SimpleNamespace(offset_s=o)) for o in offs]
+        return out
+
+    together = runs([(100.0, 100.4), (100.0, 130.0), (5.0,)])  # a one-robot script says nothing
+    assert uptime_gaps_min(together) == pytest.approx([0.4 / 60, 0.5])
+    notes: list[str] = []
+    assert charged_together(together, drift, notes) is True and "draw one factor together" in notes[0]
+    apart = runs([(100.0, 100.4), (100.0, 190.0)])
+    notes = []
+    assert charged_together(apart, drift, notes) is False and "each robot draws its own factor" in notes[0]
+    assert charged_together(runs([(5.0,), (7.0,)]), drift, []) is False  # no recording with two robots
+    assert charged_together(together, None, []) is False

@@ -58,6 +58,10 @@ def _doc():
      "field motor_speed_scale"),
     (lambda d: d.update(motor_speed_scale={"estimate": 1.0, "low": 0.9, "high": 2.5}),
      "field motor_speed_scale"),
+    (lambda d: d.update(motor_speed_scale_shared=True),
+     "field motor_speed_scale is missing (it comes with motor_speed_scale_shared)"),
+    (lambda d: d.update(motor_speed_scale={"estimate": 1.0, "low": 0.9, "high": 1.1}, motor_speed_scale_shared="yes"),
+     "field motor_speed_scale_shared = 'yes': must be true or false"),
     (lambda d: d["ir"].update(refresh_s={"estimate": 0.1, "low": 0.1, "high": 0.1}),
      "field ir.delay_s is missing (it comes with ir.refresh_s)"),
     (lambda d: d["ir"].update(delay_s={"estimate": 0.1, "low": 0.2, "high": 0.3},
@@ -256,3 +260,42 @@ def test_the_speeds_common_factor_round_trips_is_drawn_last_and_scales_every_spe
         assert dataclasses.replace(b, wheel_speed_cm_s=a.wheel_speed_cm_s, motor_speed_scale=1.0) == a
         factors.append(f)
     assert min(factors) < 0.85 and max(factors) > 1.05  # uniform over the interval, not its estimate
+
+
+def test_a_shared_speed_factor_round_trips_and_both_robots_of_a_contest_draw_it_together(tmp_path):
+    """`motor_speed_scale_shared` (docs/envelope.md): written only when true, read back; in a
+    contest (sim.world.engine.prepare) the prey then takes the predator's point of its own
+    interval, its ten speeds rescaled to it, and every other draw of both robots is what it is
+    without the flag. Truth: the definition (batteries charged together run down together)."""
+    from sim.config import ContestConfig
+    from sim.genome import random_genome
+    from sim.world.engine import body_of, prepare
+
+    own = dataclasses.replace(_extended(), motor_speed_scale=Interval(1.0, 0.8, 1.2))
+    shared = dataclasses.replace(own, motor_speed_scale_shared=True)
+    write_envelope(shared, tmp_path / "e.json")
+    assert json.loads((tmp_path / "e.json").read_text())["motor_speed_scale_shared"] is True
+    assert read_envelope(tmp_path / "e.json") == shared and "motor_speed_scale_shared" not in own.to_json()
+    other = dataclasses.replace(shared, motor_speed_scale=Interval(1.0, 0.5, 0.9))  # another robot's interval
+    rng = np.random.default_rng(5)
+    phenos = (body_of(random_genome(rng, "predator")), body_of(random_genome(rng, "prey")))
+    cfg = ContestConfig()
+    apart = []
+    for seed in range(30):
+        a = prepare(cfg, (own, own), phenos, seed)
+        b = prepare(cfg, (shared, shared), phenos, seed)
+        c = prepare(cfg, (shared, other), phenos, seed)
+        assert b.draws[0] == a.draws[0] and b.start == a.start
+        f0, f1 = a.draws[0].motor_speed_scale, a.draws[1].motor_speed_scale
+        apart.append(abs(f0 - f1))
+        assert b.draws[1].motor_speed_scale == pytest.approx(f0, abs=1e-12)
+        q = (f0 - 0.8) / 0.4
+        assert c.draws[1].motor_speed_scale == pytest.approx(0.5 + q * 0.4, abs=1e-12)
+        for w in ("left", "right"):
+            for cmd, v in a.draws[1].wheel_speed_cm_s[w].items():
+                assert b.draws[1].wheel_speed_cm_s[w][cmd] == pytest.approx(v / f1 * f0, abs=1e-9)
+        keep = {"wheel_speed_cm_s": a.draws[1].wheel_speed_cm_s, "motor_speed_scale": f1}
+        assert dataclasses.replace(b.draws[1], **keep) == a.draws[1]
+        # one envelope without the flag: each draws its own
+        assert prepare(cfg, (shared, own), phenos, seed).draws == a.draws
+    assert max(apart) > 0.1  # without the flag the two robots' factors do differ
