@@ -6,10 +6,10 @@ the simulator's MuJoCo world (`sim.world.live`, the arena, its obstacles and the
 and driven by the commands its telemetry shows, through the envelope's wheel speeds, actuation
 latency and lag. Where calibration measured the speeds drifting with the boards' uptime (a
 battery running down), each robot's speeds are those at its charge in that recording, as a
-trial is scored (`bench.score.at_charge`). The divergence at each horizon (1, 5 and 10 s by default) is the distance and
-heading difference between the simulated and the tracked pose. An envelope that explains the
-data keeps the 1 s divergence to a few centimetres; wrong speeds, a wrong latency or an
-unmodelled transient show as growth with the horizon.
+trial is scored (`bench.score.at_charge`). The divergence at each horizon (1, 5 and 10 s by
+default) is the distance and heading difference between the simulated and the tracked pose.
+An envelope that explains the data keeps the 1 s divergence to a few centimetres; wrong
+speeds, a wrong latency or an unmodelled transient show as growth with the horizon.
 """
 
 from __future__ import annotations
