@@ -14,7 +14,9 @@ its own world. For each, the demo's own contest
 trials (`bench.demo._bench`: the run's plan, seed, twin and starts; the set's envelope for the
 simulated side, the round's fitted one or the perfect world's) put the set's two champions on
 that world for the first TRIALS starts, and the set's figures are printed beside the run's own
-first TRIALS trials. Recordings and scores are kept under DIR/NAME; a variant already run there
+first TRIALS trials, with each species' bench fitness minus the run's own, start by start, and a
+95 % bootstrap interval over the starts (a set's figures alone mix the change with chance: one
+12-trial set moves by several catches). Recordings and scores are kept under DIR/NAME; a variant already run there
 is kept (run again with the same DIR to finish one that was stopped). The last line is one JSON
 object with every figure.
 """
@@ -28,6 +30,8 @@ import sys
 import time
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -65,6 +69,24 @@ def figures(scores: list[dict[str, Any]], seed: int) -> dict[str, Any]:
             "brier_ci95": f["ci95"]["catch_brier"], "transfer_ratio": f["transfer_ratio"],
             "bench_fitness": {k: round(v, 2) for k, v in f["bench_fitness"].items()},
             "sim_fitness": {k: round(v, 2) for k, v in f["sim_fitness"].items()}}
+
+
+def paired(own: list[dict[str, Any]], scores: list[dict[str, Any]], seed: int,
+           resamples: int = 2000) -> dict[str, Any]:
+    """Each species' bench fitness on the variant minus as run, start by start (the same starts,
+    controllers and simulated side), with a 95 % bootstrap interval over the starts: the test of
+    whether taking effects away changed the bench, apart from one set's chance."""
+    n = min(len(own), len(scores))
+    rng = np.random.default_rng(seed + 7)
+    idx = rng.integers(0, n, (resamples, n))
+    out: dict[str, Any] = {"starts": n, "catches_changed": sum(
+        bool(a["real"]["caught"]) != bool(b["real"]["caught"]) for a, b in zip(own[:n], scores[:n], strict=True))}
+    for sp in ("predator", "prey"):
+        d = np.array([b["real"]["fitness"][sp] - a["real"]["fitness"][sp]
+                      for a, b in zip(own[:n], scores[:n], strict=True)], float)
+        lo, hi = np.percentile(d[idx].mean(1), [2.5, 97.5])
+        out[sp] = {"mean": round(float(d.mean()), 3), "ci95": [round(float(lo), 3), round(float(hi), 3)]}
+    return out
 
 
 def variant(text: str) -> tuple[str, dict[str, float]]:
@@ -122,6 +144,8 @@ def main() -> int:
         scores = [kept_score(out, args.set, k) for k in range(args.trials)]
         rows[name] = {"changes": changes, "seconds": round(time.monotonic() - t0, 1),
                       "timing_repeats": res["timing_repeats"], **figures([s for s in scores if s], seed)}
+        if all(s is not None for s in own) and all(s is not None for s in scores):
+            rows[name]["paired_vs_as_run"] = paired([s for s in own if s], [s for s in scores if s], seed)
 
     print(f"\nset {args.set} of {args.run}, first {args.trials} starts, reality {doc['reality']}:")
     print(f"{'world':14s} {'catches':>8s} {'sim rate':>8s} {'Brier':>6s} {'95 %':>13s} {'ratio pred/prey':>16s} "
@@ -132,6 +156,13 @@ def main() -> int:
         print(f"{name:14s} {r['bench_catches']:>4d}/{r['trials']:<3d} {r['sim_catch_rate']:8.2f} "
               f"{r['catch_brier']:6.3f} {lo:6.3f}-{hi:<6.3f} {tr['predator']:7.2f}/{tr['prey']:<8.2f} "
               f"{r['bench_fitness']['predator']:10.2f}")
+    for name, r in rows.items():
+        if "paired_vs_as_run" in r:
+            pr = r["paired_vs_as_run"]
+            said = ", ".join(f"{sp} {pr[sp]['mean']:+.2f} ({pr[sp]['ci95'][0]:+.2f} to {pr[sp]['ci95'][1]:+.2f})"
+                             for sp in ("predator", "prey"))
+            print(f"{name}: bench fitness minus as run over the same {pr['starts']} starts: {said}; "
+                  f"{pr['catches_changed']} outcome(s) changed")
     print(json.dumps({"run": str(args.run), "set": args.set, "rows": rows}))
     return 0
 
