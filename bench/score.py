@@ -204,8 +204,10 @@ def score_recording(
     tracks: Tracks | None = None,
     catch_shape: str = "sim",
     accept_poor_timing: bool = False,
+    prey_envelope: Envelope | None = None,
 ) -> Score:
-    """Score a contest recording against `sim_trials` simulated contests with `envelope`.
+    """Score a contest recording against `sim_trials` simulated contests with `envelope`
+    (the prey's with `prey_envelope` where given: two robots of a reality at fixed points).
 
     `catch_shape`: what must touch for a bench catch (`catch_shapes`); `sim` by default, the
     shapes whose contact ends a simulated contest. A recording whose timing fails the quality
@@ -246,7 +248,8 @@ def score_recording(
     ]
     start = (pose0[0], pose0[1])
     # the batteries' charge at this trial, when calibration measured the speeds' drift with uptime
-    (env_pred, charge_pred), (env_prey, charge_prey) = at_charge(env, rec, "pred"), at_charge(env, rec, "prey")
+    (env_pred, charge_pred), (env_prey, charge_prey) = (at_charge(env, rec, "pred"),
+                                                        at_charge(prey_envelope or env, rec, "prey"))
     sims = run_contests(
         [(genomes["pred"], genomes["prey"])] * sim_trials,
         cfg,

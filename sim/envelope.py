@@ -495,6 +495,35 @@ def draw_trial(env: Envelope, rng: np.random.Generator) -> TrialDraw:
                      ir_robot_max_range_cm=robot_range, actuation_accel_cm_s2=accel, motor_speed_scale=scale, **held)
 
 
+def fixed_at(env: Envelope, draw: TrialDraw) -> Envelope:
+    """The envelope that draws `draw` at every trial: each interval the draw took a value from
+    holds that value alone (a reality that is one point of the envelope, the same in every
+    trial). Kept as they are: the response tables (their bands are each reading's noise), the
+    IR sensors' phases (each trial starts the sensors afresh) and the speeds' common factor,
+    which must not have been drawn (`draw.motor_speed_scale` 1; the factor is a battery's
+    charge, known per trial, `bench.score.at_charge`)."""
+    if draw.motor_speed_scale != 1.0:
+        raise ValueError("fixed_at: draw the speeds without their common factor (motor_speed_scale None)")
+    fix = Interval.fixed
+    out = dataclasses.replace(
+        env, control_period_s=fix(draw.control_period_s),
+        motor_speed_cm_s={w: {c: fix(v) for c, v in draw.wheel_speed_cm_s[w].items()} for w in WHEELS},
+        actuation_latency_s=fix(draw.actuation_latency_s), ir_latency_s=fix(draw.ir_latency_s),
+        ir_max_range_cm=fix(draw.ir_max_range_cm), brush_latency_s=fix(draw.brush_latency_s),
+        brush_p_miss=fix(draw.brush_p_miss), brush_p_false=fix(draw.brush_p_false))
+    if env.actuation_time_constant_s is not None:
+        out = dataclasses.replace(out, actuation_time_constant_s=fix(draw.actuation_time_constant_s))
+    if env.ir_delay_s is not None and env.ir_refresh_s is not None and draw.ir_delay_s is not None:
+        out = dataclasses.replace(out, ir_delay_s=fix(draw.ir_delay_s), ir_refresh_s=fix(draw.ir_refresh_s))
+    if env.ir_robot_factor is not None:
+        out = dataclasses.replace(out, ir_robot_factor=fix(draw.ir_robot_factor))
+    if env.ir_robot_max_range_cm is not None and draw.ir_robot_max_range_cm is not None:
+        out = dataclasses.replace(out, ir_robot_max_range_cm=fix(draw.ir_robot_max_range_cm))
+    if env.actuation_accel_cm_s2 is not None:
+        out = dataclasses.replace(out, actuation_accel_cm_s2=fix(draw.actuation_accel_cm_s2))
+    return out
+
+
 def shared_speed_scale(envs: tuple[Envelope, Envelope], draws: tuple[TrialDraw, TrialDraw]
                        ) -> tuple[TrialDraw, TrialDraw]:
     """The contest's two draws with the speeds' common factor drawn together, where both envelopes

@@ -299,3 +299,31 @@ def test_a_shared_speed_factor_round_trips_and_both_robots_of_a_contest_draw_it_
         # one envelope without the flag: each draws its own
         assert prepare(cfg, (shared, own), phenos, seed).draws == a.draws
     assert max(apart) > 0.1  # without the flag the two robots' factors do differ
+
+
+def test_an_envelope_fixed_at_a_draw_draws_that_point_in_every_trial(tmp_path):
+    """`sim.envelope.fixed_at` (a reality at one point of the envelope, benchmarks/fixed_reality.py):
+    the fixed envelope, written and read back, draws the same values as the draw it was fixed at,
+    whatever the generator, except the IR sensors' phases, which stay per trial; its response
+    table (each reading's noise) and the speeds' common factor are the envelope's own; a draw that
+    took the factor is refused. Truth: the definition (uniform draws from one-point intervals)."""
+    from sim.envelope import fixed_at, write_envelope
+
+    full = dataclasses.replace(_extended(), actuation_accel_cm_s2=Interval(150.0, 140.0, 160.0),
+                               ir_robot_factor=Interval(0.8, 0.6, 1.0), motor_speed_scale=Interval(1.0, 0.8, 1.1))
+    plain = dataclasses.replace(full, motor_speed_scale=None)
+    d = draw_trial(plain, np.random.default_rng(3))
+    env = fixed_at(full, d)
+    write_envelope(env, tmp_path / "e.json")
+    env = read_envelope(tmp_path / "e.json")
+    assert env.ir_response == full.ir_response and env.motor_speed_scale == full.motor_speed_scale
+    assert env.actuation_latency_s.low == env.actuation_latency_s.high == pytest.approx(d.actuation_latency_s)
+    again = [draw_trial(dataclasses.replace(env, motor_speed_scale=None), np.random.default_rng(s))
+             for s in range(5)]
+    for a in again:
+        assert dataclasses.replace(a, ir_phase_s=d.ir_phase_s) == d
+    assert len({a.ir_phase_s for a in again}) == 5  # the phases are drawn afresh
+    other = draw_trial(plain, np.random.default_rng(4))  # the envelope itself draws another point
+    assert other.wheel_speed_cm_s != d.wheel_speed_cm_s and other.ir_robot_factor != d.ir_robot_factor
+    with pytest.raises(ValueError, match="common factor"):
+        fixed_at(full, draw_trial(full, np.random.default_rng(3)))
