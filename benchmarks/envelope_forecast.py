@@ -2,7 +2,7 @@
 each envelope, with the demo's seeds, and the set's figures side by side.
 
     .venv/bin/python benchmarks/envelope_forecast.py REC_DIR [REC_DIR ...] --envelope NAME=FILE [...]
-        [--closest-lag] [--sim-trials 10] [--seed 2005]
+        [--closest-lag] [--at-estimates] [--sim-trials 10] [--seed 2005]
 
 Each REC_DIR is one contest recording of the same two controllers (a demo run's
 `recordings/contest-fitted-K`, or a `world_ablation.py` variant's); trial K's simulated
@@ -10,7 +10,9 @@ contests are drawn from seed + 1000 K as the demo draws them, so a run's own env
 run's own scores. With `--closest-lag`, each envelope that holds an acceleration limit is also
 scored with the first-order lag its calibration fitted beside the ramp (`fit.actuation_shapes`),
 as envelopes held before the ramp extension: the lag's dead time (its interval shifted with it)
-and time constant, and no limit. Per envelope it prints the bench catches, the simulated catch
+and time constant, and no limit. With `--at-estimates`, each envelope is also scored with every
+interval at its estimate (NAME@estimates, `sim.envelope.at_estimates`): calibration's best values
+without the width it adds for what it does not know. Per envelope it prints the bench catches, the simulated catch
 rate, the Brier score with its 95 % interval and its p as simulated, and the transfer ratios
 with theirs; then each trial's simulated catch rate under each envelope. The last line is one
 JSON object with every figure.
@@ -33,7 +35,7 @@ from bench.errors import CliError  # noqa: E402
 from bench.gap_stats import set_figures  # noqa: E402
 from bench.score import score_recording  # noqa: E402
 from calibration.errors import CalibrationPackageError  # noqa: E402
-from sim.envelope import Envelope, EnvelopeError, Interval, read_envelope  # noqa: E402
+from sim.envelope import Envelope, EnvelopeError, Interval, at_estimates, read_envelope  # noqa: E402
 
 
 def closest_lag(env: Envelope, source: str) -> Envelope:
@@ -62,6 +64,7 @@ def main() -> int:
     ap.add_argument("recordings", type=Path, nargs="+", metavar="REC_DIR")
     ap.add_argument("--envelope", action="append", required=True, metavar="NAME=FILE")
     ap.add_argument("--closest-lag", action="store_true")
+    ap.add_argument("--at-estimates", action="store_true")
     ap.add_argument("--sim-trials", type=int, default=10)
     ap.add_argument("--seed", type=int, default=2005)
     args = ap.parse_args()
@@ -78,6 +81,8 @@ def main() -> int:
             raise CliError(str(exc)) from None
         if args.closest_lag and envelopes[name].actuation_accel_cm_s2 is not None:
             envelopes[f"{name}-lag"] = closest_lag(envelopes[name], path)
+    if args.at_estimates:
+        envelopes.update({f"{name}@estimates": at_estimates(env) for name, env in list(envelopes.items())})
     per: dict[str, list[dict[str, Any]]] = {n: [] for n in envelopes}
     for i, rec in enumerate(args.recordings):
         k = trial_number(rec, i)

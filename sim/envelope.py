@@ -495,6 +495,17 @@ def draw_trial(env: Envelope, rng: np.random.Generator) -> TrialDraw:
                      ir_robot_max_range_cm=robot_range, actuation_accel_cm_s2=accel, motor_speed_scale=scale, **held)
 
 
+def at_estimates(env: Envelope) -> Envelope:
+    """The envelope with every interval at its estimate (a forecast at calibration's best values:
+    benchmarks/envelope_forecast.py --at-estimates). The response tables keep their bands, which
+    are each reading's noise, and the IR sensors' phases are still drawn per trial."""
+    fixed: dict[str, Any] = {f.name: Interval.fixed(getattr(env, f.name).estimate)
+                             for f in dataclasses.fields(env) if isinstance(getattr(env, f.name), Interval)}
+    fixed["motor_speed_cm_s"] = {w: {c: Interval.fixed(iv.estimate) for c, iv in d.items()}
+                                 for w, d in env.motor_speed_cm_s.items()}
+    return dataclasses.replace(env, **fixed)
+
+
 def fixed_at(env: Envelope, draw: TrialDraw) -> Envelope:
     """The envelope that draws `draw` at every trial: each interval the draw took a value from
     holds that value alone (a reality that is one point of the envelope, the same in every

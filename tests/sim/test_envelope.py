@@ -327,3 +327,27 @@ def test_an_envelope_fixed_at_a_draw_draws_that_point_in_every_trial(tmp_path):
     assert other.wheel_speed_cm_s != d.wheel_speed_cm_s and other.ir_robot_factor != d.ir_robot_factor
     with pytest.raises(ValueError, match="common factor"):
         fixed_at(full, draw_trial(full, np.random.default_rng(3)))
+
+
+def test_an_envelope_at_its_estimates_draws_the_estimates(tmp_path):
+    """`sim.envelope.at_estimates` (benchmarks/envelope_forecast.py --at-estimates): every draw of
+    every robot is each interval's estimate, the ten speeds and the extensions included, and the
+    document round-trips; the response table's band stays (each reading's noise). Truth: the
+    definition, checked against the estimates read off the envelope by hand."""
+    from sim.envelope import at_estimates
+
+    full = dataclasses.replace(_extended(), actuation_accel_cm_s2=Interval(150.0, 140.0, 160.0),
+                               ir_robot_factor=Interval(0.8, 0.6, 1.0), motor_speed_scale=Interval(1.0, 0.8, 1.1))
+    env = at_estimates(full)
+    write_envelope(env, tmp_path / "e.json")
+    assert read_envelope(tmp_path / "e.json") == env and env.ir_response == full.ir_response
+    for seed in range(5):
+        d = draw_trial(env, np.random.default_rng(seed))
+        assert d.wheel_speed_cm_s == {w: {c: iv.estimate for c, iv in full.motor_speed_cm_s[w].items()}
+                                      for w in ("left", "right")}
+        assert (d.actuation_latency_s, d.ir_latency_s, d.ir_max_range_cm) == (
+            full.actuation_latency_s.estimate, full.ir_latency_s.estimate, full.ir_max_range_cm.estimate)
+        assert (d.actuation_time_constant_s, d.ir_delay_s, d.ir_refresh_s) == (0.04, 0.15, 0.1)
+        assert (d.actuation_accel_cm_s2, d.ir_robot_factor, d.motor_speed_scale) == (150.0, 0.8, 1.0)
+        assert (d.brush_latency_s, d.brush_p_miss, d.brush_p_false) == (
+            full.brush_latency_s.estimate, full.brush_p_miss.estimate, full.brush_p_false.estimate)
