@@ -70,14 +70,14 @@ def main() -> int:
     try:
         env = read_envelope(args.envelope)
     except (OSError, EnvelopeError) as exc:
-        raise CliError(f"{args.envelope}: {exc}") from None
+        raise CliError(str(exc)) from None
     recs = []
     for path in args.recordings:
         try:
             rec = read_recording(path)
             recs.append((path, track_recording(rec)))
         except (OSError, CalibrationPackageError) as exc:
-            raise CliError(f"{path}: {exc}") from None
+            raise CliError(str(exc) if str(path) in str(exc) else f"{path}: {exc}") from None
     t0 = time.monotonic()
     bench: list[dict[str, Any]] = []
     sets: dict[str, np.ndarray] = {m: np.zeros((args.replicates, len(recs), 3)) for m in ("per-trial", "fixed")}
