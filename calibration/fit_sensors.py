@@ -284,10 +284,10 @@ def fit_ir(runs: list[RobotRun], bin_cm: float = 5.0, half_angle: float = IR_CON
     pooled = _max_range(d, raw)
     measure, square, by_angle = choose_range([c[2] for c in chans])
     rng = square if np.isfinite(square) else pooled
-    per_range = [_max_range(c[2].distance, c[2].raw) for c in chans if (c[2].raw == 0).any()]
     # with enough readings of the other robot its response is fitted on its own (ir.robot_factor)
     # and the table is the walls'; with too few the table pools every surface, as it always did
     separate = int((on_robot & (raw > 0) & (d < rng)).sum()) >= SURFACE_MIN_READINGS
+    per_range = sensor_ranges(chans, separate)
     rows = _response_rows(d, raw, ~(on_robot & separate), rng, bin_cm, 5)
     # the other robot's own cut-off and rows, from its readings alone, when both sides of the
     # cut-off hold enough of them (contest recordings; the ir-robot script sees it only close up)
@@ -297,6 +297,28 @@ def fit_ir(runs: list[RobotRun], bin_cm: float = 5.0, half_angle: float = IR_CON
         boot, square, pooled, by_angle, measure, surface_response([c[2] for c in chans], rows, rng),
         robot_response([c[2] for c in chans], rows, rng) if separate else None, robot_rows, robot_range,
     )
+
+
+def sensor_ranges(chans: list[tuple[RobotRun, SensorMount, IrChannel]], walls_only: bool) -> list[float]:
+    """Each sensor's own cut-off: its readings pooled over every recording (one robot's sensor
+    is the same part in all of them), placed as the walls' is (`_placed_range`: enough readings
+    seen inside it and zeros beyond it), else left out; without the other robot's readings when
+    `walls_only` (the robot has a response of its own). One cut-off per recording and channel
+    instead would give the interval the lowest of many noisy ones, lower with every recording."""
+    groups: dict[tuple[str, str], list[IrChannel]] = {}
+    for run, sensor, ch in chans:
+        groups.setdefault((run.robot, sensor.id), []).append(ch)
+    out = []
+    for chs in groups.values():
+        d = np.concatenate([c.distance for c in chs])
+        raw = np.concatenate([c.raw for c in chs])
+        if walls_only:
+            keep = ~np.concatenate([c.robot_hit for c in chs])
+            d, raw = d[keep], raw[keep]
+        r, _ = _placed_range(d, raw)
+        if np.isfinite(r):
+            out.append(r)
+    return out
 
 
 def robot_table(d: np.ndarray, raw: np.ndarray, on_robot: np.ndarray,

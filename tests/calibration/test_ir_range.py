@@ -196,3 +196,34 @@ def test_a_robot_that_falls_off_flatter_than_walls_gets_its_own_table_and_range(
     none = _robot_table(thesis_preset(), IrFit(np.zeros(1), np.zeros(1), 0.1, [0.1], 0.0, 40.0, [40.0], [], [], 0),
                         0.0, notes, thesis_preset())
     assert not none.robot_table and len(notes) == 1
+
+
+def test_each_sensor_has_one_cut_off_over_every_recording() -> None:
+    """`sensor_ranges`: a sensor's cut-off from its readings pooled over the recordings, not one
+    per recording. Truth: a detector written here that sees a wall with probability
+    1 / (1 + exp((d - 40) / 1.5)), a cut-off of 40 cm, in 40 recordings of 40 readings each
+    (the other robot, where its own readings are set apart, cut off at 25 cm). One cut-off per
+    recording puts the lowest of them far below 40; pooled, each sensor's is within 2 cm."""
+    from types import SimpleNamespace
+
+    from calibration.fit_sensors import _max_range, sensor_ranges
+
+    rng = np.random.default_rng(11)
+    chans = []
+    for rec in range(40):
+        run = SimpleNamespace(robot="pred" if rec % 2 else "prey")
+        for sid in ("IR1", "IR2"):
+            d = rng.uniform(0.0, 80.0, 40)
+            robot = rng.random(40) < 0.7  # mostly the other robot: pooled with it, its cut-off wins
+            cut = np.where(robot, 25.0, 40.0)
+            seen = rng.random(40) < 1 / (1 + np.exp((d - cut) / 1.5))
+            ch = IrChannel(f"rec{rec}:{run.robot}", sid, np.arange(40) * 0.1, np.where(seen, 120, 0))
+            ch.distance, ch.robot_hit = d, robot
+            chans.append((run, SimpleNamespace(id=sid), ch))
+    walls = sensor_ranges(chans, walls_only=True)
+    assert len(walls) == 4  # two robots, two sensors each
+    assert all(abs(r - 40.0) < 2.0 for r in walls)
+    one_each = [_max_range(c.distance[~c.robot_hit], c.raw[~c.robot_hit]) for _, _, c in chans]
+    assert min(one_each) < 34.0  # what the interval's low end was before
+    mixed = sensor_ranges(chans, walls_only=False)
+    assert all(r < 30.0 for r in mixed)
