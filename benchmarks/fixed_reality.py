@@ -36,6 +36,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from bench.errors import CliError  # noqa: E402
+from bench.gap_stats import _band95, _two_sided_p  # noqa: E402
 from bench.score import score_recording  # noqa: E402
 from calibration.errors import CalibrationPackageError  # noqa: E402
 from calibration.recording import read_recording  # noqa: E402
@@ -52,10 +53,9 @@ def points(env: Envelope, rng: np.random.Generator) -> tuple[Envelope, Envelope]
 
 
 def band(values: np.ndarray, observed: float) -> dict[str, Any]:
-    lo, med, hi = np.percentile(values, [2.5, 50, 97.5])
-    p = 2 * min(float(np.mean(values <= observed)), float(np.mean(values >= observed)))
-    return {"median": round(float(med), 3), "band95": [round(float(lo), 3), round(float(hi), 3)],
-            "p": round(min(1.0, p), 3)}
+    """The replicate sets' median, central 95 % and the bench's two-sided p, as the set bands give them."""
+    return {"median": round(float(np.median(values)), 3), "band95": _band95(values),
+            "p": _two_sided_p(values, observed)}
 
 
 def main() -> int:

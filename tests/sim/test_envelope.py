@@ -307,7 +307,7 @@ def test_an_envelope_fixed_at_a_draw_draws_that_point_in_every_trial(tmp_path):
     whatever the generator, except the IR sensors' phases, which stay per trial; its response
     table (each reading's noise) and the speeds' common factor are the envelope's own; a draw that
     took the factor is refused. Truth: the definition (uniform draws from one-point intervals)."""
-    from sim.envelope import fixed_at, write_envelope
+    from sim.envelope import fixed_at
 
     full = dataclasses.replace(_extended(), actuation_accel_cm_s2=Interval(150.0, 140.0, 160.0),
                                ir_robot_factor=Interval(0.8, 0.6, 1.0), motor_speed_scale=Interval(1.0, 0.8, 1.1))
