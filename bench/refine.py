@@ -23,13 +23,15 @@ from sim.envelope import Envelope, Interval
 
 MIN_SCALE = 0.05  # of the older estimate, when its interval is narrower
 # aspects an envelope may leave out, and the value their absence means (robots read as walls)
-ABSENT_MEANS = {"ir.robot_factor": 1.0, "motor_speed_scale": 1.0}
+ABSENT_MEANS = {"ir.robot_factor": 1.0, "motor_speed_scale": 1.0, "ir.incidence_exponent": 0.0}
 
 
 def _floor(name: str) -> float:
     """The smallest change that counts for an aspect, in its unit."""
     if "cm_s" in name or name.endswith("_cm"):
         return 0.5  # speeds (cm/s) and distances (cm)
+    if name == "ir.incidence_exponent":
+        return 0.1  # a power of the cosine
     return 0.01  # times (s) and probabilities
 
 

@@ -21,7 +21,17 @@ from calibration.fit_motion import (
     make_run,
     speed_drift,
 )
-from calibration.fit_sensors import SQUARE_ON_DEG, BrushFit, IrFit, fit_brush, fit_ir, wilson
+from calibration.fit_sensors import (
+    INCIDENCE_MIN_SLANTED,
+    INCIDENCE_SLANTED_DEG,
+    SQUARE_ON_DEG,
+    BrushFit,
+    IrFit,
+    RangeBin,
+    fit_brush,
+    fit_ir,
+    wilson,
+)
 from calibration.protocols import PROTOCOLS
 from calibration.recording import Recording, read_recording
 from calibration.sanity import find_problems, from_prior
@@ -30,6 +40,7 @@ from calibration.track import TrackConfig, Tracks, track_recording
 from sim.envelope import (
     ACCEL_MIN_CM_S2,
     COMMANDS,
+    INCIDENCE_EXPONENT_MAX,
     ROBOT_FACTOR_MAX,
     SPEED_SCALE_RANGE,
     WHEELS,
@@ -68,6 +79,10 @@ def _widen(
         hi = min(hi, ceil)
     r = lambda v: round(float(v), 4)  # noqa: E731
     return Interval(r(est), r(min(lo, est)), r(max(hi, est)))
+
+
+def _cm(v: float) -> float | None:
+    return round(float(v), 2) if np.isfinite(v) else None
 
 
 def _inliers(vals: list[float], k: float = 4.0, floor: float = 0.5) -> list[float]:
@@ -351,6 +366,7 @@ def _ir(
         ir_robot_factor=_robot_factor(ir, margin, notes, prior),
     )
     env = _robot_table(env, ir, margin, notes, prior)
+    env = _incidence(env, ir, margin, notes, prior)
     if resolved:  # the sample-and-hold model itself (envelope extension)
         half = ir.refresh_s / 2
         b_lo, b_hi = ir.latency_boot if np.isfinite(ir.latency_boot[0]) else (ir.latency_s, ir.latency_s)
@@ -365,6 +381,31 @@ def _ir(
         "a telemetry period each side of the estimate (sample ages within one refresh), and the channels' bootstrap"
     )
     return replace(env, ir_delay_s=None, ir_refresh_s=None), ir
+
+
+def _incidence(env: Envelope, ir: IrFit, margin: float, notes: list[str], prior: Envelope) -> Envelope:
+    """ir.incidence_exponent (envelope extension) when the walls' readings clearly fall with the
+    angle of incidence (`IncidenceFit.significant`); none when they clearly do not; the prior's
+    when too few slanted readings could say."""
+    inc = ir.incidence
+    if inc is None:
+        if prior.ir_incidence_exponent is not None:
+            notes.append(f"ir.incidence_exponent: too few readings of slanted walls (< {INCIDENCE_MIN_SLANTED} at "
+                         f"{INCIDENCE_SLANTED_DEG:g} deg or more); from the prior")
+        return replace(env, ir_incidence_exponent=prior.ir_incidence_exponent)
+    if not inc.significant:
+        return replace(env, ir_incidence_exponent=None)
+
+    def spread(bins: list[RangeBin]) -> str:
+        placed = [b.range_cm for b in bins if b.surface == "wall" and np.isfinite(b.range_cm)]
+        return f"{min(placed):.1f}-{max(placed):.1f} cm" if placed else "none placed"
+
+    notes.append(f"ir.incidence_exponent: the walls' readings fall as cos^{inc.exponent:.2f} of the angle of "
+                 f"incidence (5-95 % {inc.p5:.2f}-{inc.p95:.2f}, {inc.readings} readings, {inc.slanted} at "
+                 f"{INCIDENCE_SLANTED_DEG:g} deg or more); the walls' cut-offs by angle are {spread(inc.raw_by_angle)} "
+                 f"by distance and {spread(inc.by_angle)} square on, the range and the table are square on")
+    return replace(env, ir_incidence_exponent=_widen(inc.p5, inc.exponent, inc.p95, margin, floor=0.0,
+                                                     ceil=INCIDENCE_EXPONENT_MAX))
 
 
 SURFACE_TOLERANCE = 0.10  # a robot's median reading this far (as a fraction) from the table's
@@ -480,6 +521,16 @@ def _fit_record(
         fit["ir_refresh_s"] = round(ir.refresh_s, 4)
         fit["ir_surface_response"] = {k: {"median_ratio": round(v[0], 3), "readings": v[1]}
                                       for k, v in ir.surface_response.items()}
+        if ir.incidence is not None:
+            inc = ir.incidence
+            fit["ir_incidence"] = {
+                "exponent": round(inc.exponent, 4), "p5": round(inc.p5, 4), "p95": round(inc.p95, 4),
+                "readings": inc.readings, "slanted": inc.slanted, "written": inc.significant,
+                "range_cm_by_angle": [
+                    {"lo_deg": b.lo_deg, "hi_deg": b.hi_deg, "by_distance": _cm(r.range_cm),
+                     "square_on": _cm(b.range_cm)}
+                    for b, r in zip(inc.by_angle, inc.raw_by_angle, strict=True) if b.surface == "wall"],
+            }
         if ir.robot_factor is not None:
             fit["ir_robot_factor"] = {"median_ratio": round(ir.robot_factor[0], 3),
                                       "p5": round(ir.robot_factor[1], 3), "p95": round(ir.robot_factor[2], 3),

@@ -4,6 +4,7 @@ and latency against contact geometry, all from the smoothed poses at the telemet
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -23,6 +24,13 @@ SQUARE_ON_DEG = 20.0  # a wall met at less than this angle of incidence is met s
 INCIDENCE_BINS_DEG = (0.0, 20.0, 40.0, 60.0, 90.0)
 MIN_EDGE_READINGS = 10  # readings on each side of a range, within RANGE_WINDOW_CM of it, to place it
 RANGE_WINDOW_CM = 15.0
+# the walls' return against the angle of incidence (envelope extension ir.incidence_exponent)
+INCIDENCE_FIT_MAX_DEG = 75.0  # readings met more obliquely than this do not fit the exponent
+INCIDENCE_MIN_RAW = 20  # nor readings this low, whose ratio to the table is mostly noise
+INCIDENCE_SLANTED_DEG = 30.0
+INCIDENCE_MIN_SLANTED = 100  # in-range wall readings met at least INCIDENCE_SLANTED_DEG to fit one
+INCIDENCE_ROUNDS = 30  # at most, of the exponent and the square-on table fitted in turn (until it moves < 0.001)
+INCIDENCE_MIN_EXPONENT = 0.05  # the exponent's 5th percentile must exceed this for it to be written
 
 
 def _poses_at(run: RobotRun, t: np.ndarray) -> dict[str, np.ndarray]:
@@ -114,6 +122,31 @@ class IrFit:
     # (extension ir.robot_response / ir.robot_max_range_cm); empty / NaN: too few readings to place them
     robot_response: list[tuple[float, float, float, float, int]] = field(default_factory=list)
     robot_range_cm: float = math.nan
+    # how the walls' return falls with the angle of incidence (ir.incidence_exponent); None: not
+    # fitted (too few slanted readings); when `significant`, the range, its bins, the sensors'
+    # cut-offs and the response table above are by walls met square on (`IncidenceFit`)
+    incidence: IncidenceFit | None = None
+
+
+@dataclass(frozen=True)
+class IncidenceFit:
+    """The walls' readings against their angle of incidence: reading = cos(theta)^exponent times
+    the square-on response at the distance, least squares on the logarithms of in-range readings.
+    With it, each wall reading has an equivalent square-on distance (where the square-on response's
+    estimate is the reading's expected signal), and the cut-offs by it should not move with the
+    angle if the model holds: `by_angle` and `per_sensor` are those cut-offs, `raw_by_angle` the
+    same bins by the beam's own distance."""
+
+    exponent: float
+    p5: float  # 5-95 % over BLOCK_S stretches of each channel resampled
+    p95: float
+    readings: int  # in-range wall readings that fit it
+    slanted: int  # of which met at INCIDENCE_SLANTED_DEG or more
+    significant: bool  # p5 above INCIDENCE_MIN_EXPONENT with enough slanted readings: written
+    range_cm: float  # walls met square on, by the equivalent distance (NaN: not placed)
+    by_angle: list[RangeBin]
+    raw_by_angle: list[RangeBin]
+    per_sensor: list[float]
 
 
 @dataclass(frozen=True)
@@ -155,11 +188,18 @@ def _placed_range(d: np.ndarray, raw: np.ndarray) -> tuple[float, tuple[int, int
     return (r if ok else math.nan), (seen, zero)
 
 
-def range_by_incidence(chans: list[IrChannel], measure: str) -> tuple[float, list[RangeBin]]:
+def by_measure(measure: str) -> Callable[[IrChannel], np.ndarray]:
+    """A channel's beam distances by `measure`: "cone" (the nearest of the beam's rays, the
+    simulator's beam) or "axis" (the beam's axis)."""
+    return (lambda c: c.distance) if measure == "cone" else (lambda c: c.axis_distance)
+
+
+def range_by_incidence(chans: list[IrChannel], measure: str,
+                       distance: Callable[[IrChannel], np.ndarray] | None = None) -> tuple[float, list[RangeBin]]:
     """The range of walls met square on (the profile's and the thesis's meaning of "range"), and
-    the cut-off per angle of incidence and surface, with distances by `measure`: "cone" (the
-    nearest of the beam's rays, the simulator's beam) or "axis" (the beam's axis)."""
-    d = np.concatenate([c.distance if measure == "cone" else c.axis_distance for c in chans])
+    the cut-off per angle of incidence and surface, with distances by `measure` ("cone" or
+    "axis", `by_measure`) or by `distance` where given."""
+    d = np.concatenate([(distance or by_measure(measure))(c) for c in chans])
     ang = np.concatenate([c.incidence_deg for c in chans])
     robot = np.concatenate([c.robot_hit for c in chans])
     raw = np.concatenate([c.raw for c in chans])
@@ -288,7 +328,16 @@ def fit_ir(runs: list[RobotRun], bin_cm: float = 5.0, half_angle: float = IR_CON
     # and the table is the walls'; with too few the table pools every surface, as it always did
     separate = int((on_robot & (raw > 0) & (d < rng)).sum()) >= SURFACE_MIN_READINGS
     per_range = sensor_ranges(chans, separate)
-    rows = _response_rows(d, raw, ~(on_robot & separate), rng, bin_cm, 5)
+    # a return that falls with the angle of incidence (ir.incidence_exponent): the range, its bins,
+    # the sensors' cut-offs and the table are then those of walls met square on
+    incidence = fit_incidence(chans, measure, rng, bin_cm, separate)
+    table_raw = raw.astype(float)
+    if incidence is not None and incidence.significant:
+        if np.isfinite(incidence.range_cm):
+            square = rng = incidence.range_cm
+        by_angle, per_range = incidence.by_angle, incidence.per_sensor
+        table_raw = raw / np.concatenate([wall_cosines(c[2]) for c in chans]) ** incidence.exponent
+    rows = _response_rows(d, table_raw, ~(on_robot & separate), rng, bin_cm, 5)
     # the other robot's own cut-off and rows, from its readings alone, when both sides of the
     # cut-off hold enough of them (contest recordings; the ir-robot script sees it only close up)
     robot_rows, robot_range = robot_table(d, raw, on_robot, bin_cm) if separate else ([], math.nan)
@@ -296,21 +345,24 @@ def fit_ir(runs: list[RobotRun], bin_cm: float = 5.0, half_angle: float = IR_CON
         grid, obj, lat, per_sensor, _refresh([c[2] for c in chans]), rng, per_range, rows, [c[2] for c in chans], n,
         boot, square, pooled, by_angle, measure, surface_response([c[2] for c in chans], rows, rng),
         robot_response([c[2] for c in chans], rows, rng) if separate else None, robot_rows, robot_range,
+        incidence,
     )
 
 
-def sensor_ranges(chans: list[tuple[RobotRun, SensorMount, IrChannel]], walls_only: bool) -> list[float]:
+def sensor_ranges(chans: list[tuple[RobotRun, SensorMount, IrChannel]], walls_only: bool,
+                  distance: Callable[[IrChannel], np.ndarray] | None = None) -> list[float]:
     """Each sensor's own cut-off: its readings pooled over every recording (one robot's sensor
     is the same part in all of them), placed as the walls' is (`_placed_range`: enough readings
     seen inside it and zeros beyond it), else left out; without the other robot's readings when
     `walls_only` (the robot has a response of its own). One cut-off per recording and channel
-    instead would give the interval the lowest of many noisy ones, lower with every recording."""
+    instead would give the interval the lowest of many noisy ones, lower with every recording.
+    Distances are the cone's, or `distance`'s where given."""
     groups: dict[tuple[str, str], list[IrChannel]] = {}
     for run, sensor, ch in chans:
         groups.setdefault((run.robot, sensor.id), []).append(ch)
     out = []
     for chs in groups.values():
-        d = np.concatenate([c.distance for c in chs])
+        d = np.concatenate([(distance or (lambda c: c.distance))(c) for c in chs])
         raw = np.concatenate([c.raw for c in chs])
         if walls_only:
             keep = ~np.concatenate([c.robot_hit for c in chs])
@@ -319,6 +371,93 @@ def sensor_ranges(chans: list[tuple[RobotRun, SensorMount, IrChannel]], walls_on
         if np.isfinite(r):
             out.append(r)
     return out
+
+
+def estimate_curve(rows: list[tuple[float, float, float, float, int]]) -> tuple[np.ndarray, np.ndarray]:
+    """A response table's estimate as a curve that never rises with distance (distances, values),
+    carried on past its last row along its last two rows' slope down to 0, so that any signal
+    weaker than the last row has a distance."""
+    x = np.array([r[0] for r in rows], float)
+    est = np.minimum.accumulate(np.array([r[1] for r in rows], float))
+    slope = (est[-2] - est[-1]) / max(x[-1] - x[-2], 1e-9) if len(x) >= 2 else 0.0
+    if slope > 1e-9 and est[-1] > 0:
+        x, est = np.append(x, x[-1] + est[-1] / slope), np.append(est, 0.0)
+    return x, est
+
+
+def square_on_distance(d: np.ndarray, factor: np.ndarray, x: np.ndarray, est: np.ndarray) -> np.ndarray:
+    """Each reading's equivalent square-on distance: where the curve (`estimate_curve`) equals the
+    signal the reading's wall returns, the curve at its distance times `factor` (its cosine power);
+    never nearer than the distance itself, and the distance itself where the factor is 1."""
+    v = np.interp(np.where(np.isfinite(d), d, x[-1]), x, est) * factor
+    grid = np.linspace(x[0], x[-1], 4001)
+    eg = np.interp(grid, x, est)
+    inv = np.interp(-v, -eg, grid)  # -eg never falls
+    far = v <= eg[-1]  # at or past the curve's end: beyond it by the distance's own share
+    inv = np.where(far, np.maximum(x[-1], d / np.maximum(factor, 1e-3)), inv)
+    return np.where(factor >= 1.0, d, np.maximum(d, inv))
+
+
+def wall_cosines(c: IrChannel) -> np.ndarray:
+    """The cosine of each reading's angle of incidence on a wall (at least 0.05); 1 where the axis
+    meets the other robot or nothing."""
+    wall = ~c.robot_hit & np.isfinite(c.incidence_deg)
+    return np.where(wall, np.maximum(np.cos(np.radians(np.nan_to_num(c.incidence_deg))), 0.05), 1.0)
+
+
+def fit_incidence(chans: list[tuple[RobotRun, SensorMount, IrChannel]], measure: str, range_cm: float,
+                  bin_cm: float, walls_only: bool, seed: int = 0) -> IncidenceFit | None:
+    """How the walls' readings fall with the angle of incidence (`IncidenceFit`): the exponent
+    alternately with a square-on table (readings divided by their cosine power) until it settles,
+    by the beam distances of `measure`; None with fewer than INCIDENCE_MIN_SLANTED slanted
+    in-range readings or a table of fewer than two rows."""
+    chs = [c for _, _, c in chans]
+    if not chs or not np.isfinite(range_cm):
+        return None
+    dist = by_measure(measure)
+    d = np.concatenate([dist(c) for c in chs])
+    raw = np.concatenate([c.raw for c in chs]).astype(float)
+    ang = np.concatenate([c.incidence_deg for c in chs])
+    walls = ~np.concatenate([c.robot_hit for c in chs]) & np.isfinite(ang)
+    # at most INCIDENCE_FIT_MAX_DEG in the fit; the floor keeps grazing readings finite in the table
+    cos_i = np.where(walls, np.maximum(np.cos(np.radians(np.where(walls, ang, 0.0))), 0.05), 1.0)
+    fit = walls & (raw >= INCIDENCE_MIN_RAW) & (ang <= INCIDENCE_FIT_MAX_DEG) & (d < range_cm) & (cos_i > 0)
+    slanted = int((fit & (ang >= INCIDENCE_SLANTED_DEG)).sum())
+    if slanted < INCIDENCE_MIN_SLANTED:
+        return None
+    X = np.log(cos_i[fit])
+    p = 0.0
+    x = est = Y = np.zeros(0)
+    for _ in range(INCIDENCE_ROUNDS):
+        rows = _response_rows(d, raw / cos_i ** p, walls & (raw > 0), range_cm, bin_cm, 5)
+        if len(rows) < 2:
+            return None
+        x, est = estimate_curve(rows)
+        Y = np.log(raw[fit] / np.maximum(np.interp(d[fit], x, est), 1.0))
+        p, last = float(np.clip(np.sum(X * Y) / max(np.sum(X * X), 1e-12), 0.0, 4.0)), p
+        if abs(p - last) < 1e-3:
+            break
+    # the bootstrap's units: BLOCK_S stretches of each channel, their sums of X Y and X X
+    unit = np.concatenate([np.full(len(c.t), i * 100000) + np.floor((c.t - c.t[0]) / BLOCK_S).astype(int)
+                           for i, c in enumerate(chs)])[fit]
+    ids, inv = np.unique(unit, return_inverse=True)
+    sxy, sxx = np.bincount(inv, X * Y, len(ids)), np.bincount(inv, X * X, len(ids))
+    rng = np.random.default_rng(seed)
+    draws = []
+    for _ in range(200):
+        k = rng.integers(0, len(ids), len(ids))
+        draws.append(np.clip(sxy[k].sum() / max(sxx[k].sum(), 1e-12), 0.0, 4.0))
+    p5, p95 = (float(v) for v in np.percentile(draws, [5, 95]))
+    factor = {id(c): wall_cosines(c) ** p for c in chs}
+    square = {id(c): square_on_distance(dist(c), factor[id(c)], x, est) for c in chs}
+
+    def by_square(c: IrChannel) -> np.ndarray:
+        return square[id(c)]
+
+    range_sq, bins = range_by_incidence(chs, measure, by_square)
+    _, raw_bins = range_by_incidence(chs, measure)
+    return IncidenceFit(p, p5, p95, int(fit.sum()), slanted, p5 > INCIDENCE_MIN_EXPONENT, range_sq, bins, raw_bins,
+                        sensor_ranges(chans, walls_only, by_square))
 
 
 def robot_table(d: np.ndarray, raw: np.ndarray, on_robot: np.ndarray,

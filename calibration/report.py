@@ -51,7 +51,8 @@ def envelope_rows(env: Envelope) -> list[tuple[str, Interval]]:
                   ("actuation_accel_cm_s2", env.actuation_accel_cm_s2), ("motor_speed_scale", env.motor_speed_scale),
                   ("ir.delay_s", env.ir_delay_s),
                   ("ir.refresh_s", env.ir_refresh_s), ("ir.robot_factor", env.ir_robot_factor),
-                  ("ir.robot_max_range_cm", env.ir_robot_max_range_cm)]
+                  ("ir.robot_max_range_cm", env.ir_robot_max_range_cm),
+                  ("ir.incidence_exponent", env.ir_incidence_exponent)]
     rows += [(name, iv) for name, iv in extensions if iv is not None]
     return rows
 

@@ -202,4 +202,6 @@ def _extension_draws(d: TrialDraw) -> dict[str, Any]:
         out["ir_robot_factor"] = d.ir_robot_factor
     if d.ir_robot_max_range_cm is not None:
         out["ir_robot_max_range_cm"] = d.ir_robot_max_range_cm
+    if d.ir_incidence_exponent > 0:
+        out["ir_incidence_exponent"] = d.ir_incidence_exponent
     return out

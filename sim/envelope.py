@@ -25,6 +25,7 @@ class EnvelopeError(SimError, ValueError):
 
 ROBOT_FACTOR_MAX = 4.0  # ir.robot_factor: a robot reading beyond 4 times a wall's is not a reflectance
 ACCEL_MIN_CM_S2 = 1.0  # actuation_accel_cm_s2: a wheel limited below 1 cm/s^2 would take a minute to start
+INCIDENCE_EXPONENT_MAX = 4.0  # ir.incidence_exponent: cos^4 is already a glossy surface's fall-off
 SPEED_SCALE_RANGE = (0.1, 2.0)  # motor_speed_scale: a common factor on a robot's wheel speeds (its battery's charge)
 
 
@@ -99,6 +100,11 @@ class Envelope:
     # the robots of a contest draw the factor together (batteries charged together run down
     # together): the prey takes the predator's point of the interval. False: each its own
     motor_speed_scale_shared: bool = False
+    # how a wall's return falls with the angle of incidence: a beam meeting an arena wall at angle
+    # theta from its normal reads cos(theta)^p times the response at its distance, and reads 0
+    # where the response's estimate times that factor is below the estimate at the drawn range
+    # (the sensor's threshold acts on the returned signal). None: 0, every angle reads alike
+    ir_incidence_exponent: Interval | None = None
 
     def to_json(self) -> dict[str, Any]:
         """The document as JSON-ready data."""
@@ -131,6 +137,8 @@ class Envelope:
             doc["ir"]["refresh_s"] = self.ir_refresh_s.to_json()
         if self.ir_robot_factor is not None:
             doc["ir"]["robot_factor"] = self.ir_robot_factor.to_json()
+        if self.ir_incidence_exponent is not None:
+            doc["ir"]["incidence_exponent"] = self.ir_incidence_exponent.to_json()
         if self.robot_own is not None:
             doc["ir"]["robot_response"] = _rows_json(self.robot_own[0])
             doc["ir"]["robot_max_range_cm"] = self.robot_own[1].to_json()
@@ -279,6 +287,8 @@ class _Reader:
         ir_range = self.interval(self.get(ir, "max_range_cm", "ir"), "ir.max_range_cm", 0.0)
         robot_factor = (self.interval(ir["robot_factor"], "ir.robot_factor", 0.0, ROBOT_FACTOR_MAX)
                         if "robot_factor" in ir else None)
+        incidence = (self.interval(ir["incidence_exponent"], "ir.incidence_exponent", 0.0, INCIDENCE_EXPONENT_MAX)
+                     if "incidence_exponent" in ir else None)
         rows = self.rows(self.get(ir, "response", "ir"), "ir.response")
         robot_rows = self.rows(ir["robot_response"], "ir.robot_response") if "robot_response" in ir else None
         robot_range = (self.interval(ir["robot_max_range_cm"], "ir.robot_max_range_cm", 0.0)
@@ -304,7 +314,7 @@ class _Reader:
                         ir_delay_s=ir_delay,
                         ir_refresh_s=ir_refresh, ir_robot_factor=robot_factor, ir_robot_response=robot_rows,
                         ir_robot_max_range_cm=robot_range, motor_speed_scale=scale,
-                        motor_speed_scale_shared=shared)
+                        motor_speed_scale_shared=shared, ir_incidence_exponent=incidence)
 
     def rows(self, rows_doc: Any, path: str) -> tuple[ResponseRow, ...]:
         """A response table: a non-empty list of rows in ascending distance, readings in 0..255."""
@@ -429,6 +439,7 @@ class TrialDraw:
     ir_robot_max_range_cm: float | None = None  # with the robot's own table: 0 beyond this (None: no table)
     actuation_accel_cm_s2: float = math.inf  # the wheels' acceleration limit (inf: none)
     motor_speed_scale: float = 1.0  # the common factor wheel_speed_cm_s already holds (1: none)
+    ir_incidence_exponent: float = 0.0  # a wall met at theta reads cos(theta)^this of the response (0: none)
 
     def latency_steps(self, dt_s: float) -> tuple[int, int, int]:
         """(actuation, IR, brush) latencies in physics steps of dt_s (IR: the delay under sample-and-hold)."""
@@ -469,8 +480,8 @@ def draw_trial(env: Envelope, rng: np.random.Generator) -> TrialDraw:
     The spec's aspects come first, in the spec's order; the extensions (lag, then IR delay,
     refresh and the four sensors' phases) are drawn after them and only when the envelope
     gives them, so an envelope without them draws exactly what it always did (the robot factor,
-    the robot's own range, the acceleration limit, then the speeds' common factor last of all,
-    which multiplies every drawn wheel speed)."""
+    the robot's own range, the acceleration limit, then the speeds' common factor, which
+    multiplies every drawn wheel speed, then the walls' incidence exponent last of all)."""
     period = env.control_period_s.draw(rng)
     speeds = {w: {c: env.motor_speed_cm_s[w][c].draw(rng) for c in COMMANDS} for w in WHEELS}
     base = (period, speeds, env.actuation_latency_s.draw(rng), env.ir_latency_s.draw(rng),
@@ -491,8 +502,10 @@ def draw_trial(env: Envelope, rng: np.random.Generator) -> TrialDraw:
         scale = env.motor_speed_scale.draw(rng)
         speeds = {w: {c: v * scale for c, v in speeds[w].items()} for w in WHEELS}
         base = (period, speeds, *base[2:])
+    incidence = env.ir_incidence_exponent.draw(rng) if env.ir_incidence_exponent is not None else 0.0
     return TrialDraw(*base, actuation_time_constant_s=tau, ir_robot_factor=factor,
-                     ir_robot_max_range_cm=robot_range, actuation_accel_cm_s2=accel, motor_speed_scale=scale, **held)
+                     ir_robot_max_range_cm=robot_range, actuation_accel_cm_s2=accel, motor_speed_scale=scale,
+                     ir_incidence_exponent=incidence, **held)
 
 
 def at_estimates(env: Envelope) -> Envelope:
@@ -532,6 +545,8 @@ def fixed_at(env: Envelope, draw: TrialDraw) -> Envelope:
         out = dataclasses.replace(out, ir_robot_max_range_cm=fix(draw.ir_robot_max_range_cm))
     if env.actuation_accel_cm_s2 is not None:
         out = dataclasses.replace(out, actuation_accel_cm_s2=fix(draw.actuation_accel_cm_s2))
+    if env.ir_incidence_exponent is not None:
+        out = dataclasses.replace(out, ir_incidence_exponent=fix(draw.ir_incidence_exponent))
     return out
 
 
@@ -562,6 +577,21 @@ def table_bounds(rows: tuple[ResponseRow, ...], distance_cm: np.ndarray) -> tupl
     """A response table's low and high at each distance (linear between rows, flat outside)."""
     d = np.array([r.distance_cm for r in rows])
     return np.interp(distance_cm, d, [r.low for r in rows]), np.interp(distance_cm, d, [r.high for r in rows])
+
+
+def wall_incidence(rows: tuple[ResponseRow, ...], distance_cm: float, cos_incidence: float, exponent: float,
+                   max_range_cm: float) -> tuple[float, bool]:
+    """A wall's reading at an angle of incidence (extension `ir.incidence_exponent`): the factor on
+    the response, cos ** exponent, and whether the reading is seen, the response's estimate at the
+    distance times the factor at least its estimate at the range (the threshold acts on the
+    returned signal). A wall met square on, or an exponent of 0, is (1, True): the spec's reading,
+    cut off by distance alone. The simulator's kernel (`sim.world.kernels.readings`) does the same."""
+    f = max(cos_incidence, 0.0) ** exponent if exponent > 0 else 1.0
+    if f >= 1.0:
+        return 1.0, True
+    x = [r.distance_cm for r in rows]
+    est = [r.estimate for r in rows]
+    return f, float(np.interp(distance_cm, x, est)) * f >= float(np.interp(max_range_cm, x, est))
 
 
 def sample_ir(env: Envelope, distance_cm: np.ndarray, max_range_cm: np.ndarray | float,

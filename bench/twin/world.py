@@ -28,7 +28,7 @@ from bench.twin.timeline import PoseLog, command_at, delayed
 from calibration.geometry import beam_axis_hits, beam_distances, brush_touching
 from calibration.recording import Obstacle, Recording, RobotSpec
 from sim.chassis import BRUSH_LENGTH_CM
-from sim.envelope import Envelope, table_bounds, typed_timing, wheel_step
+from sim.envelope import Envelope, table_bounds, typed_timing, wall_incidence, wheel_step
 from sim.genome.model import Genome
 from sim.phenotype import phenotype
 from sim.world.live import EngineSensing, TwinPhysics, bare_chassis
@@ -168,11 +168,15 @@ class TwinWorld(PoseLog):
         engine_ir: dict[str, np.ndarray] = {}
         engine_brush: dict[str, np.ndarray] = {}
         engine_robot: dict[str, np.ndarray] = {}
+        engine_cos: dict[str, np.ndarray] = {}
+        slant = 0.0 if env.ir_incidence_exponent is None else env.ir_incidence_exponent.estimate
         factor = 1.0 if env.ir_robot_factor is None else env.ir_robot_factor.estimate
         robots_differ = factor != 1.0 or env.robot_table
         if self.engine is not None:
-            ir_d, br_d, near = self.engine.surfaces({role: self.robots[n].pose for n, role in self.role_of.items()})
+            ir_d, br_d, near, cos_w = self.engine.surfaces({role: self.robots[n].pose
+                                                            for n, role in self.role_of.items()})
             engine_ir = {n: ir_d[role] for n, role in self.role_of.items()}
+            engine_cos = {n: cos_w[role] for n, role in self.role_of.items()}
             engine_brush = {n: br_d[role] for n, role in self.role_of.items()}
             engine_robot = {n: near[role] for n, role in self.role_of.items()}
         for name, r in self.robots.items():
@@ -182,20 +186,29 @@ class TwinWorld(PoseLog):
                 vals = self.ir_held[name].copy()
                 fresh = np.full(4, -1, np.int64)
                 for s in due:
+                    cos_i = 1.0  # of a wall's angle of incidence, where the profile's return depends on it
                     if name in engine_ir:
                         d = float(engine_ir[name][s.channel])
                         robot = bool(engine_robot[name][s.channel])
+                        cos_i = float(engine_cos[name][s.channel])
                     else:
                         d = float(beam_distances(self.scene, name, s, poses)[0])
-                        robot = robots_differ and bool(beam_axis_hits(self.scene, name, s, poses)[2][0])
+                        if robots_differ or slant > 0:
+                            _, axis_cos, axis_robot = beam_axis_hits(self.scene, name, s, poses)
+                            robot = robots_differ and bool(axis_robot[0])
+                            cos_i = 1.0 if bool(axis_robot[0]) else float(axis_cos[0])
+                        else:
+                            robot = False
                     # the other robot read from its own table and range when the profile gives them
                     own = env.robot_own if robot else None
                     reach = own[1].estimate if own is not None else env.ir_max_range_cm.estimate
-                    if not math.isfinite(d) or d > reach:
+                    factor_i, seen = ((1.0, True) if robot or not math.isfinite(d)
+                                      else wall_incidence(env.ir_response, d, cos_i, slant, reach))
+                    if not math.isfinite(d) or d > reach or not seen:
                         fresh[s.channel] = 0
                     else:
                         lo, hi = table_bounds(own[0] if own is not None else env.ir_response, np.array([d]))
-                        scale = factor if robot and own is None else 1.0
+                        scale = factor if robot and own is None else factor_i
                         v = (lo[0] + self.rng.random() * (hi[0] - lo[0])) * scale
                         fresh[s.channel] = int(np.clip(np.rint(v), 0, 255))
                     nxt = self.ir_next[name][s.channel] + self.refresh  # keep the sensor's own phase

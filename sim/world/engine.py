@@ -120,6 +120,9 @@ def body_of(genome: Genome) -> Phenotype:
     return ph
 
 
+_NO_WALLS = (np.full((1, 1), np.inf), np.ones((1, 1)))  # the walls' geometry when nothing needs it
+
+
 def _tables(tables: list[tuple[ResponseRow, ...]]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Response tables per robot role as the kernels take them: distance, low and high (roles x
     rows, zero-padded) and each role's number of rows (0: no table)."""
@@ -178,6 +181,16 @@ class _Robots:
             [env.robot_own[0] if env.robot_own is not None else () for env in envelopes])
         self.robot_range = np.array([[d.ir_robot_max_range_cm or 0.0 for d in row] for row in draws])
         self.dim_robots = bool((self.robot_factor != 1.0).any()) or bool((self.rresp_n > 0).any())
+        # a wall's return falls with the angle of incidence (extension): cos ** this times the
+        # response, and 0 below the response's estimate at the drawn range ("edge")
+        self.incidence = np.array([[d.ir_incidence_exponent for d in row] for row in draws])
+        self.slanted = bool((self.incidence > 0).any())
+        self.resp_est = np.zeros_like(self.resp_x)
+        for ri, env in enumerate(envelopes):
+            self.resp_est[ri, :len(env.ir_response)] = [row.estimate for row in env.ir_response]
+        self.edge = np.array([[float(np.interp(self.max_range[i, ri], self.resp_x[ri, :self.resp_n[ri]],
+                                               self.resp_est[ri, :self.resp_n[ri]])) for ri in range(2)]
+                              for i in range(k)])
         self.p_miss = np.array([[d.brush_p_miss for d in row] for row in draws])
         self.p_false = np.array([[d.brush_p_false for d in row] for row in draws])
         # drive set-points per command pair: (k, 2, 5 left codes, 5 right codes) forward m/s and yaw rate
@@ -323,6 +336,7 @@ class ContestBatch:
         self._plan: tuple[np.ndarray, ...] | None = None
         self._due: tuple[int, np.ndarray, np.ndarray] | None = None
         self._no_robot: np.ndarray | None = None
+        self.wall_geometry: tuple[np.ndarray, np.ndarray] = _NO_WALLS  # set by each _sense
 
     def place(self, poses: np.ndarray | None = None) -> np.ndarray:
         """Reset every contest to its start poses (or to `poses`, (k, 2, 3) m/rad); returns them."""
@@ -341,14 +355,22 @@ class ContestBatch:
         ir = d[:, : 4 * nr].reshape(k, 2, 4, nr).min(-1)
         return ir, d[:, 4 * nr:].reshape(k, 2, 4)
 
-    def sense_surfaces_at(self, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def sense_surfaces_at(self, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """As `sense_at`, plus per IR sensor whether its nearest ray meets the other robot
-        ((k, 2, 4) bool), the surface `ir.robot_factor` applies to."""
+        ((k, 2, 4) bool), the surface `ir.robot_factor` applies to, and the cosine of that ray's
+        angle of incidence where it meets an arena wall ((k, 2, 4); 1 elsewhere), which
+        `ir.incidence_exponent` applies to."""
         k, nr, d, near = self._sense_placed(poses, True)
+        wall_d, cos_walls = self.wall_geometry
         cone = d[:, : 4 * nr].reshape(k * 2, 4, nr)
-        first = cone.argmin(-1)  # the ray a reading comes from (ties: the first, as the kernel)
-        robot = np.take_along_axis(near[:, : 4 * nr].reshape(k * 2, 4, nr), first[..., None], -1)[..., 0]
-        return cone.min(-1).reshape(k, 2, 4), d[:, 4 * nr:].reshape(k, 2, 4), robot.reshape(k, 2, 4)
+        first = cone.argmin(-1)[..., None]  # the ray a reading comes from (ties: the first, as the kernel)
+
+        def pick(a: np.ndarray) -> np.ndarray:
+            return np.take_along_axis(a[:, : 4 * nr].reshape(k * 2, 4, nr), first, -1)[..., 0].reshape(k, 2, 4)
+
+        at = cone.min(-1).reshape(k, 2, 4)
+        wall = np.isclose(at, pick(wall_d), rtol=1e-6, atol=1e-6) & np.isfinite(at)
+        return at, d[:, 4 * nr:].reshape(k, 2, 4), pick(near), np.where(wall, pick(cos_walls), 1.0)
 
     def _sense_placed(self, poses: np.ndarray, surfaces: bool) -> tuple[int, int, np.ndarray, np.ndarray]:
         """(contests, cone rays, every ray's distance, whether it met the other robot) with the
@@ -405,9 +427,12 @@ class ContestBatch:
         p_world, v_world, p_other, v_other = (b[:m] for b in self._buf)
         dist = np.empty((m, nrays))  # cm
         cand = np.empty((m, nrays), np.bool_)
+        cos_walls = np.empty((m, nrays))
         kernels.beams(e, s, r, hist, rob.l_ir, rob.l_br, self.ray_org, self.ray_vec, 4 * len(self.offsets),
                       self.arena_m, self.wall_height_m, self.radius, self.ray_len, 1 / CM, p_world, v_world, dist,
-                      p_other, v_other, cand, self.split)
+                      cos_walls, p_other, v_other, cand, self.split)
+        # the arena walls alone, where a ray's angle of incidence is known (the incidence extension)
+        self.wall_geometry = (dist.copy(), cos_walls) if rob.slanted or surfaces else _NO_WALLS
         if self.obstacles:  # walls and obstacles, from MuJoCo
             for role in (0, 1):  # one row per contest and call
                 rows = np.flatnonzero(r == role)
@@ -536,6 +561,7 @@ class ContestBatch:
         if rob.sample_hold:
             _ir_ages(rob, e, s, r)
         dist, near = self._sense(e, s, r, hist)
+        wall_d, cos_walls = self.wall_geometry
         n = rob.nets
         kernels.decide(e, s, r, c, dist, near, rob.robot_factor, len(self.offsets), ch.BRUSH_LENGTH_CM, rob.noise_ir,
                        rob.noise_idx, rob.noise_br, rob.resp_x, rob.resp_lo, rob.resp_hi, rob.resp_n, rob.max_range,
@@ -543,7 +569,7 @@ class ContestBatch:
                        rob.p_false, hist, hall_window, self.cfg.hall_threshold_cm * CM,
                        rob.raw, rob.ir_dist, rob.done_updates, rob.k, n.w_in, n.thr, n.w_out, n.lower, n.upper,
                        n.h_mask, rob.semantics == "cpl", rob.ir_mapping == "three-level", IR_THREE_LEVEL_BANDS[0],
-                       IR_THREE_LEVEL_BANDS[1], MUL, rob.cmd)
+                       IR_THREE_LEVEL_BANDS[1], MUL, rob.cmd, rob.incidence, wall_d, cos_walls, rob.resp_est, rob.edge)
 
     # --- breakage --------------------------------------------------------------------------------
     def _break(self, ids: np.ndarray, srec: np.ndarray) -> None:

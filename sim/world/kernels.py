@@ -17,14 +17,14 @@ from sim.beams import _ray_box, _ray_cylinder_y, _ray_sphere
 
 @njit(cache=True)
 def beams(e, s, r, hist, l_ir, l_br, org, vec, n_ir, arena, wall_h, radius, ray_len, scale,
-          p_world, v_world, d_walls, p_other, v_other, cand, local):  # pragma: no cover - compiled
+          p_world, v_world, d_walls, cos_walls, p_other, v_other, cand, local):  # pragma: no cover - compiled
     """Rays of robots (s[i], r[i]) for their update at physics step e.
 
     Each ray starts from the robot's pose at the step its reading is from (e minus the IR
     sensor's latency l_ir[s, r, sensor] or the brush latency l_br[s, r], at least 0).
     Fills, per robot i and ray j (metres, world frame):
     p_world/v_world: the ray; d_walls: distance to the arena walls' inner faces times scale
-    (inf: none);
+    (inf: none); cos_walls: the cosine of the angle between the ray and that wall's normal (1: none);
     cand[i, j]: the ray passes within the other robot's radius (radius[s, other], m) then,
     ahead of its origin and within ray_len[s, r, j] (m), so it may meet it;
     p_other/v_other: the ray carried through the other robot's frame at that step into its
@@ -48,15 +48,16 @@ def beams(e, s, r, hist, l_ir, l_br, org, vec, n_ir, arena, wall_h, radius, ray_
             p_world[i, j, 0], p_world[i, j, 1], p_world[i, j, 2] = px, py, oz
             v_world[i, j, 0], v_world[i, j, 1], v_world[i, j, 2] = dx, dy, vz
             w, h = arena[si, 0], arena[si, 1]
-            t = np.inf
+            t, cw = np.inf, 1.0
             if dx > 0:
-                t = min(t, (w - px) / dx)
+                t, cw = (w - px) / dx, dx
             elif dx < 0:
-                t = min(t, -px / dx)
-            if dy > 0:
-                t = min(t, (h - py) / dy)
-            elif dy < 0:
-                t = min(t, -py / dy)
+                t, cw = -px / dx, -dx
+            if dy > 0 and (h - py) / dy < t:
+                t, cw = (h - py) / dy, dy
+            elif dy < 0 and -py / dy < t:
+                t, cw = -py / dy, -dy
+            cos_walls[i, j] = cw
             zh = oz + vz * t
             inside = px > 0 and py > 0 and px < w and py < h
             d_walls[i, j] = t * scale if (inside and t < np.inf and zh >= 0 and zh <= wall_h) else np.inf
@@ -89,7 +90,8 @@ def beams(e, s, r, hist, l_ir, l_br, org, vec, n_ir, arena, wall_h, radius, ray_
 @njit(cache=True)
 def readings(e, s, r, c, dist, robot_near, robot_factor, nr, brush_len, noise_ir, noise_idx, noise_br, resp_x,
              resp_lo, resp_hi, resp_n, max_range, rresp_x, rresp_lo, rresp_hi, rresp_n, robot_range, present, p_miss,
-             p_false, hist, hall_window, hall_thr, raw, raw_log, ir_log, done):  # pragma: no cover - compiled
+             p_false, hist, hall_window, hall_thr, raw, raw_log, ir_log, done, incidence, wall_d, cos_walls, resp_est,
+             edge):  # pragma: no cover - compiled
     """Raw channel values (0..255 IR, 0/1 brushes and Hall) for robots (s[i], r[i]) at update c[i].
 
     dist (m, R): beam distances in cm (inf = nothing), IR cone rays first (4 x nr), then the
@@ -100,6 +102,10 @@ def readings(e, s, r, c, dist, robot_near, robot_factor, nr, brush_len, noise_ir
     envelope extension) a reading of the other robot is between that table's low and high instead,
     0 beyond robot_range[s, r]; the uniform is noise_ir[s, r, c] or, where noise_idx[s, r, k] >= 0
     (sample-and-hold), noise_ir[s, r, noise_idx] so a held sample keeps its noisy value.
+    Where incidence[s, r] > 0 (envelope extension) and the nearest ray met the arena wall (its
+    distance is wall_d, the walls' alone), the reading is cos_walls ** incidence times the
+    response's, and 0 where the response's estimate (resp_est) at the distance times that factor
+    is below edge[s, r], the estimate at the drawn range.
     Brush: a touch within brush_len is missed with p_miss, a false touch appears with p_false.
     Hall: 1 when the robot moved less than hall_thr (m) over the last hall_window physics steps.
     Writes raw (m, 9), and logs raw_log[s, r, c] = raw,
@@ -112,10 +118,12 @@ def readings(e, s, r, c, dist, robot_near, robot_factor, nr, brush_len, noise_ir
         for k in range(4):
             d = np.inf
             robot = False
+            near = k * nr
             for q in range(nr):
                 if dist[i, k * nr + q] < d:
                     d = dist[i, k * nr + q]
                     robot = robot_near[i, k * nr + q]
+                    near = k * nr + q
             ir_log[si, ri, ci, k] = d
             value = 0.0
             table = robot and rresp_n[ri] > 0
@@ -134,6 +142,12 @@ def readings(e, s, r, c, dist, robot_near, robot_factor, nr, brush_len, noise_ir
                     value = lo + u * (hi - lo)
                     if robot:
                         value *= robot_factor[si, ri]
+                    elif incidence[si, ri] > 0 and abs(d - wall_d[i, near]) <= 1e-6 * (1.0 + d):
+                        f = cos_walls[i, near] ** incidence[si, ri]
+                        if f < 1.0:
+                            value *= f
+                            if np.interp(d, resp_x[ri, :n], resp_est[ri, :n]) * f < edge[si, ri]:
+                                value = 0.0
                 value = np.rint(value)
                 value = min(max(value, 0.0), 255.0)
             raw[i, k] = int(value)
@@ -330,13 +344,14 @@ def decide(e, s, r, c, dist, robot_near, robot_factor, nr, brush_len, noise_ir, 
            resp_hi, resp_n, max_range, rresp_x, rresp_lo, rresp_hi, rresp_n, robot_range, present, p_miss, p_false,
            hist, hall_window, hall_thr, raw_log, ir_log, done, k,
            w_in, thr, w_out, lower, upper, h_mask, integer, three_level, lo_band, hi_band, mul,
-           cmd_log):  # pragma: no cover - compiled
+           cmd_log, incidence, wall_d, cos_walls, resp_est, edge):  # pragma: no cover - compiled
     """readings() then networks() for the due robots, logging raw readings and commands."""
     m = s.shape[0]
     raw = np.empty((m, 9), np.int64)
     readings(e, s, r, c, dist, robot_near, robot_factor, nr, brush_len, noise_ir, noise_idx, noise_br, resp_x,
              resp_lo, resp_hi, resp_n, max_range, rresp_x, rresp_lo, rresp_hi, rresp_n, robot_range, present, p_miss,
-             p_false, hist, hall_window, hall_thr, raw, raw_log, ir_log, done)
+             p_false, hist, hall_window, hall_thr, raw, raw_log, ir_log, done, incidence, wall_d, cos_walls, resp_est,
+             edge)
     net = r * k + s
     cmd = np.empty((m, 2), np.int64)
     networks(raw, net, w_in, thr, w_out, lower, upper, h_mask, integer, three_level, lo_band, hi_band, mul, cmd)

@@ -138,7 +138,8 @@ class EngineSensing:
         return ({r: ir[0, k] for k, r in enumerate(self.ROLES)}, {r: br[0, k] for k, r in enumerate(self.ROLES)})
 
     def surfaces(self, poses: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], ...]:
-        """As `distances`, plus per role whether each IR sensor's nearest ray meets the other robot (4,)."""
+        """As `distances`, plus per role whether each IR sensor's nearest ray meets the other robot (4,)
+        and the cosine of its angle of incidence where it meets an arena wall (4,; 1 elsewhere)."""
         p = np.array([[[poses[r][0] * CM, poses[r][1] * CM, poses[r][2]] for r in self.ROLES]])
-        ir, br, robot = self.batch.sense_surfaces_at(p)
-        return tuple({r: a[0, k] for k, r in enumerate(self.ROLES)} for a in (ir, br, robot))
+        ir, br, robot, cos_walls = self.batch.sense_surfaces_at(p)
+        return tuple({r: a[0, k] for k, r in enumerate(self.ROLES)} for a in (ir, br, robot, cos_walls))

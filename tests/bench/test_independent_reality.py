@@ -370,19 +370,25 @@ def test_the_battery_droop_is_never_claimed_wrongly(calibrated) -> None:  # type
 
 
 def test_ir_range_on_the_independent_world(calibrated) -> None:  # type: ignore[no-untyped-def]
-    """This world's return falls with the cosine of incidence, so slanted walls are cut off
-    nearer; the range is the profile's for a wall met square on (45 cm), within 5 % (the goal).
-    Pooled over every angle the cut-off came out 37.9-40.7 cm. The interval spans the nearer
-    cut-offs, and the calibration says why."""
+    """This world's return falls with the cosine of incidence (its module's definition: an
+    exponent of exactly 1), so slanted walls are cut off nearer. The range is the profile's for a
+    wall met square on (45 cm), within 5 % (the goal); pooled over every angle the cut-off came
+    out 37.9-40.7 cm. Calibration fits the exponent (ir.incidence_exponent) within 0.15 of 1 and
+    says so, and by the readings' square-on distances the range's interval no longer spans the
+    slanted walls' cut-offs (it spanned 25.0-47.0 cm on such recordings without the extension):
+    its low end is within 10 % of 45. By distance alone the slanted walls still cut off nearer."""
     env, ir = calibrated.envelope, calibrated.ir
     truth = REALITY.ir_max_range_cm.estimate
     assert env.ir_max_range_cm.estimate == pytest.approx(truth, rel=0.05)
     assert ir.range_measure == "axis"
-    slanted = [b.range_cm for b in ir.range_by_incidence
+    inc = ir.incidence
+    assert inc is not None and inc.significant and env.ir_incidence_exponent is not None
+    assert abs(env.ir_incidence_exponent.estimate - 1.0) < 0.15, env.ir_incidence_exponent
+    slanted = [b.range_cm for b in inc.raw_by_angle
                if b.surface == "wall" and b.lo_deg >= 40 and np.isfinite(b.range_cm)]
     assert slanted and max(slanted) < 0.9 * truth
-    assert env.ir_max_range_cm.low <= min(slanted)
-    assert any(n.startswith("ir.max_range_cm: the cut-off comes nearer with the angle") for n in calibrated.notes)
+    assert env.ir_max_range_cm.low >= 0.9 * truth, env.ir_max_range_cm
+    assert any(n.startswith("ir.incidence_exponent: the walls' readings fall as cos^") for n in calibrated.notes)
 
 
 def test_ir_latency_on_the_independent_world(calibrated) -> None:  # type: ignore[no-untyped-def]

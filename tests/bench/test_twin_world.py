@@ -252,3 +252,37 @@ def test_a_profile_with_the_robots_own_table_reads_the_other_robot_from_it() -> 
     rows = real.ir_response
     wall = int(np.rint(np.interp(25.0, [r.distance_cm for r in rows], [r.estimate for r in rows])))
     assert reading(real, 100.0, x=292.0) == wall == reading(cut, 100.0, x=292.0)
+
+
+@pytest.mark.parametrize("theta", [0.0, 40.0, 70.0])
+def test_a_profile_with_an_incidence_exponent_reads_slanted_walls_dimmer_and_nearer(theta: float) -> None:
+    """A reality profile's `ir.incidence_exponent` (here 1, noise-free table): IR1 meets the east
+    wall 25 cm along its axis at theta from the wall's normal, and reads cos(theta) times what the
+    same pose reads without the exponent (within rounding), or 0 where that signal is below the
+    table's estimate at the range (the threshold on the signal; at 70 deg, 0.34 of ~147 is below
+    the ~60 at 45 cm). Truth: the extension's definition, against this world's own plain reading."""
+    from sim.envelope import Interval
+
+    real = read_reality("thesis-like")
+    real = dataclasses.replace(real, ir_response=tuple(dataclasses.replace(r, low=r.estimate, high=r.estimate)
+                                                       for r in real.ir_response))
+    slant = dataclasses.replace(real, ir_incidence_exponent=Interval.fixed(1.0))
+    a = math.radians(theta)
+    x = 325.0 - 25.0 * math.cos(a) - 8.0 * math.cos(a)  # the sensor 8 cm ahead of the centre, 25 cm to the wall
+
+    def reading(reality) -> int:
+        spec = dataclasses.replace(default_robot("pred", 10), sensors=(SensorMount("IR1", "ir", (8.0, 0.0), 0.0),))
+        w = TwinWorld(reality, [TwinRobot(spec, np.array([x, 140.0, a]), motors=lambda: ("stop", "stop"))],
+                      (325.0, 280.0), seed=1)
+        run(w, 0.0, 1.0)
+        return int(w.readings("pred")[0][0])
+
+    plain, slanted = reading(real), reading(slant)
+    assert plain > 100
+    f = math.cos(a)
+    rows = real.ir_response
+    edge = float(np.interp(real.ir_max_range_cm.estimate, [r.distance_cm for r in rows], [r.estimate for r in rows]))
+    if plain * f >= edge + 1:
+        assert abs(slanted - plain * f) <= 1.0, (plain, slanted)
+    else:
+        assert slanted == 0 and theta == 70.0

@@ -227,3 +227,53 @@ def test_each_sensor_has_one_cut_off_over_every_recording() -> None:
     assert min(one_each) < 34.0  # what the interval's low end was before
     mixed = sensor_ranges(chans, walls_only=False)
     assert all(r < 30.0 for r in mixed)
+
+
+def _graded(world: str, n: int = 6000, seed: int = 1) -> IrChannel:
+    """As `_channel`, with graded readings: the response R(d) (255 at 0 to 100 at 45 cm, linear)
+    at the cone's distance (cone world) or R(axis) * cos(t) (reflectance world), plus noise of
+    sd 4, rounded; 0 where unseen."""
+    rng = np.random.default_rng(seed)
+    axis = rng.uniform(5.0, 90.0, n)
+    ang = rng.uniform(0.0, 70.0, n)
+    cone = _cone_distance(axis, ang)
+    resp = lambda d: 255.0 - (255.0 - 100.0) * d / 45.0  # noqa: E731
+    if world == "cone":
+        signal, seen = resp(cone), cone <= 45.0
+    else:
+        signal = resp(axis) * np.cos(np.radians(ang))
+        seen = signal >= resp(45.0)
+    raw = np.where(seen, np.clip(np.rint(signal + rng.normal(0.0, 4.0, n)), 1, 255), 0).astype(np.int64)
+    ch = IrChannel("r", "IR1", np.arange(n) * 0.1, raw)
+    ch.distance, ch.axis_distance, ch.incidence_deg = cone, axis, ang
+    ch.robot_hit = np.zeros(n, bool)
+    return ch
+
+
+def test_the_walls_return_against_the_angle_of_incidence_in_either_world() -> None:
+    """`fit_incidence` (envelope extension ir.incidence_exponent). Truth: the two worlds above,
+    by their definitions. In the reflectance world the return is R(d) * cos(t), an exponent of 1
+    exactly: it is fitted within 0.1, its 5-95 % interval covers 1, it is written, and by the
+    readings' square-on distances the walls' cut-off is 45 cm at every angle (by distance alone
+    it falls to below 38 cm at 40-60 deg). In the cone world (the simulator's beam, no angle
+    effect) the exponent is near 0 and not written."""
+    from types import SimpleNamespace
+
+    from calibration.fit_sensors import fit_incidence
+
+    def fit(world: str, measure: str):  # type: ignore[no-untyped-def]
+        ch = _graded(world)
+        return fit_incidence([(SimpleNamespace(robot="pred"), SimpleNamespace(id="IR1"), ch)], measure, 45.0, 5.0,
+                             walls_only=False)
+
+    refl = fit("reflectance", "axis")
+    assert refl is not None and refl.significant
+    assert refl.exponent == pytest.approx(1.0, abs=0.1) and refl.p5 <= 1.0 <= refl.p95 + 0.05, refl
+    raw = {b.lo_deg: b.range_cm for b in refl.raw_by_angle if b.surface == "wall"}
+    square = {b.lo_deg: b.range_cm for b in refl.by_angle if b.surface == "wall"}
+    assert raw[40.0] < 38.0, raw
+    assert all(abs(r - 45.0) < 2.0 for r in square.values() if np.isfinite(r)), square
+    assert refl.range_cm == pytest.approx(45.0, rel=0.03)
+    assert len(refl.per_sensor) == 1 and abs(refl.per_sensor[0] - 45.0) < 2.0
+    cone = fit("cone", "cone")
+    assert cone is not None and not cone.significant and cone.exponent < 0.05, cone

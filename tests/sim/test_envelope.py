@@ -351,3 +351,40 @@ def test_an_envelope_at_its_estimates_draws_the_estimates(tmp_path):
         assert (d.actuation_accel_cm_s2, d.ir_robot_factor, d.motor_speed_scale) == (150.0, 0.8, 1.0)
         assert (d.brush_latency_s, d.brush_p_miss, d.brush_p_false) == (
             full.brush_latency_s.estimate, full.brush_p_miss.estimate, full.brush_p_false.estimate)
+
+
+def test_the_incidence_exponent_round_trips_is_drawn_last_and_is_checked(tmp_path):
+    """`ir.incidence_exponent` (docs/envelope.md): written and read back as given, absent unless
+    given, drawn after every other draw (an envelope with it draws the same values for everything
+    else, the speeds' common factor included), fixed by `fixed_at` and `at_estimates`, and an
+    exponent outside [0, 4] refused naming the field. `wall_incidence` against the definition
+    worked by hand: cos^p, seen while the estimate times it reaches the estimate at the range."""
+    from sim.envelope import at_estimates, fixed_at, wall_incidence
+
+    plain = dataclasses.replace(_extended(), motor_speed_scale=Interval(1.0, 0.8, 1.1))
+    env = dataclasses.replace(plain, ir_incidence_exponent=Interval(1.0, 0.9, 1.2))
+    write_envelope(env, tmp_path / "e.json")
+    doc = json.loads((tmp_path / "e.json").read_text())
+    assert doc["ir"]["incidence_exponent"] == {"estimate": 1.0, "low": 0.9, "high": 1.2}
+    assert read_envelope(tmp_path / "e.json") == env
+    assert "incidence_exponent" not in plain.to_json()["ir"]
+    for seed in range(20):
+        a, b = draw_trial(plain, np.random.default_rng(seed)), draw_trial(env, np.random.default_rng(seed))
+        assert a.ir_incidence_exponent == 0.0 and 0.9 <= b.ir_incidence_exponent <= 1.2
+        assert dataclasses.replace(b, ir_incidence_exponent=0.0) == a
+    draw = draw_trial(dataclasses.replace(env, motor_speed_scale=None), np.random.default_rng(3))
+    assert fixed_at(dataclasses.replace(env, motor_speed_scale=None), draw).ir_incidence_exponent == \
+        Interval.fixed(draw.ir_incidence_exponent)
+    assert at_estimates(env).ir_incidence_exponent == Interval.fixed(1.0)
+    doc["ir"]["incidence_exponent"] = {"estimate": 5.0, "low": 5.0, "high": 5.0}
+    with pytest.raises(EnvelopeError, match=r"e2.json: field ir.incidence_exponent .* within \[0, 4\]"):
+        (tmp_path / "e2.json").write_text(json.dumps(doc))
+        read_envelope(tmp_path / "e2.json")
+    rows = perfect_preset().ir_response  # 255 at 5 cm, 204 at 20, 127.5 at 40, 51 at 60, 0 at 80
+    assert wall_incidence(rows, 30.0, 1.0, 1.0, 50.0) == (1.0, True)
+    assert wall_incidence(rows, 30.0, 0.5, 0.0, 50.0) == (1.0, True)
+    f, seen = wall_incidence(rows, 30.0, 0.6, 1.0, 50.0)  # 165.75 * 0.6 = 99.45 >= 89.25
+    assert f == pytest.approx(0.6) and seen
+    f, seen = wall_incidence(rows, 30.0, 0.5, 1.0, 50.0)  # 82.9 < 89.25
+    assert f == pytest.approx(0.5) and not seen
+    assert wall_incidence(rows, 30.0, 0.25, 0.5, 50.0)[0] == pytest.approx(0.5)

@@ -662,3 +662,62 @@ def test_the_other_robots_own_table_gives_its_readings_and_its_range_cuts_them()
     # the walls' readings do not change: the prey far away, the table and its range are ignored
     far_own = dataclasses.replace(own, ir_robot_max_range_cm=Interval.fixed(1.0))
     assert np.array_equal(run(base, FAR).raw, run(far_own, FAR).raw)
+
+
+@pytest.mark.parametrize("theta", [0.0, 30.0, 50.0, 65.0, -65.0])
+def test_a_slanted_wall_reads_the_cosine_power_of_the_response_and_is_cut_off_by_its_signal(theta: float) -> None:
+    """`ir.incidence_exponent` (envelope extension): a wall met at angle theta from its normal
+    reads cos(theta)^p times the response at its distance, and 0 where the response's estimate
+    times that factor falls below the estimate at the range. Truth: the east wall's distance
+    along IR1's axis from this test's own geometry ((400 - x) / cos theta), the noise-free
+    table interpolated here with numpy, and the factor and threshold worked by hand; without the
+    extension the same pose reads the plain table."""
+    s = phenotype(PRED).sensor("IR1")
+    yaw = -s.yaw_deg + theta  # IR1's axis theta from the east wall's normal
+    c, si = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
+    start = Pose(x_cm=100.0, y_cm=150.0, yaw_deg=yaw)
+    sx = start.x_cm + c * s.position[0] - si * s.position[1]
+    start = dataclasses.replace(start, x_cm=start.x_cm + (400.0 - 30.0 * math.cos(math.radians(theta))) - sx)
+    cfg = dataclasses.replace(ARENA, steps=5, ir_cone_rays=1)
+    base = dataclasses.replace(_with_latency(), ir_max_range_cm=Interval.fixed(50.0))
+
+    def first_reading(env):
+        log = run_contests([(constant(PRED, STOP, STOP), constant(PREY, STOP, STOP))], cfg, (env, env), [1],
+                           starts=[(start, FAR)])[0].robots[0]
+        return float(log.ir_distance_cm[0, 0]), int(log.raw[0, 0]), log.draw
+
+    d, plain, _ = first_reading(base)
+    d2, slanted, draw = first_reading(dataclasses.replace(base, ir_incidence_exponent=Interval.fixed(1.0)))
+    assert draw.ir_incidence_exponent == 1.0
+    assert d == pytest.approx(30.0, abs=1e-6) and d2 == d
+    rows = base.ir_response
+    table = float(np.interp(30.0, [r.distance_cm for r in rows], [r.estimate for r in rows]))  # 165.75
+    edge = float(np.interp(50.0, [r.distance_cm for r in rows], [r.estimate for r in rows]))  # 89.25
+    f = math.cos(math.radians(theta))
+    assert plain == round(table)
+    assert slanted == (round(table * f) if table * f >= edge else 0)
+    if abs(theta) == 65.0:  # cos 65 deg = 0.42 < 89.25 / 165.75: the slanted wall is out of reach at 30 cm
+        assert slanted == 0 and plain > 0
+
+
+def test_the_engine_gives_each_sensors_angle_of_incidence_on_the_walls() -> None:
+    """`sense_surfaces_at`'s cosines (the twin's engine world applies `ir.incidence_exponent` with
+    them). Truth: the axis's direction against the normal of the wall it meets, from this test's
+    geometry (`_wall_distance` finds which wall); 1 for a beam ending on the other robot."""
+    start = Pose(x_cm=150.0, y_cm=120.0, yaw_deg=37.0)
+    ir, _, robot, cos_walls = _batch(start).sense_surfaces_at(_pose_array(start))
+    ph = phenotype(PRED)
+    for j, sid in enumerate(("IR1", "IR2", "IR3", "IR4")):
+        s = ph.sensor(sid)
+        c, si = math.cos(math.radians(37.0)), math.sin(math.radians(37.0))
+        x = start.x_cm + c * s.position[0] - si * s.position[1]
+        y = start.y_cm + si * s.position[0] + c * s.position[1]
+        a = math.radians(37.0 + s.yaw_deg)
+        d = _wall_distance(x, y, 37.0 + s.yaw_deg)
+        hx = x + d * math.cos(a)
+        on_x_wall = min(abs(hx), abs(hx - 400.0)) < 1e-6
+        expect = abs(math.cos(a)) if on_x_wall else abs(math.sin(a))
+        assert not robot[0, 0, j] and cos_walls[0, 0, j] == pytest.approx(expect, abs=1e-9), sid
+    start, prey = _on_ir1_beam(150.0)
+    _, _, robot, cos_walls = _batch(start).sense_surfaces_at(_pose_array(start, prey))
+    assert robot[0, 0, 0] and cos_walls[0, 0, 0] == 1.0
