@@ -42,6 +42,8 @@ def cmd_show(args: argparse.Namespace) -> int:
     print("  IR response              distance (cm)  raw reading [low, high]")
     for r in env.ir_response:
         print(f"    {'':<22} {r.distance_cm:>8g}       {r.estimate:g}  [{r.low:g}, {r.high:g}]")
+    if env.ir_incidence_exponent is not None:
+        print(f"  IR incidence exponent    {_iv(env.ir_incidence_exponent)}  (a wall at theta reads cos(theta)^this)")
     if env.ir_robot_factor is not None:
         print(f"  IR robot factor          {_iv(env.ir_robot_factor)}  (the other robot over the walls' response)")
     if env.ir_robot_response is not None and env.ir_robot_max_range_cm is not None:

@@ -45,12 +45,14 @@ def test_show_lists_the_extensions_and_a_lone_refresh_is_one_line(tmp_path):
     doc["ir"]["robot_factor"] = {"estimate": 0.9, "low": 0.8, "high": 1.0}
     doc["ir"]["robot_response"] = [{"distance_cm": 20, "estimate": 101, "low": 90, "high": 110}]
     doc["ir"]["robot_max_range_cm"] = {"estimate": 50, "low": 48, "high": 52}
+    doc["ir"]["incidence_exponent"] = {"estimate": 1.0, "low": 0.9, "high": 1.1}
     (tmp_path / "x.json").write_text(json.dumps(doc))
     r = run("envelope", "show", str(tmp_path / "x.json"))
     assert r.returncode == 0, r.stderr
     assert "actuation lag tau (s)    0.04" in r.stdout and "IR delay (s)             0.15  [0.14, 0.16]" in r.stdout
     assert "IR refresh (s)           0.1" in r.stdout and "IR robot factor          0.9  [0.8, 1]" in r.stdout
     assert "IR robot max range (cm)  50  [48, 52]" in r.stdout and "101  [90, 110]" in r.stdout
+    assert "IR incidence exponent    1  [0.9, 1.1]" in r.stdout
     del doc["ir"]["delay_s"]
     (tmp_path / "y.json").write_text(json.dumps(doc))
     r = run("envelope", "show", str(tmp_path / "y.json"))
