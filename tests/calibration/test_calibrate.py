@@ -101,6 +101,9 @@ def test_ir_range_response_and_brush_errors_are_recovered(calibration) -> None: 
     # return does: tests/bench/test_independent_reality.py)
     walls = [b.range_cm for b in calibration.ir.range_by_incidence if b.surface == "wall" and np.isfinite(b.range_cm)]
     assert walls and not any("the cut-off comes nearer with the angle" in n for n in calibration.notes), walls
+    # nor that the walls' return falls with it (ir.incidence_exponent): the cone's return does not
+    inc = calibration.ir.incidence
+    assert env.ir_incidence_exponent is None and (inc is None or not inc.significant), inc
 
 
 def test_the_envelope_is_a_valid_document_with_provenance(calibration, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
