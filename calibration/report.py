@@ -13,7 +13,7 @@ import numpy as np
 
 from calibration.calibrate import Calibration
 from calibration.fit_motion import commanded, wheel_speeds
-from calibration.fit_sensors import RANGE_WINDOW_CM
+from calibration.fit_sensors import INCIDENCE_SLANTED_DEG, RANGE_WINDOW_CM, wall_cosines
 from calibration.overlay import stills
 from calibration.sanity import MAX_SPEED_CM_S
 from sim.envelope import COMMANDS, WHEELS, Envelope, Interval, response_bounds
@@ -242,21 +242,36 @@ def residuals(cal: Calibration) -> list[tuple[str, str, int]]:
         d = np.concatenate([c.distance for c in cal.ir.channels])
         raw = np.concatenate([c.raw for c in cal.ir.channels]).astype(float)
         rng = env.ir_max_range_cm.estimate
+        # the walls' cosine power where the envelope holds the incidence extension (1 elsewhere)
+        p = env.ir_incidence_exponent.estimate if env.ir_incidence_exponent is not None else 0.0
+        f = np.concatenate([wall_cosines(c) for c in cal.ir.channels]) ** p
+        said = " times the walls' cosine power" if p > 0 else ""
         inside = (d <= rng) & (raw > 0)
         if inside.any():
             lo, hi = response_bounds(env, d[inside])
-            out.append(("ir.response", f"RMS {np.sqrt(np.mean((raw[inside] - (lo + hi) / 2) ** 2)):.1f} "
-                        "(reading - band centre, inside the range)", int(inside.sum())))
+            out.append(("ir.response", f"RMS {np.sqrt(np.mean((raw[inside] - f[inside] * (lo + hi) / 2) ** 2)):.1f} "
+                        f"(reading - band centre{said}, inside the range)", int(inside.sum())))
         da = np.concatenate([c.distance if cal.ir.range_measure == "cone" else c.axis_distance
                              for c in cal.ir.channels])
-        wrong = int(((da <= rng) != (raw > 0)).sum())
+        table = ([r.distance_cm for r in env.ir_response], [r.estimate for r in env.ir_response])
+        seen = (da <= rng) & ((f >= 1.0) | (np.interp(da, *table) * f >= np.interp(rng, *table)))
+        wrong = int((seen != (raw > 0)).sum())
         out.append(("ir.max_range_cm", f"{wrong / len(d):.1%} of readings on the wrong side of the range "
-                    f"(by the beam's {cal.ir.range_measure})", len(d)))
-        for b in cal.ir.range_by_incidence:
+                    f"(by the beam's {cal.ir.range_measure}{'; slanted walls by their signal' if p > 0 else ''})",
+                    len(d)))
+        inc = cal.ir.incidence
+        bins = [("", b) for b in cal.ir.range_by_incidence]
+        if inc is not None and inc.significant:  # the bins above are square on; by distance too
+            bins = [(" (square on)", b) for b in inc.by_angle] + [(" (by distance)", b) for b in inc.raw_by_angle]
+        for how, b in bins:
             fig = f"{b.range_cm:.1f} cm" if np.isfinite(b.range_cm) else "not placed"
-            out.append((f"ir cut-off, {b.surface}s at {b.lo_deg:g}-{b.hi_deg:g} deg",
+            out.append((f"ir cut-off, {b.surface}s at {b.lo_deg:g}-{b.hi_deg:g} deg{how}",
                         f"{fig} ({b.near[0]} seen inside, {b.near[1]} zero beyond, within "
                         f"{RANGE_WINDOW_CM:g} cm)", b.readings))
+        if inc is not None:
+            out.append(("ir.incidence_exponent", f"{inc.exponent:.2f} (5-95 % {inc.p5:.2f}-{inc.p95:.2f}; "
+                        f"{inc.slanted} at {INCIDENCE_SLANTED_DEG:g} deg or more)"
+                        + ("" if inc.significant else ": not clear, not written"), inc.readings))
     if cal.brush is not None:
         k = int(np.argmin(np.abs(cal.brush.latency_grid - cal.brush.latency_s)))
         out.append(("brush", f"{cal.brush.mismatch[k] / max(cal.brush.samples, 1):.1%} of readings disagree "
