@@ -35,6 +35,8 @@ from bench.errors import CliError  # noqa: E402
 from bench.gap_stats import set_figures  # noqa: E402
 from bench.score import score_recording  # noqa: E402
 from calibration.errors import CalibrationPackageError  # noqa: E402
+from calibration.recording import read_recording  # noqa: E402
+from calibration.track import track_recording  # noqa: E402
 from sim.envelope import Envelope, EnvelopeError, Interval, at_estimates, read_envelope  # noqa: E402
 
 
@@ -86,12 +88,14 @@ def main() -> int:
     per: dict[str, list[dict[str, Any]]] = {n: [] for n in envelopes}
     for i, rec in enumerate(args.recordings):
         k = trial_number(rec, i)
-        for name, env in envelopes.items():
-            try:
-                s = score_recording(rec, envelope=env, sim_trials=args.sim_trials, seed=args.seed + 1000 * k).summary
-            except CalibrationPackageError as exc:
-                raise CliError(str(exc)) from None
-            per[name].append(s)
+        try:
+            tracks = track_recording(read_recording(rec))  # once: the same video for every envelope
+            for name, env in envelopes.items():
+                s = score_recording(rec, envelope=env, sim_trials=args.sim_trials, seed=args.seed + 1000 * k,
+                                    tracks=tracks).summary
+                per[name].append(s)
+        except CalibrationPackageError as exc:
+            raise CliError(str(exc)) from None
         print(f"{rec.name}: caught {int(per[name][-1]['real']['caught'])} on the bench; simulated rate "
               + ", ".join(f"{n} {per[n][-1]['sim']['catch_rate']:.1f}" for n in envelopes), flush=True)
     rows: dict[str, Any] = {}
