@@ -148,6 +148,10 @@ def test_envelope_change_in_interval_widths():
     dim = dataclasses.replace(env, ir_robot_factor=Interval(0.8, 0.8, 0.8))
     ch = envelope_change(env, dim)
     assert ch["largest"] == "ir.robot_factor" and abs(ch["per_aspect"]["ir.robot_factor"] - 4.0) < 1e-3
+    # an incidence exponent first fitted counts against the 0 its absence means, in steps of 0.1
+    slanted = dataclasses.replace(env, ir_incidence_exponent=Interval(1.0, 1.0, 1.0))
+    ch = envelope_change(env, slanted)
+    assert abs(ch["per_aspect"]["ir.incidence_exponent"] - 10.0) < 1e-3
 
 
 def test_the_brier_score_an_exactly_right_simulation_expects() -> None:
