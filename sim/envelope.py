@@ -584,14 +584,23 @@ def wall_incidence(rows: tuple[ResponseRow, ...], distance_cm: float, cos_incide
     """A wall's reading at an angle of incidence (extension `ir.incidence_exponent`): the factor on
     the response, cos ** exponent, and whether the reading is seen, the response's estimate at the
     distance times the factor at least its estimate at the range (the threshold acts on the
-    returned signal). A wall met square on, or an exponent of 0, is (1, True): the spec's reading,
-    cut off by distance alone. The simulator's kernel (`sim.world.kernels.readings`) does the same."""
+    returned signal; the estimate as `signal_curve` takes it). A wall met square on, or an
+    exponent of 0, is (1, True): the spec's reading, cut off by distance alone. The simulator's
+    kernel (`sim.world.kernels.readings`) does the same."""
     f = max(cos_incidence, 0.0) ** exponent if exponent > 0 else 1.0
     if f >= 1.0:
         return 1.0, True
     x = [r.distance_cm for r in rows]
-    est = [r.estimate for r in rows]
+    est = signal_curve(rows)
     return f, float(np.interp(distance_cm, x, est)) * f >= float(np.interp(max_range_cm, x, est))
+
+
+def signal_curve(rows: tuple[ResponseRow, ...]) -> np.ndarray:
+    """The response's estimate at each row as the incidence extension's signal test takes it:
+    never rising with distance (each row at most the lowest of the rows before it), so that a
+    measured table whose last row sits a little above the one before it (readings near a
+    cut-off are the brighter ones) cannot cut off a wall met almost square on short of the range."""
+    return np.minimum.accumulate(np.array([r.estimate for r in rows], float))
 
 
 def sample_ir(env: Envelope, distance_cm: np.ndarray, max_range_cm: np.ndarray | float,

@@ -40,7 +40,7 @@ from sim.contest import (
     wrap_deg,
 )
 from sim.controller import COMMAND_WORDS, IR_THREE_LEVEL_BANDS, MUL, STOP, ControllerBatch
-from sim.envelope import Envelope, ResponseRow, TrialDraw, draw_trial, held_age, shared_speed_scale
+from sim.envelope import Envelope, ResponseRow, TrialDraw, draw_trial, held_age, shared_speed_scale, signal_curve
 from sim.fitness import contest_fitness
 from sim.genome.model import Genome
 from sim.phenotype import Phenotype, phenotype
@@ -182,12 +182,13 @@ class _Robots:
         self.robot_range = np.array([[d.ir_robot_max_range_cm or 0.0 for d in row] for row in draws])
         self.dim_robots = bool((self.robot_factor != 1.0).any()) or bool((self.rresp_n > 0).any())
         # a wall's return falls with the angle of incidence (extension): cos ** this times the
-        # response, and 0 below the response's estimate at the drawn range ("edge")
+        # response, and 0 below the response's estimate at the drawn range ("edge"); the signal
+        # test takes the estimate as never rising with distance (`sim.envelope.signal_curve`)
         self.incidence = np.array([[d.ir_incidence_exponent for d in row] for row in draws])
         self.slanted = bool((self.incidence > 0).any())
         self.resp_est = np.zeros_like(self.resp_x)
         for ri, env in enumerate(envelopes):
-            self.resp_est[ri, :len(env.ir_response)] = [row.estimate for row in env.ir_response]
+            self.resp_est[ri, :len(env.ir_response)] = signal_curve(env.ir_response)
         self.edge = np.array([[float(np.interp(self.max_range[i, ri], self.resp_x[ri, :self.resp_n[ri]],
                                                self.resp_est[ri, :self.resp_n[ri]])) for ri in range(2)]
                               for i in range(k)])

@@ -388,3 +388,19 @@ def test_the_incidence_exponent_round_trips_is_drawn_last_and_is_checked(tmp_pat
     f, seen = wall_incidence(rows, 30.0, 0.5, 1.0, 50.0)  # 82.9 < 89.25
     assert f == pytest.approx(0.5) and not seen
     assert wall_incidence(rows, 30.0, 0.25, 0.5, 50.0)[0] == pytest.approx(0.5)
+
+
+def test_the_incidence_signal_test_takes_the_response_as_never_rising_with_distance():
+    """`signal_curve`: a measured table whose last row is above the one before it (100 at 40 cm,
+    110 at 45) must not cut off a wall met almost square on short of a 45 cm range. Truth: by
+    hand, the curve is 200, 100, 100; at 38 cm and 5 deg the signal is 105 * cos(5 deg) = 104.6,
+    at least the 100 at the range: seen (with the raw row's 110 at the range it would be cut);
+    at 40 cm, 100 * 0.996 is just below 100: cut."""
+    from sim.envelope import ResponseRow, signal_curve, wall_incidence
+
+    rows = (ResponseRow(20.0, 200.0, 190.0, 210.0), ResponseRow(40.0, 100.0, 90.0, 110.0),
+            ResponseRow(45.0, 110.0, 100.0, 120.0))
+    assert list(signal_curve(rows)) == [200.0, 100.0, 100.0]
+    c5 = math.cos(math.radians(5.0))
+    assert wall_incidence(rows, 38.0, c5, 1.0, 45.0)[1]
+    assert not wall_incidence(rows, 40.0, c5, 1.0, 45.0)[1]
