@@ -12,6 +12,7 @@ import numpy as np
 from calibration.fit_motion import RobotRun, _refine
 from calibration.geometry import IR_CONE_HALF_ANGLE_DEG, beam_axis_hits, beam_distances, brush_reach
 from calibration.recording import SensorMount
+from sim.envelope import INCIDENCE_EXPONENT_MAX
 
 IR_LATENCY_GRID_S = np.round(np.arange(0.0, 0.6001, 0.01), 4)
 BRUSH_LATENCY_GRID_S = np.round(np.arange(0.0, 0.4001, 0.01), 4)
@@ -419,9 +420,8 @@ def fit_incidence(chans: list[tuple[RobotRun, SensorMount, IrChannel]], measure:
     raw = np.concatenate([c.raw for c in chs]).astype(float)
     ang = np.concatenate([c.incidence_deg for c in chs])
     walls = ~np.concatenate([c.robot_hit for c in chs]) & np.isfinite(ang)
-    # at most INCIDENCE_FIT_MAX_DEG in the fit; the floor keeps grazing readings finite in the table
-    cos_i = np.where(walls, np.maximum(np.cos(np.radians(np.where(walls, ang, 0.0))), 0.05), 1.0)
-    fit = walls & (raw >= INCIDENCE_MIN_RAW) & (ang <= INCIDENCE_FIT_MAX_DEG) & (d < range_cm) & (cos_i > 0)
+    cos_i = np.concatenate([wall_cosines(c) for c in chs])
+    fit = walls & (raw >= INCIDENCE_MIN_RAW) & (ang <= INCIDENCE_FIT_MAX_DEG) & (d < range_cm)
     slanted = int((fit & (ang >= INCIDENCE_SLANTED_DEG)).sum())
     if slanted < INCIDENCE_MIN_SLANTED:
         return None
@@ -434,7 +434,7 @@ def fit_incidence(chans: list[tuple[RobotRun, SensorMount, IrChannel]], measure:
             return None
         x, est = estimate_curve(rows)
         Y = np.log(raw[fit] / np.maximum(np.interp(d[fit], x, est), 1.0))
-        p, last = float(np.clip(np.sum(X * Y) / max(np.sum(X * X), 1e-12), 0.0, 4.0)), p
+        p, last = float(np.clip(np.sum(X * Y) / max(np.sum(X * X), 1e-12), 0.0, INCIDENCE_EXPONENT_MAX)), p
         if abs(p - last) < 1e-3:
             break
     # the bootstrap's units: BLOCK_S stretches of each channel, their sums of X Y and X X
@@ -446,7 +446,7 @@ def fit_incidence(chans: list[tuple[RobotRun, SensorMount, IrChannel]], measure:
     draws = []
     for _ in range(200):
         k = rng.integers(0, len(ids), len(ids))
-        draws.append(np.clip(sxy[k].sum() / max(sxx[k].sum(), 1e-12), 0.0, 4.0))
+        draws.append(np.clip(sxy[k].sum() / max(sxx[k].sum(), 1e-12), 0.0, INCIDENCE_EXPONENT_MAX))
     p5, p95 = (float(v) for v in np.percentile(draws, [5, 95]))
     factor = {id(c): wall_cosines(c) ** p for c in chs}
     square = {id(c): square_on_distance(dist(c), factor[id(c)], x, est) for c in chs}
