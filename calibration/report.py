@@ -16,7 +16,7 @@ from calibration.fit_motion import commanded, wheel_speeds
 from calibration.fit_sensors import INCIDENCE_SLANTED_DEG, RANGE_WINDOW_CM, wall_cosines
 from calibration.overlay import stills
 from calibration.sanity import MAX_SPEED_CM_S
-from sim.envelope import COMMANDS, WHEELS, Envelope, Interval, response_bounds
+from sim.envelope import COMMANDS, WHEELS, Envelope, Interval, response_bounds, signal_curve
 from sim.files import write_atomic
 
 REPORT_STYLE = (
@@ -253,7 +253,7 @@ def residuals(cal: Calibration) -> list[tuple[str, str, int]]:
                         f"(reading - band centre{said}, inside the range)", int(inside.sum())))
         da = np.concatenate([c.distance if cal.ir.range_measure == "cone" else c.axis_distance
                              for c in cal.ir.channels])
-        table = ([r.distance_cm for r in env.ir_response], [r.estimate for r in env.ir_response])
+        table = ([r.distance_cm for r in env.ir_response], signal_curve(env.ir_response))  # as the simulator
         seen = (da <= rng) & ((f >= 1.0) | (np.interp(da, *table) * f >= np.interp(rng, *table)))
         wrong = int((seen != (raw > 0)).sum())
         out.append(("ir.max_range_cm", f"{wrong / len(d):.1%} of readings on the wrong side of the range "
