@@ -398,13 +398,54 @@ def _say_if_envelope_moved(name: str, run_dir: Path, evolved_with: Any, envelope
          + "): trials scored before keep their scores, and the others are scored with this start's envelope")
 
 
+def _kept_champions(run_dir: Path, out: Path, name: str) -> tuple[dict[str, Path], dict[str, Any]] | None:
+    """The champions a resumed run chose before (champions/NAME.json and its two genomes), when its
+    evolution has not gone on since (the selection's generation is the run's last): its trials were
+    played by them, and a tournament run again by changed code may choose others. Else None."""
+    from sim.evolve.champions import SELECTION_FORMAT
+    from sim.evolve.store import RunStore
+
+    sel_path = out / "champions" / f"{name}.json"
+    paths = {s: out / "champions" / f"{name}-{s}.xml" for s in ("predator", "prey")}
+    if not sel_path.is_file() or not all(p.is_file() for p in paths.values()):
+        return None
+    try:
+        doc = json.loads(sel_path.read_text(encoding="utf-8"))
+        rows = {s: (doc["species"][s]["champion"], doc["species"][s]["one_contest_best"]) for s in paths}
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    store = RunStore(run_dir)
+    try:
+        last = store.last_generation()
+    finally:
+        store.close()
+    if doc.get("format") != SELECTION_FORMAT or last is None or doc.get("generation") != last:
+        return None
+    chosen = {s: {"generation": c["generation"], "index": c["index"], "mean": round(float(c["mean"]), 4),
+                  "se": round(float(c["se"]), 4), "one_contest_best_mean": round(float(o["mean"]), 4),
+                  "selection": f"champions/{name}.json"} for s, (c, o) in rows.items()}
+    return paths, chosen
+
+
 def _champions(run_dir: Path, out: Path, name: str, plan: DemoPlan,
-               chosen: dict[str, Any] | None = None, workers: int | None = None) -> dict[str, Path]:
+               chosen: dict[str, Any] | None = None, workers: int | None = None,
+               resume: bool = False) -> dict[str, Path]:
     """The run's champions by a master tournament in its own envelope (sim.evolve.champions): the
     last generation and the recent generations' bests, each against the other species' last
-    generation and its bests over the run. The selection's table goes to champions/NAME.json."""
+    generation and its bests over the run. The selection's table goes to champions/NAME.json.
+    Resumed, the champions chosen before are kept where the evolution has not gone on since
+    (`_kept_champions`)."""
     from sim.evolve.champions import select_champions, write_selection
 
+    kept = _kept_champions(run_dir, out, name) if resume else None
+    if kept is not None:
+        paths, entry = kept
+        _say(f"champions '{name}': kept from the earlier start (champions/{name}.json, generation "
+             + ", ".join(f"{s} gen {entry[s]['generation']} #{entry[s]['index']}" for s in ("predator", "prey"))
+             + ")")
+        if chosen is not None:
+            chosen[name] = entry
+        return paths
     sel = select_champions(run_dir, repeats=plan.champion_repeats, hall=plan.champion_hall,
                            history=plan.champion_history,
                            workers=plan.workers if workers is None else workers)
@@ -432,7 +473,7 @@ def _prepare(out: Path, name: str, envelope: Any, plan: DemoPlan, seed: int, aft
     """Evolve one set and choose its champions: (run folder, champion files, summary entry)."""
     run_dir = _evolve(out, name, envelope, plan, seed, after=after, resume=resume, workers=workers, bar=bar)
     chosen: dict[str, Any] = {}
-    champs = _champions(run_dir, out, name, plan, chosen, workers=workers)
+    champs = _champions(run_dir, out, name, plan, chosen, workers=workers, resume=resume)
     return run_dir, champs, chosen[name]
 
 

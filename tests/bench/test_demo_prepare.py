@@ -71,3 +71,38 @@ def test_a_resumed_evolution_says_when_this_starts_calibration_differs(tmp_path:
     assert len(said) == 1, said
     assert f"evolution 'fitted' goes on in the envelope it was started with ({tmp_path / 'runs' / 'fitted'}" in said[0]
     assert "most in ir.max_range_cm" in said[0]
+
+
+def test_a_resumed_run_keeps_the_champions_it_chose_until_its_evolution_goes_on(tmp_path: Path, capsys) -> None:
+    """Truth: the champion files an earlier start left (here made to name another candidate of the
+    same selection, as a tournament run again by changed code might). A resume whose evolution was
+    already done keeps them byte for byte, and its summary entry is read from them; a selection
+    made before the run's last generation is stale, and the champions are chosen again."""
+    import json
+
+    env = thesis_preset()
+    _prepare(tmp_path, "fitted", env, PLAN, 11, None, False, 1, False)
+    sel_path = tmp_path / "champions" / "fitted.json"
+    doc = json.loads(sel_path.read_text())
+    pred = doc["species"]["predator"]
+    other = next(c for c in pred["candidates"] if (c["generation"], c["index"]) !=
+                 (pred["champion"]["generation"], pred["champion"]["index"]))
+    pred["champion"] = other
+    sel_path.write_text(json.dumps(doc))
+    xml = tmp_path / "champions" / "fitted-predator.xml"
+    xml.write_bytes(xml.read_bytes() + b"\n<!-- chosen earlier -->\n")
+    before = {p.name: p.read_bytes() for p in (tmp_path / "champions").iterdir()}
+    capsys.readouterr()
+
+    _, champs, chosen = _prepare(tmp_path, "fitted", env, PLAN, 11, None, True, 1, False)
+    assert {p.name: p.read_bytes() for p in (tmp_path / "champions").iterdir()} == before
+    assert champs["predator"] == xml
+    assert (chosen["predator"]["generation"], chosen["predator"]["index"]) == (other["generation"], other["index"])
+    assert chosen["predator"]["mean"] == round(other["mean"], 4)
+    assert "champions 'fitted': kept from the earlier start" in capsys.readouterr().out
+
+    doc["generation"] = PLAN.generations - 2  # chosen before the run's last generation: stale
+    sel_path.write_text(json.dumps(doc))
+    _prepare(tmp_path, "fitted", env, PLAN, 11, None, True, 1, False)
+    assert json.loads(sel_path.read_text())["generation"] == PLAN.generations - 1  # again, at the last
+    assert b"chosen earlier" not in xml.read_bytes()
