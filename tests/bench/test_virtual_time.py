@@ -1,0 +1,97 @@
+"""A contest on the independent world in virtual time (bench.twin.virtual): the boards' programs,
+the world's motion and the bench's catch test, on a virtual clock.
+
+Truth: closed-form kinematics of the independent world's documented motor model (a dead time,
+then each wheel ramping at its acceleration limit to the profile's speed; bench.twin.independent)
+and the board protocol's timing (a program's first step at RUN, its motor words in effect at once
+with no step cost), not the code under test. The catch distance is found with the bench's own
+touch test (bench.score), which is the definition of a bench catch, by bisection over a pure
+translation; what is tested is when the world gets there."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from bench.realities import read_reality
+from bench.score import TOUCH_CM, _shapes_gap, catch_shapes
+from bench.twin.virtual import virtual_contest
+from sim.controller import FASTFORWARD, STOP
+from sim.envelope import Interval
+from sim.genome.model import Controller, HiddenNode, OutputNode
+from tests.sim.test_world import PRED, PREY, constant
+
+pytestmark = pytest.mark.cpu  # computes only: the background lane of `make test` (tests/lanes.py)
+
+DEAD_S = 0.12  # the thesis-like profile's actuation latency
+V = 33.0  # both wheels' fast-forward speed in the profile below (cm/s)
+A = 150.0  # the independent world's acceleration limit (cm/s^2)
+BASE_CM = 11.0  # the chassis's wheel base
+
+
+def _reality():
+    """The thesis-like profile with equal wheels and none of the world's random motor effects."""
+    env = read_reality("thesis-like")
+    speeds = {w: dict(d) for w, d in env.motor_speed_cm_s.items()}
+    for w in speeds:
+        speeds[w]["fastforward"] = Interval.fixed(V)
+    unmodelled = {**env.unmodelled, "independent": {"slip": 0.0, "castor_deg_s_per_cm_s": 0.0, "droop_per_min": 0.0,
+                                                    "accel_cm_s2": A}}
+    return dataclasses.replace(env, motor_speed_cm_s=speeds, unmodelled=unmodelled)
+
+
+def test_a_straight_run_at_a_still_prey_is_caught_when_the_ramped_wheels_get_there() -> None:
+    """The predator drives straight at the prey standing ahead. Its program's first step runs at
+    0 s; the world takes the words at its next step (10 ms) and moves them after the dead time,
+    so the wheels start at 0.13 s, reach V after V / A, and have then lost V^2 / (2 A) = 3.63 cm:
+    the distance s to the catch is covered at 0.13 + (s + V^2 / (2 A)) / V, and the catch is seen
+    on the next 20 ms test."""
+    pred, prey = constant(PRED, FASTFORWARD, FASTFORWARD), constant(PREY, STOP, STOP)
+    starts = {"pred": (60.0, 140.0, 0.0), "prey": (200.0, 140.0, 0.0)}
+    shapes = {"pred": catch_shapes(pred, "sim"), "prey": catch_shapes(prey, "sim")}
+    b = np.array([starts["prey"][0], starts["prey"][1], 0.0])
+
+    def gap(s: float) -> float:
+        return _shapes_gap(np.array([starts["pred"][0] + s, starts["pred"][1], 0.0]), shapes["pred"], b, shapes["prey"])
+
+    lo, hi = 0.0, 140.0
+    assert gap(lo) > TOUCH_CM >= gap(hi)
+    for _ in range(60):
+        mid = (lo + hi) / 2
+        lo, hi = (lo, mid) if gap(mid) <= TOUCH_CM else (mid, hi)
+    t_star = DEAD_S + 0.01 + (hi + V * V / (2 * A)) / V
+    r = virtual_contest(_reality(), {"pred": pred, "prey": prey}, starts, seed=3, duration_s=10.0)
+    assert r.caught
+    assert t_star - 0.005 <= r.catch_time_s <= t_star + 0.025, (r.catch_time_s, t_star)
+    assert r.t_s[-1] == r.catch_time_s  # the trajectory ends at the catch, as a scored trial's
+    assert np.allclose(r.poses[:, 0, 1], 140.0, atol=1e-9)  # equal wheels: straight along x
+    assert np.allclose(r.poses[:, 1, :], r.poses[0, 1, :])  # the prey never moved
+    assert r.predator > 10  # a catch after the first 2 s scores the predator's +10
+
+
+def _hall_turner():
+    """A predator whose left wheel drives while its Hall reads 1 (not moving) and stops otherwise."""
+    inputs = PRED.controller.inputs
+    hidden = (HiddenNode(name="h1", threshold=0.5, weights=tuple((i, 1.0 if i == "Hall" else 0.0) for i in inputs)),)
+    outs = (OutputNode(name="left", lower=-2.0, upper=0.5, weights=(("h1", 1.0),)),  # h1 = 1: fast forward
+            OutputNode(name="right", lower=-1.0, upper=2.0, weights=(("h1", 1.0),)))  # always stop
+    return dataclasses.replace(PRED, controller=Controller(hidden=hidden, outputs=outs))
+
+
+def test_a_placed_robot_reads_its_hall_as_still_at_the_start() -> None:
+    """On the bench a robot stands at its start before the programs run, so its Hall (moved less
+    than 1 cm in the last second) reads 1 at the first step, as the simulator's does. A program
+    that drives its left wheel only while the Hall reads 1 therefore pivots at once: the wheel
+    starts at 0.13 s and has gone A (0.3 - 0.13)^2 / 2 = 2.17 cm by 0.3 s, turning the robot by
+    that over the wheel base (11.3 degrees, clockwise). A world that had no history before the
+    start would read 0 for the first second and not move."""
+    starts = {"pred": (100.0, 140.0, 0.0), "prey": (250.0, 140.0, 0.0)}
+    r = virtual_contest(_reality(), {"pred": _hall_turner(), "prey": constant(PREY, STOP, STOP)}, starts,
+                        seed=1, duration_s=1.0)
+    at = {round(float(t), 2): r.poses[k, 0] for k, t in enumerate(r.t_s)}
+    assert at[0.1][2] == pytest.approx(0.0, abs=1e-12)  # the dead time: nothing yet
+    turned = -math.degrees(at[0.3][2])
+    assert turned == pytest.approx(math.degrees(A * (0.3 - DEAD_S - 0.01) ** 2 / 2 / BASE_CM), abs=0.3)
