@@ -51,20 +51,9 @@ def contest(args: tuple[str, dict[str, str], int, int, float, float]) -> dict[st
             "predator": r.predator, "prey": r.prey}
 
 
-def variant(text: str) -> tuple[str, dict[str, Any]]:
-    name, sep, doc = text.partition("=")
-    if not sep or not name:
-        raise CliError(f"--variant {text!r}: give NAME=JSON, e.g. no-castor='{{\"castor_deg_s_per_cm_s\": 0}}'")
-    try:
-        numbers = json.loads(doc)
-    except ValueError as exc:
-        raise CliError(f"--variant {name}: not JSON: {exc}") from None
-    if not isinstance(numbers, dict):
-        raise CliError(f"--variant {name} = {doc}: must be a JSON object of unmodelled.independent numbers")
-    return name, numbers
-
-
 def main() -> int:
+    from world_ablation import variant  # this script's folder is on the path
+
     from bench.score import trial_section
     from calibration.recording import read_recording
 
