@@ -73,15 +73,21 @@ def virtual_contest(reality: Envelope, genomes: dict[str, Any], starts: dict[str
         def sample(self, board_ms: int) -> Any:
             return world.readings(self.name)
 
+    def send(name: str, req: Any) -> None:
+        """One request line to the board, as a host sends it; anything but OK is an error."""
+        (line,) = boards[name].receive(p.format_request(req))
+        ans = p.parse_board(p.unframe(line))
+        if not isinstance(ans, p.Ok):
+            raise BenchError(f"robot {name}: the board answered {type(req).__name__.upper()} with {ans}")
+
     boards = {}
     for n in ROBOTS:
-        b = Board(board_id=f"virtual-{n}", sensors=Sensors(n), clock=lambda: clock[0])
+        boards[n] = b = Board(board_id=f"virtual-{n}", sensors=Sensors(n), clock=lambda: clock[0])
         text = compile_genome(genomes[n]).encode("utf-8")
-        for req in (p.Begin(len(text), p.crc32(text)), p.Data(0, text), p.Commit()):
-            ans = b._answer(req)
-            if not isinstance(ans, p.Ok):
-                raise BenchError(f"robot {n}: the board refused its program: {ans}")
-        boards[n] = b
+        send(n, p.Begin(len(text), p.crc32(text)))
+        for off in range(0, len(text), p.MAX_DATA):
+            send(n, p.Data(off, text[off:off + p.MAX_DATA]))
+        send(n, p.Commit())
         world.robots[n].motors = lambda b=b: b.motors
     shapes = {n: catch_shapes(genomes[n], "sim") for n in ROBOTS}
     reach = sum(float(np.hypot(*shapes[n][0].T).max()) for n in ROBOTS) + TOUCH_CM
@@ -92,9 +98,8 @@ def virtual_contest(reality: Envelope, genomes: dict[str, Any], starts: dict[str
     for k in range(1, int(round(STILL_S * WORLD_HZ)) + 1):
         world.step(-STILL_S + k / WORLD_HZ)
     clock[0] = 0.0
-    for n, b in boards.items():
-        if not isinstance(ans := b._answer(p.Run()), p.Ok):
-            raise BenchError(f"robot {n}: the board would not run its program: {ans}")
+    for n in ROBOTS:
+        send(n, p.Run())
     t_log = [0.0]
     poses = [np.stack([world.robots[n].pose.copy() for n in ROBOTS])]
     catch = None
