@@ -73,18 +73,25 @@ addopts = -m 'not slow' -p no:cacheprovider
 
 def _starved() -> bool:
     """Whether a process at the lanes' lowest priority cannot start Python within 3 s (30 ms on
-    an idle host): every core is taken at normal priority."""
+    an idle host), or takes more than five times as long as one at this priority: every core is
+    taken by processes above SCHED_IDLE (`make test-load`'s spinners, or any job at normal
+    priority, even nice 19), which leave the background lane only a sliver of CPU."""
+    t0 = time.monotonic()
+    subprocess.run([sys.executable, "-c", "pass"], check=True)
+    normal = time.monotonic() - t0
+    t0 = time.monotonic()
     p = subprocess.Popen([sys.executable, "-c", "pass"], preexec_fn=lowest_priority)
     try:
         p.wait(timeout=3.0)
-        return False
     except subprocess.TimeoutExpired:
         p.kill()
         p.wait()
         return True
+    return time.monotonic() - t0 > 5 * normal + 0.1
 
 
-STARVED = "no idle CPU on this host: a process at SCHED_IDLE did not start Python within 3 s"
+STARVED = ("no idle CPU on this host: a process at SCHED_IDLE did not start Python within 3 s, or took over "
+           "five times as long as one at normal priority")
 
 
 @pytest.fixture
@@ -131,8 +138,12 @@ def test_the_cpu_tests_run_beside_the_rest_at_the_lowest_priority(tmp_path: Path
     assert cpu["pid"] != front["pid"]
     assert cpu["nice"] == 19 and cpu["policy"] == os.SCHED_IDLE
     assert front["policy"] == os.sched_getscheduler(0) and front["nice"] == os.nice(0)
-    # side by side: the two spans overlap (each test sleeps 1.5 s)
-    assert min(cpu["span"][1], front["span"][1]) > max(cpu["span"][0], front["span"][0])
+    # side by side: the two spans overlap (each test sleeps 1.5 s), unless the background lane was
+    # held back by a host with no idle CPU, as it is meant to be
+    overlap = min(cpu["span"][1], front["span"][1]) > max(cpu["span"][0], front["span"][0])
+    if not overlap and _starved():
+        pytest.skip(STARVED)
+    assert overlap
     # the front lane's output streams first (its 2 tests); the background lane's (3 tests) after it
     front_out, back_out = r.stdout.split("the computation lane")
     assert "2 passed" in front_out and "3 passed" not in front_out and "3 passed" in back_out
