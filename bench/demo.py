@@ -440,7 +440,7 @@ def _champions(run_dir: Path, out: Path, name: str, plan: DemoPlan,
     kept = _kept_champions(run_dir, out, name) if resume else None
     if kept is not None:
         paths, entry = kept
-        _say(f"champions '{name}': kept from the earlier start (champions/{name}.json, generation "
+        _say(f"champions '{name}': kept from the earlier start (champions/{name}.json: "
              + ", ".join(f"{s} gen {entry[s]['generation']} #{entry[s]['index']}" for s in ("predator", "prey"))
              + ")")
         if chosen is not None:

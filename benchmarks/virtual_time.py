@@ -52,7 +52,7 @@ def contest(args: tuple[str, dict[str, str], int, int, float, float]) -> dict[st
 
 
 def main() -> int:
-    from world_ablation import variant  # this script's folder is on the path
+    from world_ablation import variant, variant_reality  # this script's folder is on the path
 
     from bench.score import trial_section
     from calibration.recording import read_recording
@@ -84,12 +84,7 @@ def main() -> int:
     tmp = args.run / "virtual-time"
     tmp.mkdir(exist_ok=True)
     for name, changes in worlds.items():
-        real = json.loads(json.dumps(base))
-        real.setdefault("unmodelled", {}).setdefault("independent", {}).update(changes)
-        path = tmp / f"reality-{name.replace(' ', '-')}.json"
-        path.write_text(json.dumps(real, indent=1) + "\n", encoding="utf-8")
-        read_reality(str(path))  # a bad number is refused here, naming the field
-        files[name] = str(path)
+        files[name] = str(variant_reality(base, changes, tmp / f"reality-{name.replace(' ', '-')}.json"))
     sims, bench, age = [], [], []
     for k in range(args.starts):
         s = kept_score(args.run, args.set, k)

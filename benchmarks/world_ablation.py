@@ -89,6 +89,16 @@ def paired(own: list[dict[str, Any]], scores: list[dict[str, Any]], seed: int,
     return out
 
 
+def variant_reality(base: dict[str, Any], changes: dict[str, Any], path: Path) -> Path:
+    """Write the reality profile `base` with `changes` laid over its `unmodelled.independent`
+    numbers to `path`; a bad number is refused here, in one line naming the file and the field."""
+    real = json.loads(json.dumps(base))
+    real.setdefault("unmodelled", {}).setdefault("independent", {}).update(changes)
+    path.write_text(json.dumps(real, indent=1) + "\n", encoding="utf-8")
+    physics_of(read_reality(str(path)), str(path))
+    return path
+
+
 def variant(text: str) -> tuple[str, dict[str, float]]:
     name, sep, doc = text.partition("=")
     if not sep or not name:
@@ -134,11 +144,7 @@ def main() -> int:
     for name, changes in variants.items():
         out = root / name
         out.mkdir(parents=True, exist_ok=True)
-        real = json.loads(json.dumps(base))
-        real.setdefault("unmodelled", {}).setdefault("independent", {}).update(changes)
-        path = out / "reality.json"
-        path.write_text(json.dumps(real, indent=1) + "\n", encoding="utf-8")
-        physics_of(read_reality(str(path)), str(path))  # a bad number is refused before the twin starts
+        path = variant_reality(base, changes, out / "reality.json")  # refused before the twin starts
         t0 = time.monotonic()
         res = _bench(out, str(path.resolve()), args.set, champs, envelope, plan, seed, resume=True)
         scores = [kept_score(out, args.set, k) for k in range(args.trials)]

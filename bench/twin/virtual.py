@@ -54,6 +54,7 @@ def virtual_contest(reality: Envelope, genomes: dict[str, Any], starts: dict[str
     from bench.lab import LabRobot, robot_spec
     from bench.score import TOUCH_CM, _shapes_gap, catch_shapes
     from bench.twin.independent import IndependentRobot, IndependentWorld
+    from bench.twin.run import TwinSensors
     from firmware_cpl import protocol as p
     from firmware_cpl.board import Board
     from firmware_cpl.compiler import compile_genome
@@ -65,13 +66,7 @@ def virtual_contest(reality: Envelope, genomes: dict[str, Any], starts: dict[str
               for n in ROBOTS]
     world = IndependentWorld(reality, robots, arena_cm, seed=seed)
     clock = [-STILL_S]
-
-    class Sensors:
-        def __init__(self, name: str):
-            self.name = name
-
-        def sample(self, board_ms: int) -> Any:
-            return world.readings(self.name)
+    cfg = ContestConfig()
 
     def send(name: str, req: Any) -> None:
         """One request line to the board, as a host sends it; anything but OK is an error."""
@@ -82,7 +77,7 @@ def virtual_contest(reality: Envelope, genomes: dict[str, Any], starts: dict[str
 
     boards = {}
     for n in ROBOTS:
-        boards[n] = b = Board(board_id=f"virtual-{n}", sensors=Sensors(n), clock=lambda: clock[0])
+        boards[n] = b = Board(board_id=f"virtual-{n}", sensors=TwinSensors(world, n), clock=lambda: clock[0])
         text = compile_genome(genomes[n]).encode("utf-8")
         send(n, p.Begin(len(text), p.crc32(text)))
         for off in range(0, len(text), p.MAX_DATA):
@@ -91,7 +86,7 @@ def virtual_contest(reality: Envelope, genomes: dict[str, Any], starts: dict[str
         world.robots[n].motors = lambda b=b: b.motors
     shapes = {n: catch_shapes(genomes[n], "sim") for n in ROBOTS}
     reach = sum(float(np.hypot(*shapes[n][0].T).max()) for n in ROBOTS) + TOUCH_CM
-    step_s = ContestConfig().step_s
+    step_s = cfg.step_s
     per = 1000 // WORLD_HZ
     world.step(-STILL_S)
     world.t0 = -age_s  # the world (and its batteries) began this long before the programs
@@ -120,5 +115,5 @@ def virtual_contest(reality: Envelope, genomes: dict[str, Any], starts: dict[str
         if catch is not None:
             break
     xy = np.array(poses)
-    fit = contest_fitness(np.array(t_log), xy[:, 0, :2], xy[:, 1, :2], catch, form=ContestConfig().fitness_form)
+    fit = contest_fitness(np.array(t_log), xy[:, 0, :2], xy[:, 1, :2], catch, form=cfg.fitness_form)
     return VirtualContest(catch is not None, catch, fit.predator, fit.prey, np.array(t_log), xy)
