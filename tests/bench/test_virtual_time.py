@@ -6,7 +6,8 @@ then each wheel ramping at its acceleration limit to the profile's speed; bench.
 and the board protocol's timing (a program's first step at RUN, its motor words in effect at once
 with no step cost), not the code under test. The catch distance is found with the bench's own
 touch test (bench.score), which is the definition of a bench catch, by bisection over a pure
-translation; what is tested is when the world gets there."""
+translation, and checked against a brute-force distance between points along the two outlines
+(no code of the bench's); what is tested is when the world gets there."""
 
 from __future__ import annotations
 
@@ -62,6 +63,16 @@ def test_a_straight_run_at_a_still_prey_is_caught_when_the_ramped_wheels_get_the
     for _ in range(60):
         mid = (lo + hi) / 2
         lo, hi = (lo, mid) if gap(mid) <= TOUCH_CM else (mid, hi)
+    # the same distance from the outlines alone, by brute force over points along their edges
+    # (not the bench's separating-axis code): the smallest pairwise distance at the catch is TOUCH_CM
+    pts = {n: _edge_points(shapes[n][0]) for n in shapes}
+    prey_pts = pts["prey"] + b[:2]
+
+    def brute(s: float) -> float:
+        pred_pts = pts["pred"] + np.array([starts["pred"][0] + s, starts["pred"][1]])
+        return float(np.sqrt(((pred_pts[:, None, :] - prey_pts[None, :, :]) ** 2).sum(-1)).min())
+
+    assert brute(hi) == pytest.approx(TOUCH_CM, abs=0.05)
     t_star = DEAD_S + 0.01 + (hi + V * V / (2 * A)) / V
     r = virtual_contest(_reality(), {"pred": pred, "prey": prey}, starts, seed=3, duration_s=10.0)
     assert r.caught
@@ -70,6 +81,13 @@ def test_a_straight_run_at_a_still_prey_is_caught_when_the_ramped_wheels_get_the
     assert np.allclose(r.poses[:, 0, 1], 140.0, atol=1e-9)  # equal wheels: straight along x
     assert np.allclose(r.poses[:, 1, :], r.poses[0, 1, :])  # the prey never moved
     assert r.predator > 10  # a catch after the first 2 s scores the predator's +10
+
+
+def _edge_points(poly: np.ndarray, per_edge: int = 40) -> np.ndarray:
+    """Points every 1/per_edge along each edge of a closed polygon (n, 2)."""
+    u = np.arange(per_edge)[:, None] / per_edge
+    nxt = np.roll(poly, -1, axis=0)
+    return (poly[:, None, :] + u[None] * (nxt - poly)[:, None, :]).reshape(-1, 2)
 
 
 def _hall_turner():
