@@ -9,10 +9,16 @@ from typing import Any
 
 import numpy as np
 
+# A world's times are sums of its steps, and a delay subtracted from one lands on an earlier
+# step's time only to within rounding: "at or before t" holds to within this (s), so a sample or
+# a command due exactly then is not held a whole step late (6-30 % of them were, at 100 Hz).
+TIME_TOL_S = 1e-9
+
 
 def delayed(hist: deque[tuple[float, np.ndarray]], t: float, default: np.ndarray) -> np.ndarray:
     """The newest sample of a time-ordered history taken at or before t (`default` if none)."""
     pick = default
+    t += TIME_TOL_S
     for ht, v in hist:
         if ht <= t:
             pick = v
@@ -51,6 +57,7 @@ def _between(a: np.ndarray, b: np.ndarray, f: float) -> np.ndarray:
 
 def command_at(hist: deque[tuple[float, str, str]], t: float) -> tuple[str, str]:
     """The (left, right) motor words in force at time t (stop before the first)."""
+    t += TIME_TOL_S
     for ht, left, right in reversed(hist):
         if ht <= t:
             return left, right

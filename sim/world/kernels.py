@@ -213,7 +213,10 @@ def limited_setpoints(ids, out, state, decay, mean, dv_max, half_base_cm, cm):  
     then an acceleration limit per wheel: over a physics step neither wheel's speed changes by more
     than dv_max (cm/s; inf: no limit). Set-points are (forward m/s, lateral, yaw rad/s); a wheel's
     speed is forward / cm -/+ yaw * half_base_cm. A limited wheel moves linearly over the step, so
-    the step is given the mean of its two ends; an unlimited one keeps the lag's mean. state (K, 6)
+    the step is given the mean of its two ends. Without a lag, a wheel that reaches its set-point
+    within the step (the ramp's last step) ramps for the part gap / dv_max of it and holds the
+    set-point after, and the step is given that mean (not the set-point's: a ramp's last step
+    would gain or lose half of its area); with a lag, the lag's own mean. state (K, 6)
     carries the set-points between segments; out (len(ids), steps, 6) is filtered in place."""
     for a in range(ids.shape[0]):
         si = ids[a]
@@ -234,10 +237,14 @@ def limited_setpoints(ids, out, state, decay, mean, dv_max, half_base_cm, cm):  
                     nl, ml = yl + lim, yl + 0.5 * lim
                 elif yl - nl > lim:
                     nl, ml = yl - lim, yl - 0.5 * lim
+                elif dk == 0.0 and lim > 0.0:  # reached within the step: the ramp's part, then held
+                    ml = nl + 0.5 * (yl - nl) * abs(yl - nl) / lim
                 if nr - yr > lim:
                     nr, mr = yr + lim, yr + 0.5 * lim
                 elif yr - nr > lim:
                     nr, mr = yr - lim, yr - 0.5 * lim
+                elif dk == 0.0 and lim > 0.0:
+                    mr = nr + 0.5 * (yr - nr) * abs(yr - nr) / lim
                 state[si, q] = (nl + nr) * 0.5 * cm
                 state[si, q + 2] = (nr - nl) / (2.0 * half_base_cm)
                 out[a, t, q] = (ml + mr) * 0.5 * cm

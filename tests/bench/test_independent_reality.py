@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import shutil
+from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
@@ -64,6 +65,34 @@ def test_wheels_ramp_at_the_acceleration_limit_after_the_dead_time() -> None:
     slope = np.polyfit(t[ramp], v[ramp], 1)[0]
     assert slope == pytest.approx(STILL.accel_cm_s2, rel=0.05)  # a ramp, not a first-order lag
     assert v[-1] == pytest.approx(both, rel=0.01)
+
+
+@pytest.mark.cpu
+def test_a_pulse_takes_hold_for_exactly_its_length_whenever_it_is_given() -> None:
+    """A 100 ms fastforward pulse, given at any world step, moves the robot A t^2 (1.5 cm at
+    150 cm/s^2: each wheel ramps 100 ms and back, short of its speed). Truth: the closed-form
+    ramp of this world's documented motor model. The world's clock is a sum of 2 ms sub-steps;
+    before the fix its rounding held some commands one sub-step late, and pulses moved 1.44 or
+    1.56 cm by when they were given (turns of pulse-steered robots 3 % off). A virtual contest's
+    world starts at -2 s (its robots' still start); there, 23 of these 43 pulses were off (and 7
+    from 0 s)."""
+
+    def pulse(clock: list[float], t0: float, k0: int) -> Callable[[], tuple[str, str]]:
+        def words() -> tuple[str, str]:
+            k = round((clock[0] - t0) * 100)
+            return ("fastforward", "fastforward") if k0 <= k < k0 + 10 else ("stop", "stop")
+        return words
+
+    for t0, k0 in [(t0, k0) for t0 in (-2.0, 0.0) for k0 in range(0, 300, 7)]:
+        clock = [0.0]
+        spec = robot_spec("pred", LabRobot(marker_id=10), None)
+        robot = IndependentRobot(spec, np.array([60.0, 140.0, 0.0]), motors=pulse(clock, t0, k0))
+        world = IndependentWorld(REALITY, [robot], (325.0, 280.0), physics=STILL)
+        for k in range(k0 + 60):
+            clock[0] = t0 + k / 100
+            world.step(clock[0])
+        moved = math.hypot(*(world.robots["pred"].pose[:2] - np.array([60.0, 140.0])))
+        assert moved == pytest.approx(STILL.accel_cm_s2 * 0.1**2, rel=0.005), (t0, k0)
 
 
 def _front_x(world: IndependentWorld, name: str = "pred") -> float:

@@ -119,6 +119,24 @@ def test_ir_readings_are_held_and_delayed() -> None:
     assert delay - 0.01 <= t - t_move <= delay + refresh + 0.02
 
 
+def test_a_sample_or_command_due_exactly_a_delay_ago_is_shown_on_time() -> None:
+    """The worlds' timelines (`bench.twin.timeline`): at world step k (time t0 + k / 100, as the
+    worlds are stepped) the sample taken 150 ms before, at step k - 15, is the one shown, and the
+    command given 120 ms before is in force. Truth: the definition, "at or before t", on the steps'
+    nominal times. Before the tolerance, rounding in t - delay held 6-30 % of them a step late."""
+    from collections import deque
+
+    from bench.twin.timeline import command_at, delayed
+
+    for t0 in (-2.0, 0.0, 100.0):
+        times = [t0 + k / 100 for k in range(2000)]
+        samples = deque((t, np.array([k])) for k, t in enumerate(times))
+        commands = deque((t, f"w{k}", "stop") for k, t in enumerate(times))
+        late_ir = [k for k in range(15, 2000) if int(delayed(samples, times[k] - 0.15, np.array([-1]))[0]) != k - 15]
+        late_cmd = [k for k in range(12, 2000) if command_at(commands, times[k] - 0.12)[0] != f"w{k - 12}"]
+        assert late_ir == [] and late_cmd == [], (t0, late_ir[:5], late_cmd[:5])
+
+
 def test_walls_stop_the_robot_and_slip_slows_it() -> None:
     w, words = world(motor_time_constant_s=0.0)
     words["pred"] = ("fastforward", "fastforward")

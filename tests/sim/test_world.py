@@ -517,9 +517,49 @@ def test_acceleration_limited_wheels_lose_the_distance_and_heading_of_their_ramp
     assert -(spin["now"][10:30] - spin["ramp"][10:30]) == pytest.approx(lost, rel=0.02)
 
 
+def test_a_limited_wheel_is_given_the_exact_mean_of_its_ramp_over_every_physics_step() -> None:
+    """The engine's drive filter (`kernels.limited_setpoints`, no lag) gives each physics step the
+    mean speed of wheels that ramp at A towards set-points changing every control step. Truth: the
+    ramp integrated by brute force, 4000 sub-steps a step, which shares no code with the kernel.
+    Before the fix, a ramp's last step (the set-point reached within it) was given the set-point
+    itself: a pulse's stop lost half a step of its area (spin pulses turned 2.3 % short at 20 ms)."""
+    from sim.world import kernels
+
+    dt, half_base, cm = 0.02, 5.5, 0.01
+    rng = np.random.default_rng(3)
+    for accel in (150.0, 140.0, 60.0):
+        n = 120
+        # set-points per step, robot and wheel, changing every control step (5 physics steps)
+        targets = np.repeat(rng.choice([-33.0, -20.0, 0.0, 20.0, 33.0], size=(n // 5, 2, 2)), 5, axis=0)
+        out = np.zeros((1, n, 6))
+        out[0, :, 0::3] = (targets[..., 0] + targets[..., 1]) / 2 * cm  # forward, m/s
+        out[0, :, 2::3] = (targets[..., 1] - targets[..., 0]) / (2 * half_base)  # yaw rate
+        state = np.zeros((1, 6))
+        kernels.limited_setpoints(np.array([0]), out, state, np.zeros((1, 2)), np.zeros((1, 2)),
+                                  np.full((1, 2), accel * dt), half_base, cm)
+        got = np.stack([out[0, :, 0::3] / cm - out[0, :, 2::3] * half_base,
+                        out[0, :, 0::3] / cm + out[0, :, 2::3] * half_base], -1)  # step, robot, wheel
+        sub = 4000
+        h = dt / sub
+        v = np.zeros((2, 2))
+        want = np.zeros_like(got)
+        for k in range(n):
+            total = np.zeros((2, 2))
+            for _ in range(sub):
+                nxt = v + np.clip(targets[k] - v, -accel * h, accel * h)
+                total += (v + nxt) / 2
+                v = nxt
+            want[k] = total / sub
+        assert np.abs(got - want).max() < 0.01, accel  # cm/s; the old last step was off by up to A dt / 2
+        ends = np.stack([state[0, 0::3] / cm - state[0, 2::3] * half_base,
+                         state[0, 0::3] / cm + state[0, 2::3] * half_base], -1)
+        assert np.abs(ends - v).max() < 1e-6
+
+
 def test_an_envelope_without_the_acceleration_limit_draws_and_drives_as_before() -> None:
     """The extension is drawn last and only when given, so an envelope without it draws what it
-    always did; an acceleration far above anything the wheels need changes nothing."""
+    always did; an acceleration far above anything the wheels need changes nothing beyond what its
+    ramp loses (v^2 / (2A): 5e-4 cm and 0.004 deg of heading at 1e6 cm/s^2)."""
     env = thesis_preset()
     plain = draw_trial(env, np.random.default_rng(5))
     limited = draw_trial(dataclasses.replace(env, actuation_accel_cm_s2=Interval(200.0, 100.0, 300.0)),
@@ -530,7 +570,7 @@ def test_an_envelope_without_the_acceleration_limit_draws_and_drives_as_before()
     free = drive(FASTFORWARD, SLOWREVERSE, start, env=_with_latency())
     huge = drive(FASTFORWARD, SLOWREVERSE, start,
                  env=dataclasses.replace(_with_latency(), actuation_accel_cm_s2=Interval.fixed(1e6)))
-    assert np.allclose(free.poses, huge.poses, atol=1e-9)
+    assert np.allclose(free.poses, huge.poses, atol=0.01)
 
 
 def test_compiled_part_rays_agree_with_mujoco_ray_casting() -> None:
