@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -52,7 +53,7 @@ def trains(n: int) -> dict[str, list[tuple[str, str]]]:
 
 
 def world_path(reality: Any, genome: Any, script: list[tuple[str, str]], seconds: float,
-               accel: float) -> np.ndarray:
+               accel: float, start: tuple[float, float, float] = START) -> np.ndarray:
     from bench.lab import LabRobot, robot_spec
     from bench.twin.independent import IndependentPhysics, IndependentRobot, IndependentWorld
 
@@ -63,7 +64,7 @@ def world_path(reality: Any, genome: Any, script: list[tuple[str, str]], seconds
         return script[c] if 0 <= c < len(script) else (S, S)
 
     robot = IndependentRobot(robot_spec("pred", LabRobot(marker_id=10), genome),
-                             np.array([START[0], START[1], math.radians(START[2])]), motors=motors)
+                             np.array([start[0], start[1], math.radians(start[2])]), motors=motors)
     phys = IndependentPhysics(accel_cm_s2=accel, droop_per_min=0.0, slip=0.0, castor_deg_s_per_cm_s=0.0)
     world = IndependentWorld(reality, [robot], ARENA, physics=phys)
     poses = []
@@ -77,7 +78,7 @@ def world_path(reality: Any, genome: Any, script: list[tuple[str, str]], seconds
 
 
 def engine_path(env: Any, genomes: tuple[Any, Any], script: list[tuple[str, str]], seconds: float,
-                dt: float) -> np.ndarray:
+                dt: float, start: tuple[float, float, float] = START, **config: Any) -> np.ndarray:
     from sim.config import ContestConfig
     from sim.contest import Pose
     from sim.world.engine import ContestBatch
@@ -94,9 +95,9 @@ def engine_path(env: Any, genomes: tuple[Any, Any], script: list[tuple[str, str]
                 self.rob.cmd[0, 1, c] = (0, 0)
 
     cfg = ContestConfig(steps=int(round(seconds / 0.1)), physics_dt_s=dt, arena_width_cm=(ARENA[0], ARENA[0]),
-                        arena_height_cm=(ARENA[1], ARENA[1]))
-    start = (Pose(x_cm=START[0], y_cm=START[1], yaw_deg=START[2]), Pose(x_cm=40.0, y_cm=40.0, yaw_deg=0.0))
-    res = Scripted([genomes], cfg, (env, env), [0], starts=[start]).run()[0]
+                        arena_height_cm=(ARENA[1], ARENA[1]), **config)
+    poses = (Pose(x_cm=start[0], y_cm=start[1], yaw_deg=start[2]), Pose(x_cm=40.0, y_cm=40.0, yaw_deg=0.0))
+    res = Scripted([genomes], cfg, (env, env), [0], starts=[poses]).run()[0]
     out = res.poses[:, 0].copy()
     out[:, 2] = np.degrees(np.unwrap(np.radians(out[:, 2])))
     return out
@@ -112,30 +113,36 @@ def _triangle(s: float, accel: float) -> float:
     return accel * 0.01 / 2 + accel * (0.2 * (s - 0.1) - (s * s - 0.01) / 2)
 
 
-def main() -> int:
+def thesis_like_pair(accel: float) -> tuple[Any, Any, tuple[Any, Any]]:
+    """The thesis-like reality profile, the same numbers as an envelope (its lag replaced by an
+    acceleration limit of `accel`, as the independent world ramps) and the standard genomes."""
+    import dataclasses
+
     from bench.realities import read_reality, reality_path
     from sim.envelope import Interval, read_envelope
     from sim.genome.xmlio import read_genome
 
+    reality = read_reality("thesis-like")
+    doc = json.loads(reality_path("thesis-like").read_text(encoding="utf-8"))
+    doc.pop("actuation_time_constant_s", None)  # the independent world ramps; it has no lag
+    tmp = Path(__file__).resolve().parent / f".open-loop-envelope-{os.getpid()}.json"
+    try:
+        tmp.write_text(json.dumps(doc), encoding="utf-8")
+        env = dataclasses.replace(read_envelope(tmp), actuation_accel_cm_s2=Interval.fixed(accel))
+    finally:
+        tmp.unlink(missing_ok=True)
+    data = ROOT / "tests" / "data"
+    return reality, env, (read_genome(data / "standard-predator-20.xml"), read_genome(data / "standard-prey-20.xml"))
+
+
+def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=3.0)
     ap.add_argument("--accel", type=float, default=150.0, help="the wheels' acceleration limit, cm/s^2")
     args = ap.parse_args()
     if not 0.5 <= args.seconds <= 20 or not 10 <= args.accel <= 5000:
         raise CliError("--seconds must lie within [0.5, 20] and --accel within [10, 5000]")
-    import dataclasses
-
-    reality = read_reality("thesis-like")
-    doc = json.loads(reality_path("thesis-like").read_text(encoding="utf-8"))
-    doc.pop("actuation_time_constant_s", None)  # the independent world ramps; it has no lag
-    tmp = Path(__file__).resolve().parent / ".pulse-envelope.json"
-    try:
-        tmp.write_text(json.dumps(doc), encoding="utf-8")
-        env = dataclasses.replace(read_envelope(tmp), actuation_accel_cm_s2=Interval.fixed(args.accel))
-    finally:
-        tmp.unlink(missing_ok=True)
-    data = ROOT / "tests" / "data"
-    genomes = (read_genome(data / "standard-predator-20.xml"), read_genome(data / "standard-prey-20.xml"))
+    reality, env, genomes = thesis_like_pair(args.accel)
     base = 11.0  # the chassis's wheel base (cm), as both worlds drive it
     rows = []
     print(f"{'train':30s} {'world turn':>10s} {'engine 20ms':>11s} {'ratio':>6s} {'engine 10ms':>11s} {'ratio':>6s} "
