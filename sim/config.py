@@ -9,6 +9,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from sim.errors import SimError
 
 if sys.version_info >= (3, 11):
@@ -58,7 +60,10 @@ class ContestConfig:
         hall_window_s, hall_threshold_cm: Hall reads 1 when the robot moved less than the
             threshold over the last window.
         drive_kv_forward: gain of the forward and sideways velocity servos (N per m/s).
-        drive_kv_turn: gain of the yaw-rate servo (N m per rad/s).
+        drive_kv_turn: gain of the yaw-rate servo (N m per rad/s): a number, or [low, high]
+            drawn log-uniformly per contest (how a robot pressed against a wall or the other
+            robot turns: at 4 the contact's friction holds it, at 40 it turns with its wheels;
+            `benchmarks/wall_contact.py`). A range makes that unmodelled behaviour noise.
         breakage: "off", "contact" (a brick touched by a wall, an obstacle or the other robot
             breaks off with everything built on it; a touched sensor base loses its sensor) or
             "force" (the same when the net contact force exceeds breakage_force_n). With
@@ -83,7 +88,7 @@ class ContestConfig:
     hall_window_s: float = 1.0
     hall_threshold_cm: float = 1.0
     drive_kv_forward: float = 100.0
-    drive_kv_turn: float = 4.0
+    drive_kv_turn: float | tuple[float, float] = 4.0
     breakage: str = "off"
     breakage_force_n: float = 5.0
 
@@ -95,6 +100,8 @@ class ContestConfig:
         doc = dataclasses.asdict(self)
         doc["arena_width_cm"] = list(self.arena_width_cm)
         doc["arena_height_cm"] = list(self.arena_height_cm)
+        if isinstance(self.drive_kv_turn, tuple):
+            doc["drive_kv_turn"] = list(self.drive_kv_turn)
         doc["obstacles"] = [{"center_cm": list(o.center_cm), "size_cm": list(o.size_cm), "yaw_deg": o.yaw_deg}
                             for o in self.obstacles]
         return doc
@@ -122,8 +129,15 @@ def check_config(cfg: ContestConfig, source: str) -> None:
             raise _fail(source, name, v, "must be a positive number")
 
     for name in ("step_s", "physics_dt_s", "wall_height_cm", "wall_thickness_cm", "hall_window_s",
-                 "drive_kv_forward", "drive_kv_turn", "breakage_force_n"):
+                 "drive_kv_forward", "breakage_force_n"):
         positive(name)
+    kv = cfg.drive_kv_turn
+    if isinstance(kv, tuple):
+        if not (len(kv) == 2 and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                                     for v in kv) and 0 < kv[0] <= kv[1]):
+            raise _fail(source, "drive_kv_turn", list(kv), "needs 0 < low <= high (N m per rad/s)")
+    else:
+        positive("drive_kv_turn")
     if isinstance(cfg.steps, bool) or not isinstance(cfg.steps, int) or cfg.steps < 1:
         raise _fail(source, "steps", cfg.steps, "must be an integer >= 1")
     if cfg.physics_dt_s > cfg.step_s:
@@ -179,8 +193,8 @@ def config_from_dict(doc: dict[str, Any], source: str = "<config>") -> ContestCo
     for key, value in table.items():
         if key not in known:
             raise _fail(source, key, value, f"unknown field (known: {', '.join(sorted(known))})")
-        if key in ("arena_width_cm", "arena_height_cm"):
-            kwargs[key] = _pair(source, key, value)
+        if key in ("arena_width_cm", "arena_height_cm") or (key == "drive_kv_turn" and isinstance(value, list)):
+            kwargs[key] = _pair(source, key, value)  # drive_kv_turn: a number is typed below
         elif key == "obstacles":
             if not isinstance(value, list):
                 raise _fail(source, key, value, "must be a list of tables")
@@ -200,6 +214,19 @@ def config_from_dict(doc: dict[str, Any], source: str = "<config>") -> ContestCo
     except ConfigError as exc:
         raise ConfigError(str(exc).replace("<config>", source, 1)) from None
     return cfg
+
+
+def kv_turn_range(cfg: ContestConfig) -> tuple[float, float]:
+    """`drive_kv_turn` as (low, high); equal bounds for a number."""
+    kv = cfg.drive_kv_turn
+    return (float(kv[0]), float(kv[1])) if isinstance(kv, tuple) else (float(kv), float(kv))
+
+
+def draw_kv_turn(cfg: ContestConfig, rng: np.random.Generator) -> float:
+    """One contest's yaw-servo gain: log-uniform in a range (one draw from `rng`); a number or
+    equal bounds take no draw, so contests without a range draw as they always did."""
+    lo, hi = kv_turn_range(cfg)
+    return lo if lo >= hi else float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
 
 
 def read_config(path: str | Path) -> ContestConfig:

@@ -15,6 +15,7 @@ are evaluated as one numpy batch.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections import OrderedDict
@@ -27,7 +28,7 @@ from mujoco.batch import Batch
 
 from sim import beams
 from sim import chassis as ch
-from sim.config import ContestConfig
+from sim.config import ContestConfig, draw_kv_turn
 from sim.contest import (
     ROLES,
     Arena,
@@ -71,6 +72,7 @@ class ContestSetup:
     draws: tuple[TrialDraw, TrialDraw]
     noise_ir: tuple[np.ndarray, np.ndarray]  # per robot (updates, 4) uniforms
     noise_brush: tuple[np.ndarray, np.ndarray]
+    kv_turn: float = 4.0  # the yaw servos' gain (`ContestConfig.drive_kv_turn`, drawn from a range)
 
 
 def cone_offsets(cfg: ContestConfig) -> np.ndarray:
@@ -87,6 +89,7 @@ def prepare(cfg: ContestConfig, envelopes: tuple[Envelope, Envelope], phenos: tu
     radii = (robot_radius_cm(phenos[0]), robot_radius_cm(phenos[1]))
     drawn = draw_start_poses(arena, radii, cfg.start_clearance_cm, world)
     start = drawn if start is None else start
+    kv_turn = draw_kv_turn(cfg, world)  # after the arena and starts: without a range nothing is drawn
     draws, n_ir, n_br = [], [], []
     n_phys = cfg.steps * cfg.substeps
     for env, ss in zip(envelopes, robot_ss):
@@ -98,7 +101,7 @@ def prepare(cfg: ContestConfig, envelopes: tuple[Envelope, Envelope], phenos: tu
         n_ir.append(rng.random((updates, 4)))
         n_br.append(rng.random((updates, 4)))
     pair = shared_speed_scale(envelopes, (draws[0], draws[1]))  # batteries that run down together
-    return ContestSetup(seed, arena, start, pair, (n_ir[0], n_ir[1]), (n_br[0], n_br[1]))
+    return ContestSetup(seed, arena, start, pair, (n_ir[0], n_ir[1]), (n_br[0], n_br[1]), kv_turn)
 
 
 _BODIES: OrderedDict[tuple, Phenotype] = OrderedDict()
@@ -291,7 +294,8 @@ class ContestBatch:
         # with hull collisions the physics model carries the parts as mass only and beams meet
         # them through compiled ray tests (`part_shapes`); breakage needs them as MuJoCo geoms
         self.split = hull
-        self.xml = [contest_xml(s.arena, p[0], p[1], cfg, slots, obstacle_slots, hull,
+        self.xml = [contest_xml(s.arena, p[0], p[1], dataclasses.replace(cfg, drive_kv_turn=s.kv_turn), slots,
+                                obstacle_slots, hull,
                                 "inertial" if self.split else "geoms") for s, p in zip(self.setups, self.phenos)]
         if self.split:
             shapes = [[part_shapes(ph) for ph in pair] for pair in self.phenos]

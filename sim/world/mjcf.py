@@ -18,7 +18,7 @@ import numpy as np
 
 from sim import chassis as ch
 from sim.beams import robot_parts
-from sim.config import ContestConfig
+from sim.config import ContestConfig, kv_turn_range
 from sim.contest import Arena
 from sim.phenotype import Box, Phenotype, convex_hull
 
@@ -250,12 +250,16 @@ def actuators_xml(role: str, cfg: ContestConfig) -> str:
     The gains are stiff (a commanded speed is 84 % reached after two physics steps of 20 ms)
     and the servos are unlimited: MuJoCo integrates them implicitly, which is stable at a
     large step only while no force limit clamps them. A robot driving into a wall is held by
-    the contact, not by a motor limit.
+    the contact, not by a motor limit. A range of `drive_kv_turn` is drawn per contest by the
+    engine (`sim.world.engine.prepare`); a model built from the range itself (viewer, pictures)
+    takes its geometric mean.
     """
+    lo, hi = kv_turn_range(cfg)
+    kv_turn = math.sqrt(lo * hi)
     return "\n".join([
         f'<velocity name="{role}_forward" site="{role}_drive" gear="1 0 0 0 0 0" kv="{cfg.drive_kv_forward:g}"/>',
         f'<velocity name="{role}_side" site="{role}_drive" gear="0 1 0 0 0 0" kv="{cfg.drive_kv_forward:g}"/>',
-        f'<velocity name="{role}_turn" site="{role}_drive" gear="0 0 0 0 0 1" kv="{cfg.drive_kv_turn:g}"/>',
+        f'<velocity name="{role}_turn" site="{role}_drive" gear="0 0 0 0 0 1" kv="{kv_turn:.9g}"/>',
     ])
 
 

@@ -30,11 +30,26 @@ def test_toml_contest_table(tmp_path):
     ({"physics_dt_s": 0.3}, "physics_dt_s"), ({"arena_width_cm": [300, 200]}, "arena_width_cm"),
     ({"ir_cone_rays": 3}, "ir_cone_rays"), ({"breakage": "sometimes"}, "breakage"), ({"colour": "red"}, "colour"),
     ({"obstacles": [{"center_cm": [1, 2]}]}, "obstacles[0]"),
+    ({"drive_kv_turn": [40, 4]}, "drive_kv_turn"), ({"drive_kv_turn": [0, 4]}, "drive_kv_turn"),
+    ({"drive_kv_turn": ["a", 4]}, "drive_kv_turn"), ({"drive_kv_turn": -1}, "drive_kv_turn"),
+    ({"drive_kv_turn": [4, 40, 400]}, "drive_kv_turn"),
 ])
 def test_bad_values_name_file_and_field(doc, field):
     with pytest.raises(ConfigError) as e:
         config_from_dict({"contest": doc}, "exp.toml")
     assert "exp.toml" in str(e.value) and field in str(e.value)
+
+
+def test_the_yaw_gain_is_a_number_or_a_range_and_keeps_its_form_through_the_table(tmp_path):
+    """`drive_kv_turn` (the yaw servos' gain) takes [low, high] as the arena's sides do; a
+    number stays a number, so a stored run's table reads back as it was written."""
+    p = tmp_path / "exp.toml"
+    p.write_text("[contest]\ndrive_kv_turn = [4, 40]\n")
+    cfg = read_config(p)
+    assert cfg.drive_kv_turn == (4.0, 40.0)
+    assert config_from_dict(cfg.to_dict()) == cfg and cfg.to_dict()["drive_kv_turn"] == [4.0, 40.0]
+    plain = config_from_dict({"drive_kv_turn": 12})
+    assert plain.drive_kv_turn == 12.0 and plain.to_dict()["drive_kv_turn"] == 12.0
 
 
 def test_unreadable_and_malformed_files(tmp_path):

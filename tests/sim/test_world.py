@@ -761,3 +761,66 @@ def test_the_engine_gives_each_sensors_angle_of_incidence_on_the_walls() -> None
     start, prey = _on_ir1_beam(150.0)
     _, _, robot, cos_walls = _batch(start).sense_surfaces_at(_pose_array(start, prey))
     assert robot[0, 0, 0] and cos_walls[0, 0, 0] == 1.0
+
+
+def test_a_yaw_gain_range_is_drawn_per_contest_log_uniformly_after_everything_else() -> None:
+    """`ContestConfig.drive_kv_turn = [low, high]` is drawn per contest from the contest's world
+    stream after its arena and starts, so those are what a number gives; a number draws nothing.
+    Truth: the log-uniform law's own quantiles (the median of log kv is the mean of the bounds' logs,
+    a quarter of the draws lie below low^(3/4) high^(1/4))."""
+    from sim.world.engine import body_of, prepare
+
+    pred, prey = (body_of(read_genome(DATA / f"standard-{s}-20.xml")) for s in ("predator", "prey"))
+    env = thesis_preset()
+    base = ContestConfig()
+    ranged = dataclasses.replace(base, drive_kv_turn=(4.0, 40.0))
+    kvs = []
+    for seed in range(300):
+        a = prepare(base, (env, env), (pred, prey), seed)
+        b = prepare(ranged, (env, env), (pred, prey), seed)
+        assert a.arena == b.arena and a.start == b.start and a.kv_turn == 4.0
+        assert np.array_equal(a.noise_ir[0], b.noise_ir[0])
+        assert b.kv_turn == prepare(ranged, (env, env), (pred, prey), seed).kv_turn  # reproducible
+        kvs.append(b.kv_turn)
+    logs = np.log(kvs)
+    assert min(kvs) >= 4.0 and max(kvs) <= 40.0
+    assert abs(float(np.median(logs)) - (math.log(4) + math.log(40)) / 2) < 0.15
+    assert abs(float(np.mean(np.array(kvs) < 4 ** 0.75 * 40 ** 0.25)) - 0.25) < 0.08
+
+
+def test_a_robot_pressed_against_a_wall_turns_with_its_wheels_at_a_high_yaw_gain_and_not_at_the_default() -> None:
+    """The range's two ends, driven head-on into the east wall with the right wheel faster (the
+    thesis-like speeds, 31 and 34 cm/s). Truth for the high end: differential-drive kinematics,
+    (v_r - v_l) / wheel base, the turn a robot keeps when the wall takes none of it (the
+    independent world's push-out gives exactly that). At the default gain the contact's friction
+    holds the robot: it turns less than a third of that (`benchmarks/wall_contact.py`: 9 deg of 42
+    in 3 s; at 40, 36 deg)."""
+    from pathlib import Path
+
+    from sim.envelope import read_envelope
+
+    env = read_envelope(Path(__file__).resolve().parents[2] / "bench" / "realities" / "thesis-like.json")
+    pred, prey = (read_genome(DATA / f"standard-{s}-20.xml") for s in ("predator", "prey"))
+    free = math.degrees((34.0 - 31.0) / 11.0)  # deg/s with both wheels fast forward
+    turned = {}
+    for kv in (4.0, 40.0):
+
+        class Pushing(ContestBatch):
+            def _update(self, e: int, ids: np.ndarray, hist: np.ndarray, hall_window: int) -> None:
+                super()._update(e, ids, hist, hall_window)
+                c = e // int(self.rob.period[0, 0])
+                if c < self.rob.cmd.shape[2]:
+                    self.rob.cmd[0, 0, c] = (2, 2)  # both wheels fast forward
+                    self.rob.cmd[0, 1, c] = (0, 0)
+
+        cfg = ContestConfig(steps=30, arena_width_cm=(425.0, 425.0), arena_height_cm=(380.0, 380.0),
+                            drive_kv_turn=kv)
+        start = (Pose(x_cm=405.0, y_cm=190.0, yaw_deg=0.0), Pose(x_cm=40.0, y_cm=40.0, yaw_deg=0.0))
+        res = Pushing([(pred, prey)], cfg, (env, env), [0], starts=[start]).run()[0]
+        x = res.poses[:, 0, 0]
+        k = int(np.argmax(x > x.max() - 1.0))  # the wall met (its face stops the robot)
+        assert k <= 6 and x[k:].min() > x.max() - 3.0, (kv, x)  # and pressed against it to the end
+        yaw = np.unwrap(np.radians(res.poses[:, 0, 2]))
+        turned[kv] = math.degrees(yaw[-1] - yaw[k]) / (res.t_s[-1] - res.t_s[k])
+    assert turned[40.0] > 0.75 * free, turned
+    assert turned[4.0] < 0.35 * free, turned
