@@ -44,6 +44,15 @@ class DemoPlan:
     champion_repeats: int = 2  # champions by tournament (sim.evolve.champions): contests per pair
     champion_hall: int = 10  # ... the bests of this many generations before the last are candidates too
     champion_history: int = 10  # ... and the bests of this many generations over the run are opponents too
+    kv_turn: list[float] | None = None  # the simulator's yaw gain [low, high] (ContestConfig.drive_kv_turn); None: 4
+
+
+def sim_config(plan: DemoPlan) -> Any:
+    """The simulator's contest set-up for the plan's evolution, champions, forecasts and scoring
+    (`sim.config.ContestConfig`; the twin's own engine world keeps the default)."""
+    from sim.config import ContestConfig
+
+    return ContestConfig() if plan.kv_turn is None else ContestConfig(drive_kv_turn=(plan.kv_turn[0], plan.kv_turn[1]))
 
 
 QUICK = DemoPlan(
@@ -201,7 +210,8 @@ def resumed_options(out: Path, given: dict[str, Any]) -> dict[str, Any]:
     if not isinstance(doc, dict) or doc.get("format") != PLAN_FORMAT:
         raise CliError(f"{path}: field format = {doc.get('format') if isinstance(doc, dict) else doc!r}: "
                        f"not a {PLAN_FORMAT} document")
-    stored = {"reality": doc["reality"], "quick": doc["quick"], "seed": doc["seed"], **doc["plan"]}
+    defaults = {f.name: f.default for f in dataclasses.fields(DemoPlan) if f.default is not dataclasses.MISSING}
+    stored = {"reality": doc["reality"], "quick": doc["quick"], "seed": doc["seed"], **defaults, **doc["plan"]}
     for key, value in given.items():
         if key == "rounds" and isinstance(value, int) and value > stored["rounds"]:
             doc = {**doc, "plan": {**doc["plan"], "rounds": value}}
@@ -337,7 +347,8 @@ def _evolve(out: Path, name: str, envelope: Any, plan: DemoPlan, seed: int, afte
     progress = ProgressBar() if bar else None
 
     base = read_evolve_config("thesis-exp2")
-    cfg = dataclasses.replace(base, population=plan.population, generations=plan.generations, seed=seed)
+    cfg = dataclasses.replace(base, population=plan.population, generations=plan.generations, seed=seed,
+                              contest=dataclasses.replace(base.contest, drive_kv_turn=sim_config(plan).drive_kv_turn))
     run_dir = out / "runs" / name
     if resume and run_dir.exists():
         from sim.evolve.run import stored_config
@@ -644,7 +655,7 @@ def _bench(
                 repeats += sum(1 for _ in rec.parent.glob(f"{rec.name}.poor-timing-*"))
                 if kept is None:  # recorded, not scored: score it
                     fresh = score_recording(rec, envelope=envelope, sim_trials=plan.sim_trials,
-                                            seed=seed + 1000 * k)
+                                            config=sim_config(plan), seed=seed + 1000 * k)
                     write_score_report(fresh, out / "scores" / f"{name}-{k}")
                     kept = fresh.summary
                     if tracked is not None:
@@ -683,7 +694,8 @@ def _bench(
                 stack.close()
                 if then is not None:
                     then()
-            s = score_recording(rec, envelope=envelope, sim_trials=plan.sim_trials, seed=seed + 1000 * k)
+            s = score_recording(rec, envelope=envelope, sim_trials=plan.sim_trials, seed=seed + 1000 * k,
+                                config=sim_config(plan))
             write_score_report(s, out / "scores" / f"{name}-{k}")
             if tracked is not None:
                 tracked[str(rec)] = s.tracks
@@ -855,6 +867,9 @@ def run_demo(*, out: Path, seed: int | None = None, quick: bool = False, reality
     t0 = time.monotonic()
     _say(f"virtual bench with reality '{reality}' ({'quick' if quick else 'full'} run) -> {out}"
          + (" (resumed)" if resume else ""))
+    if plan.kv_turn is not None:
+        _say(f"simulator: the yaw-servo gain drawn per contest from [{plan.kv_turn[0]:g}, {plan.kv_turn[1]:g}] "
+             "(evolution, champions, forecasts and scores; the twin keeps its own)")
     bodies = _genomes(out, seed)
     recs = _calibration(out, reality_file, bodies, plan, seed, resume)
     rate = recording_rate(out / "recordings") or RATE_GUESS_B_S

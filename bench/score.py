@@ -205,13 +205,16 @@ def score_recording(
     catch_shape: str = "sim",
     accept_poor_timing: bool = False,
     prey_envelope: Envelope | None = None,
+    config: Any = None,
 ) -> Score:
     """Score a contest recording against `sim_trials` simulated contests with `envelope`
     (the prey's with `prey_envelope` where given: two robots of a reality at fixed points).
 
     `catch_shape`: what must touch for a bench catch (`catch_shapes`); `sim` by default, the
     shapes whose contact ends a simulated contest. A recording whose timing fails the quality
-    gates (calibration.timing) is refused unless `accept_poor_timing`; then it is noted."""
+    gates (calibration.timing) is refused unless `accept_poor_timing`; then it is noted.
+    `config`: the simulator's contest set-up (`sim.config.ContestConfig`, the default where not
+    given); its length, arena and obstacles are the recording's."""
     from sim.config import ContestConfig
     from sim.contest import Pose
     from sim.genome.xmlio import read_genome
@@ -232,7 +235,7 @@ def score_recording(
     w, h = rec.arena_cm
     trial = trial_section(rec)
     duration = float(trial.get("duration_s", 60.0))
-    base = ContestConfig()
+    base = ContestConfig() if config is None else config
     steps = max(1, int(round(duration / base.step_s)))
     cfg = replace(base, steps=steps, arena_width_cm=(w, w), arena_height_cm=(h, h), obstacles=())
     tracks = tracks or track_recording(rec)

@@ -3,16 +3,22 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 from bench.commands.common import nonneg_int, output_dir, positive_int
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
     from bench.demo import run_demo
+    from bench.errors import CliError
 
+    kv = args.kv_turn
+    if kv is not None and not (all(math.isfinite(v) for v in kv) and 0 < kv[0] <= kv[1]):
+        raise CliError(f"--kv-turn {kv[0]:g} {kv[1]:g}: needs 0 < LOW <= HIGH (N m per rad/s)")
     overrides = {"population": args.population, "generations": args.generations, "trials": args.trials,
                  "sim_trials": args.sim_trials, "workers": args.workers, "camera_model": args.camera_model,
-                 "reality_model": args.reality_model, "rounds": args.rounds}
+                 "reality_model": args.reality_model, "rounds": args.rounds,
+                 "kv_turn": None if kv is None else [float(kv[0]), float(kv[1])]}
     out = output_dir(args.out, "demo directory")
     return run_demo(out=out, seed=args.seed, quick=args.quick, reality=args.reality, overrides=overrides,
                     resume=args.resume)
@@ -40,6 +46,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--reality-model", choices=("engine", "independent"), default=None,
                    help="the twin's world: engine (default: the simulator's MuJoCo model) or independent (its own "
                         "motors, IR and brushes, sharing no code with the simulator or the fits)")
+    p.add_argument("--kv-turn", type=float, nargs=2, metavar=("LOW", "HIGH"),
+                   help="the simulator's yaw-servo gain, drawn log-uniformly per contest from [LOW, HIGH] "
+                        "(default: 4 in every contest): how robots pressed against walls turn "
+                        "(docs/simulator.md)")
     p.add_argument("--resume", action="store_true",
                    help="go on with the stopped run in --out, with the options it was started with: keeps its "
                         "recorded trials, continues its evolution runs")

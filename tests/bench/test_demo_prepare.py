@@ -106,3 +106,30 @@ def test_a_resumed_run_keeps_the_champions_it_chose_until_its_evolution_goes_on(
     _prepare(tmp_path, "fitted", env, PLAN, 11, None, True, 1, False)
     assert json.loads(sel_path.read_text())["generation"] == PLAN.generations - 1  # again, at the last
     assert b"chosen earlier" not in xml.read_bytes()
+
+
+def test_the_plans_yaw_gain_range_reaches_the_evolution_and_the_scores(tmp_path: Path) -> None:
+    """`demo --kv-turn LOW HIGH` (DemoPlan.kv_turn): the set's evolution stores the range in its
+    contest set-up, so its contests, its champion tournament and its replays draw from it, and
+    the contests differ from the default's. Truth: the run store's own configuration, and the
+    same evolution at the default gain."""
+    import subprocess
+
+    from bench.demo import sim_config
+    from sim.evolve.run import stored_config
+    from sim.evolve.store import RunStore
+    from tests.conftest import gapbench_cmd
+
+    ranged = dataclasses.replace(PLAN, kv_turn=[4.0, 40.0])
+    assert sim_config(ranged).drive_kv_turn == (4.0, 40.0) and sim_config(PLAN).drive_kv_turn == 4.0
+    env = thesis_preset()
+    run_a, _, _ = _prepare(tmp_path / "a", "fitted", env, ranged, 11, None, False, 1, False)
+    run_b, _, _ = _prepare(tmp_path / "b", "fitted", env, PLAN, 11, None, False, 1, False)
+    store = RunStore(run_a)
+    assert stored_config(store)[0].contest.drive_kv_turn == (4.0, 40.0)
+    store.close()
+    assert _stored(run_a)[1] != _stored(run_b)[1]
+    bad = subprocess.run(gapbench_cmd() + ["demo", "--quick", "--kv-turn", "40", "4", "--out", str(tmp_path / "x")],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode != 0 and "--kv-turn 40 4" in bad.stderr and bad.stderr.strip().count("\n") == 0
+    assert not (tmp_path / "x").exists()
