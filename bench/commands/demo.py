@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 
 from bench.commands.common import nonneg_int, output_dir, positive_int
 
@@ -11,10 +10,14 @@ from bench.commands.common import nonneg_int, output_dir, positive_int
 def cmd_demo(args: argparse.Namespace) -> int:
     from bench.demo import run_demo
     from bench.errors import CliError
+    from sim.config import ConfigError, ContestConfig
 
     kv = args.kv_turn
-    if kv is not None and not (all(math.isfinite(v) for v in kv) and 0 < kv[0] <= kv[1]):
-        raise CliError(f"--kv-turn {kv[0]:g} {kv[1]:g}: needs 0 < LOW <= HIGH (N m per rad/s)")
+    if kv is not None:
+        try:
+            ContestConfig(drive_kv_turn=(kv[0], kv[1]))  # the config's own rule for a range
+        except ConfigError:
+            raise CliError(f"--kv-turn {kv[0]:g} {kv[1]:g}: needs 0 < LOW <= HIGH (N m per rad/s)") from None
     overrides = {"population": args.population, "generations": args.generations, "trials": args.trials,
                  "sim_trials": args.sim_trials, "workers": args.workers, "camera_model": args.camera_model,
                  "reality_model": args.reality_model, "rounds": args.rounds,

@@ -72,7 +72,7 @@ class ContestSetup:
     draws: tuple[TrialDraw, TrialDraw]
     noise_ir: tuple[np.ndarray, np.ndarray]  # per robot (updates, 4) uniforms
     noise_brush: tuple[np.ndarray, np.ndarray]
-    kv_turn: float = 4.0  # the yaw servos' gain (`ContestConfig.drive_kv_turn`, drawn from a range)
+    kv_turn: float  # the yaw servos' gain (`ContestConfig.drive_kv_turn`, drawn from a range)
 
 
 def cone_offsets(cfg: ContestConfig) -> np.ndarray:
