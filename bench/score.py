@@ -262,6 +262,7 @@ def score_recording(
     )
     score = Score(rec, tracks, env, real, sims, catch_shape=catch_shape)
     score.summary = gap_summary(score, (w, h))
+    score.summary["sim"]["config"] = cfg.to_dict()  # the contest set-up simulated (arena and length the bench's)
     if charge_pred is not None or charge_prey is not None:
         score.summary["charge_factor"] = {"pred": charge_pred, "prey": charge_prey}
     if timing_notes:

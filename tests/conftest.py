@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import subprocess
 import sys
 from pathlib import Path
 
@@ -48,6 +49,19 @@ def gapbench_cmd() -> list[str]:
     """The console script of this environment (run as a real subprocess in CLI tests)."""
     exe = Path(sys.executable).with_name("gapbench")
     return [str(exe)] if exe.exists() else [sys.executable, "-m", "bench.cli"]
+
+
+def stop_process(proc: subprocess.Popen, timeout: float = 10.0) -> None:
+    """End a command a test started as a user would (SIGTERM), so that it cleans up after itself
+    (`board serve` stops its firmware and removes the flash folder it made); SIGKILL only if it
+    has not ended within `timeout` seconds."""
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+    proc.wait()
 
 
 def render_in_chromium(page: Path, shot: Path, height: int = 2200) -> list[str]:

@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from firmware_cpl.host import BoardLink, UploadError
 from tests import fuzzing as F
 
-from .conftest import gapbench_cmd
+from .conftest import gapbench_cmd, stop_process
 
 SEEDS = F.seeds()
 FAST = settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow],
@@ -101,5 +101,4 @@ def test_the_board_process_survives_hostile_lines_and_programs():
             assert state in ("idle", "upload") and stored is None
         assert proc.poll() is None
     finally:
-        proc.kill()
-        proc.wait()
+        stop_process(proc)

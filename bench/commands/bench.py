@@ -172,6 +172,24 @@ def cmd_trial(args: argparse.Namespace) -> int:
     return 0
 
 
+def _score_config(path: str):  # noqa: ANN202 - sim.config.ContestConfig
+    """The contest set-up to simulate: an evolution run's directory (the configuration it was
+    run with) or an experiment file or preset (its `[contest]` table)."""
+    from sim.evolve.config import read_evolve_config
+
+    p = Path(path)
+    if p.is_dir():
+        from sim.evolve.run import stored_config
+        from sim.evolve.store import RunStore
+
+        store = RunStore(p)  # refuses a directory with no run
+        try:
+            return stored_config(store)[0].contest
+        finally:
+            store.close()
+    return read_evolve_config(path).contest  # a file as `evolve --config` takes it, or a preset
+
+
 def cmd_score(args: argparse.Namespace) -> int:
     import json
 
@@ -179,11 +197,13 @@ def cmd_score(args: argparse.Namespace) -> int:
     from sim.envelope import read_envelope
 
     env = read_envelope(input_file(args.envelope)) if args.envelope else None
+    config = _score_config(args.config) if args.config else None
     report_dir(args.report)
     rec = recording_dir(args.recording)
     with poor_timing_hint():
         s = score_recording(rec, envelope=env, sim_trials=args.sim_trials, seed=args.seed,
-                            catch_shape=args.catch_shape, accept_poor_timing=args.accept_poor_timing)
+                            catch_shape=args.catch_shape, accept_poor_timing=args.accept_poor_timing,
+                            config=config)
     if args.report:
         from bench.score_report import write_score_report
 
@@ -205,6 +225,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     sc = sub.add_parser("score", help="score a contest recording against simulated contests (the reality gap)")
     sc.add_argument("recording", metavar="REC_DIR")
     sc.add_argument("--envelope", metavar="FILE", help="envelope for the simulated contests (default: thesis preset)")
+    sc.add_argument("--config", metavar="FILE|PRESET|RUN_DIR",
+                    help="the simulator's contest set-up: an experiment file's [contest] table, a preset, or the "
+                         "configuration an evolution run was run with (default: the simulator's defaults)")
     sc.add_argument("--sim-trials", type=positive_int, default=10)
     sc.add_argument("--seed", type=nonneg_int, default=0)
     sc.add_argument("--report", metavar="DIR")

@@ -13,7 +13,7 @@ from firmware_cpl import protocol as p
 from firmware_cpl.errors import BoardError
 from firmware_cpl.host import BoardLink, UploadError
 
-from ..conftest import appendix_b_path, gapbench_cmd
+from ..conftest import appendix_b_path, gapbench_cmd, stop_process
 
 MOVE = """; drive: left wheel fast forward, right wheel slow reverse, forever
 (team Move (config {stdcpl.cnf} (fact (int (MUL 100)))) (cp main () (env (local (int (x 0))))
@@ -34,8 +34,7 @@ def serve(*args: str):
 def board(request):
     proc, url = serve("--pty") if request.param == "pty" else serve("--tcp", "127.0.0.1:0")
     yield url
-    proc.kill()
-    proc.wait()
+    stop_process(proc)
 
 
 def run(*args):
@@ -105,8 +104,7 @@ def test_scripted_sensors_reach_the_program(tmp_path):
                     seen.append(line)
         assert seen and seen[0].ir == (10, 20, 30, 40) and seen[0].brush == (1, 0, 0, 1)
     finally:
-        proc.kill()
-        proc.wait()
+        stop_process(proc)
 
 
 def upload_series(url: str, n: int, *, timeout: float = 0.3) -> int:
@@ -146,8 +144,7 @@ def test_faulty_lines_never_give_a_false_success(faults):
     try:
         assert upload_series(url, 4) >= 2
     finally:
-        proc.kill()
-        proc.wait()
+        stop_process(proc)
 
 
 def test_a_dropped_port_is_reopened_and_the_upload_restarted():
@@ -161,16 +158,14 @@ def test_a_dropped_port_is_reopened_and_the_upload_restarted():
             assert res.reopened >= 1
         assert upload_series(url, 2) == 2
     finally:
-        proc.kill()
-        proc.wait()
+        stop_process(proc)
     proc, url = serve("--tcp", "127.0.0.1:0", "--faults", "disconnect=1500")
     try:
         r = run("upload", url, str(appendix_b_path()))
         assert r.returncode == 1 and r.stderr.count("\n") == 1, r.stderr
         assert "the port dropped" in r.stderr and "still holds its previous program (CRC none)" in r.stderr
     finally:
-        proc.kill()
-        proc.wait()
+        stop_process(proc)
 
 
 def test_bad_ports_and_arguments_are_one_line_errors(tmp_path):
@@ -193,8 +188,7 @@ def test_a_program_compiled_for_another_board_is_refused_before_upload(tmp_path)
         with BoardLink(url) as link:
             assert link.info()[1] is None  # nothing was sent
     finally:
-        proc.kill()
-        proc.wait()
+        stop_process(proc)
 
 
 def test_a_network_program_drives_the_motors_as_the_interpreter_says(tmp_path):
@@ -232,8 +226,7 @@ def test_a_network_program_drives_the_motors_as_the_interpreter_says(tmp_path):
             assert len(tel) > 5 and {(t.motor_left, t.motor_right) for t in tel[2:]} == {expect}
             assert tel[-1].ir == ir
         finally:
-            proc.kill()
-            proc.wait()
+            stop_process(proc)
     assert len(outcomes) == 3
 
 
@@ -250,8 +243,7 @@ def test_fault_matrix_many_uploads(faults):
     try:
         upload_series(url, 10)
     finally:
-        proc.kill()
-        proc.wait()
+        stop_process(proc)
 
 
 @pytest.mark.parametrize(("hall", "verdict", "code"), [(0, "moved", 0), (1, "still", 1)])
@@ -267,15 +259,13 @@ def test_selftest_reads_the_sensors_and_watches_the_wheels(tmp_path, hall, verdi
         assert r.returncode == code, r.stderr
         assert "IR ranges 10-10,20-20,30-30,40-40, brushes 1001" in r.stdout and f"left wheel {verdict}" in r.stdout
     finally:
-        proc.kill()
-        proc.wait()
+        stop_process(proc)
     proc, url = serve("--pty", "--runtime", "emulator")
     try:
         r = run("board", "selftest", url)
         assert r.returncode == 1 and "has no self-test" in r.stderr and r.stderr.count("\n") == 1
     finally:
-        proc.kill()
-        proc.wait()
+        stop_process(proc)
 
 
 @pytest.mark.parametrize("runtime", ["default", "emulator"])
@@ -308,8 +298,7 @@ def test_lights_reports_every_change_with_its_board_time(runtime):
                 link.read_line(t)
             assert len(lines) == n  # no more after LIGHTS OFF
     finally:
-        proc.kill()
-        proc.wait()
+        stop_process(proc)
     assert lines[0].lights == "00000000"
     changes = lines[1:]
     assert len(changes) >= 8
@@ -348,5 +337,4 @@ def test_a_slow_boards_step_cost_slows_the_loop(runtime, tmp_path):
         period = float(np.median(np.diff(flips)))
         assert 40 <= period <= 60, (period, flips[:20])
     finally:
-        proc.kill()
-        proc.wait()
+        stop_process(proc)

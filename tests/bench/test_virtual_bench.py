@@ -99,6 +99,16 @@ def test_a_contest_trial_records_and_scores_with_a_report(twin: TwinProcess, tmp
     for img in ("trajectories.png", "fitness.png", "divergence.png"):
         assert (page.parent / img).stat().st_size > 5000
     assert not render_in_chromium(page, tmp_path / "shot.png")
+    # the simulated contests take a contest set-up given (a lab's experiment file): the one
+    # simulated is stated in the figures, with the bench's arena and length in place of its own
+    assert summary["sim"]["config"]["drive_kv_turn"] == 4.0
+    exp = tmp_path / "walls.toml"
+    exp.write_text("[contest]\ndrive_kv_turn = [4, 40]\narena_width_cm = [300, 300]\n")
+    s = run("score", str(rec), "--sim-trials", "2", "--config", str(exp))
+    assert s.returncode == 0, s.stderr
+    cfg = json.loads(s.stdout.splitlines()[-1])["sim"]["config"]
+    assert cfg["drive_kv_turn"] == [4.0, 40.0]
+    assert cfg["arena_width_cm"] == [score["sim"]["config"]["arena_width_cm"][0]] * 2 != [300.0, 300.0]
 
 
 def test_interrupting_a_trial_leaves_a_readable_recording(twin: TwinProcess, tmp_path: Path) -> None:
@@ -270,6 +280,8 @@ def test_a_dead_camera_is_one_line_and_still_a_readable_recording(twin: TwinProc
             "--watchdog",
         ),
         (["score", "nodir"], "nodir: not a recording directory"),
+        (["score", "nodir", "--config", "nosuch.toml"], "nosuch.toml: no such file or preset"),
+        (["score", "nodir", "--config", "."], "no run store"),
         (["twin", "up", "--reality", "nosuch.json"], "nosuch.json: cannot read file"),
         (["twin", "up", "--start", "ghost=1,2,3"], "--start: no robot named 'ghost'"),
     ],

@@ -16,7 +16,7 @@ from calibration.fit_loop import fit_loop_period
 from firmware_cpl import protocol as p
 from firmware_cpl.host import BoardLink
 
-from ..conftest import DATA, gapbench_cmd
+from ..conftest import DATA, gapbench_cmd, stop_process
 
 
 def sampled(loop_s: float, telemetry_s: float, seconds: float, seed: int) -> tuple[np.ndarray, ...]:
@@ -100,8 +100,7 @@ def test_a_slow_board_loops_at_its_step_cost(tmp_path):
                     seen.append(line)
             link.ok(p.Stop(), "STOP")
     finally:
-        proc.kill()
-        proc.wait()
+        stop_process(proc)
     tel = [x for x in seen if isinstance(x, p.TelemetryLine)]
     assert len(tel) > 300
     arr = np.array([(x.board_ms, x.motor_left, x.motor_right) for x in tel])

@@ -21,7 +21,7 @@ from firmware_cpl.runtime import FIRMWARE, micropython_exe
 from sim.controller import COMMAND_WORDS, commands_for
 from sim.genome import random_genome
 
-from ..conftest import DATA
+from ..conftest import DATA, stop_process
 
 DRIVER = Path(__file__).with_name("mp_driver.py")
 MP = micropython_exe()
@@ -155,8 +155,7 @@ def test_the_whole_firmware_takes_and_runs_appendix_b_in_a_64k_heap():
             assert state == "running" and crc == p.crc32(prog)
             link.ok(p.Stop(), "STOP")
     finally:
-        proc.kill()
-        proc.wait()
+        stop_process(proc)
 
 
 def _run_whole_firmware(tmp_path, tick_ms: int, seconds: float) -> dict:
@@ -203,8 +202,7 @@ def _run_whole_firmware(tmp_path, tick_ms: int, seconds: float) -> dict:
             state = link.info()[0]
             link.ok(p.Stop(), "STOP")
     finally:
-        proc.kill()
-        proc.wait()
+        stop_process(proc)
     tel = [x for x in seen if isinstance(x, p.TelemetryLine)]
     return {"first": first, "last": last, "state": state, "telemetry": tel,
             "errors": [x for x in seen if isinstance(x, p.ProgramError)]}
@@ -306,8 +304,7 @@ def test_a_board_without_the_heap_extension_answers_none(runtime):
             assert link.heap() is None
             assert link.retried == 0
     finally:
-        proc.kill()
-        proc.wait()
+        stop_process(proc)
 
 
 def test_a_firmware_board_removes_its_own_flash_and_link_when_closed(tmp_path):
@@ -349,5 +346,4 @@ def test_board_serve_on_the_firmware_cleans_up_when_terminated(tmp_path):
         assert proc.stderr.read() == ""
     finally:
         if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+            stop_process(proc)
