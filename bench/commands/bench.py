@@ -9,6 +9,7 @@ from typing import Any
 
 from bench.commands.common import (
     ACCEPT_HELP,
+    contest_config,
     input_file,
     nonneg_float,
     nonneg_int,
@@ -172,24 +173,6 @@ def cmd_trial(args: argparse.Namespace) -> int:
     return 0
 
 
-def _score_config(path: str):  # noqa: ANN202 - sim.config.ContestConfig
-    """The contest set-up to simulate: an evolution run's directory (the configuration it was
-    run with) or an experiment file or preset (its `[contest]` table)."""
-    from sim.evolve.config import read_evolve_config
-
-    p = Path(path)
-    if p.is_dir():
-        from sim.evolve.run import stored_config
-        from sim.evolve.store import RunStore
-
-        store = RunStore(p)  # refuses a directory with no run
-        try:
-            return stored_config(store)[0].contest
-        finally:
-            store.close()
-    return read_evolve_config(path).contest  # a file as `evolve --config` takes it, or a preset
-
-
 def cmd_score(args: argparse.Namespace) -> int:
     import json
 
@@ -197,7 +180,7 @@ def cmd_score(args: argparse.Namespace) -> int:
     from sim.envelope import read_envelope
 
     env = read_envelope(input_file(args.envelope)) if args.envelope else None
-    config = _score_config(args.config) if args.config else None
+    config = contest_config(args.config) if args.config else None
     report_dir(args.report)
     rec = recording_dir(args.recording)
     with poor_timing_hint():

@@ -6,17 +6,20 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import sys
 from typing import TYPE_CHECKING
 
 from bench.commands.common import (
     ACCEPT_HELP,
+    contest_config,
     input_file,
     nonneg_int,
     output_dir,
     output_file,
     poor_timing_hint,
     positive_float,
+    positive_int,
     recording_dir,
     report_dir,
 )
@@ -177,6 +180,67 @@ def cmd_refine(args: argparse.Namespace) -> int:
     return 0
 
 
+def _gains(text: str) -> tuple[float, ...]:
+    try:
+        gains = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise CliError(f"--gains {text}: expected comma-separated numbers, e.g. 2,4,8,16,40") from None
+    if not gains or not all(math.isfinite(g) and g > 0 for g in gains):
+        raise CliError(f"--gains {text}: every gain must be a positive number")
+    return tuple(sorted(set(gains)))
+
+
+def cmd_walls(args: argparse.Namespace) -> int:
+    from bench.walls import bench_samples, fit_gain, simulated_samples, verdict
+    from calibration.fit_walls import wall_turn
+    from calibration.recording import read_recording
+    from calibration.timing import check_timing
+    from calibration.track import track_recording
+    from sim.config import ContestConfig
+    from sim.envelope import read_envelope
+
+    env = read_envelope(input_file(args.envelope))
+    config = contest_config(args.config) if args.config else ContestConfig()
+    gains = _gains(args.gains)
+    out = output_file(args.json) if args.json else None
+    recs = []
+    for path in args.recordings:
+        rec = read_recording(recording_dir(path))
+        if rec.protocol != "contest" or not all(rec.robots.get(n) and rec.robots[n].genotype for n in ("pred", "prey")):
+            raise CliError(f"{rec.path / 'recording.json'}: field protocol: {rec.protocol!r}: a contest recording "
+                           "with robots pred and prey and their genotypes is needed (their contests are simulated)")
+        with poor_timing_hint():
+            check_timing(rec.meta, str(rec.path), args.accept_poor_timing)
+        recs.append(rec)
+    bar = None if args.quiet else Bar("track", unit="recordings")
+    tracks = []
+    for k, rec in enumerate(recs):
+        tracks.append(track_recording(rec))
+        if bar is not None:
+            bar(k + 1, len(recs))
+    samples = [s for rec, tr in zip(recs, tracks, strict=True) for s in bench_samples(rec, tr, env)]
+    bench = wall_turn(samples, seed=args.seed)
+    sims = {}
+    for k, g in enumerate(gains):
+        sims[g] = wall_turn(simulated_samples(recs, tracks, env, config, g, args.sim_trials, args.seed), seed=args.seed)
+        if not args.quiet:
+            r = sims[g].ratio
+            print(f"[walls] drive_kv_turn {g:g}: simulated ratio {'-' if r is None else f'{r:.3f}'} over "
+                  f"{sims[g].n_wall} stretches at walls ({k + 1}/{len(gains)})", file=sys.stderr)
+    fit = fit_gain(bench, sims)
+    configured = config.drive_kv_turn
+    line = verdict(fit, tuple(configured) if isinstance(configured, (tuple, list)) else float(configured))
+    doc = {"recordings": [str(r.path) for r in recs], "configured_kv_turn": configured, **fit.to_dict(),
+           "verdict": line}
+    if out is not None:
+        from sim.files import write_atomic
+
+        write_atomic(out, (json.dumps(doc, indent=1) + "\n").encode())
+    print(line, file=sys.stderr)
+    print(json.dumps(doc))
+    return 0
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     from calibration.protocols import PROTOCOLS
 
@@ -227,6 +291,24 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--allow-prior", action="store_true", help="take aspects that fail the sanity checks from the run's "
                    "envelope instead of refusing")
     p.set_defaults(func=cmd_refine, cmd_label="refine")
+
+    p = sub.add_parser(
+        "walls",
+        help="fit the simulator's yaw-servo gain at walls from contest recordings",
+        description="Measure how much of their wheels' turn the robots keep while pressed against walls, and "
+                    "simulate the recorded contests at several drive_kv_turn gains to find the one that keeps as much.",
+    )
+    p.add_argument("recordings", nargs="+", metavar="REC_DIR", help="contest recordings (robots pred and prey)")
+    p.add_argument("--envelope", required=True, metavar="FILE", help="the fitted envelope (speeds and latency)")
+    p.add_argument("--config", metavar="FILE|PRESET|RUN_DIR", help="the contest set-up to simulate (default: the "
+                   "simulator's defaults); its drive_kv_turn is the one judged")
+    p.add_argument("--gains", default="2,4,8,16,40,100", help="drive_kv_turn values to simulate (default: %(default)s)")
+    p.add_argument("--sim-trials", type=positive_int, default=3, help="simulated contests per recording and gain")
+    p.add_argument("--seed", type=nonneg_int, default=0)
+    p.add_argument("--json", metavar="FILE", help="also write the figures here")
+    p.add_argument("--accept-poor-timing", action="store_true", help=ACCEPT_HELP)
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_walls)
 
     p = sub.add_parser(
         "synth-recording",

@@ -137,3 +137,21 @@ def poor_timing_hint() -> Iterator[None]:
         yield
     except PoorTimingError as exc:
         raise CliError(f"{exc} (--accept-poor-timing uses it anyway)") from None
+
+
+def contest_config(path: str):  # noqa: ANN201 - sim.config.ContestConfig
+    """The contest set-up to simulate: an evolution run's directory (the configuration it was
+    run with) or an experiment file or preset (its `[contest]` table)."""
+    from sim.evolve.config import read_evolve_config
+
+    p = Path(path)
+    if p.is_dir():
+        from sim.evolve.run import stored_config
+        from sim.evolve.store import RunStore
+
+        store = RunStore(p)  # refuses a directory with no run
+        try:
+            return stored_config(store)[0].contest
+        finally:
+            store.close()
+    return read_evolve_config(path).contest  # a file as `evolve --config` takes it, or a preset

@@ -118,15 +118,15 @@ def test_score_takes_the_contest_set_up_a_run_was_evolved_with(run_dir, tmp_path
     """`gapbench score --config RUN_DIR` simulates with the contest set-up the evolution run
     stored. Truth: the experiment file the run was started with (`steps = 60`), and a file or a
     preset read the way `evolve --config` reads them; a directory holding no run is refused."""
-    from bench.commands.bench import _score_config
+    from bench.commands.common import contest_config
     from bench.errors import GapbenchError
     from sim.config import ContestConfig
     from sim.evolve.config import read_evolve_config
 
-    assert _score_config(str(run_dir)) == ContestConfig(steps=60)
+    assert contest_config(str(run_dir)) == ContestConfig(steps=60)
     f = tmp_path / "walls.toml"
     f.write_text("[contest]\ndrive_kv_turn = [4, 40]\n")
-    assert _score_config(str(f)).drive_kv_turn == (4.0, 40.0)
-    assert _score_config("thesis-exp1") == read_evolve_config("thesis-exp1").contest
+    assert contest_config(str(f)).drive_kv_turn == (4.0, 40.0)
+    assert contest_config("thesis-exp1") == read_evolve_config("thesis-exp1").contest
     with pytest.raises(GapbenchError, match="no run store"):
-        _score_config(str(tmp_path))
+        contest_config(str(tmp_path))
