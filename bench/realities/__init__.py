@@ -4,8 +4,9 @@ bench's robots and the synthetic recordings.
 What the envelope models is given in its typed fields (the wheels' lag as
 `actuation_time_constant_s`, sample-and-hold IR as `ir.delay_s` and `ir.refresh_s`, with
 `ir.latency_s` the mean sample age); `unmodelled` holds only what it does not model
-(`camera_latency_s`, `wheel_slip`, `board_step_cost_s`, and `independent`: the independent
-world's own numbers, bench/twin/independent.py). Profiles written before that, with
+(`camera_latency_s`, `wheel_slip`, `board_step_cost_s`, `drive_kv_turn`: the engine world's
+yaw-servo gain, and `independent`: the independent world's own numbers,
+bench/twin/independent.py). Profiles written before that, with
 `unmodelled.ir_refresh_s` / `motor_time_constant_s` and `ir.latency_s` as the pure delay, are
 read into the typed fields (`sim.envelope.typed_timing`)."""
 
@@ -31,8 +32,10 @@ def read_reality(name_or_path: str) -> Envelope:
 
     Raises EnvelopeError for a bad file, `unmodelled.independent` included."""
     from bench.twin.independent import physics_of
+    from bench.twin.world import reality_kv_turn
 
     path = reality_path(name_or_path)
     env = typed_timing(read_envelope(path))
     physics_of(env, str(path))  # refused here, before any twin or demo starts
+    reality_kv_turn(env, str(path))
     return env

@@ -24,10 +24,12 @@ from pathlib import Path
 
 import numpy as np
 
+from bench.errors import BenchError
 from bench.twin.timeline import PoseLog, command_at, delayed
 from calibration.geometry import beam_axis_hits, beam_distances, brush_touching
 from calibration.recording import Obstacle, Recording, RobotSpec
 from sim.chassis import BRUSH_LENGTH_CM
+from sim.config import ContestConfig
 from sim.envelope import Envelope, table_bounds, typed_timing, wall_incidence, wheel_step
 from sim.genome.model import Genome
 from sim.phenotype import phenotype
@@ -43,6 +45,16 @@ class TwinRobot:
     pose: np.ndarray  # x, y (cm), yaw (rad)
     motors: Callable[[], tuple[str, str]] | None = None  # the board's (left, right) motor words now
     genome: Genome | None = None  # its body for the physics and the engine's sensing (the bare chassis if None)
+
+
+def reality_kv_turn(reality: Envelope, source: str = "reality") -> float:
+    """The yaw-servo gain of a reality's engine world: `unmodelled.drive_kv_turn` (how a robot
+    pressed against a wall turns, docs/simulator.md), else the simulator's default."""
+    default = ContestConfig().drive_kv_turn
+    v = reality.unmodelled.get("drive_kv_turn", default)
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+        raise BenchError(f"{source}: field unmodelled.drive_kv_turn: {v!r}: must be a positive number")
+    return float(v)
 
 
 class TwinWorld(PoseLog):
@@ -85,6 +97,7 @@ class TwinWorld(PoseLog):
             sim_obstacles,
             [(r.spec.name, bare_chassis() if r.genome is None else phenotype(r.genome), tuple(r.spec.footprint_cm))
              for r in robots],
+            ContestConfig(drive_kv_turn=reality_kv_turn(reality)),
         )
         # a predator and a prey with genomes are sensed by the engine's own beams; other line-ups
         # (one robot, bare chassis) by the beams against the robots' outlines

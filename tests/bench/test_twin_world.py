@@ -304,3 +304,35 @@ def test_a_profile_with_an_incidence_exponent_reads_slanted_walls_dimmer_and_nea
         assert abs(slanted - plain * f) <= 1.0, (plain, slanted)
     else:
         assert slanted == 0 and theta == 70.0
+
+
+def test_the_engine_worlds_yaw_gain_at_walls_is_the_profiles_unmodelled_drive_kv_turn(tmp_path: Path) -> None:
+    """A robot driven head-on into the east wall with its right wheel faster (thesis-like: 31 and
+    34 cm/s). Truth for the high gain: differential-drive kinematics, (v_r - v_l) / wheel base, the
+    turn a wall that takes none of it leaves; at the simulator's default of 4 the contact holds
+    most of it (tests/sim/test_world.py shows the same in the contest engine). A gain that is
+    not a positive number is refused when the profile is read, naming the file and the field."""
+    import json
+
+    from bench.errors import BenchError
+
+    free = (34.0 - 31.0) / 11.0  # rad/s
+    turned = {}
+    for kv in (None, 40.0):
+        w, words = world(**({} if kv is None else {"drive_kv_turn": kv}))
+        w.place({"pred": (300.0, 140.0, 0.0)})
+        words["pred"] = ("fastforward", "fastforward")
+        run(w, 0.0, 2.0)  # at the wall by then
+        yaw0 = float(w.poses()["pred"][2])
+        run(w, 2.0, 5.0)
+        p = w.poses()["pred"]
+        assert p[0] > 325.0 - 15.0, p  # still pressed against it
+        turned[kv] = ((float(p[2]) - yaw0 + math.pi) % (2 * math.pi) - math.pi) / 3.0
+    assert turned[40.0] > 0.75 * free and turned[None] < 0.35 * free, turned
+    doc = json.loads(Path(read_reality.__code__.co_filename).with_name("thesis-like.json").read_text())
+    for bad in (0, -4, "x", True):
+        doc["unmodelled"]["drive_kv_turn"] = bad
+        f = tmp_path / f"kv-{bad}.json"
+        f.write_text(json.dumps(doc))
+        with pytest.raises(BenchError, match=f"{f}: field unmodelled.drive_kv_turn"):
+            read_reality(str(f))
