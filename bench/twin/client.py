@@ -7,6 +7,7 @@ import subprocess
 import sys
 import threading
 import time
+import urllib.error
 import urllib.parse
 import urllib.request
 from collections.abc import Mapping
@@ -14,6 +15,9 @@ from pathlib import Path
 from typing import Any
 
 from bench.errors import CliError
+
+HTTP_TIMEOUT_S = 10.0  # a twin's answer to /place or /state
+HTTP_TRIES = 3
 
 
 class TwinProcess:
@@ -82,15 +86,31 @@ class TwinProcess:
         # keep draining its output so it never blocks on a full pipe
         threading.Thread(target=self.proc.stdout.read, daemon=True).start()
 
+    def _get(self, path: str) -> bytes:
+        """GET a twin URL. Both requests are idempotent, so one that times out (a twin starved of
+        CPU by a busy host, its HTTP thread behind the camera's rendering) is sent again, up to
+        `HTTP_TRIES` times; then the error names the request."""
+        url = f"{self.base}{path}"
+        for attempt in range(HTTP_TRIES):
+            try:
+                with urllib.request.urlopen(url, timeout=HTTP_TIMEOUT_S) as r:
+                    return r.read()
+            except urllib.error.HTTPError:
+                raise
+            except (TimeoutError, urllib.error.URLError) as exc:
+                reason = getattr(exc, "reason", exc)
+                if attempt == HTTP_TRIES - 1 or self.proc.poll() is not None:
+                    raise CliError(f"the twin at {self.base} did not answer {path.split('?')[0]} "
+                                   f"({HTTP_TRIES} tries of {HTTP_TIMEOUT_S:g} s): {reason}") from None
+        raise AssertionError("unreachable")
+
     def place(self, poses: dict[str, tuple[float, float, float]]) -> None:
         q = urllib.parse.urlencode({n: f"{x:g},{y:g},{yaw:g}" for n, (x, y, yaw) in poses.items()})
-        with urllib.request.urlopen(f"{self.base}/place?{q}", timeout=5) as r:
-            r.read()
+        self._get(f"/place?{q}")
         time.sleep(0.3)  # let the sensors see the new world
 
     def state(self) -> dict[str, Any]:
-        with urllib.request.urlopen(f"{self.base}/state", timeout=5) as r:
-            return json.loads(r.read())
+        return json.loads(self._get("/state"))
 
     def close(self) -> None:
         if self.proc.poll() is None:

@@ -49,6 +49,31 @@ def test_the_twin_serves_boards_a_camera_and_its_state(twin: TwinProcess) -> Non
     assert set(lab.robots) == {"pred", "prey"} and len(lab.arena_markers) >= 4
 
 
+
+def test_a_twin_that_answers_late_is_asked_again_and_one_that_never_does_is_named(
+        twin: TwinProcess, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A busy host can starve the twin's HTTP thread past a request's timeout. Truth: the twin
+    process itself, stopped with SIGSTOP (it answers nothing) and continued with SIGCONT. A
+    request sent while it is stopped is sent again and succeeds once it runs; one that never gets
+    an answer is a one-line error naming the twin and the request, not a bare "timed out"."""
+    import threading
+
+    from bench.errors import CliError
+    from bench.twin import client
+
+    monkeypatch.setattr(client, "HTTP_TIMEOUT_S", 0.5)
+    twin.proc.send_signal(signal.SIGSTOP)
+    try:
+        threading.Timer(0.8, twin.proc.send_signal, (signal.SIGCONT,)).start()
+        twin.place({"pred": (90.0, 80.0, 10.0)})  # the first try times out, a later one is answered
+        assert twin.state()["robots"]["pred"][:2] == pytest.approx([90.0, 80.0], abs=0.5)
+        twin.proc.send_signal(signal.SIGSTOP)
+        with pytest.raises(CliError, match=r"the twin at http://127\.0\.0\.1:\d+ did not answer /state \(3 tries"):
+            twin.state()
+    finally:
+        twin.proc.send_signal(signal.SIGCONT)
+    assert twin.state()["robots"]
+
 def run(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(gapbench_cmd() + list(args), capture_output=True, text=True, timeout=300)
 
