@@ -167,25 +167,51 @@ def test_resume_extends_a_finished_run_exactly(tmp_path: Path) -> None:
     assert whole["contests"] == part["contests"] and whole["individuals"] == part["individuals"]
 
 
+def _last_generation(run: Path) -> int | None:
+    """The store's last finished generation, read without writing (the run may be writing it);
+    None before the store holds one."""
+    import sqlite3
+
+    if not (run / "run.sqlite").exists():
+        return None
+    try:
+        db = sqlite3.connect(f"file:{run / 'run.sqlite'}?mode=ro", uri=True, timeout=5)
+        try:
+            row = db.execute("SELECT MAX(gen) FROM generations").fetchone()
+        finally:
+            db.close()
+    except sqlite3.OperationalError:  # created, its tables not yet
+        return None
+    return None if row[0] is None else int(row[0])
+
+
 def test_resume_after_kill_9_equals_the_uninterrupted_run(tmp_path: Path) -> None:
     cfg = tmp_path / "exp.toml"
     cfg.write_text("[evolve]\npopulation = 4\ngenerations = 25\nseed = 9\ncrossover_rate = 0.2\n"
                    "[contest]\nsteps = 100\n")
     base = gapbench_cmd() + ["evolve", "--config", str(cfg), "--workers", "1", "--quiet"]
     ref = tmp_path / "ref"
-    t0 = time.monotonic()
     assert subprocess.run(base + ["--out", str(ref)], capture_output=True, timeout=300).returncode == 0
-    duration = time.monotonic() - t0
     run = tmp_path / "killed"
     rnd = random.Random(42)
     kills = 0
     for attempt in range(12):
-        resume = (run / "run.sqlite").exists() and RunStore(run).last_generation() is not None
-        cmd = gapbench_cmd() + ["evolve", "--out", str(run), "--workers", "1", "--quiet", "--resume"] if resume \
-            else base + ["--out", str(run)]
+        done = _last_generation(run)
+        cmd = gapbench_cmd() + ["evolve", "--out", str(run), "--workers", "1", "--quiet", "--resume"] \
+            if done is not None else base + ["--out", str(run)]
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         if attempt < 4:
-            time.sleep(rnd.uniform(0.3, 0.9) * duration)  # somewhere in start-up, a generation or a commit
+            # killed by progress, not by a clock (a host whose load changes between runs made a
+            # time-based kill land after the end): the first time at start-up, later between
+            # commits, a random number of generations on
+            target = -2 if attempt == 0 else min(22, (done or 0) + rnd.randint(1, 6))
+            waited = time.monotonic()
+            while proc.poll() is None and time.monotonic() - waited < 120:
+                now = _last_generation(run)
+                if (now if now is not None else -2) >= target:
+                    time.sleep(rnd.uniform(0.0, 0.05))  # somewhere in the next generation or its commit
+                    break
+                time.sleep(0.005)
             if proc.poll() is None:
                 os.kill(proc.pid, signal.SIGKILL)
                 kills += 1
