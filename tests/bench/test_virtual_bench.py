@@ -134,6 +134,18 @@ def test_a_contest_trial_records_and_scores_with_a_report(twin: TwinProcess, tmp
     cfg = json.loads(s.stdout.splitlines()[-1])["sim"]["config"]
     assert cfg["drive_kv_turn"] == [4.0, 40.0]
     assert cfg["arena_width_cm"] == [score["sim"]["config"]["arena_width_cm"][0]] * 2 != [300.0, 300.0]
+    # the wall measure takes the recording and simulates its pair from its start (8 s hold too
+    # few turning stretches at walls for a figure: it says so)
+    from sim.envelope import thesis_preset, write_envelope
+
+    write_envelope(thesis_preset(), tmp_path / "env.json")
+    w = run("walls", str(rec), "--envelope", str(tmp_path / "env.json"), "--gains", "4,40", "--sim-trials", "1",
+            "--quiet", "--json", str(tmp_path / "walls.json"))
+    assert w.returncode == 0, w.stderr
+    doc = json.loads((tmp_path / "walls.json").read_text())
+    assert doc == json.loads(w.stdout.splitlines()[-1]) and set(doc["sim"]) == {"4", "40"}
+    assert doc["bench"]["ratio"] is None and "not measured" in doc["verdict"] and doc["configured_kv_turn"] == 4.0
+    assert w.stderr.startswith("walls: ") and doc["verdict"] == w.stderr.strip()
 
 
 def test_interrupting_a_trial_leaves_a_readable_recording(twin: TwinProcess, tmp_path: Path) -> None:
