@@ -1,17 +1,19 @@
 """Does `gapbench walls` find the yaw gain a world was made with?
 
-    .venv/bin/python benchmarks/walls_known_gain.py --pairs DIR [--gains 4 40] [--trials 12]
-        [--out DIR] [--sim-trials 3]
+    .venv/bin/python benchmarks/walls_known_gain.py [--pair PRED.xml PREY.xml ...] [--gains 4 40]
+        [--trials 16] [--out DIR] [--sim-trials 3]
 
 An engine world on the twin (`--reality-model engine`, the simulator's own contacts and servos)
 with its yaw-servo gain set by the profile (`unmodelled.drive_kv_turn`, docs/bench.md) is a
 reality whose wall behaviour is known. For each gain in `--gains` this runs contest trials on
 such a twin (the thesis-like profile with that gain), in real time, through its ptys and camera,
 as the demo's trials run; then it measures them as a lab would (`bench.walls`, the command
-`gapbench walls`), with the profile itself as the envelope. The pairs are the champions in the
-`--pairs` folder (`fitted-predator.xml`, `fitted-prey.xml`, `perfect-predator.xml`,
-`perfect-prey.xml`, as a demo run's `champions/`), all four line-ups in turn, from the demo's
-contest starts. Printed per world: the bench's ratio and interval, the simulated ratios, the
+`gapbench walls`), with the profile itself as the envelope. The trials play the `--pair`s in
+turn (a pair given twice plays twice as often; default: the standard predator and prey of
+tests/data, whose prey drives along the walls), from the demo's contest starts. The measure
+needs turning stretches both at walls and in open space: champions evolved on another world
+may give none at walls here (those of the independent-world runs did not, in 16 trials).
+Printed per world: the bench's ratio and interval, the simulated ratios, the
 gain read off, and whether the world's own gain is among the consistent ones. Last line: JSON.
 
 The measure shares the simulator's physics with this world, so this shows that the chain
@@ -33,18 +35,16 @@ sys.path.insert(0, str(ROOT))
 from bench.errors import CliError  # noqa: E402
 
 
-def _trials(out: Path, reality: Path, pairs: Path, trials: int) -> list[Path]:
+def _trials(out: Path, reality: Path, pairs: list[tuple[Path, Path]], trials: int) -> list[Path]:
     from bench.demo import ARENA_CM, contest_starts
     from bench.lab import read_lab
     from bench.trial import TrialRobot, genome_program, run_trial
     from bench.twin.client import TwinProcess
     from sim.genome.xmlio import read_genome
 
-    lineups = [("fitted", "fitted"), ("perfect", "perfect"), ("fitted", "perfect"), ("perfect", "fitted")]
     recs = []
     for k in range(trials):
-        a, b = lineups[k % len(lineups)]
-        files = {"pred": pairs / f"{a}-predator.xml", "prey": pairs / f"{b}-prey.xml"}
+        files = dict(zip(("pred", "prey"), pairs[k % len(pairs)], strict=True))
         rec = out / f"contest-{k}"
         recs.append(rec)
         if (rec / "recording.json").exists():
@@ -58,13 +58,14 @@ def _trials(out: Path, reality: Path, pairs: Path, trials: int) -> list[Path]:
                             out=rec, say=lambda s: None)
         if not res.ok:
             raise CliError(f"{rec}: the trial failed: {'; '.join(res.notes)}")
-        print(f"  {rec.name}: {a} predator, {b} prey", file=sys.stderr, flush=True)
+        print(f"  {rec.name}: {files['pred'].name} against {files['prey'].name}", file=sys.stderr, flush=True)
     return recs
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--pairs", required=True, type=Path, help="a folder with fitted-/perfect-predator/prey.xml")
+    ap.add_argument("--pair", nargs=2, type=Path, action="append", metavar=("PRED.xml", "PREY.xml"),
+                    help="a line-up to play (repeatable; default the standard pair of tests/data)")
     ap.add_argument("--gains", nargs="+", type=float, default=[4.0, 40.0])
     ap.add_argument("--trials", type=int, default=12)
     ap.add_argument("--sim-trials", type=int, default=3)
@@ -79,9 +80,12 @@ def main() -> int:
     from sim.config import ContestConfig
     from sim.envelope import write_envelope
 
-    for f in ("fitted-predator", "fitted-prey", "perfect-predator", "perfect-prey"):
-        if not (args.pairs / f"{f}.xml").is_file():
-            raise CliError(f"--pairs {args.pairs}: no {f}.xml")
+    data = ROOT / "tests" / "data"
+    pairs = [tuple(p) for p in args.pair] if args.pair else [(data / "standard-predator-20.xml",
+                                                              data / "standard-prey-20.xml")]
+    for f in (f for pair in pairs for f in pair):
+        if not f.is_file():
+            raise CliError(f"--pair: {f}: no such file")
     try_gains = tuple(float(g) for g in args.try_gains.split(","))
     rows = []
     for gain in args.gains:
@@ -95,7 +99,7 @@ def main() -> int:
         env = read_reality(str(reality))
         write_envelope(env, out / "envelope.json")
         print(f"world with drive_kv_turn {gain:g}: {args.trials} trials -> {out}", file=sys.stderr, flush=True)
-        paths = _trials(out, reality, args.pairs, args.trials)
+        paths = _trials(out, reality, pairs, args.trials)  # type: ignore[arg-type]
         recs = [read_recording(p) for p in paths]
         tracks = [track_recording(r) for r in recs]
         bench = wall_turn([s for r, t in zip(recs, tracks, strict=True) for s in bench_samples(r, t, env)])
