@@ -206,9 +206,14 @@ def cmd_walls(args: argparse.Namespace) -> int:
     recs = []
     for path in args.recordings:
         rec = read_recording(recording_dir(path))
-        if rec.protocol != "contest" or not all(rec.robots.get(n) and rec.robots[n].genotype for n in ("pred", "prey")):
-            raise CliError(f"{rec.path / 'recording.json'}: field protocol: {rec.protocol!r}: a contest recording "
-                           "with robots pred and prey and their genotypes is needed (their contests are simulated)")
+        where = rec.path / "recording.json"
+        if rec.protocol != "contest":
+            raise CliError(f"{where}: field protocol: {rec.protocol!r}: a contest recording is needed (its contest "
+                           "is simulated)")
+        for n in ("pred", "prey"):
+            if n not in rec.robots or not rec.robots[n].genotype:
+                raise CliError(f"{where}: field robots.{n}.genotype is missing (the contest is simulated with "
+                               "the recorded genomes)")
         with poor_timing_hint():
             check_timing(rec.meta, str(rec.path), args.accept_poor_timing)
         recs.append(rec)

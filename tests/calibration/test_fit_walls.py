@@ -143,7 +143,7 @@ def test_walls_refuses_bad_gains_and_scripts_in_one_line(tmp_path):
         (["--gains", "4,x"], "--gains 4,x: expected comma-separated numbers"),
         (["--gains", "0,4"], "--gains 0,4: every gain must be a positive number"),
         (["--config", "nosuch.toml"], "nosuch.toml: no such file or preset"),
-        ([], "field protocol: 'motor-steps': a contest recording"),
+        ([], "field protocol: 'motor-steps': a contest recording is needed"),
     ]:
         r = subprocess.run(gapbench_cmd() + ["walls", str(rec), "--envelope", str(env), *args],
                            capture_output=True, text=True, timeout=120)
