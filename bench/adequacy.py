@@ -21,8 +21,8 @@ import numpy as np
 
 from bench.score import at_charge
 from calibration.calibrate import Calibration
-from calibration.fit_motion import RobotRun, commanded
-from sim.envelope import COMMANDS, WHEELS, Envelope
+from calibration.fit_motion import RobotRun, commanded, speed_table
+from sim.envelope import Envelope
 
 HORIZONS_S = (1.0, 5.0, 10.0)
 STEP_S = 0.01
@@ -53,7 +53,7 @@ class Divergence:
 
 
 def _wheels(env: Envelope, run: RobotRun, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    speeds = {w: {c: env.speed(w, c) for c in COMMANDS} for w in WHEELS}
+    speeds = speed_table(env)
     return commanded(run, speeds, t, env.actuation_latency_s.estimate, env.lag_s, env.accel_cm_s2)
 
 

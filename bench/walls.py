@@ -19,11 +19,11 @@ from typing import Any
 import numpy as np
 
 from bench.errors import CliError
-from calibration.fit_motion import make_run
-from calibration.fit_walls import TurnSample, WallTurn, run_turn_samples, turn_samples
+from calibration.fit_motion import make_run, speed_table
+from calibration.fit_walls import TurnSample, WallTurn, obstacle_discs, run_turn_samples, turn_samples
 from calibration.recording import Recording
 from calibration.track import Tracks
-from sim.envelope import COMMANDS, WHEELS, Envelope
+from sim.envelope import COMMANDS, Envelope
 
 GAINS = (2.0, 4.0, 8.0, 16.0, 40.0, 100.0)
 ROBOTS = ("pred", "prey")
@@ -45,16 +45,12 @@ class GainFit:
                 "consistent": list(self.consistent)}
 
 
-def _speeds(env: Envelope) -> dict[str, dict[str, float]]:
-    return {w: {c: env.speed(w, c) for c in COMMANDS} for w in WHEELS}
-
-
 def bench_samples(rec: Recording, tracks: Tracks, env: Envelope) -> list[TurnSample]:
     """Both robots' samples in a tracked contest recording."""
     runs = {n: make_run(rec, n, tracks) for n in ROBOTS}
     out: list[TurnSample] = []
     for j, n in enumerate(ROBOTS):
-        out += run_turn_samples(runs[n], _speeds(env), env.actuation_latency_s.estimate, other=runs[ROBOTS[1 - j]])
+        out += run_turn_samples(runs[n], speed_table(env), env.actuation_latency_s.estimate, other=runs[ROBOTS[1 - j]])
     return out
 
 
@@ -81,7 +77,7 @@ def simulated_samples(recs: list[Recording], tracks: list[Tracks], env: Envelope
     from sim.world.engine import run_contests
 
     code = {k: COMMANDS.index(v) for k, v in COMMAND_WORDS.items()}
-    speeds = _speeds(env)
+    speeds = speed_table(env)
     out: list[TurnSample] = []
     for i, (rec, tr) in enumerate(zip(recs, tracks, strict=True)):
         w, h = rec.arena_cm
@@ -89,6 +85,7 @@ def simulated_samples(recs: list[Recording], tracks: list[Tracks], env: Envelope
         duration = float(rec.meta.get("trial", {}).get("duration_s", 60.0))
         cfg = dataclasses.replace(config, drive_kv_turn=gain, arena_width_cm=(w, w), arena_height_cm=(h, h),
                                   obstacles=obstacles, steps=max(1, int(round(duration / config.step_s))))
+        discs = obstacle_discs(obstacles)
         genomes = {n: read_genome(rec.path / str(rec.robots[n].genotype)) for n in ROBOTS}
         start = _start(rec, tr)
         seeds = [seed + 1000 * i + k for k in range(sim_trials)]
@@ -96,7 +93,6 @@ def simulated_samples(recs: list[Recording], tracks: list[Tracks], env: Envelope
                               starts=[start] * sim_trials):
             pose = c.poses.astype(float).copy()
             pose[:, :, 2] = np.radians(pose[:, :, 2])
-            discs = tuple((o.center_cm[0], o.center_cm[1], 0.5 * math.hypot(*o.size_cm)) for o in obstacles)
             for j, n in enumerate(ROBOTS):
                 log = c.robots[j]
                 left = np.array([code[int(v)] for v in log.commands[:, 0]], int)

@@ -69,11 +69,14 @@ def blocked(run: RobotRun, seg: Segment, a: float, b: float) -> bool:
 def segments(run: RobotRun) -> list[Segment]:
     """Command segments from telemetry; a change is placed midway between the last line with the old
     command and the first with the new one (the lines' board times, so serial jitter does not count)."""
-    tel = run.tel
-    st = run.sample_t
+    return command_segments(run.sample_t, run.tel.motor_left, run.tel.motor_right)
+
+
+def command_segments(st: np.ndarray, left: np.ndarray, right: np.ndarray) -> list[Segment]:
+    """`segments` of command lines given as arrays: their times and command indices."""
     if len(st) == 0:
         return []
-    pair = tel.motor_left * len(COMMANDS) + tel.motor_right
+    pair = np.asarray(left) * len(COMMANDS) + np.asarray(right)
     change = np.flatnonzero(np.diff(pair) != 0) + 1
     bounds = np.concatenate([[st[0]], (st[change - 1] + st[change]) / 2, [st[-1]]])
     starts = np.concatenate([[0], change])
@@ -84,12 +87,17 @@ def segments(run: RobotRun) -> list[Segment]:
             Segment(
                 float(bounds[i]),
                 float(bounds[i + 1]),
-                int(tel.motor_left[a]),
-                int(tel.motor_right[a]),
+                int(left[a]),
+                int(right[a]),
                 slice(int(a), int(b)),
             )
         )
     return out
+
+
+def speed_table(env: Any) -> dict[str, dict[str, float]]:
+    """An envelope's wheel speed estimates per wheel and command word (cm/s)."""
+    return {w: {c: env.speed(w, c) for c in COMMANDS} for w in ("left", "right")}
 
 
 def wheel_speeds(v: np.ndarray, w: np.ndarray, base: float) -> tuple[np.ndarray, np.ndarray]:

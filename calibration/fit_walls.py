@@ -27,10 +27,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from calibration.fit_motion import END_GUARD_S, MIN_STEADY_S, SETTLE_S, RobotRun
+from calibration.fit_motion import END_GUARD_S, MIN_STEADY_S, SETTLE_S, RobotRun, command_segments
 from sim.envelope import COMMANDS
 
 WALL_GAP_CM = 1.5  # a corner this close to a wall all through the stretch: touching it (tracking noise ~0.3 cm)
@@ -90,25 +91,18 @@ def turn_samples(cmd_t: np.ndarray, left: np.ndarray, right: np.ndarray, t: np.n
     `footprint`: its outline in its own frame (cm); `other_xy`: the other robot's centre at `t`;
     `obstacles`: (x, y, radius cm) discs that cover the arena's obstacles."""
     cmd_t, t, pose = np.asarray(cmd_t, float), np.asarray(t, float), np.asarray(pose, float)
-    left, right = np.asarray(left, int), np.asarray(right, int)
-    if len(cmd_t) < 2:
-        return []
     w, h = arena_cm
-    pair = left * len(COMMANDS) + right
-    change = np.flatnonzero(np.diff(pair) != 0) + 1
-    bounds = np.concatenate([[cmd_t[0]], (cmd_t[change - 1] + cmd_t[change]) / 2, [cmd_t[-1]]])
-    first = np.concatenate([[0], change])
     out = []
-    for i in range(1, len(first)):  # the first command's start is not known
-        a, b = bounds[i] + latency_s + SETTLE_S, bounds[i + 1] - END_GUARD_S
+    for seg in command_segments(cmd_t, np.asarray(left, int), np.asarray(right, int))[1:]:  # first: start unknown
+        a, b = seg.start + latency_s + SETTLE_S, seg.end - END_GUARD_S
         if b - a < MIN_STEADY_S:
             continue
         m = (t >= a) & (t <= b) & np.isfinite(pose).all(axis=1)
         if m.sum() < MIN_POSES:
             continue
         x = pose[m]
-        vl = speeds["left"][COMMANDS[left[first[i]]]]
-        vr = speeds["right"][COMMANDS[right[first[i]]]]
+        vl = speeds["left"][COMMANDS[seg.left]]
+        vr = speeds["right"][COMMANDS[seg.right]]
         asked = (vr - vl) / wheel_base_cm
         if abs(asked) < MIN_TURN_RAD_S:
             continue
@@ -137,11 +131,15 @@ def run_turn_samples(run: RobotRun, speeds: dict[str, dict[str, float]], latency
     rec = run.rec
     sm = run.tracks.smoothed[run.robot]
     other_xy = None if other is None else other.tracks.at(other.robot, sm.t)[0][:, :2]
-    obstacles = tuple((o.center_cm[0], o.center_cm[1], 0.5 * math.hypot(*o.size_cm)) for o in rec.obstacles)
     return turn_samples(run.sample_t, run.tel.motor_left, run.tel.motor_right, sm.t, sm.x[:, :3],
                         footprint=np.array(rec.robots[run.robot].footprint_cm, float), arena_cm=rec.arena_cm,
                         wheel_base_cm=run.wheel_base, speeds=speeds, latency_s=latency_s, other_xy=other_xy,
-                        obstacles=obstacles)
+                        obstacles=obstacle_discs(rec.obstacles))
+
+
+def obstacle_discs(obstacles: Any) -> tuple[tuple[float, float, float], ...]:
+    """(x, y, radius cm) discs that cover boxes with `center_cm` and `size_cm`."""
+    return tuple((o.center_cm[0], o.center_cm[1], 0.5 * math.hypot(*o.size_cm)) for o in obstacles)
 
 
 def _kept(s: np.ndarray) -> float:
