@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from bench.errors import CliError
-from bench.gap_stats import cross_play, set_figures
+from bench.gap_stats import cross_play, set_figures, trial_entry
 from bench.twin.run import DEFAULT_ARENA_CM as ARENA_CM
 
 
@@ -763,7 +763,7 @@ def reality_key_values(real: Any, model: str = "engine") -> dict[str, Any]:
 
 
 def _round_row(r: int, results: dict[str, Any], play: dict[str, Any], change: dict[str, Any] | None,
-               recordings: int) -> dict[str, Any]:
+               recordings: int, forecast: dict[str, Any]) -> dict[str, Any]:
     """summary.json's `rounds` entry: prediction quality, bench fitness and the envelope's change."""
 
     def p_values(res: dict[str, Any]) -> dict[str, Any]:
@@ -787,6 +787,8 @@ def _round_row(r: int, results: dict[str, Any], play: dict[str, Any], change: di
         "bench_fitness": {k: v["bench_fitness"] for k, v in results.items()},
         "cross_play": {sp: {"fitted": play[sp]["fitted"]["mean"], "perfect": play[sp]["perfect"]["mean"]}
                        for sp in ("predator", "prey")},
+        "cross_play_sim": {sp: {"fitted": forecast[sp]["fitted"]["mean"], "perfect": forecast[sp]["perfect"]["mean"]}
+                           for sp in ("predator", "prey")},
     }
 
 
@@ -802,12 +804,53 @@ def round_sets(champions: dict[str, dict[str, Path]], suffix: str) -> list[tuple
     return order
 
 
+FORECAST_NAME = "forecast-fitted.json"  # in a trial's scores folder: its contests simulated with the fitted envelope
+FORECAST_FORMAT = "gapbench.forecast/1"
+
+
+def fitted_forecasts(out: Path, name: str, envelope: Any, plan: DemoPlan, seed: int,
+                     tracked: dict[str, Any] | None = None) -> list[dict[str, Any]]:
+    """The trials of set `name` as `per_trial` entries whose simulated side is `plan.sim_trials`
+    contests with `envelope` (the round's fitted one) from each trial's tracked start, with the
+    seeds and set-up its own scoring used. The perfect set is scored with the perfect world; this
+    gives its four pairings one simulation, so cross-play can be forecast as well as measured.
+    Each trial's entry is kept in its scores folder (FORECAST_NAME) with what it was computed
+    from, and computed again when any of that differs."""
+    from bench.score import score_recording
+    from sim.files import write_atomic
+
+    made_with = json.loads(json.dumps({"envelope": envelope.to_json(), "sim_trials": plan.sim_trials,
+                                       "config": sim_config(plan).to_dict()}))
+    entries = []
+    for k in range(plan.trials):
+        rec = out / "recordings" / f"contest-{name}-{k}"
+        kept = out / "scores" / f"{name}-{k}" / FORECAST_NAME
+        key = {**made_with, "seed": seed + 1000 * k, "recording": rec.name}
+        try:
+            doc = json.loads(kept.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            doc = None
+        if isinstance(doc, dict) and doc.get("format") == FORECAST_FORMAT and doc.get("made_with") == key:
+            entries.append(doc["trial"])
+            continue
+        s = score_recording(rec, envelope=envelope, sim_trials=plan.sim_trials, seed=seed + 1000 * k,
+                            config=sim_config(plan), tracks=None if tracked is None else tracked.get(str(rec)))
+        if tracked is not None:
+            tracked[str(rec)] = s.tracks
+        entry = trial_entry(s.summary)
+        kept.parent.mkdir(parents=True, exist_ok=True)
+        write_atomic(kept, (json.dumps({"format": FORECAST_FORMAT, "made_with": key, "trial": entry}) + "\n").encode())
+        entries.append(entry)
+    return entries
+
+
 def _play(out: Path, reality_file: str, champions: dict[str, dict[str, Path]], fitted: Any, plan: DemoPlan,
           seed: int, results: dict[str, Any], suffix: str, resume: bool = False,
           tracked: dict[str, Any] | None = None, starts: TwinStarts | None = None,
           then: Callable[[str], Callable[[], None] | None] = lambda name: None,
-          ) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Cross-play: the fitted predator against the perfect prey and the other way round."""
+          ) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """Cross-play: the fitted predator against the perfect prey and the other way round; on the
+    bench, and as the fitted envelope's simulation forecasts it (every pairing simulated with it)."""
     cross_sets = {}
     cross = dict(round_sets(champions, suffix)[2:])  # the two cross sets, by name
     for key, (pred_set, prey_set) in CROSS_SETS:
@@ -824,7 +867,19 @@ def _play(out: Path, reality_file: str, champions: dict[str, dict[str, Path]], f
         _say(f"cross-play {sp}: fitted champion {c['fitted']['mean']:.3f}, perfect champion "
              f"{c['perfect']['mean']:.3f} on the bench against the same opponents "
              f"(difference {c['difference']['mean']:+.3f}, 95 % {c['difference']['ci95']})")
-    return play, cross_sets
+    _say("cross-play forecast: the perfect set's trials simulated with the fitted envelope too")
+    forecast = cross_play({"fitted": results["fitted"]["per_trial"],
+                           "perfect": fitted_forecasts(out, "perfect" + suffix, fitted, plan, seed, tracked),
+                           **{k: v["per_trial"] for k, v in cross_sets.items()}}, seed=seed, side="sim")
+    for sp in ("predator", "prey"):
+        c = forecast[sp]
+        band = c["bench_band"]
+        _say(f"cross-play {sp} as the fitted envelope forecasts it: fitted champion {c['fitted']['mean']:.3f}, "
+             f"perfect champion {c['perfect']['mean']:.3f} (difference {c['difference']['mean']:+.3f}, "
+             f"95 % {c['difference']['ci95']})"
+             + ("" if band is None else f"; the bench's {band['bench']:+.3f} has p {band['p']} in its band "
+                f"{band['band95']}"))
+    return play, forecast, cross_sets
 
 
 def run_demo(*, out: Path, seed: int | None = None, quick: bool = False, reality: str | None = None,
@@ -944,10 +999,10 @@ def run_demo(*, out: Path, seed: int | None = None, quick: bool = False, reality
                     f"'{name}' controllers: transfer ratio predator {r['transfer_ratio']['predator']}, prey "
                     f"{r['transfer_ratio']['prey']}, total {r['transfer_ratio_total']}{_null_note(r)}"
                 )
-            play, cross_sets = _play(out, reality_file, champions, fitted, plan, seed, results, suffix, resume, tracked,
-                                     starts, then)
+            play, forecast, cross_sets = _play(out, reality_file, champions, fitted, plan, seed, results, suffix,
+                                               resume, tracked, starts, then)
             new = [out / t for res in (*results.values(), *cross_sets.values()) for t in res["recordings"]]
-            rounds.append(_round_row(rnd, results, play, change, len(recs)))
+            rounds.append(_round_row(rnd, results, play, change, len(recs), forecast))
             recs = recs + new
             previous = fitted
     summary = {
@@ -959,6 +1014,7 @@ def run_demo(*, out: Path, seed: int | None = None, quick: bool = False, reality
         "reality_profile": reality_key_values(real, plan.reality_model),
         "controllers": results,
         "cross_play": play,
+        "cross_play_sim": forecast,
         "cross_sets": {k: {"trials": v["trials"], "bench_fitness": v["bench_fitness"], "per_trial": v["per_trial"],
                            "timing_repeats": v["timing_repeats"]} for k, v in cross_sets.items()},
         "rounds": rounds,

@@ -117,21 +117,33 @@ def write_demo_report(out: Path, summary: dict[str, Any], fitted: Envelope, real
     links += "".join(f'<li><a href="{t}">{t}</a></li>' for r in summary.get("cross_sets", {}).values()
                      for t in r["trials"])
     cross: dict[str, Any] = summary.get("cross_play") or {}
+    forecast: dict[str, Any] = summary.get("cross_play_sim") or {}  # older summaries lack it
     cross_rows = ""
     for sp in ("predator", "prey") if cross else ():
-        c = cross[sp]
-        vs = c["by_opponent"]
-        cross_rows += (f"<tr><td>{sp}</td><td>{c['fitted']['mean']:.3f} ({_span(c['fitted']['ci95'])})</td>"
-                       f"<td>{c['perfect']['mean']:.3f} ({_span(c['perfect']['ci95'])})</td>"
-                       f"<td>{c['difference']['mean']:+.3f} ({_span(c['difference']['ci95'])})</td>"
-                       f"<td>{vs['fitted']['fitted']:.3f} / {vs['fitted']['perfect']:.3f}</td>"
-                       f"<td>{vs['perfect']['fitted']:.3f} / {vs['perfect']['perfect']:.3f}</td></tr>")
+        for where, doc in (("bench", cross), ("fitted simulation", forecast)):
+            if not doc:
+                continue
+            c = doc[sp]
+            vs = c["by_opponent"]
+            cross_rows += (f"<tr><td>{sp}</td><td>{where}</td>"
+                           f"<td>{c['fitted']['mean']:.3f} ({_span(c['fitted']['ci95'])})</td>"
+                           f"<td>{c['perfect']['mean']:.3f} ({_span(c['perfect']['ci95'])})</td>"
+                           f"<td>{c['difference']['mean']:+.3f} ({_span(c['difference']['ci95'])})</td>"
+                           f"<td>{vs['fitted']['fitted']:.3f} / {vs['fitted']['perfect']:.3f}</td>"
+                           f"<td>{vs['perfect']['fitted']:.3f} / {vs['perfect']['perfect']:.3f}</td>"
+                           f"{_null(c.get('bench_band')) if where != 'bench' else '<td></td><td></td>'}</tr>")
     cross_html = "" if not cross else f"""<h2>Cross-play on the bench</h2>
 <p>Each species' fitted and perfect champion against the same opponents (the other species' fitted and perfect
-champions), from the same starts: {cross["trials_per_pairing"]} trial(s) per pairing. Bench fitness, mean with a
-95 % bootstrap interval over starts; the difference is paired start by start.</p>
-<table><tr><th>species</th><th>fitted champion</th><th>perfect champion</th><th>fitted - perfect</th>
-<th>vs fitted opponent (fitted / perfect)</th><th>vs perfect opponent (fitted / perfect)</th></tr>
+champions), from the same starts: {cross["trials_per_pairing"]} trial(s) per pairing. Fitness, mean with a
+95 % bootstrap interval over starts; the difference is paired start by start. The "bench" rows are the trials;
+the "fitted simulation" rows are the same pairings as the fitted envelope forecasts them (each trial's simulated
+contests, the perfect set's simulated again with the fitted envelope). A difference the bench shows and the
+forecast does not is a reality gap; one the forecast shows too was chosen by evolution in its own world. The last
+two columns give the range of the bench's difference if every bench trial had gone as one of its simulated
+contests, and the p of the bench's difference in it (two-sided).</p>
+<table><tr><th>species</th><th>from</th><th>fitted champion</th><th>perfect champion</th><th>fitted - perfect</th>
+<th>vs fitted opponent (fitted / perfect)</th><th>vs perfect opponent (fitted / perfect)</th>
+<th>bench difference as forecast: 95 % band</th><th>p</th></tr>
 {cross_rows}</table>"""
     chosen: dict[str, Any] = summary.get("champions") or {}
     champ_rows = "".join(

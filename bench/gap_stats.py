@@ -80,13 +80,19 @@ def set_figures(scores: Sequence[dict[str, Any]], *, resamples: int = 2000, seed
             "catch_brier": _band95(sq[idx].mean(1)),
             "resamples": resamples,
         },
-        "per_trial": [
-            {"bench": {sp: float(bench[k, i]) for i, sp in enumerate(SPECIES)},
-             "sim": {sp: float(sim[k, i]) for i, sp in enumerate(SPECIES)},
-             "caught": bool(caught[k]), "sim_catch_rate": float(rate[k])}
-            for k in range(len(scores))
-        ],
+        "per_trial": [trial_entry(s) for s in scores],
     }
+
+
+def trial_entry(score: dict[str, Any]) -> dict[str, Any]:
+    """A trial's line in `per_trial`: bench and mean simulated fitness, the bench outcome and the
+    simulated catch rate, from its score summary."""
+    entry = {"bench": {sp: float(score["real"]["fitness"][sp]) for sp in SPECIES},
+             "sim": {sp: float(score["sim"]["fitness"][sp]["mean"]) for sp in SPECIES},
+             "caught": bool(score["real"]["caught"]), "sim_catch_rate": float(score["sim"]["catch_rate"])}
+    if all(score["sim"]["fitness"][sp].get("all") for sp in SPECIES):  # each simulated contest's fitness
+        entry["sim_all"] = {sp: [float(v) for v in score["sim"]["fitness"][sp]["all"]] for sp in SPECIES}
+    return entry
 
 
 def _two_sided_p(draws: np.ndarray, observed: float | None) -> float | None:
@@ -163,18 +169,19 @@ PAIRINGS = {("fitted", "fitted"): "fitted", ("perfect", "perfect"): "perfect",
 SETS = ("fitted", "perfect")
 
 
-def _champion_fitness(per_trial: dict[str, Sequence[dict[str, Any]]], n: int, species: str, own: str) -> np.ndarray:
-    """(n, 2): the bench fitness of `species`' champion of set `own` against each opponent set
-    (SETS order), start by start."""
+def _champion_fitness(per_trial: dict[str, Sequence[dict[str, Any]]], n: int, species: str, own: str,
+                      side: str = "bench") -> np.ndarray:
+    """(n, 2): the fitness (`side`: "bench", or "sim", the mean of the simulated contests) of
+    `species`' champion of set `own` against each opponent set (SETS order), start by start."""
     cols = []
     for opp in SETS:
         key = PAIRINGS[(own, opp) if species == "predator" else (opp, own)]
-        cols.append([float(t["bench"][species]) for t in per_trial[key][:n]])
+        cols.append([float(t[side][species]) for t in per_trial[key][:n]])
     return np.array(cols, float).T
 
 
 def cross_play(per_trial: dict[str, Sequence[dict[str, Any]]], *, resamples: int = 2000,
-               seed: int = 0) -> dict[str, Any]:
+               seed: int = 0, side: str = "bench") -> dict[str, Any]:
     """Each species' fitted and perfect champion on the bench against the same opponents.
 
     `per_trial` holds the `per_trial` lists of `set_figures` for the four pairings (PAIRINGS),
@@ -182,7 +189,11 @@ def cross_play(per_trial: dict[str, Sequence[dict[str, Any]]], *, resamples: int
     fitness is taken against both opponents (the other species' fitted and perfect champions)
     and so is its perfect champion's, start by start: the comparison is paired. Means, their
     difference (fitted - perfect) and 95 % percentile bootstrap intervals resampling starts.
+    `side` "sim" makes the same comparison of the trials' simulated fitness instead: what the
+    simulation forecasts for it, when every pairing was simulated with the same envelope.
     """
+    if side not in ("bench", "sim"):
+        raise ValueError(f"cross-play compares bench or sim fitness, not {side!r}")
     n = min(len(v) for v in per_trial.values())
     if n == 0:
         raise ValueError("cross-play needs at least one trial of each pairing")
@@ -193,7 +204,8 @@ def cross_play(per_trial: dict[str, Sequence[dict[str, Any]]], *, resamples: int
 
     out: dict[str, Any] = {"trials_per_pairing": n, "resamples": resamples}
     for sp in SPECIES:
-        f, p = _champion_fitness(per_trial, n, sp, "fitted"), _champion_fitness(per_trial, n, sp, "perfect")
+        f, p = (_champion_fitness(per_trial, n, sp, "fitted", side),
+                _champion_fitness(per_trial, n, sp, "perfect", side))
         out[sp] = {
             "fitted": entry(f),
             "perfect": entry(p),
@@ -201,4 +213,33 @@ def cross_play(per_trial: dict[str, Sequence[dict[str, Any]]], *, resamples: int
             "by_opponent": {opp: {"fitted": round(float(f[:, j].mean()), 4),
                                   "perfect": round(float(p[:, j].mean()), 4)} for j, opp in enumerate(SETS)},
         }
+        if side == "sim":
+            out[sp]["bench_band"] = _difference_band(per_trial, n, sp, resamples, seed)
     return out
+
+
+def _difference_band(per_trial: dict[str, Sequence[dict[str, Any]]], n: int, species: str, resamples: int,
+                     seed: int) -> dict[str, Any] | None:
+    """The band of `species`' bench cross-play difference (fitted - perfect champion) if every bench
+    trial had gone as one of its own simulated contests (`sim_all`), and the two-sided p of the
+    bench's difference in it. Each resample draws the starts and, per pairing and start, the
+    contest that stands in for the bench run. None when a trial lists no contests."""
+    trials = {k: list(v[:n]) for k, v in per_trial.items()}
+    if any("sim_all" not in t for v in trials.values() for t in v):
+        return None
+    rng = np.random.default_rng(seed + 1)
+    starts = rng.integers(0, n, (resamples, n))
+    drawn = {}  # pairing -> (resamples, n): a stand-in contest's fitness of `species`
+    for key, ts in trials.items():
+        m = min(len(t["sim_all"][species]) for t in ts)
+        table = np.array([t["sim_all"][species][:m] for t in ts], float)  # (n, m)
+        drawn[key] = table[starts, rng.integers(0, m, (resamples, n))]
+
+    def champion(own: str) -> np.ndarray:  # (resamples,): mean over starts and both opponents
+        keys = [PAIRINGS[(own, opp) if species == "predator" else (opp, own)] for opp in SETS]
+        return np.mean([drawn[k].mean(1) for k in keys], axis=0)
+
+    diffs = champion("fitted") - champion("perfect")
+    observed = float((_champion_fitness(per_trial, n, species, "fitted")
+                      - _champion_fitness(per_trial, n, species, "perfect")).mean())
+    return {"band95": _band95(diffs), "p": _two_sided_p(diffs, observed), "bench": round(observed, 4)}

@@ -109,6 +109,8 @@ def _check_round_one(out: Path, rounds: int, tmp_path: Path) -> tuple[dict, str]
             assert abs(play[sp][champ]["mean"] - sum(mine) / len(mine)) < 1e-3
             assert len(play[sp][champ]["ci95"]) == 2
     assert "Cross-play on the bench" in text and "master tournament" in text
+    _check_forecast(out, summary)
+    assert "fitted simulation" in text
     for rec in (out / "recordings").iterdir():
         read_recording(rec)
     assert "Controllers: simulation vs bench" in text and "calibration/report.html" in text
@@ -117,6 +119,67 @@ def _check_round_one(out: Path, rounds: int, tmp_path: Path) -> tuple[dict, str]
     assert (out / "transfer.png").exists() and (out / "calibration" / "report.html").exists()
     assert not render_in_chromium(page, tmp_path / "shot.png", 1800)
     return summary, text
+
+
+def _check_forecast(out: Path, summary: dict) -> None:
+    """Cross-play as the fitted envelope forecasts it (`cross_play_sim`): the fitted set's and the
+    cross sets' simulated sides are their trials' own; the perfect set's trials are simulated again
+    with the fitted envelope. The truth for that is `score_recording` called here with the run's
+    envelope file, seeds and set-up (consistency of the plumbing: the same code scores both). The
+    kept forecast is reused while what it was made from holds, and made again when it does not."""
+    import bench.score
+    from bench.demo import DemoPlan, fitted_forecasts, sim_config
+
+    plan = DemoPlan(**json.loads((out / "demo-plan.json").read_text())["plan"])
+    seed = summary["seed"]
+    suffix = "" if plan.rounds == 1 else f"-round{plan.rounds}"
+    env = read_envelope(out / "envelope.json")
+    sim = summary["cross_play_sim"]
+    own = {k: summary["controllers"][k]["per_trial"] for k in ("fitted", "perfect")}
+    cross = {k: v["per_trial"] for k, v in summary["cross_sets"].items()}
+    again = []
+    for k in range(plan.trials):
+        s = bench.score.score_recording(out / "recordings" / f"contest-perfect{suffix}-{k}", envelope=env,
+                                        sim_trials=plan.sim_trials, seed=seed + 1000 * k, config=sim_config(plan))
+        again.append({sp: s.summary["sim"]["fitness"][sp]["mean"] for sp in ("predator", "prey")})
+    pairs = {("fitted", "fitted"): [t["sim"] for t in own["fitted"]], ("perfect", "perfect"): again,
+             ("fitted", "perfect"): [t["sim"] for t in cross["cross_fitted_predator"]],
+             ("perfect", "fitted"): [t["sim"] for t in cross["cross_perfect_predator"]]}
+    for sp in ("predator", "prey"):
+        for champ in ("fitted", "perfect"):
+            mine = [t[sp] for opp in ("fitted", "perfect")
+                    for t in pairs[(champ, opp) if sp == "predator" else (opp, champ)]]
+            assert abs(sim[sp][champ]["mean"] - sum(mine) / len(mine)) < 1e-3, (sp, champ)
+    assert summary["rounds"][-1]["cross_play_sim"]["prey"]["fitted"] == sim["prey"]["fitted"]["mean"]
+    for sp in ("predator", "prey"):  # the band's bench figure is cross-play's own difference
+        assert sim[sp]["bench_band"]["bench"] == pytest.approx(summary["cross_play"][sp]["difference"]["mean"],
+                                                               abs=1e-3)
+
+    def refuse(*a, **k):
+        raise AssertionError("simulated again although nothing changed")
+
+    real_score = bench.score.score_recording
+    bench.score.score_recording = refuse
+    try:
+        kept = fitted_forecasts(out, "perfect" + suffix, env, plan, seed)
+    finally:
+        bench.score.score_recording = real_score
+    for t, want in zip(kept, again, strict=True):
+        assert t["sim"] == pytest.approx(want) and len(t["sim_all"]["prey"]) == plan.sim_trials
+    calls = []
+
+    def counting(*a, **k):
+        calls.append(k["envelope"])
+        return real_score(*a, **k)
+
+    from sim.envelope import thesis_preset
+
+    bench.score.score_recording = counting
+    try:
+        fitted_forecasts(out, "perfect" + suffix, thesis_preset(), plan, seed)  # another envelope: made again
+    finally:
+        bench.score.score_recording = real_score
+    assert len(calls) == plan.trials
 
 
 def test_quick_demo_calibrates_evolves_runs_scores_and_reports(tmp_path):

@@ -122,6 +122,47 @@ def test_cross_play_compares_each_species_against_the_same_opponents():
     assert abs(out["prey"]["perfect"]["mean"] - ((0.2 + 0.3) / 2 - 1)) < 1e-9
     assert out["predator"]["difference"]["ci95"] == [0.3, 0.3]  # the same difference at every start
     assert out["predator"]["by_opponent"]["perfect"] == {"fitted": 1.7, "perfect": 1.4}
+    # the same comparison of the simulated side: each trial's "sim" fitness, the bench's ignored
+    for t in (t for v in per.values() for t in v):
+        t["sim"] = {"predator": 2 * t["bench"]["predator"], "prey": 0.0}
+    sim = cross_play(per, resamples=500, seed=1, side="sim")
+    assert abs(sim["predator"]["fitted"]["mean"] - 2 * ((0.6 + 0.7) / 2 + 1)) < 1e-9
+    assert sim["prey"]["difference"]["ci95"] == [0.0, 0.0]
+    with pytest.raises(ValueError, match="not 'real'"):
+        cross_play(per, side="real")
+    assert sim["predator"]["bench_band"] is None  # no trial lists its contests
+
+
+def test_cross_play_forecast_band_of_the_bench_difference():
+    """Analytic: where every simulated contest of a pairing gives the same fitness, the bench
+    difference the simulation expects is that point (p 1 at it, 0 away from it). With contests of
+    0 and 2 for one champion and 1 for the other, the stand-in difference is centred on 0 and its
+    band is symmetric; a bench difference far outside it gets a small p."""
+    from bench.gap_stats import cross_play
+
+    def trials(pred, prey, bench_pred, n=6, m=4):
+        return [{"bench": {"predator": bench_pred, "prey": 0.0},
+                 "sim": {"predator": float(np.mean(pred)), "prey": prey},
+                 "sim_all": {"predator": list(pred), "prey": [prey] * m}} for _ in range(n)]
+
+    # the fitted predator's contests give 3, the perfect predator's 1: a forecast difference of 2
+    per = {"fitted": trials([3.0] * 4, 0.0, 3.0), "cross_fitted_predator": trials([3.0] * 4, 0.0, 3.0),
+           "perfect": trials([1.0] * 4, 0.0, 1.0), "cross_perfect_predator": trials([1.0] * 4, 0.0, 1.0)}
+    band = cross_play(per, resamples=400, seed=3, side="sim")["predator"]["bench_band"]
+    assert band == {"band95": [2.0, 2.0], "p": 1.0, "bench": 2.0}
+    per["fitted"] = trials([3.0] * 4, 0.0, 0.0)  # a fitted predator that fails on the bench against one opponent
+    band = cross_play(per, resamples=400, seed=3, side="sim")["predator"]["bench_band"]
+    assert band["bench"] == 0.5 and band["p"] == 0.0
+    # spread: fitted contests 0 or 2 (mean 1), perfect always 1; 12 starts x 2 opponents
+    per = {k: trials([0.0, 2.0, 0.0, 2.0] if k in ("fitted", "cross_fitted_predator") else [1.0] * 4, 0.0, 1.0,
+                     n=12) for k in ("fitted", "cross_fitted_predator", "perfect", "cross_perfect_predator")}
+    band = cross_play(per, resamples=4000, seed=5, side="sim")["predator"]["bench_band"]
+    lo, hi = band["band95"]
+    # the stand-in mean of 24 fair draws of 0 or 2, minus 1: sd 1/sqrt(24) = 0.204
+    assert -0.5 < lo < -0.3 and 0.3 < hi < 0.5 and band["p"] == 1.0
+    for t in per["fitted"] + per["cross_fitted_predator"]:
+        t["bench"]["predator"] = 2.0  # the bench difference +1: about 5 sd out
+    assert cross_play(per, resamples=4000, seed=5, side="sim")["predator"]["bench_band"]["p"] < 0.01
 
 
 def test_envelope_change_in_interval_widths():
