@@ -787,7 +787,9 @@ def _round_row(r: int, results: dict[str, Any], play: dict[str, Any], change: di
         "bench_fitness": {k: v["bench_fitness"] for k, v in results.items()},
         "cross_play": {sp: {"fitted": play[sp]["fitted"]["mean"], "perfect": play[sp]["perfect"]["mean"]}
                        for sp in ("predator", "prey")},
-        "cross_play_sim": {sp: {"fitted": forecast[sp]["fitted"]["mean"], "perfect": forecast[sp]["perfect"]["mean"]}
+        # the fitted envelope's forecast of cross-play, and the bench's difference's p in its band
+        "cross_play_sim": {sp: {"fitted": forecast[sp]["fitted"]["mean"], "perfect": forecast[sp]["perfect"]["mean"],
+                                "bench_p": (forecast[sp]["bench_band"] or {}).get("p")}
                            for sp in ("predator", "prey")},
     }
 

@@ -154,6 +154,7 @@ def _check_forecast(out: Path, summary: dict) -> None:
     for sp in ("predator", "prey"):  # the band's bench figure is cross-play's own difference
         assert sim[sp]["bench_band"]["bench"] == pytest.approx(summary["cross_play"][sp]["difference"]["mean"],
                                                                abs=1e-3)
+        assert summary["rounds"][-1]["cross_play_sim"][sp]["bench_p"] == sim[sp]["bench_band"]["p"]
 
     def refuse(*a, **k):
         raise AssertionError("simulated again although nothing changed")
