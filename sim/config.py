@@ -37,6 +37,9 @@ class Obstacle:
     yaw_deg: float = 0.0
 
 
+GEOM_FRICTION = 0.4  # every geom's sliding friction coefficient (sim.world.mjcf's default class)
+
+
 @dataclass(frozen=True, kw_only=True)
 class ContestConfig:
     """Everything about a contest that is not the robots or the noise envelope.
@@ -69,6 +72,11 @@ class ContestConfig:
             "force" (the same when the net contact force exceeds breakage_force_n). With
             breakage on, every part collides on its own (no hull prism), which is slower.
         breakage_force_n: contact force (N) that breaks a part under "force".
+        wall_friction: sliding friction coefficient of a robot against the walls and obstacles
+            (0 to 2). At the default, 0.4, it is every geom's own, the friction the robots have
+            always had there; another value is given to the walls and obstacles alone, and
+            their contacts with the robots take it (MuJoCo's geom priority). 0 makes them
+            frictionless, as the independent world's walls are.
     """
 
     steps: int = 600
@@ -91,6 +99,7 @@ class ContestConfig:
     drive_kv_turn: float | tuple[float, float] = 4.0
     breakage: str = "off"
     breakage_force_n: float = 5.0
+    wall_friction: float = GEOM_FRICTION
 
     def __post_init__(self) -> None:
         check_config(self, "<config>")
@@ -138,6 +147,9 @@ def check_config(cfg: ContestConfig, source: str) -> None:
             raise _fail(source, "drive_kv_turn", list(kv), "needs 0 < low <= high (N m per rad/s)")
     else:
         positive("drive_kv_turn")
+    wf = cfg.wall_friction
+    if isinstance(wf, bool) or not isinstance(wf, (int, float)) or not (math.isfinite(wf) and 0 <= wf <= 2):
+        raise _fail(source, "wall_friction", wf, "must be a number within [0, 2]")
     if isinstance(cfg.steps, bool) or not isinstance(cfg.steps, int) or cfg.steps < 1:
         raise _fail(source, "steps", cfg.steps, "must be an integer >= 1")
     if cfg.physics_dt_s > cfg.step_s:

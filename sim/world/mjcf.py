@@ -18,11 +18,12 @@ import numpy as np
 
 from sim import chassis as ch
 from sim.beams import robot_parts
-from sim.config import ContestConfig, kv_turn_range
+from sim.config import GEOM_FRICTION, ContestConfig, kv_turn_range
 from sim.contest import Arena
 from sim.phenotype import Box, Phenotype, convex_hull
 
 CM = 0.01  # metres per cm
+GEOM_FRICTION_REST = "0.005 0.0001"  # every geom's torsional and rolling friction
 # Geom groups. Beams see the static world (group 0) and the other robot's parts (its group);
 # the floor, collision hulls and pads are invisible to them.
 STATIC_GROUP = 0  # walls and obstacles
@@ -271,13 +272,16 @@ def arena_xml(arena: Arena, cfg: ContestConfig, obstacle_slots: int | None = Non
              ("wall_west", -t / 2, h / 2, t / 2, h / 2 + t), ("wall_east", w + t / 2, h / 2, t / 2, h / 2 + t)]
     lines = [f'<geom name="floor" type="plane" pos="{_f(w / 2)} {_f(h / 2)} 0" size="{_f(w / 2 + 0.5)} '
              f'{_f(h / 2 + 0.5)} 0.1" material="floor" contype="0" conaffinity="0" group="{FLOOR_GROUP}"/>']
+    # a wall friction of its own: the walls' and obstacles' contacts take it (the higher priority wins)
+    fr = ("" if cfg.wall_friction == GEOM_FRICTION
+          else f'friction="{cfg.wall_friction:g} {GEOM_FRICTION_REST}" priority="1" ')
     for name, x, y, sx, sy in walls:
         lines.append(f'<geom name="{name}" type="box" pos="{_f(x)} {_f(y)} {_f(z / 2)}" '
-                     f'size="{_f(sx)} {_f(sy)} {_f(z / 2)}" rgba="0.55 0.5 0.45 1" group="{STATIC_GROUP}"/>')
+                     f'size="{_f(sx)} {_f(sy)} {_f(z / 2)}" {fr}rgba="0.55 0.5 0.45 1" group="{STATIC_GROUP}"/>')
     for i, ob in enumerate(arena.obstacles):
         lines.append(f'<geom name="obstacle{i}" type="box" pos="{_f(ob.center_cm[0] * CM)} {_f(ob.center_cm[1] * CM)} '
                      f'{_f(z / 2)}" size="{_f(ob.size_cm[0] / 2 * CM)} {_f(ob.size_cm[1] / 2 * CM)} {_f(z / 2)}" '
-                     f'euler="0 0 {ob.yaw_deg:g}" rgba="0.45 0.42 0.40 1" group="{STATIC_GROUP}"/>')
+                     f'euler="0 0 {ob.yaw_deg:g}" {fr}rgba="0.45 0.42 0.40 1" group="{STATIC_GROUP}"/>')
     for i in range((obstacle_slots or 0) - len(arena.obstacles)):
         lines.append(f'<geom name="obstacle_pad{i}" type="sphere" size="0.001" pos="-1 -1 -1" contype="8" '
                      f'conaffinity="0" rgba="0 0 0 0" group="{PAD_GROUP}"/>')
@@ -299,7 +303,7 @@ def _header(name: str, cfg: ContestConfig, view_w: float, view_h: float, center:
     <material name="floor" texture="grid" texrepeat="10 10"/>
   </asset>
   <default>
-    <geom friction="0.4 0.005 0.0001" solref="0.02 1"/>
+    <geom friction="{GEOM_FRICTION:g} {GEOM_FRICTION_REST}" solref="0.02 1"/>
   </default>
   <statistic center="{_f(center[0])} {_f(center[1])} 0.1" extent="{_f(extent)}"/>"""
 

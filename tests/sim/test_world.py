@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from sim.config import ContestConfig
-from sim.contest import Pose
+from sim.contest import Arena, Pose
 from sim.controller import FASTFORWARD, SLOWREVERSE, STOP
 from sim.envelope import Interval, ResponseRow, draw_trial, perfect_preset, thesis_preset
 from sim.genome.model import Controller, Genome, HiddenNode, OutputNode
@@ -824,3 +824,49 @@ def test_a_robot_pressed_against_a_wall_turns_with_its_wheels_at_a_high_yaw_gain
         turned[kv] = math.degrees(yaw[-1] - yaw[k]) / (res.t_s[-1] - res.t_s[k])
     assert turned[40.0] > 0.75 * free, turned
     assert turned[4.0] < 0.35 * free, turned
+
+
+def test_a_frictionless_wall_lets_a_pressed_robot_slide_as_the_kinematics_say() -> None:
+    """`wall_friction` 0: the robot driven head-on into the east wall, turning left as it presses
+    (the thesis-like speeds, right wheel faster; yaw gain 40, where it turns with its wheels). Truth:
+    frictionless contact kinematics. The wall takes the normal part of the velocity the equal
+    forward and sideways servos ask for, v along the heading, and leaves its tangent part,
+    v sin(yaw), so the robot slides by the integral of that over its own heading, within 5 %. At
+    the default friction (0.4) the wall holds it to less than 60 % of that. A wall friction of its
+    own leaves the default model as it was: the XML differs only where it is set."""
+    from pathlib import Path
+
+    from sim.envelope import read_envelope
+    from sim.world.mjcf import arena_xml
+
+    env = read_envelope(Path(__file__).resolve().parents[2] / "bench" / "realities" / "thesis-like.json")
+    pred, prey = (read_genome(DATA / f"standard-{s}-20.xml") for s in ("predator", "prey"))
+    v = (31.0 + 34.0) / 2  # cm/s, both wheels fast forward
+    share = {}
+    for mu in (0.0, 0.4):
+
+        class Pushing(ContestBatch):
+            def _update(self, e: int, ids: np.ndarray, hist: np.ndarray, hall_window: int) -> None:
+                super()._update(e, ids, hist, hall_window)
+                c = e // int(self.rob.period[0, 0])
+                if c < self.rob.cmd.shape[2]:
+                    self.rob.cmd[0, 0, c] = (2, 2)  # both wheels fast forward
+                    self.rob.cmd[0, 1, c] = (0, 0)
+
+        cfg = ContestConfig(steps=40, arena_width_cm=(425.0, 425.0), arena_height_cm=(380.0, 380.0),
+                            drive_kv_turn=40.0, wall_friction=mu)
+        start = (Pose(x_cm=405.0, y_cm=190.0, yaw_deg=0.0), Pose(x_cm=40.0, y_cm=40.0, yaw_deg=0.0))
+        res = Pushing([(pred, prey)], cfg, (env, env), [0], starts=[start]).run()[0]
+        x, y, t = res.poses[:, 0, 0], res.poses[:, 0, 1], res.t_s
+        k = int(np.argmax(x > x.max() - 1.0))  # the wall met
+        # and pressed against it to the end (turned by 50 deg, the origin stands further off the wall)
+        assert k <= 6 and x[k:].min() > x.max() - 6.0, (mu, x)
+        yaw = np.unwrap(np.radians(res.poses[:, 0, 2]))
+        free_slide = float(np.sum(v * np.sin(yaw[k:-1]) * np.diff(t[k:])))
+        assert free_slide > 20.0  # the robot turned enough for the slide to be measured
+        share[mu] = (y[-1] - y[k]) / free_slide
+    assert abs(share[0.0] - 1.0) < 0.05, share
+    assert share[0.4] < 0.6, share
+    arena = Arena(width_cm=300.0, height_cm=250.0)
+    assert arena_xml(arena, ContestConfig()) == arena_xml(arena, ContestConfig(wall_friction=0.4))
+    assert 'friction="0 0.005 0.0001" priority="1"' in arena_xml(arena, ContestConfig(wall_friction=0.0))
