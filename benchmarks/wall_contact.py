@@ -1,6 +1,6 @@
 """A robot driven into a wall: the engine's contact against the independent world's, open loop.
 
-    .venv/bin/python benchmarks/wall_contact.py [--seconds 3] [--kv-turn 4 40]
+    .venv/bin/python benchmarks/wall_contact.py [--seconds 3] [--kv-turn 4 40] [--wall-friction 0.4 0]
 
 Evolved predators spend much of a contest at walls, and what a robot does there (stall, turn
 away, slide along) decides where it is when the prey comes into view. The two models of motion
@@ -14,7 +14,8 @@ a script of motor words:
 It runs in the independent world (`bench.twin.independent`: a 2-D hull pushed out of the wall
 the shortest way, wheels that never stall) and in the simulator's engine (`sim.world.engine`:
 MuJoCo contacts, velocity servos on the robot's forward, sideways and yaw motion) at each
-`--kv-turn` (the yaw servo's gain, `ContestConfig.drive_kv_turn`; the default is 4). Both at
+`--kv-turn` (the yaw servo's gain, `ContestConfig.drive_kv_turn`; the default is 4) and each
+`--wall-friction` (`ContestConfig.wall_friction`; the default 0.4, every geom's). Both at
 the thesis-like speeds with an acceleration limit of 150 cm/s^2, no slip, castor or droop.
 Printed per row: the heading turned and the distance travelled along the wall (y) by the end, in
 each model. Last line: one JSON object with the rows.
@@ -52,7 +53,11 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=3.0)
     ap.add_argument("--kv-turn", type=float, nargs="+", default=[4.0], metavar="KV",
                     help="the engine's yaw servo gains to try (N m per rad/s)")
+    ap.add_argument("--wall-friction", type=float, nargs="+", default=[0.4], metavar="MU",
+                    help="the engine's wall friction coefficients to try (0 to 2)")
     args = ap.parse_args()
+    if not all(0 <= mu <= 2 for mu in args.wall_friction):
+        raise CliError(f"--wall-friction {args.wall_friction}: each must lie within [0, 2]")
     if not 1.6 <= args.seconds <= 20:
         raise CliError(f"--seconds {args.seconds:g}: must lie within [1.6, 20]")
     bad = [k for k in args.kv_turn if not 0.1 <= k <= 1000]
@@ -61,15 +66,18 @@ def main() -> int:
     reality, env, genomes = thesis_like_pair(150.0)
     n = int(round(args.seconds / 0.1)) + 2
     rows: list[dict[str, Any]] = []
-    head = " ".join(f"{'kv ' + format(k, 'g'):>15s}" for k in args.kv_turn)
+    engines = [(kv, mu) for mu in args.wall_friction for kv in args.kv_turn]
+    head = " ".join(f"{'kv ' + format(k, 'g') + (' mu ' + format(m, 'g') if m != 0.4 else ''):>15s}"
+                    for k, m in engines)
     print(f"{'script':9s} {'inc':>4s} {'world':>15s} {head}    (heading turned deg / along the wall cm)")
     for name, script in scripts(n).items():
         for inc in INCIDENCE_DEG:
             start = (ARENA[0] - GAP_CM, ARENA[1] / 2, float(inc))
             paths = {"world": world_path(reality, genomes[0], script, args.seconds, 150.0, start)}
-            for kv in args.kv_turn:
-                paths[f"engine_kv{kv:g}"] = engine_path(env, genomes, script, args.seconds, 0.02, start,
-                                                        drive_kv_turn=kv)
+            for kv, mu in engines:
+                key = f"engine_kv{kv:g}" + ("" if mu == 0.4 else f"_mu{mu:g}")
+                paths[key] = engine_path(env, genomes, script, args.seconds, 0.02, start, drive_kv_turn=kv,
+                                         wall_friction=mu)
             row = {"script": name, "incidence_deg": inc,
                    **{k: {"turn_deg": round(float(p[-1, 2] - p[0, 2]), 2),
                           "along_cm": round(float(p[-1, 1] - p[0, 1]), 2),
@@ -77,7 +85,8 @@ def main() -> int:
             rows.append(row)
             cells = " ".join(f"{row[k]['turn_deg']:7.1f} /{row[k]['along_cm']:6.1f}" for k in paths)
             print(f"{name:9s} {inc:4d} {cells}", flush=True)
-    print(json.dumps({"seconds": args.seconds, "kv_turn": args.kv_turn, "rows": rows}))
+    print(json.dumps({"seconds": args.seconds, "kv_turn": args.kv_turn, "wall_friction": args.wall_friction,
+                      "rows": rows}))
     return 0
 
 
