@@ -788,6 +788,23 @@ def test_a_yaw_gain_range_is_drawn_per_contest_log_uniformly_after_everything_el
     assert abs(float(np.mean(np.array(kvs) < 4 ** 0.75 * 40 ** 0.25)) - 0.25) < 0.08
 
 
+def _pushed_into_the_east_wall(genomes: tuple, env, **config):
+    """One contest in a large arena whose predator starts 20 cm from the east wall, facing it,
+    with both wheels fast forward throughout (the prey stands still far away)."""
+
+    class Pushing(ContestBatch):
+        def _update(self, e: int, ids: np.ndarray, hist: np.ndarray, hall_window: int) -> None:
+            super()._update(e, ids, hist, hall_window)
+            c = e // int(self.rob.period[0, 0])
+            if c < self.rob.cmd.shape[2]:
+                self.rob.cmd[0, 0, c] = (2, 2)  # both wheels fast forward
+                self.rob.cmd[0, 1, c] = (0, 0)
+
+    cfg = ContestConfig(arena_width_cm=(425.0, 425.0), arena_height_cm=(380.0, 380.0), **config)
+    start = (Pose(x_cm=405.0, y_cm=190.0, yaw_deg=0.0), Pose(x_cm=40.0, y_cm=40.0, yaw_deg=0.0))
+    return Pushing([genomes], cfg, (env, env), [0], starts=[start]).run()[0]
+
+
 def test_a_robot_pressed_against_a_wall_turns_with_its_wheels_at_a_high_yaw_gain_and_not_at_the_default() -> None:
     """The range's two ends, driven head-on into the east wall with the right wheel faster (the
     thesis-like speeds, 31 and 34 cm/s). Truth for the high end: differential-drive kinematics,
@@ -804,19 +821,7 @@ def test_a_robot_pressed_against_a_wall_turns_with_its_wheels_at_a_high_yaw_gain
     free = math.degrees((34.0 - 31.0) / 11.0)  # deg/s with both wheels fast forward
     turned = {}
     for kv in (4.0, 40.0):
-
-        class Pushing(ContestBatch):
-            def _update(self, e: int, ids: np.ndarray, hist: np.ndarray, hall_window: int) -> None:
-                super()._update(e, ids, hist, hall_window)
-                c = e // int(self.rob.period[0, 0])
-                if c < self.rob.cmd.shape[2]:
-                    self.rob.cmd[0, 0, c] = (2, 2)  # both wheels fast forward
-                    self.rob.cmd[0, 1, c] = (0, 0)
-
-        cfg = ContestConfig(steps=30, arena_width_cm=(425.0, 425.0), arena_height_cm=(380.0, 380.0),
-                            drive_kv_turn=kv)
-        start = (Pose(x_cm=405.0, y_cm=190.0, yaw_deg=0.0), Pose(x_cm=40.0, y_cm=40.0, yaw_deg=0.0))
-        res = Pushing([(pred, prey)], cfg, (env, env), [0], starts=[start]).run()[0]
+        res = _pushed_into_the_east_wall((pred, prey), env, steps=30, drive_kv_turn=kv)
         x = res.poses[:, 0, 0]
         k = int(np.argmax(x > x.max() - 1.0))  # the wall met (its face stops the robot)
         assert k <= 6 and x[k:].min() > x.max() - 3.0, (kv, x)  # and pressed against it to the end
@@ -844,19 +849,7 @@ def test_a_frictionless_wall_lets_a_pressed_robot_slide_as_the_kinematics_say() 
     v = (31.0 + 34.0) / 2  # cm/s, both wheels fast forward
     share = {}
     for mu in (0.0, 0.4):
-
-        class Pushing(ContestBatch):
-            def _update(self, e: int, ids: np.ndarray, hist: np.ndarray, hall_window: int) -> None:
-                super()._update(e, ids, hist, hall_window)
-                c = e // int(self.rob.period[0, 0])
-                if c < self.rob.cmd.shape[2]:
-                    self.rob.cmd[0, 0, c] = (2, 2)  # both wheels fast forward
-                    self.rob.cmd[0, 1, c] = (0, 0)
-
-        cfg = ContestConfig(steps=40, arena_width_cm=(425.0, 425.0), arena_height_cm=(380.0, 380.0),
-                            drive_kv_turn=40.0, wall_friction=mu)
-        start = (Pose(x_cm=405.0, y_cm=190.0, yaw_deg=0.0), Pose(x_cm=40.0, y_cm=40.0, yaw_deg=0.0))
-        res = Pushing([(pred, prey)], cfg, (env, env), [0], starts=[start]).run()[0]
+        res = _pushed_into_the_east_wall((pred, prey), env, steps=40, drive_kv_turn=40.0, wall_friction=mu)
         x, y, t = res.poses[:, 0, 0], res.poses[:, 0, 1], res.t_s
         k = int(np.argmax(x > x.max() - 1.0))  # the wall met
         # and pressed against it to the end (turned by 50 deg, the origin stands further off the wall)
