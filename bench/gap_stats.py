@@ -173,11 +173,13 @@ def _champion_fitness(per_trial: dict[str, Sequence[dict[str, Any]]], n: int, sp
                       side: str = "bench") -> np.ndarray:
     """(n, 2): the fitness (`side`: "bench", or "sim", the mean of the simulated contests) of
     `species`' champion of set `own` against each opponent set (SETS order), start by start."""
-    cols = []
-    for opp in SETS:
-        key = PAIRINGS[(own, opp) if species == "predator" else (opp, own)]
-        cols.append([float(t[side][species]) for t in per_trial[key][:n]])
-    return np.array(cols, float).T
+    return np.array([[float(t[side][species]) for t in per_trial[key][:n]] for key in _opponent_pairings(species, own)],
+                    float).T
+
+
+def _opponent_pairings(species: str, own: str) -> list[str]:
+    """The trials' keys of `species`' champion of set `own` against each opponent set (SETS order)."""
+    return [PAIRINGS[(own, opp) if species == "predator" else (opp, own)] for opp in SETS]
 
 
 def cross_play(per_trial: dict[str, Sequence[dict[str, Any]]], *, resamples: int = 2000,
@@ -236,8 +238,7 @@ def _difference_band(per_trial: dict[str, Sequence[dict[str, Any]]], n: int, spe
         drawn[key] = table[starts, rng.integers(0, m, (resamples, n))]
 
     def champion(own: str) -> np.ndarray:  # (resamples,): mean over starts and both opponents
-        keys = [PAIRINGS[(own, opp) if species == "predator" else (opp, own)] for opp in SETS]
-        return np.mean([drawn[k].mean(1) for k in keys], axis=0)
+        return np.mean([drawn[k].mean(1) for k in _opponent_pairings(species, own)], axis=0)
 
     diffs = champion("fitted") - champion("perfect")
     observed = float((_champion_fitness(per_trial, n, species, "fitted")

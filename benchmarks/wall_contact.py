@@ -34,6 +34,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from bench.errors import CliError  # noqa: E402
+from sim.config import GEOM_FRICTION  # noqa: E402
 
 INCIDENCE_DEG = (0, 15, 30, 45, 60)
 GAP_CM = 30.0  # from the robot's origin to the wall at the start
@@ -53,7 +54,7 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=3.0)
     ap.add_argument("--kv-turn", type=float, nargs="+", default=[4.0], metavar="KV",
                     help="the engine's yaw servo gains to try (N m per rad/s)")
-    ap.add_argument("--wall-friction", type=float, nargs="+", default=[0.4], metavar="MU",
+    ap.add_argument("--wall-friction", type=float, nargs="+", default=[GEOM_FRICTION], metavar="MU",
                     help="the engine's wall friction coefficients to try (0 to 2)")
     args = ap.parse_args()
     if not all(0 <= mu <= 2 for mu in args.wall_friction):
@@ -67,7 +68,7 @@ def main() -> int:
     n = int(round(args.seconds / 0.1)) + 2
     rows: list[dict[str, Any]] = []
     engines = [(kv, mu) for mu in args.wall_friction for kv in args.kv_turn]
-    head = " ".join(f"{'kv ' + format(k, 'g') + (' mu ' + format(m, 'g') if m != 0.4 else ''):>15s}"
+    head = " ".join(f"{'kv ' + format(k, 'g') + (' mu ' + format(m, 'g') if m != GEOM_FRICTION else ''):>15s}"
                     for k, m in engines)
     print(f"{'script':9s} {'inc':>4s} {'world':>15s} {head}    (heading turned deg / along the wall cm)")
     for name, script in scripts(n).items():
@@ -75,7 +76,7 @@ def main() -> int:
             start = (ARENA[0] - GAP_CM, ARENA[1] / 2, float(inc))
             paths = {"world": world_path(reality, genomes[0], script, args.seconds, 150.0, start)}
             for kv, mu in engines:
-                key = f"engine_kv{kv:g}" + ("" if mu == 0.4 else f"_mu{mu:g}")
+                key = f"engine_kv{kv:g}" + ("" if mu == GEOM_FRICTION else f"_mu{mu:g}")
                 paths[key] = engine_path(env, genomes, script, args.seconds, 0.02, start, drive_kv_turn=kv,
                                          wall_friction=mu)
             row = {"script": name, "incidence_deg": inc,
