@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from bench.errors import CliError
-from bench.gap_stats import cross_play, set_figures, trial_entry
+from bench.gap_stats import brier_change, cross_play, set_figures, trial_entry
 from bench.twin.run import DEFAULT_ARENA_CM as ARENA_CM
 
 
@@ -620,7 +620,7 @@ def _start_next(name: str, *, starts: TwinStarts, after: dict[str, tuple[str, di
 def _bench(
     out: Path, reality: str, name: str, champs: dict[str, Path], envelope: Any, plan: DemoPlan, seed: int,
     resume: bool = False, tracked: dict[str, Any] | None = None, starts: TwinStarts | None = None,
-    then: Callable[[], None] | None = None,
+    then: Callable[[], None] | None = None, scores_out: list[dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
     """Contest trials of one controller set on the twin, each scored against simulated contests.
     With `resume`, a trial recorded and scored by an earlier start is kept, and one recorded but
@@ -628,7 +628,7 @@ def _bench(
     tracks go into `tracked` (its path -> tracks), so the next round's calibration need not
     track it again. The twin comes from `starts` (started ahead, or there and then); it stops
     once the last trial has run, and `then` (which may start the next set's twin) is called
-    before that trial is scored."""
+    before that trial is scored. The trials' score summaries are added to `scores_out`."""
     from bench.lab import read_lab
     from bench.score import score_recording
     from bench.score_report import write_score_report
@@ -709,6 +709,8 @@ def _bench(
     if starts is not None:  # a twin started ahead for a set that ran no trial (all kept) stops unused
         starts.drop(_twin_kwargs(out, reality, name, champs, plan, seed))
     figures = set_figures(scores, seed=seed)
+    if scores_out is not None:
+        scores_out.extend(scores)
     return {**figures, "trials": [f"scores/{name}-{k}/report.html" for k in range(plan.trials)],
             "recordings": [f"recordings/contest-{name}-{k}" for k in range(plan.trials)], "timing_repeats": repeats}
 
@@ -763,7 +765,8 @@ def reality_key_values(real: Any, model: str = "engine") -> dict[str, Any]:
 
 
 def _round_row(r: int, results: dict[str, Any], play: dict[str, Any], change: dict[str, Any] | None,
-               recordings: int, forecast: dict[str, Any]) -> dict[str, Any]:
+               recordings: int, forecast: dict[str, Any], brier_moves: dict[str, Any] | None = None,
+               ) -> dict[str, Any]:
     """summary.json's `rounds` entry: prediction quality, bench fitness and the envelope's change."""
 
     def p_values(res: dict[str, Any]) -> dict[str, Any]:
@@ -783,6 +786,8 @@ def _round_row(r: int, results: dict[str, Any], play: dict[str, Any], change: di
         # the Brier score an exactly right simulation expects with these trials (its floor)
         "catch_brier_expected": {k: ((v.get("sim_null") or {}).get("catch_brier") or {}).get("expected")
                                  for k, v in results.items()},
+        # from the round before: the Brier score's change against an exactly right simulation's
+        "catch_brier_change": brier_moves,
         "band_p": {k: p_values(v) for k, v in results.items()},
         "bench_fitness": {k: v["bench_fitness"] for k, v in results.items()},
         "cross_play": {sp: {"fitted": play[sp]["fitted"]["mean"], "perfect": play[sp]["perfect"]["mean"]}
@@ -942,6 +947,7 @@ def run_demo(*, out: Path, seed: int | None = None, quick: bool = False, reality
     runs: dict[str, Path] = {}
     tracked: dict[str, Any] = {}  # recording -> its tracks: a recording is tracked once over the rounds
     previous = None
+    last_scores: dict[str, list[dict[str, Any]]] = {}  # the round before's trials per set
     chosen: dict[str, Any] = {}
     with TwinStarts() as starts:
         for rnd in range(1, plan.rounds + 1):
@@ -992,10 +998,11 @@ def run_demo(*, out: Path, seed: int | None = None, quick: bool = False, reality
             then = partial(_start_next, starts=starts, after=after, out=out, reality=reality_file, plan=plan,
                            seed=seed)
 
+            trial_scores: dict[str, list[dict[str, Any]]] = {}
             for name, env in sets.items():
                 champs = champions[name]
                 results[name] = _bench(out, reality_file, name + suffix, champs, env, plan, seed, resume, tracked,
-                                       starts, then(name + suffix))
+                                       starts, then(name + suffix), trial_scores.setdefault(name, []))
                 r = results[name]
                 _say(
                     f"'{name}' controllers: transfer ratio predator {r['transfer_ratio']['predator']}, prey "
@@ -1004,9 +1011,16 @@ def run_demo(*, out: Path, seed: int | None = None, quick: bool = False, reality
             play, forecast, cross_sets = _play(out, reality_file, champions, fitted, plan, seed, results, suffix,
                                                resume, tracked, starts, then)
             new = [out / t for res in (*results.values(), *cross_sets.values()) for t in res["recordings"]]
-            rounds.append(_round_row(rnd, results, play, change, len(recs), forecast))
+            moves = None if not last_scores else {
+                name: brier_change(last_scores[name], trial_scores[name], seed=seed) for name in sets}
+            rounds.append(_round_row(rnd, results, play, change, len(recs), forecast, moves))
+            if moves:
+                _say("Brier score's change from round " + str(rnd - 1) + ": " + "; ".join(
+                    f"{name} {m['observed']:+.3f} (an exactly right simulation {m['expected']:+.3f}, p {m['p']})"
+                    for name, m in moves.items() if m is not None))
             recs = recs + new
             previous = fitted
+            last_scores = trial_scores
     summary = {
         "reality": reality,
         "quick": quick,

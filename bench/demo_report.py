@@ -56,11 +56,19 @@ def _rounds_html(rounds: list[dict[str, Any]]) -> str:
     def p(v: Any) -> str:
         return "-" if v is None else f"{v:.3f}"
 
+    def moved(r: dict[str, Any]) -> str:  # the fitted Brier score's change (older summaries lack it)
+        m = (r.get("catch_brier_change") or {}).get("fitted")
+        if m is None:
+            return "<td>-</td><td>-</td><td>-</td>"
+        return (f"<td>{m['observed']:+.3f}</td><td>{m['expected']:+.3f} ({_span(m['band95'])})</td>"
+                f"<td>{m['p']:.3f}</td>")
+
     rows = "".join(
         f"<tr><td>{r['round']}</td><td>{r['recordings']}</td>"
         f"<td>{'-' if r['envelope_change'] is None else r['envelope_change']['mean']}</td>"
         f"<td>{'-' if r['envelope_change'] is None else html.escape(str(r['envelope_change']['largest']))}</td>"
         f"<td>{r['catch_brier']['fitted']:.3f}</td><td>{r['catch_brier']['perfect']:.3f}</td>"
+        f"{moved(r)}"
         f"<td>{p(r['band_p']['fitted']['transfer_ratio_total'])}</td>"
         f"<td>{sum(r['bench_fitness']['fitted'].values()):.3f}</td>"
         f"<td>{r['cross_play']['predator']['fitted']:.3f} / {r['cross_play']['predator']['perfect']:.3f}</td>"
@@ -70,9 +78,13 @@ def _rounds_html(rounds: list[dict[str, Any]]) -> str:
     return f"""<h2>Refinement rounds</h2>
 <p>Each round after the first recalibrates from every recording so far (the calibration scripts and all contest
 trials) and evolves both sets on from their last populations. The envelope's change is the mean, over the aspects,
-of how far each estimate moved in units of the previous interval's width.</p>
+of how far each estimate moved in units of the previous interval's width. The fitted Brier score's change from the
+round before is set against the change an exactly right simulation would show with the same trials (its mean and
+95 % band): the rounds trial different champions, and an exact forecast scores worse on closer contests. A small
+p is a rise that chance does not explain.</p>
 <table><tr><th>round</th><th>recordings calibrated</th><th>envelope change</th><th>moved most</th>
-<th>Brier fitted</th><th>Brier perfect</th><th>fitted total ratio p as simulated</th><th>fitted bench fitness
+<th>Brier fitted</th><th>Brier perfect</th><th>fitted Brier change</th><th>as an exact simulation (95 %)</th>
+<th>p of the rise</th><th>fitted total ratio p as simulated</th><th>fitted bench fitness
 (both)</th><th>cross-play predator fitted / perfect</th><th>cross-play prey fitted / perfect</th></tr>
 {rows}</table>"""
 

@@ -146,11 +146,8 @@ def sim_null(scores: Sequence[dict[str, Any]], observed: tuple[np.ndarray, np.nd
         return {"band95": _band95(v), "p": _two_sided_p(v, obs)}
 
     briers = sq.mean(1)
-    # what an exactly right simulation scores on average: each trial's leave-one-out squared error
-    # over its contests, in closed form (c catches of n: c of them miss by 1 - (c-1)/(n-1), the
-    # rest by c/(n-1)); no set of these trials can expect a lower Brier score
-    expected = float(np.mean([(f.sum() * (1 - (f.sum() - 1) / (len(f) - 1)) ** 2
-                               + (len(f) - f.sum()) * (f.sum() / (len(f) - 1)) ** 2) / len(f) for f in flags]))
+    # what an exactly right simulation scores on average (no set of these trials can expect less)
+    expected = float(np.mean([q * hit + (1 - q) * miss for q, hit, miss in _null_terms(flags)]))
     return {
         "transfer_ratio": {sp: entry(per[:, i], _ratio(mb[i], ms[i])) for i, sp in enumerate(SPECIES)},
         "transfer_ratio_total": entry(tot, _ratio(float(mb.sum()), float(ms.sum()))),
@@ -159,6 +156,66 @@ def sim_null(scores: Sequence[dict[str, Any]], observed: tuple[np.ndarray, np.nd
                         "expected": round(expected, 4)},
         "resamples": resamples,
     }
+
+
+def _null_terms(flags: Sequence[np.ndarray]) -> list[tuple[float, float, float]]:
+    """Per trial, its Brier term if the bench run were one more of its n simulated contests, forecast
+    by the other n - 1 (c catches of n): with chance c / n the stand-in is a catch, forecast
+    (c - 1) / (n - 1), and misses by 1 - (c - 1) / (n - 1); else it is forecast c / (n - 1) and
+    misses by that. (chance, squared miss if a catch, squared miss if not)."""
+    out = []
+    for f in flags:
+        n, c = len(f), float(f.sum())
+        out.append((c / n, (1 - (c - 1) / (n - 1)) ** 2, (c / (n - 1)) ** 2))
+    return out
+
+
+def _contest_flags(scores: Sequence[dict[str, Any]]) -> list[np.ndarray] | None:
+    """Each trial's simulated catches (None if a trial lists fewer than two simulated contests)."""
+    flags = []
+    for s in scores:
+        listed = s["sim"]["fitness"]["predator"].get("all")
+        n = len(s["sim"]["caught"]) if "caught" in s["sim"] else len(listed or [])
+        if n < 2:
+            return None
+        flags.append(_catches(s, n))
+    return flags
+
+
+def brier_change(before: Sequence[dict[str, Any]], after: Sequence[dict[str, Any]], *,
+                 resamples: int = 20000, seed: int = 0) -> dict[str, Any] | None:
+    """How a set's catch Brier score moved from one round's trials (`before`) to the next's (`after`),
+    against how it would move if the simulation were exactly right in both rounds.
+
+    The two rounds trial different champions, and an exactly right simulation scores worse on
+    champions whose contests are closer to a coin toss, so a raw rise says little by itself. The
+    null draws each round's Brier score as `sim_null` does (every bench run one more simulated
+    contest), the two rounds independently:
+    - `observed`: the bench's change; `expected`: the change an exactly right simulation expects;
+    - `band95`: the 95 % band of the change under that null; `p`: the share of its draws at least
+      as high as `observed` (one-sided: a small p is a rise chance does not explain, a worse forecast);
+    - `exact_no_rise`: the share of its draws that do not rise, i.e. how often an exactly right
+      simulation would keep a goal of "the Brier score does not rise" with these trials.
+    None when a trial lists fewer than two simulated contests."""
+    fb, fa = _contest_flags(before), _contest_flags(after)
+    if fb is None or fa is None or not before or not after:
+        return None
+    rng = np.random.default_rng(seed + 2)
+
+    def draws(flags: list[np.ndarray]) -> tuple[np.ndarray, float]:
+        t = np.array(_null_terms(flags))  # (trials, 3)
+        u = rng.random((resamples, len(flags))) < t[:, 0]
+        return np.where(u, t[:, 1], t[:, 2]).mean(1), float(np.mean(t[:, 0] * t[:, 1] + (1 - t[:, 0]) * t[:, 2]))
+
+    def brier(scores: Sequence[dict[str, Any]]) -> float:
+        return float(np.mean([(float(s["sim"]["catch_rate"]) - float(s["real"]["caught"])) ** 2 for s in scores]))
+
+    (db, eb), (da, ea) = draws(fb), draws(fa)
+    d = da - db
+    observed = brier(after) - brier(before)
+    return {"observed": round(observed, 4), "expected": round(ea - eb, 4), "band95": _band95(d),
+            "p": round(float(np.mean(d >= observed - 1e-9)), 4),
+            "exact_no_rise": round(float(np.mean(d <= 1e-9)), 4), "resamples": resamples}
 
 
 # the four pairings of the two sets' champions: (predator's set, prey's set) -> the trials' key

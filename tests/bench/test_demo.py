@@ -233,4 +233,15 @@ def test_quick_demo_with_two_rounds_recalibrates_from_its_contests(tmp_path):
     want = envelope_change(env1, env2)
     assert abs(rounds[1]["envelope_change"]["mean"] - want["mean"]) < 1e-3
     assert rounds[1]["catch_brier"]["fitted"] == summary["controllers"]["fitted"]["catch_brier"]
+    # the Brier score's change between the rounds, and its null, from the rounds' own score files
+    from bench.gap_stats import brier_change
+
+    assert rounds[0]["catch_brier_change"] is None
+    for name in ("fitted", "perfect"):
+        move = rounds[1]["catch_brier_change"][name]
+        assert abs(move["observed"] - (rounds[1]["catch_brier"][name] - rounds[0]["catch_brier"][name])) < 2e-4
+        files = [[json.loads((out / "scores" / f"{name}{sfx}-{k}" / "score.json").read_text())
+                  for k in range(len(summary["controllers"][name]["trials"]))] for sfx in ("", "-round2")]
+        assert move == brier_change(*files, seed=summary["seed"])
+    assert "fitted Brier change" in text
     assert "Refinement rounds" in text

@@ -213,3 +213,79 @@ def test_the_brier_score_an_exactly_right_simulation_expects() -> None:
     assert null["expected"] == pytest.approx((4 / 9 + 1 / 4 + 0 + 0) / 4, abs=1e-4)
     lo, hi = null["band95"]
     assert lo < null["expected"] < hi
+
+
+def _trial_of(caught: list[bool], bench_caught: bool) -> dict:
+    n = len(caught)
+    return {"real": {"fitness": {"predator": 3.0, "prey": 5.0}, "caught": bench_caught},
+            "sim": {"fitness": {"predator": {"mean": 3.0, "all": [3.0] * n}, "prey": {"mean": 5.0, "all": [5.0] * n}},
+                    "catch_rate": sum(caught) / n, "caught": caught}}
+
+
+def _exact_change(before: list[dict], after: list[dict]) -> tuple[float, float, float]:
+    """The Brier change's null by brute force, written apart from the code under test: every bench
+    outcome of every trial of both rounds enumerated. A trial's bench run is one of its n contests
+    at random, forecast by the other n - 1; its squared error and probability are summed over each
+    contest left out. Returns (mean change, P(change >= observed), P(change <= 0))."""
+    import itertools
+
+    def outcomes(trial: dict) -> list[tuple[float, float]]:  # (squared error, probability) per left-out contest
+        flags = trial["sim"]["caught"]
+        n = len(flags)
+        res = []
+        for j in range(n):
+            rest = [f for i, f in enumerate(flags) if i != j]
+            res.append(((sum(rest) / (n - 1) - float(flags[j])) ** 2, 1.0 / n))
+        return res
+
+    def distribution(trials: list[dict]) -> list[tuple[float, float]]:
+        dist = []
+        for combo in itertools.product(*(outcomes(t) for t in trials)):
+            dist.append((sum(e for e, _ in combo) / len(trials), float(np.prod([p for _, p in combo]))))
+        return dist
+
+    def brier(trials: list[dict]) -> float:
+        return sum((t["sim"]["catch_rate"] - float(t["real"]["caught"])) ** 2 for t in trials) / len(trials)
+
+    observed = brier(after) - brier(before)
+    mean = ge = le = 0.0
+    for b, pb in distribution(before):
+        for a, pa in distribution(after):
+            mean += (a - b) * pb * pa
+            ge += pb * pa * (a - b >= observed - 1e-9)
+            le += pb * pa * (a - b <= 1e-9)
+    return mean, ge, le
+
+
+def test_the_brier_scores_change_against_an_exactly_right_simulations() -> None:
+    """`brier_change`: the round-to-round change of a set's Brier score, and how it would move if the
+    simulation were exact. Truth: brute-force enumeration of every left-out contest of every trial
+    (`_exact_change`, which shares no code with the resampling). Point forecasts (all or no contests
+    caught) give a point null: an exact simulation cannot rise, and any rise has p 0."""
+    from bench.gap_stats import brier_change
+
+    # round 1's champions decide every contest, round 2's are near coin tosses: an exact simulation rises
+    before = [_trial_of([False] * 5, False), _trial_of([True] * 5, True),
+              _trial_of([True, False, False, False, False], False)]
+    after = [_trial_of([True, True, False, False], True), _trial_of([True, False, True, False, False], False),
+             _trial_of([True, True, True, False], True), _trial_of([False, False, True, True, False], True)]
+    got = brier_change(before, after, resamples=40000, seed=3)
+    mean, ge, le = _exact_change(before, after)
+    assert got["expected"] == pytest.approx(mean, abs=1e-4)
+    assert got["p"] == pytest.approx(ge, abs=0.01)
+    assert got["exact_no_rise"] == pytest.approx(le, abs=0.01)
+    assert 0.05 < le < 0.5 and got["observed"] > 0  # the raw goal fails often even for an exact simulation
+    lo, hi = got["band95"]
+    assert lo < got["expected"] < hi
+
+    # decided contests: the null is a point at 0
+    sure = [_trial_of([False] * 4, False), _trial_of([True] * 4, True)]
+    assert brier_change(sure, sure)["band95"] == [0.0, 0.0]
+    assert brier_change(sure, sure)["exact_no_rise"] == 1.0
+    worse = [_trial_of([False] * 4, True), _trial_of([True] * 4, True)]  # the bench catches where no contest did
+    got = brier_change(sure, worse)
+    assert got["observed"] == 0.5 and got["p"] == 0.0 and got["expected"] == 0.0
+    # an improvement is no rise: p 1
+    assert brier_change(worse, sure)["p"] == 1.0
+    # without listed contests there is no null
+    assert brier_change([_score((1.0, 1.0), (1.0, 1.0), False, 0.0)], sure) is None
