@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 import importlib
 
-MODULES = ("genome", "cpl", "sim", "contest", "evolve", "board", "firmware", "calibrate", "bench", "camera", "gap", "demo")
+MODULES = ("genome", "cpl", "sim", "contest", "evolve", "board", "firmware", "calibrate", "bench", "camera", "gap",
+           "demo")
 
 
 def register_all(sub: argparse._SubParsersAction) -> None:
