@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 
 from firmware_cpl.errors import BoardError
+from sim.files import owned_tempdir
 
 FIRMWARE = Path(__file__).parent / "firmware"
 RUNTIMES = ("micropython", "cpython")
@@ -95,7 +96,7 @@ class ProcessBoard:
                  extra_args: tuple[str, ...] = ()):
         # a flash of its own lives as long as the board (removed by close); a given one is the caller's
         self.own_flash = flash is None
-        self.flash = flash or Path(tempfile.mkdtemp(prefix="gapbench-flash-"))
+        self.flash = flash or owned_tempdir("gapbench-flash-")
         args = ["--board-id", board_id, "--int-bits", str(int_bits), "--tick-ms", str(tick_ms),
                 "--flash", str(self.flash), *extra_args]
         if sensors is not None:
@@ -196,7 +197,7 @@ class TwinFirmwareBoard(ProcessBoard):
     reads back its motor words over two FIFOs (firmware/hal_twin.py)."""
 
     def __init__(self, runtime: str, board_id: str, heap: str | None = None, step_cost_ms: float = 0.0):
-        self.link = Path(tempfile.mkdtemp(prefix="gapbench-link-"))
+        self.link = owned_tempdir("gapbench-link-")
         os.mkfifo(self.link / "sensors")
         os.mkfifo(self.link / "motors")
         # opened read-write, so neither end ever blocks waiting for the other

@@ -2,11 +2,17 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import os
+import shutil
+import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+
+OWNER_FILE = ".owner"  # in an owned temporary directory: "pid start-ticks" of the process it belongs to
 
 
 def write_atomic(path: str | Path, data: bytes) -> None:
@@ -96,3 +102,44 @@ def loads_bounded(data: str | bytes) -> Any:
         raise BoundedJsonError(f"not valid JSON: {exc.msg}", (exc.lineno, exc.colno)) from None
     except RecursionError:
         raise BoundedJsonError("nested too deeply") from None
+
+
+def _process_start(pid: int) -> str | None:
+    """The start time of process `pid` in clock ticks since boot (Linux /proc), "" where /proc is not
+    there, None when no such process runs. With the pid it names one process: pids are reused."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except FileNotFoundError:
+        if not Path("/proc/self/stat").exists():  # no /proc: the pid alone must do
+            try:
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                return None
+            except PermissionError:
+                pass
+            return ""
+        return None
+    except OSError:
+        return ""
+    return stat.rsplit(")", 1)[1].split()[19]  # field 22, after the command name (which may hold spaces)
+
+
+def owned_tempdir(prefix: str) -> Path:
+    """A new temporary directory named `prefix`..., marked with this process (OWNER_FILE). A process
+    killed with SIGKILL (a twin under a killed demo) cannot remove what it made; so the directories
+    of this prefix whose owner no longer runs are removed first. One without a mark, or whose
+    owner runs, is left alone."""
+    base = Path(tempfile.gettempdir())
+    for old in base.glob(prefix + "*"):
+        try:
+            pid_text, _, start = (old / OWNER_FILE).read_text().strip().partition(" ")
+            pid = int(pid_text)
+        except (OSError, ValueError):
+            continue
+        now = _process_start(pid)
+        if now is None or (now and start and now != start):
+            shutil.rmtree(old, ignore_errors=True)
+    made = Path(tempfile.mkdtemp(prefix=prefix))
+    with contextlib.suppress(OSError):
+        (made / OWNER_FILE).write_text(f"{os.getpid()} {_process_start(os.getpid()) or ''}\n")
+    return made

@@ -347,3 +347,46 @@ def test_board_serve_on_the_firmware_cleans_up_when_terminated(tmp_path):
     finally:
         if proc.poll() is None:
             stop_process(proc)
+
+
+def test_a_killed_boards_flash_folder_goes_when_the_next_board_starts(tmp_path):
+    """A `board serve` killed with SIGKILL (as a twin under a killed demo is) cannot remove its flash
+    folder; the next board started with the same temporary directory removes it, because its owner
+    no longer runs. A folder whose owner runs (this test) and one without an owner's mark stay.
+    Truth: the kernel's process table (the killed process is gone from /proc) and TMPDIR's contents."""
+    import os
+    import signal
+
+    from tests.conftest import gapbench_cmd
+
+    env = {**os.environ, "TMPDIR": str(tmp_path)}
+    live = tmp_path / "gapbench-flash-live"
+    live.mkdir()
+    (live / ".owner").write_text(f"{os.getpid()} {Path('/proc/self/stat').read_text().rsplit(')', 1)[1].split()[19]}\n")
+    unmarked = tmp_path / "gapbench-flash-unmarked"
+    unmarked.mkdir()
+
+    def serve() -> tuple[subprocess.Popen, set[Path]]:
+        before = set(tmp_path.iterdir())
+        proc = subprocess.Popen(gapbench_cmd() + ["board", "serve", "--pty", "--runtime", "cpython"], env=env,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        assert proc.stdout.readline().strip().startswith("/dev/"), proc.stderr.read()
+        return proc, set(tmp_path.iterdir()) - before
+
+    first, made = serve()
+    try:
+        assert len(made) == 1
+        (flash,) = made
+        assert (flash / ".owner").read_text().split()[0] == str(first.pid)
+        first.send_signal(signal.SIGKILL)
+        first.wait(timeout=20)
+        assert flash.is_dir()  # nothing could clean up
+        second, _ = serve()
+        try:
+            assert not flash.exists()
+            assert live.is_dir() and unmarked.is_dir()
+        finally:
+            stop_process(second)
+    finally:
+        if first.poll() is None:
+            stop_process(first)
