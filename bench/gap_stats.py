@@ -81,7 +81,35 @@ def set_figures(scores: Sequence[dict[str, Any]], *, resamples: int = 2000, seed
             "resamples": resamples,
         },
         "per_trial": [trial_entry(s) for s in scores],
+        "behaviour": _behaviour(scores, idx),
     }
+
+
+BEHAVIOUR_KEYS = ("at_wall", "near_wall", "mean_speed_cm_s", "mean_turn_deg_s")
+
+
+def _behaviour(scores: Sequence[dict[str, Any]], idx: np.ndarray) -> dict[str, Any]:
+    """Per robot and behaviour descriptor (`bench.score.descriptors`) that every trial lists: the
+    mean over trials on the bench and in simulation (each trial's simulated value is the mean of its
+    contests), and their difference (bench - sim) with a 95 % bootstrap interval over the same
+    resampled trials as the ratios. A controller that spends longer touching the walls on the bench
+    than in simulation meets the walls' contact model more than its forecast assumed."""
+    out: dict[str, Any] = {}
+    robots = set.intersection(*(set(s.get("behaviour") or {}) for s in scores)) if scores else set()
+    for robot in sorted(robots):
+        entry = {}
+        for key in BEHAVIOUR_KEYS:
+            try:
+                pairs = np.array([[float(s["behaviour"][robot]["real"][key]), float(s["behaviour"][robot]["sim"][key])]
+                                  for s in scores])
+            except (KeyError, TypeError, ValueError):
+                continue
+            d = pairs[:, 0] - pairs[:, 1]
+            entry[key] = {"bench": round(float(pairs[:, 0].mean()), 4), "sim": round(float(pairs[:, 1].mean()), 4),
+                          "difference": {"mean": round(float(d.mean()), 4), "ci95": _band95(d[idx].mean(1))}}
+        if entry:
+            out[robot] = entry
+    return out
 
 
 def trial_entry(score: dict[str, Any]) -> dict[str, Any]:

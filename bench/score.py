@@ -22,6 +22,9 @@ TOUCH_CM = 1.0  # catch shapes closer than this count as touching (a catch)
 CATCH_SHAPES = ("sim", "outline")  # the simulator's collision solids, or the robots' outlines
 CATCH_CHECK_S = 0.02  # the touch test runs on this grid (the simulator's physics step)
 NEAR_WALL_CM = 15.0  # behaviour descriptor: robot centre this close to a wall
+# behaviour descriptor: the robot's outline (footprint) this close to a wall, i.e. touching it
+# within the tracking's and the bodies' few millimetres
+AT_WALL_CM = 2.0
 
 
 def _poly_distance(a: np.ndarray, b: np.ndarray) -> float:
@@ -46,18 +49,38 @@ class Descriptors:
     near_wall: float  # fraction of samples within NEAR_WALL_CM of a wall
     mean_speed: float  # cm/s
     mean_turn: float  # |deg/s|
+    at_wall: float | None = None  # fraction of samples with the outline within AT_WALL_CM of a wall
 
     def to_json(self) -> dict[str, float]:
-        return {
+        out = {
             "near_wall": round(self.near_wall, 4),
             "mean_speed_cm_s": round(self.mean_speed, 3),
             "mean_turn_deg_s": round(self.mean_turn, 3),
         }
+        if self.at_wall is not None:
+            out["at_wall"] = round(self.at_wall, 4)
+        return out
 
 
-def descriptors(t: np.ndarray, xy: np.ndarray, yaw_deg: np.ndarray, arena: tuple[float, float]) -> Descriptors:
+def outline_wall_gap(xy: np.ndarray, yaw_deg: np.ndarray, footprint: np.ndarray, arena: tuple[float, float]
+                     ) -> np.ndarray:
+    """Per sample, the smallest distance from the robot's outline (footprint polygon, robot frame,
+    cm) to the arena's walls, negative where it reaches through one. The walls are straight, so a
+    polygon's nearest point to each is one of its vertices."""
+    w, h = arena
+    c, s = np.cos(np.radians(yaw_deg))[:, None], np.sin(np.radians(yaw_deg))[:, None]
+    fx, fy = footprint[:, 0][None], footprint[:, 1][None]
+    x = xy[:, 0, None] + c * fx - s * fy
+    y = xy[:, 1, None] + s * fx + c * fy
+    return np.minimum.reduce([x.min(1), (w - x).min(1), y.min(1), (h - y).min(1)])
+
+
+def descriptors(t: np.ndarray, xy: np.ndarray, yaw_deg: np.ndarray, arena: tuple[float, float],
+                footprint: np.ndarray | None = None) -> Descriptors:
     w, h = arena
     wall = np.minimum.reduce([xy[:, 0], w - xy[:, 0], xy[:, 1], h - xy[:, 1]])
+    at_wall = None if footprint is None or not len(wall) else float(
+        np.mean(outline_wall_gap(xy, yaw_deg, footprint, arena) <= AT_WALL_CM))
     dt = np.diff(t)
     sp = np.hypot(*np.diff(xy, axis=0).T) / np.maximum(dt, 1e-9) if len(t) > 1 else np.zeros(0)
     turn = np.abs(np.diff(np.unwrap(np.radians(yaw_deg)))) / np.maximum(dt, 1e-9) if len(t) > 1 else np.zeros(0)
@@ -65,6 +88,7 @@ def descriptors(t: np.ndarray, xy: np.ndarray, yaw_deg: np.ndarray, arena: tuple
         float(np.mean(wall < NEAR_WALL_CM)) if len(wall) else 0.0,
         float(np.mean(sp)) if len(sp) else 0.0,
         float(np.degrees(np.mean(turn))) if len(turn) else 0.0,
+        at_wall,
     )
 
 
@@ -323,8 +347,10 @@ def gap_summary(s: Score, arena: tuple[float, float]) -> dict[str, Any]:
     out["divergence_curve_cm"] = {n: [None if math.isnan(v) else round(v, 3) for v in c] for n, c in curves.items()}
     desc = {}
     for j, name in enumerate(("pred", "prey")):
-        r = descriptors(real.t, real.poses[:, j, :2], real.poses[:, j, 2], arena)
-        sd = [descriptors(c.t_s, c.poses[:, j, :2], c.poses[:, j, 2], arena) for c in sims]
+        spec = s.recording.robots.get(name)
+        outline = None if spec is None else np.asarray(spec.footprint_cm, float)
+        r = descriptors(real.t, real.poses[:, j, :2], real.poses[:, j, 2], arena, outline)
+        sd = [descriptors(c.t_s, c.poses[:, j, :2], c.poses[:, j, 2], arena, outline) for c in sims]
         desc[name] = {
             "real": r.to_json(),
             "sim": {k: round(float(np.mean([d.to_json()[k] for d in sd])), 4) for k in r.to_json()},

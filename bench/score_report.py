@@ -90,6 +90,8 @@ def write_score_report(s: Score, out: str | Path) -> Path:
         + "</tr>"
         for n, d in sm["behaviour"].items()
     )
+    at_wall_head = ("<th>touching a wall (bench)</th><th>(sim)</th>"
+                    if all("at_wall" in d["real"] for d in sm["behaviour"].values()) else "")
     div = "".join(
         f"<tr><td>{n}</td>" + "".join(f"<td>{'' if v is None else f'{v:.1f}'}</td>" for v in m.values()) + "</tr>"
         for n, m in sm["divergence_cm"].items()
@@ -118,7 +120,7 @@ Simulated: {sm["sim_trials"]} contests from the same start poses, catch rate {sm
 <h2>Divergence</h2><table><tr><th>robot</th><th>5 s</th><th>10 s</th><th>30 s</th><th>60 s</th></tr>{div}</table>
 <img src="divergence.png" alt="divergence over time">
 <h2>Behaviour</h2><table><tr><th>robot</th><th>near wall (bench)</th><th>(sim)</th><th>speed cm/s (bench)</th>
-<th>(sim)</th><th>turn deg/s (bench)</th><th>(sim)</th></tr>{beh}</table>
+<th>(sim)</th><th>turn deg/s (bench)</th><th>(sim)</th>{at_wall_head}</tr>{beh}</table>
 <h2>Envelope used by the simulated contests</h2>
 <table><tr><th>aspect</th><th>estimate</th><th>low</th><th>high</th></tr>{env}</table>
 </body></html>

@@ -178,6 +178,11 @@ def _lines(doc: dict[str, Any]) -> list[str]:
             + ("-" if f["transfer_ratio_total"] is None else f"{f['transfer_ratio_total']:.2f}")
             + ("" if not null else " (p as simulated " + " / ".join("-" if v is None else f"{v:.2f}" for v in ps)
                + ")"))
+        walls = {robot: d["at_wall"] for robot, d in (f.get("behaviour") or {}).items() if "at_wall" in d}
+        if walls:
+            lines.append(f"{name}: share of the time touching a wall, bench / sim: " + "; ".join(
+                f"{robot} {w['bench']:.2f} / {w['sim']:.2f} (difference {w['difference']['mean']:+.2f}, "
+                f"{_span(w['difference']['ci95'])})" for robot, w in walls.items()))
     for key, what in (("cross_play", "cross-play on the bench"), ("cross_play_sim", "cross-play as forecast")):
         for sp in SPECIES if key in doc else ():
             c = doc[key][sp]

@@ -23,7 +23,8 @@ def _score(path: Path, bench: tuple[float, float], caught: bool, pred: list[floa
            "real": {"fitness": {"predator": bench[0], "prey": bench[1]}, "caught": caught},
            "sim": {"fitness": {"predator": {"mean": sum(pred) / len(pred), "all": pred},
                                "prey": {"mean": sum(prey) / len(prey), "all": prey}},
-                   "catch_rate": sum(contests) / len(contests), "caught": contests}}
+                   "catch_rate": sum(contests) / len(contests), "caught": contests},
+           "behaviour": {n: {"real": {"at_wall": 0.5}, "sim": {"at_wall": 0.25}} for n in ("pred", "prey")}}
     path.mkdir(parents=True, exist_ok=True)
     (path / "score.json").write_text(json.dumps(doc))
     return str(path)
@@ -83,6 +84,8 @@ def test_a_rounds_figures_cross_play_and_the_brier_change_from_the_round_before(
         assert doc["sets"][name]["catch_brier"] == pytest.approx(1 / 9, abs=1e-4)
         assert doc["sets"][name]["transfer_ratio"] == {"predator": 1.0, "prey": 1.0}
     assert doc["sets"]["fitted"]["bench_catches"] == 1
+    assert doc["sets"]["fitted"]["behaviour"]["pred"]["at_wall"]["difference"]["mean"] == pytest.approx(0.25)
+    assert "touching a wall, bench / sim: pred 0.50 / 0.25 (difference +0.25" in r.stdout
     assert doc["cross_play"]["predator"]["difference"]["mean"] == pytest.approx(4.5)
     assert doc["cross_play"]["prey"]["difference"]["mean"] == pytest.approx(2.5)
     assert "cross-play on the bench, predator: fitted 8.500, perfect 4.000, difference +4.500" in r.stdout
