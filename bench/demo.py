@@ -899,7 +899,7 @@ def run_demo(*, out: Path, seed: int | None = None, quick: bool = False, reality
     champion selection and the figures are computed again (they are deterministic).
     """
     from bench.adequacy import briefly, replay, verdicts
-    from bench.demo_report import write_demo_report
+    from bench.demo_report import walls_warnings, write_demo_report
     from bench.realities import read_reality, reality_path
     from bench.refine import envelope_change
     from calibration.calibrate import calibrate
@@ -1008,6 +1008,8 @@ def run_demo(*, out: Path, seed: int | None = None, quick: bool = False, reality
                     f"'{name}' controllers: transfer ratio predator {r['transfer_ratio']['predator']}, prey "
                     f"{r['transfer_ratio']['prey']}, total {r['transfer_ratio_total']}{_null_note(r)}"
                 )
+                for line in walls_warnings(name + suffix, r):
+                    _say(f"warning: {line}")
             play, forecast, cross_sets = _play(out, reality_file, champions, fitted, plan, seed, results, suffix,
                                                resume, tracked, starts, then)
             new = [out / t for res in (*results.values(), *cross_sets.values()) for t in res["recordings"]]

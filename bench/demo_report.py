@@ -48,6 +48,9 @@ def _expected(entry: dict[str, Any] | None) -> str:
     return "-" if entry is None or entry.get("expected") is None else f"{entry['expected']:.3f}"
 
 
+WALLS_WARN = 0.1  # a set's bench and simulated share of time at walls this far apart is worth a warning
+
+
 def _rounds_html(rounds: list[dict[str, Any]]) -> str:
     """The refinement rounds: prediction quality, bench fitness and how far the envelope moved."""
     if len(rounds) < 2:
@@ -86,6 +89,42 @@ p is a rise that chance does not explain.</p>
 <th>Brier fitted</th><th>Brier perfect</th><th>fitted Brier change</th><th>as an exact simulation (95 %)</th>
 <th>p of the rise</th><th>fitted total ratio p as simulated</th><th>fitted bench fitness
 (both)</th><th>cross-play predator fitted / perfect</th><th>cross-play prey fitted / perfect</th></tr>
+{rows}</table>"""
+
+
+def walls_warnings(name: str, figures: dict[str, Any], least: float = WALLS_WARN) -> list[str]:
+    """Lines for robots of a set that touch the walls for a share of the time on the bench that
+    differs from their simulation's by at least `least`, with an interval clear of 0: their forecast
+    leans on how the walls hold and turn a robot, which the envelope does not fit."""
+    out = []
+    for robot, d in (figures.get("behaviour") or {}).items():
+        w = d.get("at_wall")
+        iv = None if w is None else w["difference"]["ci95"]
+        if iv is None or abs(w["difference"]["mean"]) < least or iv[0] <= 0.0 <= iv[1]:
+            continue
+        out.append(f"'{name}' {robot} touches a wall {w['bench']:.2f} of the time on the bench and {w['sim']:.2f} "
+                   f"in its simulation (difference {w['difference']['mean']:+.2f}, 95 % {iv[0]:+.2f} to "
+                   f"{iv[1]:+.2f}): its forecast leans on the walls' contact, which the envelope does not fit "
+                   "(gapbench walls measures it)")
+    return out
+
+
+def _walls_html(summary: dict[str, Any]) -> str:
+    """Each set's share of the time touching a wall, bench and simulated (older summaries lack it)."""
+    sets = {**summary["controllers"], **summary.get("cross_sets", {})}
+    rows = "".join(
+        f"<tr><td>{html.escape(name)}</td><td>{robot}</td><td>{d['at_wall']['bench']:.2f}</td>"
+        f"<td>{d['at_wall']['sim']:.2f}</td><td>{d['at_wall']['difference']['mean']:+.2f} "
+        f"({_span(d['at_wall']['difference']['ci95'])})</td></tr>"
+        for name, r in sets.items() for robot, d in (r.get("behaviour") or {}).items() if "at_wall" in d)
+    if not rows:
+        return ""
+    return f"""<h2>Touching the walls</h2>
+<p>The share of each trial a robot's outline is within 2 cm of a wall, on the bench and in the trial's simulated
+contests (mean over trials; the difference with a 95 % bootstrap interval). How the walls hold and turn a pressed
+robot is the simulator's contact model, not a fitted aspect of the envelope: a controller that spends more of
+its time at the walls on the bench than in simulation has a forecast that rests on that model.</p>
+<table><tr><th>trials</th><th>robot</th><th>bench</th><th>simulated</th><th>bench - simulated</th></tr>
 {rows}</table>"""
 
 
@@ -200,6 +239,7 @@ scores on average with these trials: with catch rates near one half no forecast 
 <table><tr><th>evolved with</th><th>bench catches</th><th>simulated catch rate</th><th>Brier score</th>
 <th>95 % interval</th><th>as simulated: 95 % band</th><th>p</th><th>as simulated: expected</th></tr>
 {catch_rows}</table>
+{_walls_html(summary)}
 {champ_html}
 {cross_html}
 {_rounds_html(summary.get("rounds") or [])}

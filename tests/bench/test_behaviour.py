@@ -60,3 +60,23 @@ def test_a_sets_behaviour_means_and_their_difference() -> None:
     assert "mean_speed_cm_s" not in f["behaviour"]["pred"]  # only what every trial lists
     old = set_figures([{k: v for k, v in score(0.8, 0.5).items() if k != "behaviour"}])
     assert old["behaviour"] == {}
+
+
+def test_a_set_that_touches_the_walls_more_on_the_bench_is_warned_of() -> None:
+    """`bench.demo_report.walls_warnings`: a warning where the bench and simulated shares differ by at
+    least 0.1 with an interval clear of 0; none for a small or an uncertain difference. Truth: the
+    interval of a constant difference is that point; differences of +0.5 and -0.2 in turn (mean
+    +0.15) have an interval across 0 over six trials, and the prey's +0.05 is too small."""
+    from bench.demo_report import walls_warnings
+
+    def score(real: float, sim: float) -> dict:
+        beh = {"real": {"at_wall": real}, "sim": {"at_wall": sim}}
+        return {"real": {"fitness": {"predator": 1.0, "prey": 1.0}, "caught": False},
+                "sim": {"fitness": {"predator": {"mean": 1.0}, "prey": {"mean": 1.0}}, "catch_rate": 0.0},
+                "behaviour": {"pred": beh, "prey": {"real": {"at_wall": 0.2}, "sim": {"at_wall": 0.15}}}}
+    held = walls_warnings("perfect-round3", set_figures([score(0.85, 0.5)] * 6))
+    assert len(held) == 1 and held[0].startswith("'perfect-round3' pred touches a wall 0.85 of the time on the bench")
+    assert "+0.35" in held[0]
+    mixed = set_figures([score(1.0, 0.5), score(0.3, 0.5)] * 3)
+    assert mixed["behaviour"]["pred"]["at_wall"]["difference"]["mean"] == pytest.approx(0.15)
+    assert walls_warnings("fitted", mixed) == []

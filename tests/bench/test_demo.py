@@ -75,6 +75,11 @@ def _check_round_one(out: Path, rounds: int, tmp_path: Path) -> tuple[dict, str]
             assert sum(sc["sim"]["caught"]) / sc["sim_trials"] == sc["sim"]["catch_rate"]
         null = ctl["sim_null"]
         assert null["catch_brier"] is not None and 0 <= null["transfer_ratio_total"]["p"] <= 1
+        # the share of time touching a wall, from the trials' own behaviour descriptors
+        walls = ctl["behaviour"]["pred"]["at_wall"]
+        bench_walls = [sc["behaviour"]["pred"]["real"]["at_wall"] for sc in scores]
+        assert abs(walls["bench"] - sum(bench_walls) / len(scores)) < 1e-3
+        assert 0.0 <= walls["sim"] <= 1.0
     # the perfect world is deterministic: its own band is a point, at 1 for the ratios and 0 for the Brier score
     null = summary["controllers"]["perfect"]["sim_null"]
     assert null["transfer_ratio_total"]["band95"] == [1.0, 1.0] and null["catch_brier"]["band95"] == [0.0, 0.0]
@@ -108,7 +113,7 @@ def _check_round_one(out: Path, rounds: int, tmp_path: Path) -> tuple[dict, str]
                     for t in pairs[(champ, opp) if sp == "predator" else (opp, champ)]]
             assert abs(play[sp][champ]["mean"] - sum(mine) / len(mine)) < 1e-3
             assert len(play[sp][champ]["ci95"]) == 2
-    assert "Cross-play on the bench" in text and "master tournament" in text
+    assert "Cross-play on the bench" in text and "master tournament" in text and "Touching the walls" in text
     _check_forecast(out, summary)
     assert "fitted simulation" in text
     for rec in (out / "recordings").iterdir():
