@@ -76,9 +76,12 @@ def test_a_rounds_figures_cross_play_and_the_brier_change_from_the_round_before(
     predator), mean 5.5; the perfect prey 1, 5 and 2, 4, mean 3: +2.5. Round 2 makes the fitted
     set's first trial a miss where every contest caught: its squared error 1, Brier (1 + 1/9) / 2."""
     one = _round(tmp_path, "r1", PRED, PREY, CAUGHT)
-    r = _gap(*_args(one), "--seed", "3", "--json", str(tmp_path / "gap-1.json"))
+    # the perfect set's forecast: here its trials themselves, whose simulated contests score as the bench did
+    r = _gap(*_args(one), "--perfect-forecast", *one["perfect"], "--seed", "3", "--json", str(tmp_path / "gap-1.json"))
     assert r.returncode == 0, r.stderr
     doc = json.loads((tmp_path / "gap-1.json").read_text())
+    assert doc["cross_play_sim"]["predator"]["difference"]["mean"] == pytest.approx(4.5)
+    assert doc["cross_play_sim"]["prey"]["bench_band"]["bench"] == pytest.approx(2.5)
     assert doc["format"] == "gapbench.gap/1"
     for name in ("fitted", "perfect", "cross_fitted_predator", "cross_perfect_predator"):
         assert doc["sets"][name]["catch_brier"] == pytest.approx(1 / 9, abs=1e-4)
