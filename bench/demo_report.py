@@ -94,8 +94,8 @@ p is a rise that chance does not explain.</p>
 
 def walls_warnings(name: str, figures: dict[str, Any], least: float = WALLS_WARN) -> list[str]:
     """Lines for robots of a set that touch the walls for a share of the time on the bench that
-    differs from their simulation's by at least `least`, with an interval clear of 0: their forecast
-    leans on how the walls hold and turn a robot, which the envelope does not fit."""
+    differs from their simulation's by at least `least`, with an interval clear of 0: the simulation
+    does not reproduce where the controller spends its time, so its forecast of the set is suspect."""
     out = []
     for robot, d in (figures.get("behaviour") or {}).items():
         w = d.get("at_wall")
@@ -104,8 +104,8 @@ def walls_warnings(name: str, figures: dict[str, Any], least: float = WALLS_WARN
             continue
         out.append(f"'{name}' {robot} touches a wall {w['bench']:.2f} of the time on the bench and {w['sim']:.2f} "
                    f"in its simulation (difference {w['difference']['mean']:+.2f}, 95 % {iv[0]:+.2f} to "
-                   f"{iv[1]:+.2f}): its forecast leans on the walls' contact, which the envelope does not fit "
-                   "(gapbench walls measures it)")
+                   f"{iv[1]:+.2f}): the simulation does not reproduce how long it stays at the walls "
+                   "(the walls' contact, or what makes it leave them: its sensing, its wheels)")
     return out
 
 
@@ -121,9 +121,10 @@ def _walls_html(summary: dict[str, Any]) -> str:
         return ""
     return f"""<h2>Touching the walls</h2>
 <p>The share of each trial a robot's outline is within 2 cm of a wall, on the bench and in the trial's simulated
-contests (mean over trials; the difference with a 95 % bootstrap interval). How the walls hold and turn a pressed
-robot is the simulator's contact model, not a fitted aspect of the envelope: a controller that spends more of
-its time at the walls on the bench than in simulation has a forecast that rests on that model.</p>
+contests (mean over trials; the difference with a 95 % bootstrap interval). How long a robot stays at a wall
+depends on the simulator's contact model, which calibration does not fit, and on what makes the controller leave
+(its sensing, its wheels). A set that spends a different share of its time there on the bench than in
+simulation is one whose forecast the simulation does not back.</p>
 <table><tr><th>trials</th><th>robot</th><th>bench</th><th>simulated</th><th>bench - simulated</th></tr>
 {rows}</table>"""
 
