@@ -130,8 +130,29 @@ def _run(tmp_path: Path, *args: str, fail: bool = False) -> tuple[subprocess.Com
     return r, {f.stem: json.loads(f.read_text()) for f in out.iterdir()}
 
 
+def _busy() -> str | None:
+    """Why the host had no idle CPU, or None: starved now, or every core taken on average over the
+    last minute (a host whose load comes and goes, e.g. a real-time trial beside the suite, can
+    hold the background lane back for a few seconds and be idle again when `_starved` looks)."""
+    if _starved():
+        return STARVED
+    load = os.getloadavg()[0]
+    if load >= (os.cpu_count() or 1):
+        return f"no idle CPU on this host: load average {load:.1f} over the last minute on {os.cpu_count()} cores"
+    return None
+
+
+def _overlap(seen: dict[str, dict]) -> bool:
+    cpu, front = seen["cpu"], seen["front"]
+    return min(cpu["span"][1], front["span"][1]) > max(cpu["span"][0], front["span"][0])
+
+
 def test_the_cpu_tests_run_beside_the_rest_at_the_lowest_priority(tmp_path: Path, idle_cpu: None) -> None:
     r, seen = _run(tmp_path, "--", "-q")
+    for _ in range(2):  # held back by a moment's load: look again before judging
+        if r.returncode != 0 or set(seen) != {"cpu", "front"} or _overlap(seen):
+            break
+        r, seen = _run(tmp_path, "--", "-q")
     assert r.returncode == 0, r.stdout + r.stderr
     assert set(seen) == {"cpu", "front"}  # `slow` stays deselected in both lanes
     cpu, front = seen["cpu"], seen["front"]
@@ -140,9 +161,10 @@ def test_the_cpu_tests_run_beside_the_rest_at_the_lowest_priority(tmp_path: Path
     assert front["policy"] == os.sched_getscheduler(0) and front["nice"] == os.nice(0)
     # side by side: the two spans overlap (each test sleeps 1.5 s), unless the background lane was
     # held back by a host with no idle CPU, as it is meant to be
-    overlap = min(cpu["span"][1], front["span"][1]) > max(cpu["span"][0], front["span"][0])
-    if not overlap and _starved():
-        pytest.skip(STARVED)
+    overlap = _overlap(seen)
+    busy = None if overlap else _busy()
+    if busy:
+        pytest.skip(busy)
     assert overlap
     # the front lane's output streams first (its 2 tests); the background lane's (3 tests) after it
     front_out, back_out = r.stdout.split("the computation lane")
