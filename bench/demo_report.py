@@ -44,8 +44,12 @@ def _null(entry: dict[str, Any] | None) -> str:
 
 
 def _expected(entry: dict[str, Any] | None) -> str:
-    """The Brier score an exactly right simulation expects (gap_stats.sim_null; older summaries lack it)."""
-    return "-" if entry is None or entry.get("expected") is None else f"{entry['expected']:.3f}"
+    """The Brier score an exactly right simulation expects, and how often it meets the goal
+    (gap_stats.sim_null; older summaries lack them)."""
+    if entry is None or entry.get("expected") is None:
+        return "-</td><td>-"
+    goal = entry.get("goal")
+    return f"{entry['expected']:.3f}</td><td>{'-' if goal is None else format(goal['exact_share'], '.2f')}"
 
 
 WALLS_WARN = 0.1  # a set's bench and simulated share of time at walls this far apart is worth a warning
@@ -236,9 +240,12 @@ one more simulated contest (one of its contests stands in for the bench run, the
 share of such stand-ins at least as far out as the bench figure (two-sided for ratios, one-sided for the Brier
 score). A figure inside its band is no evidence of a reality gap at this number of trials; a deterministic
 simulation (the perfect world) has a point band. "Expected" is the Brier score an exactly right simulation
-scores on average with these trials: with catch rates near one half no forecast can score much below it.</p>
+scores on average with these trials: with catch rates near one half no forecast can score much below it. The last
+column is the share of the band's draws at or below the goal of 0.15: how often an exactly right simulation would
+meet it with these trials.</p>
 <table><tr><th>evolved with</th><th>bench catches</th><th>simulated catch rate</th><th>Brier score</th>
-<th>95 % interval</th><th>as simulated: 95 % band</th><th>p</th><th>as simulated: expected</th></tr>
+<th>95 % interval</th><th>as simulated: 95 % band</th><th>p</th><th>as simulated: expected</th>
+<th>an exact simulation meets Brier &le; 0.15</th></tr>
 {catch_rows}</table>
 {_walls_html(summary)}
 {champ_html}

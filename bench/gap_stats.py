@@ -27,6 +27,9 @@ from typing import Any
 import numpy as np
 
 SPECIES = ("predator", "prey")
+# the fitted set's Brier goal (docs/reality-gap.md); `sim_null` says how often an exactly right
+# simulation would meet it with a set's trials, since near-even contests put it out of reach
+BRIER_GOAL = 0.15
 
 
 def _ratio(num: float, den: float) -> float | None:
@@ -181,7 +184,10 @@ def sim_null(scores: Sequence[dict[str, Any]], observed: tuple[np.ndarray, np.nd
         "transfer_ratio_total": entry(tot, _ratio(float(mb.sum()), float(ms.sum()))),
         # one-sided: only a Brier score above the simulation's own is a gap
         "catch_brier": {"band95": _band95(briers), "p": round(float(np.mean(briers >= brier - 1e-9)), 4),
-                        "expected": round(expected, 4)},
+                        "expected": round(expected, 4),
+                        # how often an exactly right simulation meets the project's Brier goal with these trials
+                        "goal": {"at_most": BRIER_GOAL,
+                                 "exact_share": round(float(np.mean(briers <= BRIER_GOAL + 1e-9)), 4)}},
         "resamples": resamples,
     }
 

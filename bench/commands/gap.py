@@ -173,7 +173,9 @@ def _lines(doc: dict[str, Any]) -> list[str]:
         lines.append(
             f"{name}: {len(f['per_trial'])} trials, {f['bench_catches']} caught on the bench, simulated rate "
             f"{f['sim_catch_rate']:.2f}; Brier {f['catch_brier']:.3f} ({_span(f['ci95']['catch_brier'])})"
-            + ("" if not b else f", exact simulation expects {b['expected']:.3f}, p {b['p']:.3f}")
+            + ("" if not b else f", exact simulation expects {b['expected']:.3f}, p {b['p']:.3f}"
+               + ("" if "goal" not in b else f", and meets <= {b['goal']['at_most']:g} in "
+                  f"{b['goal']['exact_share']:.2f} of its draws"))
             + f"; transfer ratio predator / prey {ratios}, total "
             + ("-" if f["transfer_ratio_total"] is None else f"{f['transfer_ratio_total']:.2f}")
             + ("" if not null else " (p as simulated " + " / ".join("-" if v is None else f"{v:.2f}" for v in ps)

@@ -75,6 +75,7 @@ def _check_round_one(out: Path, rounds: int, tmp_path: Path) -> tuple[dict, str]
             assert sum(sc["sim"]["caught"]) / sc["sim_trials"] == sc["sim"]["catch_rate"]
         null = ctl["sim_null"]
         assert null["catch_brier"] is not None and 0 <= null["transfer_ratio_total"]["p"] <= 1
+        assert 0 <= null["catch_brier"]["goal"]["exact_share"] <= 1
         # the share of time touching a wall, from the trials' own behaviour descriptors
         walls = ctl["behaviour"]["pred"]["at_wall"]
         bench_walls = [sc["behaviour"]["pred"]["real"]["at_wall"] for sc in scores]

@@ -86,7 +86,8 @@ def test_a_deterministic_simulation_has_a_point_band_and_without_contests_there_
                         "catch_rate": 0.0, "caught": [False] * 4}}
     exact = set_figures([trial(3.0, False)] * 5)["sim_null"]
     assert exact["transfer_ratio"]["predator"] == {"band95": [1.0, 1.0], "p": 1.0}
-    assert exact["catch_brier"] == {"band95": [0.0, 0.0], "p": 1.0, "expected": 0.0}
+    assert exact["catch_brier"] == {"band95": [0.0, 0.0], "p": 1.0, "expected": 0.0,
+                                    "goal": {"at_most": 0.15, "exact_share": 1.0}}
     off = set_figures([trial(3.0, False)] * 4 + [trial(11.0, True)])["sim_null"]
     assert off["transfer_ratio"]["predator"]["p"] == 0.0 and off["transfer_ratio"]["prey"]["p"] == 1.0
     assert off["catch_brier"]["p"] == 0.0
@@ -289,3 +290,15 @@ def test_the_brier_scores_change_against_an_exactly_right_simulations() -> None:
     assert brier_change(worse, sure)["p"] == 1.0
     # without listed contests there is no null
     assert brier_change([_score((1.0, 1.0), (1.0, 1.0), False, 0.0)], sure) is None
+
+
+def test_how_often_an_exact_simulation_meets_the_brier_goal() -> None:
+    """`sim_null.catch_brier.goal.exact_share`. Truth by hand: four trials, each 1 catch in 5
+    contests. A left-out catch (chance 1/5) is forecast 0 and misses by 1; a left-out miss is
+    forecast 1/4 and misses by 1/16 squared. The mean of four is at most 0.15 only with no
+    left-out catch: 0.8^4 = 0.4096. One catch in 2 contests misses by 1 either way: never."""
+    rare = [_trial_of([True, False, False, False, False], False)] * 4
+    goal = set_figures(rare, resamples=8000)["sim_null"]["catch_brier"]["goal"]
+    assert goal["at_most"] == 0.15 and goal["exact_share"] == pytest.approx(0.8 ** 4, abs=0.03)
+    even = [_trial_of([True, False], False)] * 4
+    assert set_figures(even)["sim_null"]["catch_brier"]["goal"]["exact_share"] == 0.0
