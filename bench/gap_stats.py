@@ -16,7 +16,11 @@ start (`bench.score`). Over a set's trials:
   other N - 1 for its simulated contests (so stand-in and prediction stay independent, as
   the bench run and its simulation are). A figure outside its band, or with a small `p`,
   is a gap the simulation's own spread does not explain; a figure inside it is no evidence
-  of a gap at that number of trials, however far from 1 it is.
+  of a gap at that number of trials, however far from 1 it is. Its Brier band also says how often
+  an exactly right simulation would meet the Brier goal (BRIER_GOAL) with these trials.
+- the behaviour descriptors' bench and simulated means and their difference (`behaviour`);
+- between two rounds of a set, the Brier score's change against an exactly right simulation's
+  (`brier_change`); and the four pairings' cross-play (`cross_play`).
 """
 
 from __future__ import annotations
@@ -95,8 +99,8 @@ def _behaviour(scores: Sequence[dict[str, Any]], idx: np.ndarray) -> dict[str, A
     """Per robot and behaviour descriptor (`bench.score.descriptors`) that every trial lists: the
     mean over trials on the bench and in simulation (each trial's simulated value is the mean of its
     contests), and their difference (bench - sim) with a 95 % bootstrap interval over the same
-    resampled trials as the ratios. A controller that spends longer touching the walls on the bench
-    than in simulation meets the walls' contact model more than its forecast assumed."""
+    resampled trials as the ratios. A controller that spends a different share of its time touching
+    the walls on the bench than in simulation is one whose forecast the simulation does not back."""
     out: dict[str, Any] = {}
     robots = set.intersection(*(set(s.get("behaviour") or {}) for s in scores)) if scores else set()
     for robot in sorted(robots):
