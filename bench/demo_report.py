@@ -44,12 +44,14 @@ def _null(entry: dict[str, Any] | None) -> str:
 
 
 def _expected(entry: dict[str, Any] | None) -> str:
-    """The Brier score an exactly right simulation expects, and how often it meets the goal
-    (gap_stats.sim_null; older summaries lack them)."""
-    if entry is None or entry.get("expected") is None:
-        return "-</td><td>-"
-    goal = entry.get("goal")
-    return f"{entry['expected']:.3f}</td><td>{'-' if goal is None else format(goal['exact_share'], '.2f')}"
+    """The Brier score an exactly right simulation expects (gap_stats.sim_null; older summaries lack it)."""
+    return "-" if entry is None or entry.get("expected") is None else f"{entry['expected']:.3f}"
+
+
+def _goal_share(entry: dict[str, Any] | None) -> str:
+    """How often an exactly right simulation meets the Brier goal (gap_stats.sim_null; older summaries lack it)."""
+    goal = None if entry is None else entry.get("goal")
+    return "-" if goal is None else f"{goal['exact_share']:.2f}"
 
 
 WALLS_WARN = 0.1  # a set's bench and simulated share of time at walls this far apart is worth a warning
@@ -153,7 +155,8 @@ def write_demo_report(out: Path, summary: dict[str, Any], fitted: Envelope, real
         f"<tr><td>{name}</td><td>{r['bench_catches']} of {len(r['trials'])}</td><td>{r['sim_catch_rate']:.2f}</td>"
         f"<td>{r['catch_brier']:.3f}</td><td>{_span(r['ci95']['catch_brier'])}</td>"
         f"{_null((r.get('sim_null') or {}).get('catch_brier'))}"
-        f"<td>{_expected((r.get('sim_null') or {}).get('catch_brier'))}</td></tr>"
+        f"<td>{_expected((r.get('sim_null') or {}).get('catch_brier'))}</td>"
+        f"<td>{_goal_share((r.get('sim_null') or {}).get('catch_brier'))}</td></tr>"
         for name, r in ctl.items()
     )
     real_rows = {n: f"{iv.estimate:.4g}" for n, iv in envelope_rows(reality)}

@@ -63,7 +63,7 @@ def set_figures(scores: Sequence[dict[str, Any]], *, resamples: int = 2000, seed
     sim = np.array([[s["sim"]["fitness"][sp]["mean"] for sp in SPECIES] for s in scores], float)
     caught = np.array([float(s["real"]["caught"]) for s in scores])
     rate = np.array([float(s["sim"]["catch_rate"]) for s in scores])
-    sq = (rate - caught) ** 2
+    sq = _squared_misses(scores)
     mb, ms = bench.mean(0), sim.mean(0)
 
     rng = np.random.default_rng(seed)
@@ -182,7 +182,7 @@ def sim_null(scores: Sequence[dict[str, Any]], observed: tuple[np.ndarray, np.nd
 
     briers = sq.mean(1)
     # what an exactly right simulation scores on average (no set of these trials can expect less)
-    expected = float(np.mean([q * hit + (1 - q) * miss for q, hit, miss in _null_terms(flags)]))
+    expected = _expected_brier(np.array(_null_terms(flags)))
     return {
         "transfer_ratio": {sp: entry(per[:, i], _ratio(mb[i], ms[i])) for i, sp in enumerate(SPECIES)},
         "transfer_ratio_total": entry(tot, _ratio(float(mb.sum()), float(ms.sum()))),
@@ -206,6 +206,16 @@ def _null_terms(flags: Sequence[np.ndarray]) -> list[tuple[float, float, float]]
         n, c = len(f), float(f.sum())
         out.append((c / n, (1 - (c - 1) / (n - 1)) ** 2, (c / (n - 1)) ** 2))
     return out
+
+
+def _expected_brier(terms: np.ndarray) -> float:
+    """The mean Brier score over trials of `_null_terms` rows (trials, 3)."""
+    return float(np.mean(terms[:, 0] * terms[:, 1] + (1 - terms[:, 0]) * terms[:, 2]))
+
+
+def _squared_misses(scores: Sequence[dict[str, Any]]) -> np.ndarray:
+    """Each trial's (simulated catch rate - bench outcome)^2: the Brier score's terms."""
+    return np.array([(float(s["sim"]["catch_rate"]) - float(s["real"]["caught"])) ** 2 for s in scores])
 
 
 def _contest_flags(scores: Sequence[dict[str, Any]]) -> list[np.ndarray] | None:
@@ -243,14 +253,11 @@ def brier_change(before: Sequence[dict[str, Any]], after: Sequence[dict[str, Any
     def draws(flags: list[np.ndarray]) -> tuple[np.ndarray, float]:
         t = np.array(_null_terms(flags))  # (trials, 3)
         u = rng.random((resamples, len(flags))) < t[:, 0]
-        return np.where(u, t[:, 1], t[:, 2]).mean(1), float(np.mean(t[:, 0] * t[:, 1] + (1 - t[:, 0]) * t[:, 2]))
-
-    def brier(scores: Sequence[dict[str, Any]]) -> float:
-        return float(np.mean([(float(s["sim"]["catch_rate"]) - float(s["real"]["caught"])) ** 2 for s in scores]))
+        return np.where(u, t[:, 1], t[:, 2]).mean(1), _expected_brier(t)
 
     (db, eb), (da, ea) = draws(fb), draws(fa)
     d = da - db
-    observed = brier(after) - brier(before)
+    observed = float(_squared_misses(after).mean() - _squared_misses(before).mean())
     return {"observed": round(observed, 4), "expected": round(ea - eb, 4), "band95": _band95(d),
             "p": round(float(np.mean(d >= observed - 1e-9)), 4),
             "exact_no_rise": round(float(np.mean(d <= 1e-9)), 4), "resamples": resamples}

@@ -14,12 +14,11 @@ from typing import Any
 
 from bench.commands.common import nonneg_int, output_file
 from bench.errors import CliError
+from bench.gap_stats import PAIRINGS, SPECIES, brier_change, cross_play, set_figures, trial_entry
 
 GAP_FORMAT = "gapbench.gap/1"
-# option -> the key of its trials (bench.gap_stats.PAIRINGS); the first two are the controller sets
-SET_OPTIONS = {"fitted": "fitted", "perfect": "perfect", "cross_fitted_predator": "cross_fitted_predator",
-               "cross_perfect_predator": "cross_perfect_predator"}
-SPECIES = ("predator", "prey")
+# the pairings' trials, each an option (--cross-fitted-predator ...): the controller sets, then the cross sets
+SET_OPTIONS = tuple(PAIRINGS.values())
 
 
 def _field(doc: Any, dotted: str, path: Path) -> Any:
@@ -105,7 +104,6 @@ def _read_before(path_text: str) -> dict[str, list[dict[str, Any]]]:
 
 
 def cmd_gap(args: argparse.Namespace) -> int:
-    from bench.gap_stats import brier_change, cross_play, set_figures, trial_entry
 
     out = output_file(args.json) if args.json else None
     given = {name: getattr(args, name) for name in SET_OPTIONS if getattr(args, name)}
