@@ -38,6 +38,7 @@ class Obstacle:
 
 
 GEOM_FRICTION = 0.4  # every geom's sliding friction coefficient (sim.world.mjcf's default class)
+WALL_FRICTION_MIN = 0.001  # the least wall_friction above 0 (below it MuJoCo's friction cone degenerates)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -76,7 +77,9 @@ class ContestConfig:
             (0 to 2). At the default, 0.4, it is every geom's own, the friction the robots have
             always had there; another value is given to the walls and obstacles alone, and
             their contacts with the robots take it (MuJoCo's geom priority). 0 makes them
-            frictionless, as the independent world's walls are.
+            frictionless, as the independent world's walls are (a contact without friction
+            terms, MuJoCo's condim 1); values between 0 and 0.001 are refused, since their
+            friction cone degenerates.
     """
 
     steps: int = 600
@@ -150,6 +153,9 @@ def check_config(cfg: ContestConfig, source: str) -> None:
     wf = cfg.wall_friction
     if isinstance(wf, bool) or not isinstance(wf, (int, float)) or not (math.isfinite(wf) and 0 <= wf <= 2):
         raise _fail(source, "wall_friction", wf, "must be a number within [0, 2]")
+    if 0 < wf < WALL_FRICTION_MIN:
+        raise _fail(source, "wall_friction", wf, f"must be 0 (frictionless) or at least {WALL_FRICTION_MIN:g}: "
+                    "a friction cone this narrow is degenerate and throws robots through the walls")
     if isinstance(cfg.steps, bool) or not isinstance(cfg.steps, int) or cfg.steps < 1:
         raise _fail(source, "steps", cfg.steps, "must be an integer >= 1")
     if cfg.physics_dt_s > cfg.step_s:

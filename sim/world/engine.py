@@ -42,6 +42,7 @@ from sim.contest import (
 )
 from sim.controller import COMMAND_WORDS, IR_THREE_LEVEL_BANDS, MUL, STOP, ControllerBatch
 from sim.envelope import Envelope, ResponseRow, TrialDraw, draw_trial, held_age, shared_speed_scale, signal_curve
+from sim.errors import SimError
 from sim.fitness import contest_fitness
 from sim.genome.model import Genome
 from sim.phenotype import Phenotype, phenotype
@@ -60,6 +61,10 @@ from sim.world.mjcf import (
 
 SENSOR_IDS = ("IR1", "IR2", "IR3", "IR4", "Brush1", "Brush2", "Brush3", "Brush4")
 CODES = tuple(sorted(COMMAND_WORDS))  # -2..2
+
+
+class ContestPhysicsError(SimError, RuntimeError):
+    """A contest whose physics went wrong (a robot thrown out of the arena): not to be scored."""
 
 
 @dataclass(frozen=True)
@@ -636,6 +641,25 @@ class ContestBatch:
         return True
 
     # --- results --------------------------------------------------------------------------------
+    def _check_inside(self, i: int, t: np.ndarray, poses: np.ndarray) -> None:
+        """Refuse a contest in which a robot's origin left the arena (or became NaN).
+
+        An origin lies inside its robot's body, so it can never reach a wall's inner face; one
+        that does was thrown through it by an unstable contact, and its fitness would be scored
+        from a path no robot can drive."""
+        a = self.setups[i].arena
+        xy = poses[..., :2]
+        bad = ~np.isfinite(xy).all(-1) | (xy[..., 0] < 0) | (xy[..., 0] > a.width_cm) | (xy[..., 1] < 0) \
+            | (xy[..., 1] > a.height_cm)
+        if bad.any():
+            k, r = (int(v[0]) for v in np.nonzero(bad))
+            cfg = self.cfg
+            raise ContestPhysicsError(
+                f"contest seed {self.setups[i].seed}: robot {ROLES[r]} left the {a.width_cm:g} x {a.height_cm:g} cm "
+                f"arena at {t[k]:.2f} s (x {xy[k, r, 0]:.1f}, y {xy[k, r, 1]:.1f} cm): the physics was unstable with "
+                f"this [contest] set-up (wall_friction {cfg.wall_friction:g}, drive_kv_turn {cfg.drive_kv_turn}, "
+                f"physics_dt_s {cfg.physics_dt_s:g})")
+
     def _result(self, i: int, hist: np.ndarray, end: int, caught: bool) -> ContestResult:
         cfg = self.cfg
         g = cfg.substeps
@@ -646,6 +670,7 @@ class ContestBatch:
         poses = hist[idx].copy()
         poses[..., :2] /= CM
         poses[..., 2] = wrap_deg(np.degrees(poses[..., 2]))
+        self._check_inside(i, t, poses)
         catch = float(end * cfg.physics_dt_s) if caught else None
         fit = contest_fitness(t, poses[:, 0, :2], poses[:, 1, :2], catch, form=cfg.fitness_form)
         logs = []

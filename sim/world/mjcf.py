@@ -273,7 +273,10 @@ def arena_xml(arena: Arena, cfg: ContestConfig, obstacle_slots: int | None = Non
     lines = [f'<geom name="floor" type="plane" pos="{_f(w / 2)} {_f(h / 2)} 0" size="{_f(w / 2 + 0.5)} '
              f'{_f(h / 2 + 0.5)} 0.1" material="floor" contype="0" conaffinity="0" group="{FLOOR_GROUP}"/>']
     # a wall friction of its own: the walls' and obstacles' contacts take it (the higher priority wins)
+    # (no friction at all is a frictionless contact, condim 1: a pyramidal cone of zero width is
+    # degenerate, and robots pressed into such walls were thrown through them)
     fr = ("" if cfg.wall_friction == GEOM_FRICTION
+          else 'condim="1" priority="1" ' if cfg.wall_friction == 0
           else f'friction="{cfg.wall_friction:g} {GEOM_FRICTION_REST}" priority="1" ')
     for name, x, y, sx, sy in walls:
         lines.append(f'<geom name="{name}" type="box" pos="{_f(x)} {_f(y)} {_f(z / 2)}" '

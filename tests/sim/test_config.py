@@ -35,6 +35,7 @@ def test_toml_contest_table(tmp_path):
     ({"drive_kv_turn": [4, 40, 400]}, "drive_kv_turn"),
     ({"wall_friction": -0.1}, "wall_friction"), ({"wall_friction": 2.5}, "wall_friction"),
     ({"wall_friction": "none"}, "wall_friction"), ({"wall_friction": True}, "wall_friction"),
+    ({"wall_friction": 0.0001}, "wall_friction"),
 ])
 def test_bad_values_name_file_and_field(doc, field):
     with pytest.raises(ConfigError) as e:

@@ -862,4 +862,50 @@ def test_a_frictionless_wall_lets_a_pressed_robot_slide_as_the_kinematics_say() 
     assert share[0.4] < 0.6, share
     arena = Arena(width_cm=300.0, height_cm=250.0)
     assert arena_xml(arena, ContestConfig()) == arena_xml(arena, ContestConfig(wall_friction=0.4))
-    assert 'friction="0 0.005 0.0001" priority="1"' in arena_xml(arena, ContestConfig(wall_friction=0.0))
+    assert 'condim="1" priority="1"' in arena_xml(arena, ContestConfig(wall_friction=0.0))
+    assert 'friction="0.1 0.005 0.0001" priority="1"' in arena_xml(arena, ContestConfig(wall_friction=0.1))
+
+
+@pytest.mark.parametrize("kv", [4.0, 40.0])
+def test_frictionless_walls_keep_every_robot_inside_the_arena(kv: float) -> None:
+    """Truth: a robot's origin lies inside its body, which the walls stop, so no origin can ever
+    be outside the walls' inner faces. With `wall_friction` 0 given to MuJoCo as a frictional
+    contact of zero width (condim 3), the standard pair's contests threw a robot through a wall
+    (seed 21 at gain 40: the prey at x -90.6 cm after 52.4 s), and the contest raised
+    `ContestPhysicsError`; as a frictionless contact (condim 1) none does. 24 contests at each
+    end of the yaw-gain range, on the thesis-like numbers."""
+    from pathlib import Path
+
+    from sim.envelope import read_envelope
+
+    env = read_envelope(Path(__file__).resolve().parents[2] / "bench" / "realities" / "thesis-like.json")
+    pred, prey = (read_genome(DATA / f"standard-{s}-20.xml") for s in ("predator", "prey"))
+    res = run_contests([(pred, prey)] * 24, ContestConfig(drive_kv_turn=kv, wall_friction=0.0), (env, env),
+                       list(range(24)))
+    for r in res:
+        xy = r.poses[..., :2]
+        assert np.isfinite(xy).all()
+        assert (xy[..., 0] > 0).all() and (xy[..., 0] < r.arena.width_cm).all()
+        assert (xy[..., 1] > 0).all() and (xy[..., 1] < r.arena.height_cm).all()
+
+
+def test_a_contest_whose_robot_leaves_the_arena_is_refused() -> None:
+    """The engine's own check, given poses by hand (truth: the arena's bounds): a robot origin
+    outside them, or NaN, is refused in one line naming the contest's seed, the robot, where and
+    when, and the set-up; poses inside pass."""
+    from sim.world.engine import ContestPhysicsError
+
+    pred, prey = (read_genome(DATA / f"standard-{s}-20.xml") for s in ("predator", "prey"))
+    cfg = ContestConfig(arena_width_cm=(300.0, 300.0), arena_height_cm=(250.0, 250.0), wall_friction=0.0)
+    batch = ContestBatch([(pred, prey)], cfg, (thesis_preset(), thesis_preset()), [7])
+    t = np.array([0.0, 0.1, 0.2])
+    poses = np.array([[[50.0, 50.0, 0.0], [200.0, 200.0, 0.0]]] * 3)
+    batch._check_inside(0, t, poses)
+    for k, r, value in ((2, 1, (-3.0, 100.0)), (1, 0, (120.0, 251.0)), (1, 0, (np.nan, 10.0))):
+        bad = poses.copy()
+        bad[k, r, :2] = value
+        with pytest.raises(ContestPhysicsError) as e:
+            batch._check_inside(0, t, bad)
+        msg = str(e.value)
+        assert "\n" not in msg and "seed 7" in msg and ("pred", "prey")[r] in msg and f"{t[k]:.2f} s" in msg
+        assert "wall_friction 0" in msg and "300 x 250 cm" in msg
