@@ -19,11 +19,14 @@ from pathlib import Path
 from typing import Any
 
 from calibration.report import envelope_rows
+from sim.config import ContestConfig
 from sim.envelope import Envelope, Interval
 
 MIN_SCALE = 0.05  # of the older estimate, when its interval is narrower
 # aspects an envelope may leave out, and the value their absence means (robots read as walls)
-ABSENT_MEANS = {"ir.robot_factor": 1.0, "motor_speed_scale": 1.0, "ir.incidence_exponent": 0.0}
+# what an envelope without an extension means (the beam: the contest set-up's default cone)
+ABSENT_MEANS = {"ir.robot_factor": 1.0, "motor_speed_scale": 1.0, "ir.incidence_exponent": 0.0,
+                "ir.beam_half_angle_deg": ContestConfig().ir_cone_half_angle_deg}
 
 
 def _floor(name: str) -> float:
@@ -32,6 +35,8 @@ def _floor(name: str) -> float:
         return 0.5  # speeds (cm/s) and distances (cm)
     if name == "ir.incidence_exponent":
         return 0.1  # a power of the cosine
+    if name.endswith("_deg"):
+        return 1.0  # angles (deg)
     return 0.01  # times (s) and probabilities
 
 

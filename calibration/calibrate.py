@@ -367,6 +367,7 @@ def _ir(
     )
     env = _robot_table(env, ir, margin, notes, prior)
     env = _incidence(env, ir, margin, notes, prior)
+    env = _beam(env, ir, notes, prior)
     if resolved:  # the sample-and-hold model itself (envelope extension)
         half = ir.refresh_s / 2
         b_lo, b_hi = ir.latency_boot if np.isfinite(ir.latency_boot[0]) else (ir.latency_s, ir.latency_s)
@@ -381,6 +382,23 @@ def _ir(
         "a telemetry period each side of the estimate (sample ages within one refresh), and the channels' bootstrap"
     )
     return replace(env, ir_delay_s=None, ir_refresh_s=None), ir
+
+
+def _beam(env: Envelope, ir: IrFit, notes: list[str], prior: Envelope) -> Envelope:
+    """ir.beam_half_angle_deg (envelope extension): 0 where the walls' cut-off moves least with the
+    angle of incidence by the beam's axis (`choose_range`: a sensor that reads along one ray), so
+    the simulator casts the axis alone, as the range, the incidence fit and the square-on
+    distances were measured; none where it moves least by the simulator's cone (the contest
+    set-up's beam); the prior's where fewer than two angles placed a cut-off, so neither could be
+    told."""
+    placed = [b for b in ir.range_by_incidence if b.surface == "wall" and np.isfinite(b.range_cm)]
+    if ir.range_measure == "axis":
+        notes.append("ir.beam_half_angle_deg: 0, the beam's axis alone: the walls' cut-off moves least with the "
+                     "angle of incidence by the axis's distance, not by the simulator's cone")
+        return replace(env, ir_beam_half_angle_deg=Interval.fixed(0.0))
+    if len(placed) < 2:
+        return replace(env, ir_beam_half_angle_deg=prior.ir_beam_half_angle_deg)
+    return replace(env, ir_beam_half_angle_deg=None)
 
 
 def _incidence(env: Envelope, ir: IrFit, margin: float, notes: list[str], prior: Envelope) -> Envelope:

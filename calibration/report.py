@@ -52,7 +52,8 @@ def envelope_rows(env: Envelope) -> list[tuple[str, Interval]]:
                   ("ir.delay_s", env.ir_delay_s),
                   ("ir.refresh_s", env.ir_refresh_s), ("ir.robot_factor", env.ir_robot_factor),
                   ("ir.robot_max_range_cm", env.ir_robot_max_range_cm),
-                  ("ir.incidence_exponent", env.ir_incidence_exponent)]
+                  ("ir.incidence_exponent", env.ir_incidence_exponent),
+                  ("ir.beam_half_angle_deg", env.ir_beam_half_angle_deg)]
     rows += [(name, iv) for name, iv in extensions if iv is not None]
     return rows
 

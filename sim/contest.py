@@ -204,4 +204,6 @@ def _extension_draws(d: TrialDraw) -> dict[str, Any]:
         out["ir_robot_max_range_cm"] = d.ir_robot_max_range_cm
     if d.ir_incidence_exponent > 0:
         out["ir_incidence_exponent"] = d.ir_incidence_exponent
+    if d.ir_beam_half_angle_deg is not None:
+        out["ir_beam_half_angle_deg"] = d.ir_beam_half_angle_deg
     return out

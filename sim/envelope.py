@@ -25,6 +25,7 @@ class EnvelopeError(SimError, ValueError):
 
 ROBOT_FACTOR_MAX = 4.0  # ir.robot_factor: a robot reading beyond 4 times a wall's is not a reflectance
 ACCEL_MIN_CM_S2 = 1.0  # actuation_accel_cm_s2: a wheel limited below 1 cm/s^2 would take a minute to start
+BEAM_HALF_ANGLE_MAX_DEG = 45.0  # ir.beam_half_angle_deg: wider than this is no beam
 INCIDENCE_EXPONENT_MAX = 4.0  # ir.incidence_exponent: cos^4 is already a glossy surface's fall-off
 SPEED_SCALE_RANGE = (0.1, 2.0)  # motor_speed_scale: a common factor on a robot's wheel speeds (its battery's charge)
 
@@ -105,6 +106,11 @@ class Envelope:
     # where the response's estimate times that factor is below the estimate at the drawn range
     # (the sensor's threshold acts on the returned signal). None: 0, every angle reads alike
     ir_incidence_exponent: Interval | None = None
+    # the IR beam's half-angle (deg): the simulator's cone of rays (`[contest] ir_cone_rays`) opened
+    # to this instead of `[contest] ir_cone_half_angle_deg`; 0 is the beam's axis alone (a sensor
+    # that reads one ray, as calibration finds where the walls' cut-off is flattest by the axis).
+    # None: the contest set-up's cone
+    ir_beam_half_angle_deg: Interval | None = None
 
     def to_json(self) -> dict[str, Any]:
         """The document as JSON-ready data."""
@@ -139,6 +145,8 @@ class Envelope:
             doc["ir"]["robot_factor"] = self.ir_robot_factor.to_json()
         if self.ir_incidence_exponent is not None:
             doc["ir"]["incidence_exponent"] = self.ir_incidence_exponent.to_json()
+        if self.ir_beam_half_angle_deg is not None:
+            doc["ir"]["beam_half_angle_deg"] = self.ir_beam_half_angle_deg.to_json()
         if self.robot_own is not None:
             doc["ir"]["robot_response"] = _rows_json(self.robot_own[0])
             doc["ir"]["robot_max_range_cm"] = self.robot_own[1].to_json()
@@ -289,6 +297,8 @@ class _Reader:
                         if "robot_factor" in ir else None)
         incidence = (self.interval(ir["incidence_exponent"], "ir.incidence_exponent", 0.0, INCIDENCE_EXPONENT_MAX)
                      if "incidence_exponent" in ir else None)
+        beam = (self.interval(ir["beam_half_angle_deg"], "ir.beam_half_angle_deg", 0.0, BEAM_HALF_ANGLE_MAX_DEG)
+                if "beam_half_angle_deg" in ir else None)
         rows = self.rows(self.get(ir, "response", "ir"), "ir.response")
         robot_rows = self.rows(ir["robot_response"], "ir.robot_response") if "robot_response" in ir else None
         robot_range = (self.interval(ir["robot_max_range_cm"], "ir.robot_max_range_cm", 0.0)
@@ -314,7 +324,8 @@ class _Reader:
                         ir_delay_s=ir_delay,
                         ir_refresh_s=ir_refresh, ir_robot_factor=robot_factor, ir_robot_response=robot_rows,
                         ir_robot_max_range_cm=robot_range, motor_speed_scale=scale,
-                        motor_speed_scale_shared=shared, ir_incidence_exponent=incidence)
+                        motor_speed_scale_shared=shared, ir_incidence_exponent=incidence,
+                        ir_beam_half_angle_deg=beam)
 
     def rows(self, rows_doc: Any, path: str) -> tuple[ResponseRow, ...]:
         """A response table: a non-empty list of rows in ascending distance, readings in 0..255."""
@@ -440,6 +451,7 @@ class TrialDraw:
     actuation_accel_cm_s2: float = math.inf  # the wheels' acceleration limit (inf: none)
     motor_speed_scale: float = 1.0  # the common factor wheel_speed_cm_s already holds (1: none)
     ir_incidence_exponent: float = 0.0  # a wall met at theta reads cos(theta)^this of the response (0: none)
+    ir_beam_half_angle_deg: float | None = None  # the beam's cone half-angle (None: the contest set-up's)
 
     def latency_steps(self, dt_s: float) -> tuple[int, int, int]:
         """(actuation, IR, brush) latencies in physics steps of dt_s (IR: the delay under sample-and-hold)."""
@@ -481,7 +493,8 @@ def draw_trial(env: Envelope, rng: np.random.Generator) -> TrialDraw:
     refresh and the four sensors' phases) are drawn after them and only when the envelope
     gives them, so an envelope without them draws exactly what it always did (the robot factor,
     the robot's own range, the acceleration limit, then the speeds' common factor, which
-    multiplies every drawn wheel speed, then the walls' incidence exponent last of all)."""
+    multiplies every drawn wheel speed, then the walls' incidence exponent, then the beam's
+    half-angle last of all)."""
     period = env.control_period_s.draw(rng)
     speeds = {w: {c: env.motor_speed_cm_s[w][c].draw(rng) for c in COMMANDS} for w in WHEELS}
     base = (period, speeds, env.actuation_latency_s.draw(rng), env.ir_latency_s.draw(rng),
@@ -503,9 +516,10 @@ def draw_trial(env: Envelope, rng: np.random.Generator) -> TrialDraw:
         speeds = {w: {c: v * scale for c, v in speeds[w].items()} for w in WHEELS}
         base = (period, speeds, *base[2:])
     incidence = env.ir_incidence_exponent.draw(rng) if env.ir_incidence_exponent is not None else 0.0
+    beam = env.ir_beam_half_angle_deg.draw(rng) if env.ir_beam_half_angle_deg is not None else None
     return TrialDraw(*base, actuation_time_constant_s=tau, ir_robot_factor=factor,
                      ir_robot_max_range_cm=robot_range, actuation_accel_cm_s2=accel, motor_speed_scale=scale,
-                     ir_incidence_exponent=incidence, **held)
+                     ir_incidence_exponent=incidence, ir_beam_half_angle_deg=beam, **held)
 
 
 def at_estimates(env: Envelope) -> Envelope:
@@ -547,6 +561,8 @@ def fixed_at(env: Envelope, draw: TrialDraw) -> Envelope:
         out = dataclasses.replace(out, actuation_accel_cm_s2=fix(draw.actuation_accel_cm_s2))
     if env.ir_incidence_exponent is not None:
         out = dataclasses.replace(out, ir_incidence_exponent=fix(draw.ir_incidence_exponent))
+    if env.ir_beam_half_angle_deg is not None and draw.ir_beam_half_angle_deg is not None:
+        out = dataclasses.replace(out, ir_beam_half_angle_deg=fix(draw.ir_beam_half_angle_deg))
     return out
 
 

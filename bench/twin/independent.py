@@ -12,7 +12,9 @@ assumptions. This world is written apart from both and differs from their model 
   drives (`castor_deg_s_per_cm_s`, a turn proportional to speed).
 - **Body.** A robot is the convex hull of its outline (`body` "outline", the default), or a
   disc of the outline's largest radius (`body` "disc", the body of this world's runs before
-  the outline was); walls and the other robot stop it (it slides along them). The hull is
+  the outline was); walls and the other robot stop it (it slides along them). Pressed into a
+  wall, it keeps `wall_slide` of its motion along the wall: 1, the default, slides without
+  friction; 0 holds it where it met the wall, as tyres that grip sideways would. The hull is
   this module's own geometry (monotone-chain hull, separating axes), not the simulator's
   rounded collision prism.
 - **IR.** One ray along the sensor's axis; what it meets reflects by the cosine of the angle
@@ -64,12 +66,14 @@ class IndependentPhysics:
     ir_noise_sd: float = 4.0
     bounce_s: float = 0.015
     body: str = "outline"  # or "disc"
+    wall_slide: float = 1.0  # share of its motion along a wall that a robot pressed into it keeps
 
 
 # what each of IndependentPhysics's numbers may be: (lowest, highest), both allowed
 PHYSICS_RANGE = {"accel_cm_s2": (1.0, 10000.0), "droop_per_min": (0.0, 0.5), "slip": (0.0, 0.9),
                  "castor_deg_s_per_cm_s": (-10.0, 10.0), "robot_reflectance": (0.0, 4.0),
-                 "crosstalk": (0.0, 255.0), "ir_noise_sd": (0.0, 100.0), "bounce_s": (0.0, 1.0)}
+                 "crosstalk": (0.0, 255.0), "ir_noise_sd": (0.0, 100.0), "bounce_s": (0.0, 1.0),
+                 "wall_slide": (0.0, 1.0)}
 BODIES = ("outline", "disc")  # what IndependentPhysics.body may be
 
 
@@ -257,14 +261,19 @@ class IndependentWorld(PoseLog):
             nx, ny = x + v * math.cos(th) * dt, y + v * math.sin(th) * dt
         nth = (th + w * dt + math.pi) % (2 * math.pi) - math.pi
         if self.disc:
-            nx, ny = self._disc_stop(name, nx, ny)
+            nx, ny = self._disc_stop(name, nx, ny, x, y)
         else:
-            nx, ny = self._hull_stop(name, nx, ny, nth)
+            nx, ny = self._hull_stop(name, nx, ny, nth, x, y)
         r.pose = np.array([nx, ny, nth])
 
-    def _disc_stop(self, name: str, nx: float, ny: float) -> tuple[float, float]:
+    def _disc_stop(self, name: str, nx: float, ny: float, x: float, y: float) -> tuple[float, float]:
         rad = self.radius[name]
         W, H = self.arena_cm
+        keep = self.phys.wall_slide
+        if keep < 1.0:  # a wall it presses into holds back its motion along that wall
+            at_x, at_y = not rad <= nx <= W - rad, not rad <= ny <= H - rad
+            ny = y + keep * (ny - y) if at_x else ny
+            nx = x + keep * (nx - x) if at_y else nx
         nx, ny = min(max(nx, rad), W - rad), min(max(ny, rad), H - rad)  # walls stop it; it slides along
         for other, o in self.robots.items():  # and so does the other robot
             if other == name:
@@ -275,17 +284,28 @@ class IndependentWorld(PoseLog):
                 nx, ny = o.pose[0] + (nx - o.pose[0]) * gap / d, o.pose[1] + (ny - o.pose[1]) * gap / d
         return nx, ny
 
-    def _hull_stop(self, name: str, nx: float, ny: float, nth: float) -> tuple[float, float]:
-        """Where walls and the other robot leave a hull body that moved (or turned) to (nx, ny, nth):
-        moved back out of each, the shortest way, so it slides along them."""
+    def _hull_stop(self, name: str, nx: float, ny: float, nth: float, x: float, y: float) -> tuple[float, float]:
+        """Where walls and the other robot leave a hull body that moved (or turned) from (x, y) to
+        (nx, ny, nth): moved back out of each, the shortest way, so it slides along them (along a
+        wall it keeps `wall_slide` of that motion)."""
         W, H = self.arena_cm
         rad = self.radius[name]  # the hull lies within it: nothing beyond it can touch (no test needed)
-        for _ in range(3):
+        keep = self.phys.wall_slide
+        for i in range(3):
             if min(nx, ny, W - nx, H - ny) < rad:
                 poly = placed(self.hull[name], (nx, ny, nth))
                 lo, hi = poly.min(0), poly.max(0)
-                nx += max(0.0, -lo[0]) - max(0.0, hi[0] - W)
-                ny += max(0.0, -lo[1]) - max(0.0, hi[1] - H)
+                px = max(0.0, -lo[0]) - max(0.0, hi[0] - W)
+                py = max(0.0, -lo[1]) - max(0.0, hi[1] - H)
+                if keep < 1.0 and i == 0:  # a wall it presses into holds back its motion along that wall
+                    ny = y + keep * (ny - y) if px else ny
+                    nx = x + keep * (nx - x) if py else nx
+                    poly = placed(self.hull[name], (nx, ny, nth))
+                    lo, hi = poly.min(0), poly.max(0)
+                    px = max(0.0, -lo[0]) - max(0.0, hi[0] - W)
+                    py = max(0.0, -lo[1]) - max(0.0, hi[1] - H)
+                nx += px
+                ny += py
             moved = False
             for other, o in self.robots.items():
                 if other == name or math.hypot(nx - o.pose[0], ny - o.pose[1]) >= rad + self.radius[other]:

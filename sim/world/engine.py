@@ -194,6 +194,10 @@ class _Robots:
         # test takes the estimate as never rising with distance (`sim.envelope.signal_curve`)
         self.incidence = np.array([[d.ir_incidence_exponent for d in row] for row in draws])
         self.slanted = bool((self.incidence > 0).any())
+        # the IR beam's half-angle (deg): the envelope's (extension) where it gives one, else the
+        # contest set-up's cone; 0 puts every ray of the cone on the beam's axis
+        self.beam_half_deg = np.array([[cfg.ir_cone_half_angle_deg if d.ir_beam_half_angle_deg is None
+                                        else d.ir_beam_half_angle_deg for d in row] for row in draws])
         self.resp_est = np.zeros_like(self.resp_x)
         for ri, env in enumerate(envelopes):
             self.resp_est[ri, :len(env.ir_response)] = signal_curve(env.ir_response)
@@ -398,8 +402,13 @@ class ContestBatch:
         k = len(self.models)
         rob = self.rob
         p = rob.pos * CM  # (k, 2, 8, 3)
-        ir_yaw = rob.yaw[..., :4, None] + self.offsets[:, 0]  # (k, 2, 4, nr)
-        ir_pitch = np.broadcast_to(self.offsets[:, 1], ir_yaw.shape)
+        # each robot's cone (k, 2, nr, 2): the set-up's offsets scaled to its half-angle (exactly the
+        # set-up's at a scale of 1), or a cone of 1 deg scaled where the set-up's has none
+        base = self.cfg.ir_cone_half_angle_deg
+        per = (self.offsets * (rob.beam_half_deg / base)[:, :, None, None] if base > 0
+               else beams.cone_offsets(1.0, nr) * rob.beam_half_deg[:, :, None, None])
+        ir_yaw = rob.yaw[..., :4, None] + per[:, :, None, :, 0]  # (k, 2, 4, nr)
+        ir_pitch = np.broadcast_to(per[:, :, None, :, 1], ir_yaw.shape)
         ir_v = np.stack([np.cos(ir_pitch) * np.cos(ir_yaw), np.cos(ir_pitch) * np.sin(ir_yaw),
                          np.sin(ir_pitch)], -1).reshape(k, 2, 4 * nr, 3)
         br_v = np.stack([np.cos(rob.yaw[..., 4:]), np.sin(rob.yaw[..., 4:]), np.zeros((k, 2, 4))], -1)

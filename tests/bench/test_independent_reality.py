@@ -122,6 +122,38 @@ def test_a_wall_stops_a_disc_body_where_the_disc_touches() -> None:
 
 
 @pytest.mark.cpu
+@pytest.mark.parametrize("body", ["outline", "disc"])
+def test_a_robot_pressed_into_a_wall_keeps_its_wall_slide_share_of_the_motion_along_it(body: str) -> None:
+    """Truth: the option's definition and the model's kinematics. Driven into the east wall at 30
+    deg with both wheels fast forward (the heading turns with the wheels whatever the contact),
+    the robot's motion along the wall after it meets it is the free slide times `wall_slide`:
+    none at 0, half the slide of 1 at 0.5. Before the wall is met the paths are the same."""
+    ys, met = {}, {}
+    for keep in (1.0, 0.5, 0.0):
+        world = one_robot((295.0, 140.0, 30.0), ("fastforward", "fastforward"), replace(STILL, body=body,
+                                                                                           wall_slide=keep))
+        path = run(world, 3.0)
+        if body == "outline":
+            touching = []
+            for _, p in path:
+                world.robots["pred"].pose = p
+                touching.append(_front_x(world) > 325.0 - 1e-6)
+        else:
+            radius = max(math.hypot(x, y) for x, y in world.robots["pred"].spec.footprint_cm)
+            touching = [p[0] > 325.0 - radius - 1e-6 for _, p in path]
+        k = touching.index(True)
+        assert all(touching[k:])  # pressed against it to the end
+        met[keep], ys[keep] = k, np.array([p[1] for _, p in path])
+    assert met[0.0] == met[0.5] == met[1.0]
+    k = met[1.0]
+    assert np.array_equal(ys[0.0][:k], ys[1.0][:k])
+    slide = ys[1.0][-1] - ys[1.0][k]
+    assert slide > 20.0  # the free robot slides a measurable way
+    assert abs(ys[0.0][-1] - ys[0.0][k]) < 1e-9
+    assert ys[0.5][-1] - ys[0.5][k] == pytest.approx(0.5 * slide, rel=0.02)
+
+
+@pytest.mark.cpu
 @pytest.mark.parametrize("yaw", [0.0, 35.0, 90.0, 180.0])
 def test_a_robot_driven_into_the_other_ends_touching_it_as_the_bench_scores_a_touch(yaw: float) -> None:
     """Truth: the bench scorer's own touch test (`bench.score`, the simulator's collision outline
@@ -405,11 +437,16 @@ def test_ir_range_on_the_independent_world(calibrated) -> None:  # type: ignore[
     out 37.9-40.7 cm. Calibration fits the exponent (ir.incidence_exponent) within 0.15 of 1 and
     says so, and by the readings' square-on distances the range's interval no longer spans the
     slanted walls' cut-offs (it spanned 25.0-47.0 cm on such recordings without the extension):
-    its low end is within 10 % of 45. By distance alone the slanted walls still cut off nearer."""
+    its low end is within 10 % of 45. By distance alone the slanted walls still cut off nearer.
+    The cut-off moves least by the beam's axis (this world casts one ray), so the envelope says
+    the simulator is to cast the axis alone (ir.beam_half_angle_deg 0)."""
     env, ir = calibrated.envelope, calibrated.ir
     truth = REALITY.ir_max_range_cm.estimate
     assert env.ir_max_range_cm.estimate == pytest.approx(truth, rel=0.05)
     assert ir.range_measure == "axis"
+    # so the simulator is to cast the axis alone (ir.beam_half_angle_deg 0), as this world's IR does
+    assert env.ir_beam_half_angle_deg == Interval.fixed(0.0)
+    assert any(n.startswith("ir.beam_half_angle_deg: 0, the beam's axis alone") for n in calibrated.notes)
     inc = ir.incidence
     assert inc is not None and inc.significant and env.ir_incidence_exponent is not None
     assert abs(env.ir_incidence_exponent.estimate - 1.0) < 0.15, env.ir_incidence_exponent

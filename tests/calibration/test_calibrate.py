@@ -104,6 +104,8 @@ def test_ir_range_response_and_brush_errors_are_recovered(calibration) -> None: 
     # nor that the walls' return falls with it (ir.incidence_exponent): the cone's return does not
     inc = calibration.ir.incidence
     assert env.ir_incidence_exponent is None and (inc is None or not inc.significant), inc
+    # and its beam is the set-up's cone (ir.beam_half_angle_deg not written), not the axis alone
+    assert calibration.ir.range_measure == "cone" and env.ir_beam_half_angle_deg is None
 
 
 def test_the_envelope_is_a_valid_document_with_provenance(calibration, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]

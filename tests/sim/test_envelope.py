@@ -390,6 +390,32 @@ def test_the_incidence_exponent_round_trips_is_drawn_last_and_is_checked(tmp_pat
     assert wall_incidence(rows, 30.0, 0.25, 0.5, 50.0)[0] == pytest.approx(0.5)
 
 
+def test_the_beam_half_angle_round_trips_is_drawn_last_and_is_checked(tmp_path):
+    """`ir.beam_half_angle_deg` (docs/envelope.md): written and read back as given, absent unless
+    given, drawn after every other draw (everything else draws the same values) and None when
+    absent, fixed by `fixed_at`, and a half-angle outside [0, 45] refused naming the field."""
+    from sim.envelope import fixed_at
+
+    plain = dataclasses.replace(_extended(), ir_incidence_exponent=Interval(1.0, 0.9, 1.2))
+    env = dataclasses.replace(plain, ir_beam_half_angle_deg=Interval(4.0, 2.0, 6.0))
+    write_envelope(env, tmp_path / "e.json")
+    doc = json.loads((tmp_path / "e.json").read_text())
+    assert doc["ir"]["beam_half_angle_deg"] == {"estimate": 4.0, "low": 2.0, "high": 6.0}
+    assert read_envelope(tmp_path / "e.json") == env
+    assert "beam_half_angle_deg" not in plain.to_json()["ir"]
+    for seed in range(20):
+        a, b = draw_trial(plain, np.random.default_rng(seed)), draw_trial(env, np.random.default_rng(seed))
+        assert a.ir_beam_half_angle_deg is None and 2.0 <= b.ir_beam_half_angle_deg <= 6.0
+        assert dataclasses.replace(b, ir_beam_half_angle_deg=None) == a
+    draw = draw_trial(dataclasses.replace(env, motor_speed_scale=None), np.random.default_rng(3))
+    assert fixed_at(dataclasses.replace(env, motor_speed_scale=None), draw).ir_beam_half_angle_deg == \
+        Interval.fixed(draw.ir_beam_half_angle_deg)
+    doc["ir"]["beam_half_angle_deg"] = {"estimate": 50.0, "low": 50.0, "high": 50.0}
+    with pytest.raises(EnvelopeError, match=r"e2.json: field ir.beam_half_angle_deg .* within \[0, 45\]"):
+        (tmp_path / "e2.json").write_text(json.dumps(doc))
+        read_envelope(tmp_path / "e2.json")
+
+
 def test_the_incidence_signal_test_takes_the_response_as_never_rising_with_distance():
     """`signal_curve`: a measured table whose last row is above the one before it (100 at 40 cm,
     110 at 45) must not cut off a wall met almost square on short of a 45 cm range. Truth: by

@@ -909,3 +909,34 @@ def test_a_contest_whose_robot_leaves_the_arena_is_refused() -> None:
         msg = str(e.value)
         assert "\n" not in msg and "seed 7" in msg and ("pred", "prey")[r] in msg and f"{t[k]:.2f} s" in msg
         assert "wall_friction 0" in msg and "300 x 250 cm" in msg
+
+
+@pytest.mark.parametrize("half", [0.0, 5.0, 10.0, None])
+def test_the_envelope_s_beam_half_angle_opens_the_cone_to_it(half) -> None:
+    """`ir.beam_half_angle_deg` (envelope extension). Truth: plane geometry. A robot 20 cm from the
+    east wall whose sensor's axis meets the wall at 40 deg of incidence: the axis ray travels
+    h / cos(40), and of a cone of half-angle a the ray nearest the wall's normal travels
+    h / cos(40 - a), the nearest of the beam's rays being the reading's distance. With no beam in
+    the envelope the contest set-up's cone (10 deg) is cast; 0 casts the axis alone (as a cone of
+    rays all on the axis, so exactly the distance `ir_cone_rays` 1 gives)."""
+    from sim.envelope import Interval
+
+    pred, prey = (read_genome(DATA / f"standard-{s}-20.xml") for s in ("predator", "prey"))
+    env = thesis_preset()
+    if half is not None:
+        env = dataclasses.replace(env, ir_beam_half_angle_deg=Interval.fixed(half))
+    cfg = ContestConfig(arena_width_cm=(300.0, 300.0), arena_height_cm=(250.0, 250.0))
+    batch = ContestBatch([(pred, prey)], cfg, (env, env), [0])
+    ph = phenotype(pred)
+    sensor = next(sn for sn in ph.sensors if sn.type == "IR")
+    k = ("IR1", "IR2", "IR3", "IR4").index(sensor.id)
+    yaw = math.radians(40.0 - sensor.yaw_deg)  # the sensor's axis 40 deg off the east wall's normal
+    c, s_ = math.cos(yaw), math.sin(yaw)
+    sx, sy, _ = sensor.position
+    ox, oy = sx * c - sy * s_, sx * s_ + sy * c
+    h = 20.0  # the sensor's distance from the wall
+    x = 300.0 - h - ox
+    poses = np.array([[[x * 0.01, (125.0 - oy) * 0.01, yaw], [0.5, 0.5, 0.0]]])
+    ir, _ = batch.sense_at(poses)
+    a = 10.0 if half is None else half
+    assert ir[0, 0, k] == pytest.approx(h / math.cos(math.radians(40.0 - a)), abs=0.05), (half, ir[0, 0])
