@@ -26,7 +26,7 @@ import numpy as np
 
 from bench.errors import BenchError
 from bench.twin.timeline import PoseLog, command_at, delayed
-from calibration.geometry import beam_axis_hits, beam_distances, brush_touching
+from calibration.geometry import IR_CONE_HALF_ANGLE_DEG, beam_axis_hits, beam_distances, brush_touching
 from calibration.recording import Obstacle, Recording, RobotSpec
 from sim.chassis import BRUSH_LENGTH_CM
 from sim.config import ContestConfig
@@ -185,6 +185,9 @@ class TwinWorld(PoseLog):
         slant = 0.0 if env.ir_incidence_exponent is None else env.ir_incidence_exponent.estimate
         factor = 1.0 if env.ir_robot_factor is None else env.ir_robot_factor.estimate
         robots_differ = factor != 1.0 or env.robot_table
+        # the beam's half-angle: the profile's own (ir.beam_half_angle_deg, 0 the axis alone) or the simulator's cone
+        beam_half = (IR_CONE_HALF_ANGLE_DEG if env.ir_beam_half_angle_deg is None
+                     else env.ir_beam_half_angle_deg.estimate)
         if self.engine is not None:
             ir_d, br_d, near, cos_w = self.engine.surfaces({role: self.robots[n].pose
                                                             for n, role in self.role_of.items()})
@@ -205,7 +208,7 @@ class TwinWorld(PoseLog):
                         robot = bool(engine_robot[name][s.channel])
                         cos_i = float(engine_cos[name][s.channel])
                     else:
-                        d = float(beam_distances(self.scene, name, s, poses)[0])
+                        d = float(beam_distances(self.scene, name, s, poses, beam_half)[0])
                         if robots_differ or slant > 0:
                             _, axis_cos, axis_robot = beam_axis_hits(self.scene, name, s, poses)
                             robot = robots_differ and bool(axis_robot[0])

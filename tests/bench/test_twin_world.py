@@ -336,3 +336,29 @@ def test_the_engine_worlds_yaw_gain_at_walls_is_the_profiles_unmodelled_drive_kv
         f.write_text(json.dumps(doc))
         with pytest.raises(BenchError, match=f"{f}: field unmodelled.drive_kv_turn"):
             read_reality(str(f))
+
+
+@pytest.mark.parametrize("half", [None, 0.0])
+def test_a_profile_with_a_beam_half_angle_reads_along_that_beam(half) -> None:
+    """A reality profile's `ir.beam_half_angle_deg` (noise-free table), one robot (the twin's own
+    beams, not the engine's): IR1 meets the east wall at 40 deg from its normal, its axis 25 cm
+    long. Truth: plane geometry and the profile's table. The simulator's cone (no beam in the
+    profile) reads at its edge ray's distance, 25 cos(40) / cos(30) = 22.1 cm; with 0, the axis
+    alone, at 25 cm."""
+    from sim.envelope import Interval
+
+    real = read_reality("thesis-like")
+    real = dataclasses.replace(real, ir_response=tuple(dataclasses.replace(r, low=r.estimate, high=r.estimate)
+                                                       for r in real.ir_response))
+    if half is not None:
+        real = dataclasses.replace(real, ir_beam_half_angle_deg=Interval.fixed(half))
+    a = math.radians(40.0)
+    x = 325.0 - 25.0 * math.cos(a) - 8.0 * math.cos(a)
+    spec = dataclasses.replace(default_robot("pred", 10), sensors=(SensorMount("IR1", "ir", (8.0, 0.0), 0.0),))
+    w = TwinWorld(real, [TwinRobot(spec, np.array([x, 140.0, a]), motors=lambda: ("stop", "stop"))],
+                  (325.0, 280.0), seed=1)
+    run(w, 0.0, 1.0)
+    d = 25.0 if half == 0.0 else 25.0 * math.cos(a) / math.cos(math.radians(30.0))
+    rows = real.ir_response
+    want = int(np.rint(np.interp(d, [r.distance_cm for r in rows], [r.estimate for r in rows])))
+    assert int(w.readings("pred")[0][0]) == want
