@@ -338,7 +338,11 @@ def fit_ir(runs: list[RobotRun], bin_cm: float = 5.0, half_angle: float = IR_CON
             square = rng = incidence.range_cm
         by_angle, per_range = incidence.by_angle, incidence.per_sensor
         table_raw = raw / np.concatenate([wall_cosines(c[2]) for c in chans]) ** incidence.exponent
-    rows = _response_rows(d, table_raw, ~(on_robot & separate), rng, bin_cm, 5)
+    # the table by the chosen measure's distances: the beam the simulator is to cast
+    # (ir.beam_half_angle_deg 0 for the axis); by the cone's, an axis beam's slanted readings sat
+    # nearer than they were met, and the table read low (by 9 raw units on the independent world)
+    d_table = d if measure == "cone" else np.concatenate([by_measure(measure)(c[2]) for c in chans])
+    rows = _response_rows(d_table, table_raw, ~(on_robot & separate), rng, bin_cm, 5)
     # the other robot's own cut-off and rows, from its readings alone, when both sides of the
     # cut-off hold enough of them (contest recordings; the ir-robot script sees it only close up)
     robot_rows, robot_range = robot_table(d, raw, on_robot, bin_cm) if separate else ([], math.nan)

@@ -455,6 +455,15 @@ def test_ir_range_on_the_independent_world(calibrated) -> None:  # type: ignore[
     assert slanted and max(slanted) < 0.9 * truth
     assert env.ir_max_range_cm.low >= 0.9 * truth, env.ir_max_range_cm
     assert any(n.startswith("ir.incidence_exponent: the walls' readings fall as cos^") for n in calibrated.notes)
+    # the response table is by the axis's distances too, so it reads as the profile's table (this
+    # world's definition: that table, times the cosine, plus noise of sd 4); by the cone's
+    # distances its rows sat nearer than their readings were met and read 9 raw units low
+    x = np.array([r.distance_cm for r in env.ir_response])
+    est = np.array([r.estimate for r in env.ir_response])
+    truth_rows = REALITY.ir_response
+    want = np.interp(x, [r.distance_cm for r in truth_rows], [r.estimate for r in truth_rows])
+    inside = (x >= 5.0) & (x <= 40.0)
+    assert inside.sum() >= 4 and abs(float(np.mean(est[inside] - want[inside]))) < 4.0, list(zip(x, est, want))
 
 
 def test_ir_latency_on_the_independent_world(calibrated) -> None:  # type: ignore[no-untyped-def]
