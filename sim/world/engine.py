@@ -80,11 +80,6 @@ class ContestSetup:
     kv_turn: float  # the yaw servos' gain (`ContestConfig.drive_kv_turn`, drawn from a range)
 
 
-def cone_offsets(cfg: ContestConfig) -> np.ndarray:
-    """(rays, 2) [yaw, pitch] offsets (rad) of an IR beam's rays from its axis (`sim.beams`)."""
-    return beams.cone_offsets(cfg.ir_cone_half_angle_deg, cfg.ir_cone_rays)
-
-
 def prepare(cfg: ContestConfig, envelopes: tuple[Envelope, Envelope], phenos: tuple[Phenotype, Phenotype],
             seed: int, start: tuple[Pose, Pose] | None = None) -> ContestSetup:
     """The contest's draws: arena, start poses (unless given), per-robot envelope draws and per-reading noise."""
@@ -336,7 +331,10 @@ class ContestBatch:
         self.wall_height_m = cfg.wall_height_cm * CM
         # a beam can meet the other robot only through its bounding circle and within the beam's length
         self.radius = np.array([[robot_radius_cm(p) + 0.5 for p in pair] for pair in self.phenos]) * CM
-        n_ir = 4 * cfg.ir_cone_rays
+        # a batch whose every beam is its axis alone (ir.beam_half_angle_deg 0) casts the axis only:
+        # the same distances (the nearest of rays that all lie on the axis) for a fifth of the IR rays
+        rays = 1 if bool((self.rob.beam_half_deg == 0).all()) else cfg.ir_cone_rays
+        n_ir = 4 * rays
         self.ray_len = np.empty((len(self.models), 2, n_ir + 4))
         self.ray_len[:, :, :n_ir] = (self.rob.max_range[:, :, None] + 1.0) * CM
         self.ray_len[:, :, n_ir:] = (ch.BRUSH_LENGTH_CM + 1.0) * CM
@@ -345,7 +343,7 @@ class ContestBatch:
             mask = np.zeros(6, np.uint8)
             mask[g] = 1
             self.groups.append(mask)
-        self.offsets = cone_offsets(cfg)
+        self.offsets = beams.cone_offsets(cfg.ir_cone_half_angle_deg, rays)
         self._buf: list[np.ndarray] | None = None
         self._plan: tuple[np.ndarray, ...] | None = None
         self._due: tuple[int, np.ndarray, np.ndarray] | None = None

@@ -911,14 +911,16 @@ def test_a_contest_whose_robot_leaves_the_arena_is_refused() -> None:
         assert "wall_friction 0" in msg and "300 x 250 cm" in msg
 
 
-@pytest.mark.parametrize("half", [0.0, 5.0, 10.0, None])
-def test_the_envelope_s_beam_half_angle_opens_the_cone_to_it(half) -> None:
+@pytest.mark.parametrize("half, prey_cone", [(0.0, False), (0.0, True), (5.0, False), (10.0, False), (None, False)])
+def test_the_envelope_s_beam_half_angle_opens_the_cone_to_it(half, prey_cone) -> None:
     """`ir.beam_half_angle_deg` (envelope extension). Truth: plane geometry. A robot 20 cm from the
     east wall whose sensor's axis meets the wall at 40 deg of incidence: the axis ray travels
     h / cos(40), and of a cone of half-angle a the ray nearest the wall's normal travels
     h / cos(40 - a), the nearest of the beam's rays being the reading's distance. With no beam in
     the envelope the contest set-up's cone (10 deg) is cast; 0 casts the axis alone (as a cone of
-    rays all on the axis, so exactly the distance `ir_cone_rays` 1 gives)."""
+    rays all on the axis, so exactly the distance `ir_cone_rays` 1 gives). A batch whose every
+    beam is the axis casts the axis alone; with the prey on the set-up's cone (`prey_cone`) it
+    casts five rays a beam, the predator's all on its axis."""
     from sim.envelope import Interval
 
     pred, prey = (read_genome(DATA / f"standard-{s}-20.xml") for s in ("predator", "prey"))
@@ -926,7 +928,8 @@ def test_the_envelope_s_beam_half_angle_opens_the_cone_to_it(half) -> None:
     if half is not None:
         env = dataclasses.replace(env, ir_beam_half_angle_deg=Interval.fixed(half))
     cfg = ContestConfig(arena_width_cm=(300.0, 300.0), arena_height_cm=(250.0, 250.0))
-    batch = ContestBatch([(pred, prey)], cfg, (env, env), [0])
+    batch = ContestBatch([(pred, prey)], cfg, (env, thesis_preset() if prey_cone else env), [0])
+    assert len(batch.offsets) == (1 if half == 0.0 and not prey_cone else 5)
     ph = phenotype(pred)
     sensor = next(sn for sn in ph.sensors if sn.type == "IR")
     k = ("IR1", "IR2", "IR3", "IR4").index(sensor.id)
