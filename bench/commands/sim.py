@@ -44,6 +44,8 @@ def cmd_show(args: argparse.Namespace) -> int:
         print(f"    {'':<22} {r.distance_cm:>8g}       {r.estimate:g}  [{r.low:g}, {r.high:g}]")
     if env.ir_incidence_exponent is not None:
         print(f"  IR incidence exponent    {_iv(env.ir_incidence_exponent)}  (a wall at theta reads cos(theta)^this)")
+    if env.ir_beam_half_angle_deg is not None:
+        print(f"  IR beam half-angle (deg) {_iv(env.ir_beam_half_angle_deg)}  (the cone's rays; 0: the axis alone)")
     if env.ir_robot_factor is not None:
         print(f"  IR robot factor          {_iv(env.ir_robot_factor)}  (the other robot over the walls' response)")
     if env.ir_robot_response is not None and env.ir_robot_max_range_cm is not None:

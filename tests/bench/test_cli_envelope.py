@@ -46,6 +46,7 @@ def test_show_lists_the_extensions_and_a_lone_refresh_is_one_line(tmp_path):
     doc["ir"]["robot_response"] = [{"distance_cm": 20, "estimate": 101, "low": 90, "high": 110}]
     doc["ir"]["robot_max_range_cm"] = {"estimate": 50, "low": 48, "high": 52}
     doc["ir"]["incidence_exponent"] = {"estimate": 1.0, "low": 0.9, "high": 1.1}
+    doc["ir"]["beam_half_angle_deg"] = {"estimate": 0.0, "low": 0.0, "high": 0.0}
     (tmp_path / "x.json").write_text(json.dumps(doc))
     r = run("envelope", "show", str(tmp_path / "x.json"))
     assert r.returncode == 0, r.stderr
@@ -53,6 +54,7 @@ def test_show_lists_the_extensions_and_a_lone_refresh_is_one_line(tmp_path):
     assert "IR refresh (s)           0.1" in r.stdout and "IR robot factor          0.9  [0.8, 1]" in r.stdout
     assert "IR robot max range (cm)  50  [48, 52]" in r.stdout and "101  [90, 110]" in r.stdout
     assert "IR incidence exponent    1  [0.9, 1.1]" in r.stdout
+    assert "IR beam half-angle (deg) 0  (the cone's rays; 0: the axis alone)" in r.stdout
     del doc["ir"]["delay_s"]
     (tmp_path / "y.json").write_text(json.dumps(doc))
     r = run("envelope", "show", str(tmp_path / "y.json"))
