@@ -984,6 +984,9 @@ def run_demo(*, out: Path, seed: int | None = None, quick: bool = False, reality
                         + (" (batteries, drawn together)" if fitted.motor_speed_scale_shared else " (battery)"))
                 + f", IR latency "
                 f"{fitted.ir_latency_s.estimate * 1000:.0f} ms, IR range {fitted.ir_max_range_cm.estimate:.1f} cm"
+                + ("" if fitted.ir_beam_half_angle_deg is None
+                   else " along the beam's axis alone" if fitted.ir_beam_half_angle_deg.high == 0
+                   else f" in a cone of {fitted.ir_beam_half_angle_deg.estimate:g} deg")
                 + ("" if change is None else f"; moved {change['mean']} on average, most in {change['largest']}")
             )
             sets = {"fitted": fitted, "perfect": perfect}
