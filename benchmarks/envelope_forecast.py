@@ -2,7 +2,7 @@
 each envelope, with the demo's seeds, and the set's figures side by side.
 
     .venv/bin/python benchmarks/envelope_forecast.py REC_DIR [REC_DIR ...] --envelope NAME=FILE [...]
-        [--closest-lag] [--at-estimates] [--sim-trials 10] [--seed 2005]
+        [--closest-lag] [--at-estimates] [--axis-beam] [--config EXP.toml] [--sim-trials 10] [--seed 2005]
 
 Each REC_DIR is one contest recording of the same two controllers (a demo run's
 `recordings/contest-fitted-K`, or a `world_ablation.py` variant's); trial K's simulated
@@ -12,10 +12,14 @@ scored with the first-order lag its calibration fitted beside the ramp (`fit.act
 as envelopes held before the ramp extension: the lag's dead time (its interval shifted with it)
 and time constant, and no limit. With `--at-estimates`, each envelope is also scored with every
 interval at its estimate (NAME@estimates, `sim.envelope.at_estimates`): calibration's best values
-without the width it adds for what it does not know. Per envelope it prints the bench catches, the simulated catch
-rate, the Brier score with its 95 % interval and its p as simulated, and the transfer ratios
-with theirs; then each trial's simulated catch rate under each envelope. The last line is one
-JSON object with every figure.
+without the width it adds for what it does not know. With `--axis-beam`, each envelope is also
+scored with its IR beam the axis alone (NAME@axis: `ir.beam_half_angle_deg` 0, what calibration
+writes for a sensor that reads along one ray), and without the field (NAME@cone, the set-up's
+cone) where it has one. `--config` gives the simulator's contest set-up (a `[contest]` table, e.g.
+a run's `drive_kv_turn` range; default the simulator's own). Per envelope it prints the bench
+catches, the simulated catch rate, the Brier score with its 95 % interval and its p as
+simulated, and the transfer ratios with theirs; then each trial's simulated catch rate under
+each envelope. The last line is one JSON object with every figure.
 """
 
 from __future__ import annotations
@@ -37,6 +41,7 @@ from bench.score import score_recording  # noqa: E402
 from calibration.errors import CalibrationPackageError  # noqa: E402
 from calibration.recording import read_recording  # noqa: E402
 from calibration.track import track_recording  # noqa: E402
+from sim.config import ConfigError, read_config  # noqa: E402
 from sim.envelope import Envelope, EnvelopeError, Interval, at_estimates, read_envelope  # noqa: E402
 
 
@@ -67,6 +72,8 @@ def main() -> int:
     ap.add_argument("--envelope", action="append", required=True, metavar="NAME=FILE")
     ap.add_argument("--closest-lag", action="store_true")
     ap.add_argument("--at-estimates", action="store_true")
+    ap.add_argument("--axis-beam", action="store_true")
+    ap.add_argument("--config", type=Path, metavar="EXP.toml")
     ap.add_argument("--sim-trials", type=int, default=10)
     ap.add_argument("--seed", type=int, default=2005)
     args = ap.parse_args()
@@ -85,6 +92,16 @@ def main() -> int:
             envelopes[f"{name}-lag"] = closest_lag(envelopes[name], path)
     if args.at_estimates:
         envelopes.update({f"{name}@estimates": at_estimates(env) for name, env in list(envelopes.items())})
+    if args.axis_beam:
+        for name, env in list(envelopes.items()):
+            if env.ir_beam_half_angle_deg is not None:
+                envelopes[f"{name}@cone"] = dataclasses.replace(env, ir_beam_half_angle_deg=None)
+            if env.ir_beam_half_angle_deg != Interval.fixed(0.0):
+                envelopes[f"{name}@axis"] = dataclasses.replace(env, ir_beam_half_angle_deg=Interval.fixed(0.0))
+    try:
+        config = read_config(args.config) if args.config else None
+    except ConfigError as exc:
+        raise CliError(str(exc)) from None
     per: dict[str, list[dict[str, Any]]] = {n: [] for n in envelopes}
     for i, rec in enumerate(args.recordings):
         k = trial_number(rec, i)
@@ -92,7 +109,7 @@ def main() -> int:
             tracks = track_recording(read_recording(rec))  # once: the same video for every envelope
             for name, env in envelopes.items():
                 s = score_recording(rec, envelope=env, sim_trials=args.sim_trials, seed=args.seed + 1000 * k,
-                                    tracks=tracks).summary
+                                    tracks=tracks, config=config).summary
                 per[name].append(s)
         except CalibrationPackageError as exc:
             raise CliError(str(exc)) from None
