@@ -8,6 +8,12 @@ import sys
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# no test is timed (machines here are shared): Hypothesis's per-example deadline of 200 ms failed a
+# pure computation whose example stalled for 0.7 s while the computation lane ran at idle priority
+settings.register_profile("gapbench", deadline=None)
+settings.load_profile("gapbench")
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).resolve().parent / "data"
