@@ -291,19 +291,20 @@ class IndependentWorld(PoseLog):
         W, H = self.arena_cm
         rad = self.radius[name]  # the hull lies within it: nothing beyond it can touch (no test needed)
         keep = self.phys.wall_slide
+
+        def push(nx: float, ny: float) -> tuple[float, float]:
+            """The shift (x, y) that takes the hull at (nx, ny, nth) back inside the walls."""
+            poly = placed(self.hull[name], (nx, ny, nth))
+            lo, hi = poly.min(0), poly.max(0)
+            return max(0.0, -lo[0]) - max(0.0, hi[0] - W), max(0.0, -lo[1]) - max(0.0, hi[1] - H)
+
         for i in range(3):
             if min(nx, ny, W - nx, H - ny) < rad:
-                poly = placed(self.hull[name], (nx, ny, nth))
-                lo, hi = poly.min(0), poly.max(0)
-                px = max(0.0, -lo[0]) - max(0.0, hi[0] - W)
-                py = max(0.0, -lo[1]) - max(0.0, hi[1] - H)
-                if keep < 1.0 and i == 0:  # a wall it presses into holds back its motion along that wall
+                px, py = push(nx, ny)
+                if keep < 1.0 and i == 0 and (px or py):  # a wall it presses into holds back its motion along it
                     ny = y + keep * (ny - y) if px else ny
                     nx = x + keep * (nx - x) if py else nx
-                    poly = placed(self.hull[name], (nx, ny, nth))
-                    lo, hi = poly.min(0), poly.max(0)
-                    px = max(0.0, -lo[0]) - max(0.0, hi[0] - W)
-                    py = max(0.0, -lo[1]) - max(0.0, hi[1] - H)
+                    px, py = push(nx, ny)
                 nx += px
                 ny += py
             moved = False
