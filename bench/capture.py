@@ -38,7 +38,7 @@ import cv2
 import numpy as np
 
 from bench.errors import BenchError
-from calibration.timing import LONG_GAP_PERIODS
+from calibration.timing import LONG_GAP_PERIODS, window_gaps
 
 VIDEO_NAME = "video.mjpeg"
 SOURCE_STAMPS_NAME = "frames_source.csv"
@@ -237,7 +237,8 @@ class CaptureStats:
 
     def figures(self, nominal_fps: float | None, window: tuple[float, float] | None = None) -> dict[str, Any]:
         """recording.json's `trial.timing.camera`: over the frames grabbed inside `window` (host
-        times: while the programs ran) when given, else over all."""
+        times: while the programs ran) when given, else over all. With a window, `max_gap_s`,
+        `intervals` and `long_gaps` count its edges too (`calibration.timing.window_gaps`)."""
         t_all = np.asarray(self.grab_t, float)
         inside = np.ones(len(t_all), bool) if window is None else (t_all >= window[0]) & (t_all <= window[1])
         t = t_all[inside]
@@ -245,6 +246,9 @@ class CaptureStats:
         if len(seqs) == len(t_all):
             seqs = seqs[inside]
         d = np.diff(t) if len(t) > 1 else np.zeros(0)
+        # the gaps over the window include its edges: a camera that stalls for the rest of the run
+        # (or a host frozen through it) leaves no long interval between the frames inside it
+        gaps = window_gaps(t_all, window) if window is not None else d
         fps = (len(t) - 1) / (t[-1] - t[0]) if len(t) > 1 and t[-1] > t[0] else 0.0
         served = None
         nominal_from = "lab" if nominal_fps else None
@@ -275,9 +279,9 @@ class CaptureStats:
                 "p95": r(np.percentile(d, 95)) if len(d) else None,
                 "max": r(d.max()) if len(d) else None,
             },
-            "max_gap_s": r(d.max()) if len(d) else None,
-            "intervals": len(d),
-            "long_gaps": int((d > LONG_GAP_PERIODS / nominal_fps).sum()) if nominal_fps and len(d) else 0,
+            "max_gap_s": r(gaps.max()) if len(gaps) else None,
+            "intervals": len(gaps),
+            "long_gaps": int((gaps > LONG_GAP_PERIODS / nominal_fps).sum()) if nominal_fps and len(gaps) else 0,
             "size_px": list(self.size_px) if self.size_px else None,
         }
 

@@ -149,11 +149,33 @@ def _trial_meta(rec: Path) -> dict[str, Any]:
     return trial if isinstance(trial, dict) else {}
 
 
+def _timing_problems(rec: Path, trial: dict[str, Any]) -> list[str]:
+    """The gates a recording fails: those its trial stored, else the frame-gap gate computed from its
+    own frames over the run (calibration.timing.frames_problems), which older trials' figures missed
+    at the run's edges. A recording with a run window whose frames cannot be read fails."""
+    from calibration.errors import RecordingError
+    from calibration.recording import read_recording
+    from calibration.timing import frames_problems
+
+    stored = (trial.get("timing") or {}).get("problems")
+    if stored:
+        return list(stored)
+    if not all(isinstance(trial.get(k), (int, float)) for k in ("run_t", "stop_t")):
+        return []  # no run window: nothing to check the frames against
+    try:
+        grab = read_recording(rec).grab_t
+    except RecordingError as exc:
+        return [str(exc)]
+    cam = (trial.get("timing") or {}).get("camera") or {}
+    nominal = cam.get("nominal_fps") if isinstance(cam.get("nominal_fps"), (int, float)) else None
+    return frames_problems(grab, trial, nominal)
+
+
 def complete_recording(rec: Path) -> bool:
     """A recording whose trial ran to its end (recording.json trial.status "complete") with timing
-    that passes the gates (no trial.timing.problems)."""
+    that passes the gates (`_timing_problems`)."""
     trial = _trial_meta(rec)
-    return trial.get("status") == "complete" and not (trial.get("timing") or {}).get("problems")
+    return trial.get("status") == "complete" and not _timing_problems(rec, trial)
 
 
 def _clear(rec: Path) -> None:
@@ -162,7 +184,7 @@ def _clear(rec: Path) -> None:
     if not rec.exists():
         return
     trial = _trial_meta(rec)
-    if trial.get("status") == "complete" and (trial.get("timing") or {}).get("problems"):
+    if trial.get("status") == "complete" and _timing_problems(rec, trial):
         rec.rename(_aside(rec))
     else:
         shutil.rmtree(rec)

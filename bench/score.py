@@ -245,7 +245,7 @@ def score_recording(
     from sim.world.engine import run_contests
 
     rec = read_recording(rec_dir)
-    timing_notes = check_timing(rec.meta, str(rec.path), accept_poor_timing)
+    timing_notes = check_timing(rec.meta, str(rec.path), accept_poor_timing, rec.grab_t)
     for name in ("pred", "prey"):
         if name not in rec.robots:
             raise CliError(f"{rec.path / 'recording.json'}: field robots: a contest needs robots pred and prey")

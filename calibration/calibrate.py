@@ -149,7 +149,7 @@ def calibrate(
     if margin < 0:
         raise CalibrationError(f"margin = {margin}: must be >= 0")
     recs = [read_recording(p) for p in paths]
-    notes: list[str] = [n for r in recs for n in check_timing(r.meta, str(r.path), accept_poor_timing)]
+    notes: list[str] = [n for r in recs for n in check_timing(r.meta, str(r.path), accept_poor_timing, r.grab_t)]
     if robot is not None:
         for r in recs:
             if robot not in r.robots:

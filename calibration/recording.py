@@ -141,6 +141,11 @@ class Recording:
             return from_arrivals(np.zeros(0), np.zeros(0))
         return from_arrivals(tel.t, tel.board_ms)
 
+    @property
+    def grab_t(self) -> np.ndarray:
+        """frames.csv's grab times (host s): `frame_t` with the camera latency added back."""
+        return self.frame_t + self.camera_latency_s
+
     def frame_times(self) -> dict[int, float]:
         return dict(zip(self.frame_index.tolist(), self.frame_t.tolist(), strict=True))
 

@@ -12,6 +12,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
+
 from calibration.errors import PoorTimingError
 
 MIN_FPS_FRACTION = 0.90  # achieved frame rate against the camera's nominal one ...
@@ -22,6 +24,44 @@ MAX_LONG_GAP_FRACTION = 0.01  # ... and at most this fraction of the frame inter
 MAX_DROPPED_FRACTION = 0.03  # frames grabbed but dropped because the writer could not keep up
 MAX_TELEMETRY_LOSS = 0.05  # telemetry lines lost (gaps in seq) against lines sent
 MAX_CLOCK_SD_S = 0.005  # uncertainty of a board time placed on the host clock
+
+
+def window_gaps(t: Any, window: tuple[float, float]) -> np.ndarray:
+    """The spans of the window (host times: while the programs ran) in which no frame was grabbed:
+    between consecutive frames inside it, and from its start to its first frame and from its last
+    frame to its end; the whole window when no frame is inside. A camera that stalls for the rest
+    of a run, or a host that froze through it, leaves its gap at an edge of the window, which the
+    frame intervals alone never show."""
+    a = np.sort(np.asarray(t, float).ravel())
+    lo, hi = float(window[0]), float(window[1])
+    inside = a[(a >= lo) & (a <= hi)]
+    return np.diff(np.concatenate(([lo], inside, [hi])))
+
+
+def frames_problems(grab_t: Any, trial: Any, nominal_fps: float | None) -> list[str]:
+    """The frame-gap gate computed again from a recording's own frame times (`grab_t`, host s)
+    over `trial.run_t` .. `trial.stop_t`, whatever its stored figures say: figures written by an
+    older trial (which measured gaps between the frames inside the run only) or another tool
+    can miss a gap at the run's start or end. The nominal rate is the stored one, else the
+    median frame interval. Empty when the recording has no run window or no frames."""
+    run_t, stop_t = _num(trial, "run_t"), _num(trial, "stop_t")
+    a = np.asarray(grab_t, float).ravel()
+    if run_t is None or stop_t is None or stop_t <= run_t or len(a) < 2:
+        return []
+    if not nominal_fps:
+        d_all = np.diff(np.sort(a))
+        d_all = d_all[d_all > 0]
+        if not len(d_all):
+            return []
+        nominal_fps = 1.0 / float(np.median(d_all))
+    gaps = window_gaps(a, (run_t, stop_t))
+    limit = MAX_GAP_PERIODS / nominal_fps
+    k = int(np.argmax(gaps))
+    if gaps[k] <= limit:
+        return []
+    start = float(np.sum(gaps[:k]))
+    return [f"camera frames: none for {gaps[k]:.1f} s from {start:.1f} s into the {stop_t - run_t:.1f} s run "
+            f"(more than {MAX_GAP_PERIODS:g} frame periods, {limit * 1000:.0f} ms)"]
 
 
 def _num(d: Any, key: str) -> float | None:
@@ -73,12 +113,19 @@ def timing_problems(timing: Any) -> list[str]:
     return out
 
 
-def check_timing(meta: dict[str, Any], source: str, accept: bool) -> list[str]:
+def check_timing(meta: dict[str, Any], source: str, accept: bool, grab_t: Any = None) -> list[str]:
     """Refuse a recording with poor timing (PoorTimingError naming the first figure), or, with
-    `accept`, return notes saying what was accepted. Recordings without `trial.timing` (synthetic
-    ones, or made before it was recorded) pass: nothing is known against them."""
+    `accept`, return notes saying what was accepted. With `grab_t` (the recording's frame grab
+    times, host s) the frame-gap gate is also computed from the frames themselves over the run
+    (`frames_problems`). Recordings with neither `trial.timing` nor a run window (synthetic ones,
+    or made before they were recorded) pass: nothing is known against them."""
     trial = meta.get("trial") if isinstance(meta, dict) else None
-    problems = timing_problems(trial.get("timing") if isinstance(trial, dict) else None)
+    timing = trial.get("timing") if isinstance(trial, dict) else None
+    problems = timing_problems(timing)
+    if grab_t is not None and isinstance(trial, dict):
+        cam = timing.get("camera", {}) if isinstance(timing, dict) else {}
+        if not any(p.startswith("camera max frame gap") for p in problems):
+            problems += frames_problems(grab_t, trial, _num(cam, "nominal_fps"))
     if not problems:
         return []
     if not accept:

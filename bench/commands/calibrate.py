@@ -215,7 +215,7 @@ def cmd_walls(args: argparse.Namespace) -> int:
                 raise CliError(f"{where}: field robots.{n}.genotype is missing (the contest is simulated with "
                                "the recorded genomes)")
         with poor_timing_hint():
-            check_timing(rec.meta, str(rec.path), args.accept_poor_timing)
+            check_timing(rec.meta, str(rec.path), args.accept_poor_timing, rec.grab_t)
         recs.append(rec)
     bar = None if args.quiet else Bar("track", unit="recordings")
     tracks = []

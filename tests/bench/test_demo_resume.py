@@ -183,6 +183,37 @@ def test_a_recording_with_poor_timing_is_run_again_and_kept_aside(tmp_path: Path
         f"contest-fitted-0.poor-timing-{k}" for k in (1, 2, 3, 4)]
 
 
+def test_a_kept_recording_whose_frames_stop_before_its_run_ends_is_run_again(tmp_path: Path) -> None:
+    """A trial of an earlier start whose host froze through the end of its run stored figures
+    that pass (its gaps were measured between the frames inside the run only). Truth: the
+    recording's own frames.csv, which ends 30 s before its `trial.stop_t`. Resume must not keep
+    it (nor its score), and clearing it for the new attempt keeps it aside as poor timing."""
+    from bench.demo import _clear
+    from calibration.recording import read_recording
+    from calibration.synth import write_synthetic
+    from tests.calibration.synthetic import small_scene
+
+    rec = tmp_path / "recordings" / "contest-fitted-0"
+    write_synthetic(small_scene(seconds=2.0), rec)
+    grab = read_recording(rec).grab_t
+    meta = json.loads((rec / "recording.json").read_text())
+
+    def window(lo: float, hi: float) -> None:
+        meta["trial"] = {"status": "complete", "duration_s": hi - lo, "run_t": lo, "stop_t": hi,
+                         "timing": {"camera": {"nominal_fps": 30.0, "max_gap_s": 0.04}, "problems": []}}
+        (rec / "recording.json").write_text(json.dumps(meta))
+
+    score = tmp_path / "scores" / "fitted-0" / "score.json"
+    score.parent.mkdir(parents=True)
+    score.write_text(json.dumps({"real": {"caught": False}, "sim": {"catch_rate": 0.5}}))
+    window(float(grab[0]) + 0.2, float(grab[-1]) - 0.2)
+    assert complete_recording(rec) and kept_score(tmp_path, "fitted", 0) is not None
+    window(float(grab[0]) + 0.2, float(grab[-1]) + 30.0)
+    assert not complete_recording(rec) and kept_score(tmp_path, "fitted", 0) is None
+    _clear(rec)
+    assert not rec.exists() and (rec.parent / "contest-fitted-0.poor-timing-1" / "frames.csv").is_file()
+
+
 def test_a_kept_trial_of_other_controllers_is_refused(tmp_path: Path) -> None:
     """A kept trial must be of the champions the run chooses now: the genome files the trial
     recorded beside it (bench.trial keeps each under its file's name) are compared byte for byte."""

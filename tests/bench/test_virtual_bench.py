@@ -277,6 +277,46 @@ def test_a_host_killed_mid_trial_leaves_a_recording_that_still_scores(twin: Twin
     assert _board_states(twin) == {"pred": "idle", "prey": "idle"}
 
 
+def test_a_host_frozen_through_the_end_of_a_run_fails_the_timing_gates(twin: TwinProcess, tmp_path: Path) -> None:
+    """A host that stops (SIGSTOP: a suspended laptop, a swap storm) from 1 s into a 4 s run until
+    after its end. Truth: the boards' watchdog, watched through the twin, stops the robots while
+    the host is frozen, and no frame can be recorded while it is, so the run is unseen from about
+    1 s to its end. That gap lies at the end of the run, where intervals between the frames inside
+    the run never show it; the trial must warn, and `score` must refuse the recording."""
+    twin.place({"pred": (60.0, 60.0, 0.0), "prey": (260.0, 220.0, 180.0)})
+    rec = tmp_path / "rec"
+    proc = subprocess.Popen(
+        gapbench_cmd()
+        + ["trial", "--robot", f"pred={twin.ports['pred']}:{GENOMES['pred']}", "--robot",
+           f"prey={twin.ports['prey']}:{GENOMES['prey']}", "--camera", twin.camera, "--lab", str(twin.lab),
+           "--duration", "4", "--out", str(rec)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    meta = rec / "recording.json"
+    wait_for(lambda: meta.exists() and '"status": "running"' in meta.read_text(), 60, "the programs to start")
+    n0 = frames_recorded(rec)
+    wait_for(lambda: frames_recorded(rec) >= n0 + 20, 30, "1 s of frames")
+    proc.send_signal(signal.SIGSTOP)
+    try:
+        frozen = time.monotonic()
+        wait_for(lambda: _watched_states(twin) == {"pred": "idle", "prey": "idle"}, 30, "the watchdogs")
+        time.sleep(max(0.0, frozen + 5.0 - time.monotonic()))  # past the run's end
+    finally:
+        proc.send_signal(signal.SIGCONT)
+    out, err = proc.communicate(timeout=120)
+    doc = json.loads(meta.read_text())
+    trial = doc["trial"]
+    assert trial["stop_t"] - trial["run_t"] >= 5.0
+    gap = trial["timing"]["camera"]["max_gap_s"]
+    assert gap >= 3.5 and trial["timing"]["problems"], trial["timing"]
+    assert "warning: poor timing: camera max frame gap" in out + err
+    s = run("score", str(rec))
+    assert s.returncode == 1 and "field trial.timing" in s.stderr and "Traceback" not in s.stderr
+    assert len(s.stderr.strip().splitlines()) == 1, s.stderr
+
+
 def test_a_dead_camera_is_one_line_and_still_a_readable_recording(twin: TwinProcess, tmp_path: Path) -> None:
     rec = tmp_path / "rec"
     r = run(

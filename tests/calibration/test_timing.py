@@ -15,11 +15,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from bench.capture import CaptureStats
 from calibration.calibrate import calibrate
 from calibration.errors import PoorTimingError, RecordingError
 from calibration.recording import read_recording
 from calibration.synth import SynthCamera, protocol_scene, write_synthetic
-from calibration.timing import check_timing, timing_problems
+from calibration.timing import check_timing, timing_problems, window_gaps
 from tests.calibration.synthetic import truth
 from tests.conftest import gapbench_cmd
 
@@ -170,3 +171,41 @@ def test_calibrate_and_score_refuse_poor_timing_in_one_line(late_camera: Path, t
     assert any("poor timing accepted: camera max frame gap 620 ms" in n for n in notes)
     s = subprocess.run(gapbench_cmd() + ["score", str(rec)], capture_output=True, text=True, timeout=300)
     assert s.returncode == 1 and "field trial.timing" in s.stderr and "--accept-poor-timing" in s.stderr
+
+
+def test_the_run_s_gaps_count_its_edges() -> None:
+    """Truth: frame times written by hand. Frames every 0.1 s from 0 to 1 s in a run from 0.05
+    to 5 s: the run is unseen from 1.0 to 5.0 s, a gap that no interval between its frames shows."""
+    t = np.arange(0.0, 1.001, 0.1)
+    gaps = window_gaps(t, (0.05, 5.0))
+    assert gaps[0] == pytest.approx(0.05) and gaps[-1] == pytest.approx(4.0) and gaps.sum() == pytest.approx(4.95)
+    assert len(gaps) == 11  # the 9 intervals inside, and both edges
+    np.testing.assert_allclose(window_gaps(np.zeros(0), (2.0, 3.5)), [1.5])  # no frame: the whole run
+    stats = CaptureStats(grabbed=len(t), written=len(t), grab_t=t.tolist())
+    fig = stats.figures(10.0, (0.05, 5.0))
+    assert fig["max_gap_s"] == pytest.approx(4.0) and fig["grab_interval_s"]["max"] == pytest.approx(0.1)
+    assert timing_problems({"camera": fig})[0].startswith("camera max frame gap 4000 ms exceeds 6 frame periods")
+
+
+def test_a_recording_whose_frames_stop_before_its_run_ends_is_refused_whatever_its_figures_say(
+    late_camera: Path, tmp_path: Path
+) -> None:
+    """Truth: the recording's own frames.csv. Its trial says the programs ran 30 s past its last
+    frame (a host frozen through the end of a run, or a camera that stalled), while its stored
+    figures pass every gate, as a trial that measured gaps between the frames inside the run
+    only wrote them. The gate computed from the frames refuses it; a run its frames cover passes."""
+    grab = read_recording(late_camera).grab_t
+
+    def window(lo: float, hi: float):  # type: ignore[no-untyped-def]
+        def edit(m: dict) -> None:  # type: ignore[type-arg]
+            m["trial"] = {"timing": json.loads(json.dumps(GOOD)), "run_t": lo, "stop_t": hi}
+        return edit
+
+    covered = read_recording(with_meta(late_camera, tmp_path / "ok", window(grab[0] + 0.5, grab[-1] - 0.5)))
+    assert check_timing(covered.meta, "ok", False, covered.grab_t) == []
+    frozen = read_recording(with_meta(late_camera, tmp_path / "frozen", window(grab[0] + 0.5, grab[-1] + 30.0)))
+    assert timing_problems(frozen.meta["trial"]["timing"]) == []
+    with pytest.raises(PoorTimingError, match=r"frozen: field trial.timing: camera frames: none for 30\.0 s from "):
+        check_timing(frozen.meta, "frozen", False, frozen.grab_t)
+    s = subprocess.run(gapbench_cmd() + ["score", str(frozen.path)], capture_output=True, text=True, timeout=300)
+    assert s.returncode == 1 and s.stderr.count("\n") == 1 and "camera frames: none for 30.0 s" in s.stderr
