@@ -20,7 +20,7 @@ import numpy as np
 
 from bench.errors import CliError
 from calibration.fit_motion import make_run, speed_table
-from calibration.fit_walls import TurnSample, WallTurn, obstacle_discs, run_turn_samples, turn_samples
+from calibration.fit_walls import SAMPLERS, TurnSample, WallTurn, obstacle_discs, run_turn_samples
 from calibration.recording import Recording
 from calibration.track import Tracks
 from sim.envelope import COMMANDS, Envelope
@@ -45,12 +45,13 @@ class GainFit:
                 "consistent": list(self.consistent)}
 
 
-def bench_samples(rec: Recording, tracks: Tracks, env: Envelope) -> list[TurnSample]:
-    """Both robots' samples in a tracked contest recording."""
+def bench_samples(rec: Recording, tracks: Tracks, env: Envelope, kind: str = "turn") -> list[TurnSample]:
+    """Both robots' samples (`kind` "turn" or "slide", calibration.fit_walls) in a tracked contest recording."""
     runs = {n: make_run(rec, n, tracks) for n in ROBOTS}
     out: list[TurnSample] = []
     for j, n in enumerate(ROBOTS):
-        out += run_turn_samples(runs[n], speed_table(env), env.actuation_latency_s.estimate, other=runs[ROBOTS[1 - j]])
+        out += run_turn_samples(runs[n], speed_table(env), env.actuation_latency_s.estimate, other=runs[ROBOTS[1 - j]],
+                                kind=kind)
     return out
 
 
@@ -69,8 +70,10 @@ def _start(rec: Recording, tracks: Tracks) -> tuple[Any, Any]:
 
 
 def simulated_samples(recs: list[Recording], tracks: list[Tracks], env: Envelope, config: Any, gain: float,
-                      sim_trials: int = 3, seed: int = 0) -> list[TurnSample]:
-    """The samples of `sim_trials` simulated contests per recording, at yaw-servo gain `gain`."""
+                      sim_trials: int = 3, seed: int = 0,
+                      kinds: tuple[str, ...] = ("turn",)) -> dict[str, list[TurnSample]]:
+    """The samples of each of `kinds` ("turn", "slide") in `sim_trials` simulated contests per
+    recording, at yaw-servo gain `gain`."""
     from sim.config import Obstacle
     from sim.controller import COMMAND_WORDS
     from sim.genome.xmlio import read_genome
@@ -78,7 +81,7 @@ def simulated_samples(recs: list[Recording], tracks: list[Tracks], env: Envelope
 
     code = {k: COMMANDS.index(v) for k, v in COMMAND_WORDS.items()}
     speeds = speed_table(env)
-    out: list[TurnSample] = []
+    out: dict[str, list[TurnSample]] = {k: [] for k in kinds}
     for i, (rec, tr) in enumerate(zip(recs, tracks, strict=True)):
         w, h = rec.arena_cm
         obstacles = tuple(Obstacle(center_cm=o.center_cm, size_cm=o.size_cm, yaw_deg=o.yaw_deg) for o in rec.obstacles)
@@ -97,11 +100,12 @@ def simulated_samples(recs: list[Recording], tracks: list[Tracks], env: Envelope
                 log = c.robots[j]
                 left = np.array([code[int(v)] for v in log.commands[:, 0]], int)
                 right = np.array([code[int(v)] for v in log.commands[:, 1]], int)
-                out += turn_samples(log.update_t_s, left, right, c.t_s, pose[:, j],
-                                    footprint=np.array(rec.robots[n].footprint_cm, float), arena_cm=(w, h),
-                                    wheel_base_cm=rec.robots[n].wheel_base_cm, speeds=speeds,
-                                    latency_s=env.actuation_latency_s.estimate, other_xy=pose[:, 1 - j, :2],
-                                    obstacles=discs)
+                for k in kinds:
+                    out[k] += SAMPLERS[k](log.update_t_s, left, right, c.t_s, pose[:, j],
+                                          footprint=np.array(rec.robots[n].footprint_cm, float), arena_cm=(w, h),
+                                          wheel_base_cm=rec.robots[n].wheel_base_cm, speeds=speeds,
+                                          latency_s=env.actuation_latency_s.estimate, other_xy=pose[:, 1 - j, :2],
+                                          obstacles=discs)
     return out
 
 
@@ -154,3 +158,61 @@ def verdict(fit: GainFit, configured: float | tuple[float, float]) -> str:
               + ("consistent" if lo <= v <= hi else "outside the bench's interval"))  # type: ignore[operator]
     return (f"walls: pressed against a wall the robots kept {b.ratio:.2f} (95 % {lo:.2f}-{hi:.2f}) of the turn they "
             f"keep in open space, over {b.n_wall} stretches ({b.seconds_wall:.0f} s){ok}; {best}")
+
+
+def slide_verdict(bench: WallTurn, sim: dict[float, WallTurn]) -> str:
+    """One line: how much of their wheels' speed along a wall the robots kept pressed against it,
+    and what the simulator keeps at each gain tried (the slide is set by the walls' friction and
+    the gain together, so it is reported, not fitted)."""
+    if bench.ratio is None:
+        return (f"walls: slide not measured (the recordings have {bench.n_wall} stretches driving along walls "
+                f"pressed against them and {bench.n_free} in open space; at least 8 of each are needed)")
+    lo, hi = bench.ci95 or (bench.ratio, bench.ratio)
+    parts = []
+    for g, w in sorted(sim.items()):
+        if w.ratio is None:
+            parts.append(f"{g:g}: -")
+        else:
+            parts.append(f"{g:g}: {w.ratio:.2f}" + ("" if lo <= w.ratio <= hi else " (outside)"))
+    return (f"walls: pressed against a wall the robots kept {bench.ratio:.2f} (95 % {lo:.2f}-{hi:.2f}) of their "
+            f"wheels' speed along it, over {bench.n_wall} stretches ({bench.seconds_wall:.0f} s); the simulator "
+            "keeps, by gain, " + ", ".join(parts))
+
+
+def wall_grid(turn: WallTurn, slide: WallTurn, turns: dict[float, dict[float, WallTurn]],
+              slides: dict[float, dict[float, WallTurn]]) -> list[dict[str, Any]]:
+    """Per wall friction and gain simulated: the turn and slide kept, and whether each lies inside
+    the bench's 95 % interval (None when either side is not measured)."""
+
+    def inside(b: WallTurn, s: WallTurn) -> bool | None:
+        if b.ci95 is None or s.ratio is None:
+            return None
+        return bool(b.ci95[0] <= s.ratio <= b.ci95[1])
+
+    rows = []
+    for mu, by_gain in turns.items():
+        for g, t in sorted(by_gain.items()):
+            s = slides[mu][g]
+            rows.append({"wall_friction": mu, "drive_kv_turn": g,
+                         "turn": None if t.ratio is None else round(t.ratio, 4),
+                         "slide": None if s.ratio is None else round(s.ratio, 4),
+                         "turn_consistent": inside(turn, t), "slide_consistent": inside(slide, s)})
+    return rows
+
+
+def grid_verdict(grid: list[dict[str, Any]]) -> str:
+    """One line: the wall frictions and gains whose simulated walls keep both the bench's turn and
+    its slide, else those that keep each."""
+
+    def named(rows: list[dict[str, Any]]) -> str:
+        return ", ".join(f"wall_friction {r['wall_friction']:g} with drive_kv_turn {r['drive_kv_turn']:g}"
+                         for r in rows) or "none"
+
+    both = [r for r in grid if r["turn_consistent"] and r["slide_consistent"]]
+    if both:
+        return f"walls: both the bench's turn and its slide are kept by {named(both)}"
+    if all(r["turn_consistent"] is None or r["slide_consistent"] is None for r in grid):
+        return "walls: the turn and the slide are not both measured: no wall friction is judged"
+    return ("walls: no wall friction and gain tried keeps both the bench's turn and its slide; the turn is kept by "
+            f"{named([r for r in grid if r['turn_consistent']])}, the slide by "
+            f"{named([r for r in grid if r['slide_consistent']])}")

@@ -103,7 +103,7 @@ def main() -> int:
         recs = [read_recording(p) for p in paths]
         tracks = [track_recording(r) for r in recs]
         bench = wall_turn([s for r, t in zip(recs, tracks, strict=True) for s in bench_samples(r, t, env)])
-        sims = {g: wall_turn(simulated_samples(recs, tracks, env, ContestConfig(), g, args.sim_trials))
+        sims = {g: wall_turn(simulated_samples(recs, tracks, env, ContestConfig(), g, args.sim_trials)["turn"])
                 for g in try_gains}
         fit = fit_gain(bench, sims)
         row = {"world_gain": gain, "seconds": round(time.monotonic() - t0, 1), **fit.to_dict(),

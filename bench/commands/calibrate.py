@@ -190,9 +190,24 @@ def _gains(text: str) -> tuple[float, ...]:
     return tuple(sorted(set(gains)))
 
 
+def _frictions(text: str | None, configured: float) -> tuple[float, ...]:
+    """--wall-frictions: the configured friction first, then the others given."""
+    if text is None:
+        return (configured,)
+    from sim.config import WALL_FRICTION_MIN
+
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise CliError(f"--wall-frictions {text}: expected comma-separated numbers, e.g. 0.4,0.1,0") from None
+    if not values or not all(math.isfinite(v) and (v == 0 or WALL_FRICTION_MIN <= v <= 10) for v in values):
+        raise CliError(f"--wall-frictions {text}: every friction must be 0 or between {WALL_FRICTION_MIN:g} and 10")
+    return (configured, *sorted(set(values) - {configured}, reverse=True))
+
+
 def cmd_walls(args: argparse.Namespace) -> int:
-    from bench.walls import bench_samples, fit_gain, simulated_samples, verdict
-    from calibration.fit_walls import wall_turn
+    from bench.walls import bench_samples, fit_gain, grid_verdict, simulated_samples, slide_verdict, verdict, wall_grid
+    from calibration.fit_walls import WallTurn, wall_turn
     from calibration.recording import read_recording
     from calibration.timing import check_timing
     from calibration.track import track_recording
@@ -202,6 +217,7 @@ def cmd_walls(args: argparse.Namespace) -> int:
     env = read_envelope(input_file(args.envelope))
     config = contest_config(args.config) if args.config else ContestConfig()
     gains = _gains(args.gains)
+    frictions = _frictions(args.wall_frictions, float(config.wall_friction))
     out = output_file(args.json) if args.json else None
     recs = []
     for path in args.recordings:
@@ -223,25 +239,47 @@ def cmd_walls(args: argparse.Namespace) -> int:
         tracks.append(track_recording(rec))
         if bar is not None:
             bar(k + 1, len(recs))
-    samples = [s for rec, tr in zip(recs, tracks, strict=True) for s in bench_samples(rec, tr, env)]
-    bench = wall_turn(samples, seed=args.seed)
-    sims = {}
-    for k, g in enumerate(gains):
-        sims[g] = wall_turn(simulated_samples(recs, tracks, env, config, g, args.sim_trials, args.seed), seed=args.seed)
-        if not args.quiet:
-            r = sims[g].ratio
-            print(f"[walls] drive_kv_turn {g:g}: simulated ratio {'-' if r is None else f'{r:.3f}'} over "
-                  f"{sims[g].n_wall} stretches at walls ({k + 1}/{len(gains)})", file=sys.stderr)
+    bench = wall_turn([s for rec, tr in zip(recs, tracks, strict=True) for s in bench_samples(rec, tr, env)],
+                      seed=args.seed)
+    bench_slide = wall_turn([s for rec, tr in zip(recs, tracks, strict=True)
+                             for s in bench_samples(rec, tr, env, "slide")], seed=args.seed)
+    turns: dict[float, dict[float, WallTurn]] = {mu: {} for mu in frictions}
+    slides: dict[float, dict[float, WallTurn]] = {mu: {} for mu in frictions}
+    k = 0
+    for mu in frictions:
+        cfg = dataclasses.replace(config, wall_friction=mu)
+        for g in gains:
+            both = simulated_samples(recs, tracks, env, cfg, g, args.sim_trials, args.seed, kinds=("turn", "slide"))
+            turns[mu][g] = wall_turn(both["turn"], seed=args.seed)
+            slides[mu][g] = wall_turn(both["slide"], seed=args.seed)
+            k += 1
+            if not args.quiet:
+                r, sl = turns[mu][g].ratio, slides[mu][g].ratio
+                print(f"[walls] wall_friction {mu:g}, drive_kv_turn {g:g}: simulated ratio "
+                      f"{'-' if r is None else f'{r:.3f}'} over {turns[mu][g].n_wall} stretches at walls, slide "
+                      f"{'-' if sl is None else f'{sl:.3f}'} over {slides[mu][g].n_wall} "
+                      f"({k}/{len(gains) * len(frictions)})", file=sys.stderr)
+    sims = turns[frictions[0]]
     fit = fit_gain(bench, sims)
     configured = config.drive_kv_turn
     line = verdict(fit, tuple(configured) if isinstance(configured, (tuple, list)) else float(configured))
-    doc = {"recordings": [str(r.path) for r in recs], "configured_kv_turn": configured, **fit.to_dict(),
-           "verdict": line}
+    slide_line = slide_verdict(bench_slide, slides[frictions[0]])
+    grid = wall_grid(bench, bench_slide, turns, slides)
+    lines = [line, slide_line] + ([grid_verdict(grid)] if len(frictions) > 1 else [])
+    doc = {"recordings": [str(r.path) for r in recs], "configured_kv_turn": configured,
+           "wall_friction": frictions[0], **fit.to_dict(), "verdict": line,
+           "slide": {"bench": bench_slide.to_dict(),
+                     "sim": {f"{g:g}": w.to_dict() for g, w in sorted(slides[frictions[0]].items())},
+                     "verdict": slide_line},
+           "grid": grid}
+    if len(frictions) > 1:
+        doc["grid_verdict"] = lines[-1]
     if out is not None:
         from sim.files import write_atomic
 
         write_atomic(out, (json.dumps(doc, indent=1) + "\n").encode())
-    print(line, file=sys.stderr)
+    for text in lines:
+        print(text, file=sys.stderr)
     print(json.dumps(doc))
     return 0
 
@@ -308,6 +346,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--config", metavar="FILE|PRESET|RUN_DIR", help="the contest set-up to simulate (default: the "
                    "simulator's defaults); its drive_kv_turn is the one judged")
     p.add_argument("--gains", default="2,4,8,16,40,100", help="drive_kv_turn values to simulate (default: %(default)s)")
+    p.add_argument("--wall-frictions", metavar="LIST", help="also simulate at these wall_friction values (e.g. "
+                   "0.4,0.1,0), each with every gain, to find the walls that keep both the bench's turn and its slide "
+                   "(default: the set-up's friction only)")
     p.add_argument("--sim-trials", type=positive_int, default=3, help="simulated contests per recording and gain")
     p.add_argument("--seed", type=nonneg_int, default=0)
     p.add_argument("--json", metavar="FILE", help="also write the figures here")

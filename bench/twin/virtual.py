@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from bench.errors import BenchError
-from sim.envelope import Envelope
+from sim.envelope import COMMANDS, Envelope
 
 WORLD_HZ = 100  # the twin's world loop (bench.twin.run.WORLD_HZ)
 POLL_MS = 1  # the boards are polled this often (virtual ms)
@@ -44,13 +44,17 @@ class VirtualContest:
     prey: float
     t_s: np.ndarray  # the control-step grid (s), ending at the catch if any
     poses: np.ndarray  # (len(t_s), 2, 3): x, y (cm), yaw (rad) of pred and prey
+    trace: dict[str, np.ndarray] | None = None  # with trace=True: every world step's `t` (s), `poses`
+    # (n, 2, 3) and `motors` (n, 2, 2): each robot's (left, right) command in effect, as indices
+    # into sim.envelope.COMMANDS
 
 
 def virtual_contest(reality: Envelope, genomes: dict[str, Any], starts: dict[str, tuple[float, float, float]], *,
                     seed: int = 0, duration_s: float = 60.0, age_s: float = 0.0,
-                    arena_cm: tuple[float, float] = (325.0, 280.0)) -> VirtualContest:
+                    arena_cm: tuple[float, float] = (325.0, 280.0), trace: bool = False) -> VirtualContest:
     """One contest of `genomes` (pred, prey) from `starts` (x, y cm, yaw deg) on the independent
-    world of `reality`, its programs starting `age_s` after the world began."""
+    world of `reality`, its programs starting `age_s` after the world began; with `trace`, the
+    world's every step too (`VirtualContest.trace`)."""
     from bench.lab import LabRobot, robot_spec
     from bench.score import TOUCH_CM, _shapes_gap, catch_shapes
     from bench.twin.independent import IndependentRobot, IndependentWorld
@@ -97,6 +101,10 @@ def virtual_contest(reality: Envelope, genomes: dict[str, Any], starts: dict[str
         send(n, p.Run())
     t_log = [0.0]
     poses = [np.stack([world.robots[n].pose.copy() for n in ROBOTS])]
+    code = {w: i for i, w in enumerate(COMMANDS)}
+    tr_t: list[float] = []
+    tr_pose: list[np.ndarray] = []
+    tr_motors: list[list[list[int]]] = []
     catch = None
     for k in range(1, int(round(duration_s * WORLD_HZ)) + 1):
         for ms in range(POLL_MS, per + 1, POLL_MS):
@@ -105,6 +113,10 @@ def virtual_contest(reality: Envelope, genomes: dict[str, Any], starts: dict[str
                 b.poll()
         t = k / WORLD_HZ
         world.step(t)
+        if trace:
+            tr_t.append(t)
+            tr_pose.append(np.stack([world.robots[n].pose.copy() for n in ROBOTS]))
+            tr_motors.append([[code[w] for w in boards[n].motors] for n in ROBOTS])
         a, c = world.robots["pred"].pose, world.robots["prey"].pose
         near = k % CATCH_EVERY == 0 and math.hypot(a[0] - c[0], a[1] - c[1]) <= reach
         if near and _shapes_gap(a, shapes["pred"], c, shapes["prey"]) <= TOUCH_CM:
@@ -116,4 +128,8 @@ def virtual_contest(reality: Envelope, genomes: dict[str, Any], starts: dict[str
             break
     xy = np.array(poses)
     fit = contest_fitness(np.array(t_log), xy[:, 0, :2], xy[:, 1, :2], catch, form=cfg.fitness_form)
-    return VirtualContest(catch is not None, catch, fit.predator, fit.prey, np.array(t_log), xy)
+    traced = None
+    if trace:
+        traced = {"t": np.array(tr_t), "poses": np.array(tr_pose).reshape(-1, 2, 3),
+                  "motors": np.array(tr_motors, int).reshape(-1, 2, 2)}
+    return VirtualContest(catch is not None, catch, fit.predator, fit.prey, np.array(t_log), xy, traced)

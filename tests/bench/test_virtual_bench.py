@@ -140,12 +140,15 @@ def test_a_contest_trial_records_and_scores_with_a_report(twin: TwinProcess, tmp
 
     write_envelope(thesis_preset(), tmp_path / "env.json")
     w = run("walls", str(rec), "--envelope", str(tmp_path / "env.json"), "--gains", "4,40", "--sim-trials", "1",
-            "--quiet", "--json", str(tmp_path / "walls.json"))
+            "--wall-frictions", "0", "--quiet", "--json", str(tmp_path / "walls.json"))
     assert w.returncode == 0, w.stderr
     doc = json.loads((tmp_path / "walls.json").read_text())
     assert doc == json.loads(w.stdout.splitlines()[-1]) and set(doc["sim"]) == {"4", "40"}
     assert doc["bench"]["ratio"] is None and "not measured" in doc["verdict"] and doc["configured_kv_turn"] == 4.0
-    assert w.stderr.startswith("walls: ") and doc["verdict"] == w.stderr.strip()
+    assert w.stderr.strip().splitlines() == [doc["verdict"], doc["slide"]["verdict"], doc["grid_verdict"]]
+    assert [(r["wall_friction"], r["drive_kv_turn"]) for r in doc["grid"]] == [(0.4, 4.0), (0.4, 40.0), (0.0, 4.0),
+                                                                               (0.0, 40.0)]
+    assert set(doc["slide"]["sim"]) == {"4", "40"} and doc["slide"]["verdict"].startswith("walls: ")
 
 
 def test_interrupting_a_trial_leaves_a_readable_recording(twin: TwinProcess, tmp_path: Path) -> None:

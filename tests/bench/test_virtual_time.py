@@ -113,3 +113,43 @@ def test_a_placed_robot_reads_its_hall_as_still_at_the_start() -> None:
     assert at[0.1][2] == pytest.approx(0.0, abs=1e-12)  # the dead time: nothing yet
     turned = -math.degrees(at[0.3][2])
     assert turned == pytest.approx(math.degrees(A * (0.3 - DEAD_S - 0.01) ** 2 / 2 / BASE_CM), abs=0.3)
+
+
+@pytest.mark.parametrize("slide", [0.0, 1.0])
+def test_the_wall_slide_measure_reads_the_independent_world_s_wall_slide(slide: float) -> None:
+    """Truth: the independent world's `wall_slide`, the share of its wheels' motion along a wall
+    that a pressed robot keeps, by that model's definition (bench.twin.independent, which shares
+    no code with the measure). The standard pair plays two contests in virtual time (its prey
+    drives along the walls); the slide measure (calibration.fit_walls.slide_samples) on the
+    world's poses and the boards' commands, with the profile's speeds, must read it: each wall
+    stretch's made / asked within 0.05 of `slide` times the free stretches' median (the world's
+    speeds against the profile's table). `benchmarks/walls_known_slide.py` does this over 36
+    contests of three pairs per world (1.00, 0.50 and 0.00 read for 1, 0.5 and 0)."""
+    from bench.demo import contest_starts
+    from bench.lab import LabRobot, robot_spec
+    from calibration.fit_motion import speed_table
+    from calibration.fit_walls import slide_samples
+    from sim.genome.xmlio import read_genome
+    from tests.conftest import DATA
+
+    env = read_reality("thesis-like")
+    env = dataclasses.replace(env, unmodelled={**env.unmodelled,
+                                               "independent": {**env.unmodelled.get("independent", {}),
+                                                               "wall_slide": slide}})
+    genomes = {n: read_genome(DATA / f"standard-{s}-20.xml") for n, s in (("pred", "predator"), ("prey", "prey"))}
+    samples = []
+    for k in range(2):
+        r = virtual_contest(env, genomes, contest_starts(k), seed=k, trace=True)
+        assert r.trace is not None and r.trace["motors"].shape == (len(r.trace["t"]), 2, 2)
+        for j, n in enumerate(("pred", "prey")):
+            spec = robot_spec(n, LabRobot(marker_id=10 + j), genomes[n])
+            samples += slide_samples(r.trace["t"], r.trace["motors"][:, j, 0], r.trace["motors"][:, j, 1],
+                                     r.trace["t"], r.trace["poses"][:, j], footprint=np.array(spec.footprint_cm),
+                                     arena_cm=(325.0, 280.0), wheel_base_cm=spec.wheel_base_cm,
+                                     speeds=speed_table(env), latency_s=env.actuation_latency_s.estimate,
+                                     other_xy=r.trace["poses"][:, 1 - j, :2])
+    free = [s.made / s.asked for s in samples if s.place == "free"]
+    wall = [s.made / s.asked for s in samples if s.place == "wall"]
+    assert len(free) >= 1 and len(wall) >= 3, (len(free), len(wall))
+    assert float(np.median(free)) == pytest.approx(1.0, abs=0.1)
+    np.testing.assert_allclose(wall, slide * float(np.median(free)), atol=0.05)

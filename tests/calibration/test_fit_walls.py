@@ -129,6 +129,25 @@ def test_the_gain_is_read_off_the_simulated_ratios_between_the_gains_that_bracke
     assert "not measured" in verdict(fit_gain(_wt(None), sims), 4.0)
 
 
+def test_the_walls_grid_names_the_frictions_and_gains_that_keep_both_the_turn_and_the_slide():
+    """Truth: the intervals, compared by hand. The bench kept 0.9 (0.8-1.0) of its turn and 1.0
+    (0.95-1.1) of its slide; of the four walls simulated only friction 0 at gain 40 has both
+    inside; without it the line names the pairs that keep each."""
+    from bench.walls import grid_verdict, wall_grid
+
+    turns = {0.4: {4.0: _wt(0.7), 40.0: _wt(0.92)}, 0.0: {4.0: _wt(0.85), 40.0: _wt(0.97)}}
+    slides = {0.4: {4.0: _wt(-1.3), 40.0: _wt(0.5)}, 0.0: {4.0: _wt(1.2), 40.0: _wt(1.02)}}
+    grid = wall_grid(_wt(0.9, (0.8, 1.0)), _wt(1.0, (0.95, 1.1)), turns, slides)
+    assert [(r["wall_friction"], r["drive_kv_turn"], r["turn_consistent"], r["slide_consistent"]) for r in grid] == [
+        (0.4, 4.0, False, False), (0.4, 40.0, True, False), (0.0, 4.0, True, False), (0.0, 40.0, True, True)]
+    assert grid_verdict(grid) == ("walls: both the bench's turn and its slide are kept by wall_friction 0 with "
+                                  "drive_kv_turn 40")
+    slides[0.0][40.0] = _wt(0.6)
+    line = grid_verdict(wall_grid(_wt(0.9, (0.8, 1.0)), _wt(1.0, (0.95, 1.1)), turns, slides))
+    assert line.startswith("walls: no wall friction and gain tried keeps both") and line.endswith("the slide by none")
+    assert "not both measured" in grid_verdict(wall_grid(_wt(0.9, (0.8, 1.0)), _wt(None), turns, slides))
+
+
 def test_walls_refuses_bad_gains_and_scripts_in_one_line(tmp_path):
     """The house rule for bad input: one line naming the option or the file and field, no traceback."""
     from sim.envelope import thesis_preset, write_envelope
@@ -143,9 +162,64 @@ def test_walls_refuses_bad_gains_and_scripts_in_one_line(tmp_path):
         (["--gains", "4,x"], "--gains 4,x: expected comma-separated numbers"),
         (["--gains", "0,4"], "--gains 0,4: every gain must be a positive number"),
         (["--config", "nosuch.toml"], "nosuch.toml: no such file or preset"),
+        (["--wall-frictions", "0.4,y"], "--wall-frictions 0.4,y: expected comma-separated numbers"),
+        (["--wall-frictions", "0.0001"], "--wall-frictions 0.0001: every friction must be 0 or between 0.001"),
         ([], "field protocol: 'motor-steps': a contest recording is needed"),
     ]:
         r = subprocess.run(gapbench_cmd() + ["walls", str(rec), "--envelope", str(env), *args],
                            capture_output=True, text=True, timeout=120)
         assert r.returncode != 0 and needle in r.stderr, (args, r.stderr)
         assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+
+
+def _slide_track(kept: float, n_pairs: int = 12, angle: float = 0.5, noise: float = 0.0, seed: int = 0):
+    """Commands and poses of straight driving: stretches alternating between open space, where the
+    robot goes ahead at its wheels' speed, and pressed against the wall x = 0, heading into it
+    `angle` rad off its normal (to one side or the other in turn), where it slides along the wall
+    at `kept` times the wheels' speed along it, v |sin(angle)|."""
+    rng = np.random.default_rng(seed)
+    cmd_t, left, right, t, pose = [], [], [], [], []
+    for c in np.arange(-1.0, 0.0, 0.1):
+        cmd_t.append(c)
+        left.append(COMMANDS.index("stop"))
+        right.append(COMMANDS.index("stop"))
+    now = 0.0
+    for k in range(2 * n_pairs):
+        at_wall = k % 2 == 1
+        word = ("slowforward", "fastforward")[k % 2]  # neighbours differ: a command segment each
+        v = SPEEDS["left"][word]
+        side = 1.0 if (k // 2) % 2 == 0 else -1.0
+        yaw = math.pi - side * angle if at_wall else 0.4 * k
+        for c in np.arange(now, now + SEG_S, 0.1):
+            cmd_t.append(c)
+            left.append(COMMANDS.index(word))
+            right.append(COMMANDS.index(word))
+        for ts in np.arange(now, now + SEG_S, DT):
+            since = max(0.0, ts - now - LATENCY)
+            if at_wall:  # sin(pi - a) = sin(a): the heading's part along +y is side * sin(angle)
+                x, y = _pressed_x(yaw, 0.5), 125.0 + side * kept * v * abs(math.sin(angle)) * since
+            else:
+                x, y = 150.0 + v * math.cos(yaw) * since, 125.0 + v * math.sin(yaw) * since
+            t.append(ts)
+            pose.append((x + rng.normal(0, noise), y + rng.normal(0, noise), yaw + rng.normal(0, noise / 20)))
+        now += SEG_S
+    return (np.array(cmd_t), np.array(left), np.array(right), np.array(t), np.array(pose))
+
+
+@pytest.mark.parametrize("kept", [1.0, 0.5, 0.0])
+def test_the_slide_kept_at_a_wall_is_the_fraction_of_the_wheels_motion_along_it(kept):
+    """A robot driving straight into a wall 0.5 rad off its normal keeps `kept` of its wheels'
+    speed along the wall (1: it slides freely, 0: the wall holds it), and all of its speed in
+    open space; with 0.3 cm tracking noise the measure gives `kept` and its interval holds it.
+    A robot driving into the wall head-on asks for no slide and is no sample."""
+    from calibration.fit_walls import slide_samples
+
+    common = dict(footprint=FOOT, arena_cm=ARENA, wheel_base_cm=BASE, speeds=SPEEDS, latency_s=LATENCY)
+    s = slide_samples(*_slide_track(kept, noise=0.3), **common)
+    w = wall_turn(s)
+    assert w.n_free == 12 and w.n_wall >= 11
+    assert w.free == pytest.approx(1.0, abs=0.03)
+    assert w.ratio == pytest.approx(kept, abs=0.04)
+    assert w.ci95[0] - 0.02 <= kept <= w.ci95[1] + 0.02
+    head_on = slide_samples(*_slide_track(kept, angle=0.0), **common)
+    assert [x.place for x in head_on] == ["free"] * 12
