@@ -345,12 +345,14 @@ def fit_ir(runs: list[RobotRun], bin_cm: float = 5.0, half_angle: float = IR_CON
     rows = _response_rows(d_table, table_raw, ~(on_robot & separate), rng, bin_cm, 5)
     # the other robot's own cut-off and rows, from its readings alone, when both sides of the
     # cut-off hold enough of them (contest recordings; the ir-robot script sees it only close up)
-    robot_rows, robot_range = robot_table(d, raw, on_robot, bin_cm) if separate else ([], math.nan)
+    # the other robot's rows, cut-off and factor by the same distances as the table
+    robot_rows, robot_range = robot_table(d_table, raw, on_robot, bin_cm) if separate else ([], math.nan)
+    dist = by_measure(measure)
     return IrFit(
         grid, obj, lat, per_sensor, _refresh([c[2] for c in chans]), rng, per_range, rows, [c[2] for c in chans], n,
-        boot, square, pooled, by_angle, measure, surface_response([c[2] for c in chans], rows, rng),
-        robot_response([c[2] for c in chans], rows, rng) if separate else None, robot_rows, robot_range,
-        incidence,
+        boot, square, pooled, by_angle, measure, surface_response([c[2] for c in chans], rows, rng, distance=dist),
+        robot_response([c[2] for c in chans], rows, rng, distance=dist) if separate else None, robot_rows,
+        robot_range, incidence,
     )
 
 
@@ -497,26 +499,30 @@ def _response_rows(d: np.ndarray, raw: np.ndarray, use: np.ndarray, range_cm: fl
     return rows
 
 
-def _ratios(c: IrChannel, mask: np.ndarray, at: np.ndarray, est: np.ndarray) -> np.ndarray:
-    return c.raw[mask] / np.maximum(np.interp(c.distance[mask], at, est), 1.0)
+def _ratios(c: IrChannel, mask: np.ndarray, at: np.ndarray, est: np.ndarray,
+            distance: Callable[[IrChannel], np.ndarray] | None = None) -> np.ndarray:
+    d = (distance or (lambda ch: ch.distance))(c)
+    return c.raw[mask] / np.maximum(np.interp(d[mask], at, est), 1.0)
 
 
 def robot_response(chans: list[IrChannel], rows: list[tuple[float, float, float, float, int]], range_cm: float,
-                   draws: int = 400, seed: int = 0) -> tuple[float, float, float, int] | None:
-    """The other robot's in-range readings over the (walls') response table at their distances:
-    the median ratio, its 5th and 95th percentiles over BLOCK_S stretches of each channel
-    resampled with replacement (readings within a stretch are one encounter, not independent),
-    and the number of readings."""
+                   draws: int = 400, seed: int = 0,
+                   distance: Callable[[IrChannel], np.ndarray] | None = None) -> tuple[float, float, float, int] | None:
+    """The other robot's in-range readings over the (walls') response table at their distances
+    (the cone's, or `distance`'s where given: the table's own measure): the median ratio, its 5th
+    and 95th percentiles over BLOCK_S stretches of each channel resampled with replacement
+    (readings within a stretch are one encounter, not independent), and the number of readings."""
+    dist = distance or (lambda ch: ch.distance)
     if not rows:
         return None
     at, est = np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
     units: list[np.ndarray] = []
     for c in chans:
-        m = c.robot_hit & (c.raw > 0) & (c.distance < range_cm)
+        m = c.robot_hit & (c.raw > 0) & (dist(c) < range_cm)
         if not m.any():
             continue
         block = np.floor((c.t[m] - c.t[0]) / BLOCK_S).astype(int)
-        ratio = _ratios(c, m, at, est)
+        ratio = _ratios(c, m, at, est, dist)
         units.extend(ratio[block == b] for b in np.unique(block))
     if not units:
         return None
@@ -529,10 +535,12 @@ def robot_response(chans: list[IrChannel], rows: list[tuple[float, float, float,
 
 
 def surface_response(chans: list[IrChannel], rows: list[tuple[float, float, float, float, int]],
-                     range_cm: float) -> dict[str, tuple[float, int]]:
+                     range_cm: float,
+                     distance: Callable[[IrChannel], np.ndarray] | None = None) -> dict[str, tuple[float, int]]:
     """Per surface ("wall", "robot"): the median of in-range readings over the response table's
-    estimate at their distance, and their number. The envelope has one response for every
-    surface; a robot that returns less light than a wall reads below it."""
+    estimate at their distance (the cone's, or `distance`'s), and their number. The envelope
+    has one response for every surface; a robot that returns less light than a wall reads below it."""
+    dist = distance or (lambda ch: ch.distance)
     if not rows:
         return {}
     at, est = np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
@@ -540,9 +548,9 @@ def surface_response(chans: list[IrChannel], rows: list[tuple[float, float, floa
     for surface in ("wall", "robot"):
         ratios = []
         for c in chans:
-            m = (c.robot_hit if surface == "robot" else ~c.robot_hit) & (c.raw > 0) & (c.distance < range_cm)
+            m = (c.robot_hit if surface == "robot" else ~c.robot_hit) & (c.raw > 0) & (dist(c) < range_cm)
             if m.any():
-                ratios.append(_ratios(c, m, at, est))
+                ratios.append(_ratios(c, m, at, est, dist))
         if ratios:
             r = np.concatenate(ratios)
             out[surface] = (float(np.median(r)), int(len(r)))
