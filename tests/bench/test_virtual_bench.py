@@ -193,20 +193,26 @@ def test_interrupting_a_trial_leaves_a_readable_recording(twin: TwinProcess, tmp
         assert link.info()[0] == "idle"
 
 
-def _killed_trial(twin: TwinProcess, rec: Path, run_s: float, *extra: str) -> None:
-    """Start a 60 s contest trial on the twin and SIGKILL it `run_s` seconds after its programs started."""
+def _running_trial(twin: TwinProcess, rec: Path, duration_s: float, *extra: str) -> subprocess.Popen[str]:
+    """A `gapbench trial` of the standard pair on the twin, returned once its programs run."""
     twin.place({"pred": (60.0, 60.0, 0.0), "prey": (260.0, 220.0, 180.0)})
     proc = subprocess.Popen(
         gapbench_cmd()
         + ["trial", "--robot", f"pred={twin.ports['pred']}:{GENOMES['pred']}", "--robot",
            f"prey={twin.ports['prey']}:{GENOMES['prey']}", "--camera", twin.camera, "--lab", str(twin.lab),
-           "--duration", "60", "--out", str(rec), *extra],
+           "--duration", f"{duration_s:g}", "--out", str(rec), *extra],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
     meta = rec / "recording.json"
     wait_for(lambda: meta.exists() and '"status": "running"' in meta.read_text(), 60, "the programs to start")
+    return proc
+
+
+def _killed_trial(twin: TwinProcess, rec: Path, run_s: float, *extra: str) -> None:
+    """Start a 60 s contest trial on the twin and SIGKILL it `run_s` seconds after its programs started."""
+    proc = _running_trial(twin, rec, 60.0, *extra)
     n0 = frames_recorded(rec)
     wait_for(lambda: frames_recorded(rec) >= n0 + run_s * 20, 10 * run_s + 30, f"{run_s:g} s of frames")
     proc.kill()
@@ -286,19 +292,9 @@ def test_a_host_frozen_through_the_end_of_a_run_fails_the_timing_gates(twin: Twi
     the host is frozen, and no frame can be recorded while it is, so the run is unseen from about
     1 s to its end. That gap lies at the end of the run, where intervals between the frames inside
     the run never show it; the trial must warn, and `score` must refuse the recording."""
-    twin.place({"pred": (60.0, 60.0, 0.0), "prey": (260.0, 220.0, 180.0)})
     rec = tmp_path / "rec"
-    proc = subprocess.Popen(
-        gapbench_cmd()
-        + ["trial", "--robot", f"pred={twin.ports['pred']}:{GENOMES['pred']}", "--robot",
-           f"prey={twin.ports['prey']}:{GENOMES['prey']}", "--camera", twin.camera, "--lab", str(twin.lab),
-           "--duration", "4", "--out", str(rec)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
     meta = rec / "recording.json"
-    wait_for(lambda: meta.exists() and '"status": "running"' in meta.read_text(), 60, "the programs to start")
+    proc = _running_trial(twin, rec, 4.0)
     n0 = frames_recorded(rec)
     wait_for(lambda: frames_recorded(rec) >= n0 + 20, 30, "1 s of frames")
     proc.send_signal(signal.SIGSTOP)
