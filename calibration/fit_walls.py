@@ -31,6 +31,7 @@ the wall as freely as it drives; 0 that the wall holds it where it met it.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -90,7 +91,8 @@ def _corners(pose: np.ndarray, footprint: np.ndarray) -> tuple[np.ndarray, np.nd
 
 
 def _stretches(cmd_t: np.ndarray, left: np.ndarray, right: np.ndarray, t: np.ndarray, pose: np.ndarray,
-               speeds: dict[str, dict[str, float]], latency_s: float) -> Any:
+               speeds: dict[str, dict[str, float]],
+               latency_s: float) -> Iterator[tuple[float, float, np.ndarray, np.ndarray, float, float]]:
     """Each steady stretch of one command pair with enough poses: (start, end, pose mask, poses,
     left speed, right speed) (cm/s from the envelope's table)."""
     for seg in command_segments(cmd_t, np.asarray(left, int), np.asarray(right, int))[1:]:  # first: start unknown
@@ -173,7 +175,8 @@ def slide_samples(cmd_t: np.ndarray, left: np.ndarray, right: np.ndarray, t: np.
                 continue  # head-on, or turning through the wall's normal: no one direction to slide in
             made = sign * float(np.polyfit(tm, x[:, 0] * tx + x[:, 1] * ty, 1)[0])
         elif place == "free":
-            mid = 0.5 * (x[1:, 2] + x[:-1, 2])
+            yaw = np.unwrap(x[:, 2])  # a heading through +-pi averages to its own side
+            mid = 0.5 * (yaw[1:] + yaw[:-1])
             step = np.diff(x[:, 0]) * np.cos(mid) + np.diff(x[:, 1]) * np.sin(mid)
             asked = forward
             made = float(np.polyfit(tm, np.concatenate(([0.0], np.cumsum(step))), 1)[0])

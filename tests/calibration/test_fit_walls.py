@@ -189,7 +189,7 @@ def _slide_track(kept: float, n_pairs: int = 12, angle: float = 0.5, noise: floa
         word = ("slowforward", "fastforward")[k % 2]  # neighbours differ: a command segment each
         v = SPEEDS["left"][word]
         side = 1.0 if (k // 2) % 2 == 0 else -1.0
-        yaw = math.pi - side * angle if at_wall else 0.4 * k
+        yaw = math.pi - side * angle if at_wall else (math.pi if k % 4 == 0 else 0.4 * k)  # some facing -x
         for c in np.arange(now, now + SEG_S, 0.1):
             cmd_t.append(c)
             left.append(COMMANDS.index(word))
@@ -201,7 +201,10 @@ def _slide_track(kept: float, n_pairs: int = 12, angle: float = 0.5, noise: floa
             else:
                 x, y = 150.0 + v * math.cos(yaw) * since, 125.0 + v * math.sin(yaw) * since
             t.append(ts)
-            pose.append((x + rng.normal(0, noise), y + rng.normal(0, noise), yaw + rng.normal(0, noise / 20)))
+            seen = yaw + rng.normal(0, noise / 20)
+            # headings as a tracker gives them, in (-pi, pi]: one facing -x jitters across the cut
+            wrapped = math.atan2(math.sin(seen), math.cos(seen))
+            pose.append((x + rng.normal(0, noise), y + rng.normal(0, noise), wrapped))
         now += SEG_S
     return (np.array(cmd_t), np.array(left), np.array(right), np.array(t), np.array(pose))
 
