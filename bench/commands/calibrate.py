@@ -27,6 +27,7 @@ from bench.errors import CliError
 from bench.progress import Bar
 
 if TYPE_CHECKING:
+    from sim.config import ContestConfig
     from sim.envelope import Envelope
 
 
@@ -190,18 +191,24 @@ def _gains(text: str) -> tuple[float, ...]:
     return tuple(sorted(set(gains)))
 
 
-def _frictions(text: str | None, configured: float) -> tuple[float, ...]:
-    """--wall-frictions: the configured friction first, then the others given."""
+def _frictions(text: str | None, config: ContestConfig) -> tuple[float, ...]:
+    """--wall-frictions: the set-up's friction first, then the others given, each one the contest
+    set-up itself accepts (`sim.config.check_config`)."""
+    configured = float(config.wall_friction)
     if text is None:
         return (configured,)
-    from sim.config import WALL_FRICTION_MIN
+    from sim.config import WALL_FRICTION_MIN, ConfigError, check_config
 
     try:
         values = [float(v) for v in text.split(",")]
     except ValueError:
         raise CliError(f"--wall-frictions {text}: expected comma-separated numbers, e.g. 0.4,0.1,0") from None
-    if not values or not all(math.isfinite(v) and (v == 0 or WALL_FRICTION_MIN <= v <= 10) for v in values):
-        raise CliError(f"--wall-frictions {text}: every friction must be 0 or between {WALL_FRICTION_MIN:g} and 10")
+    for v in values:
+        try:
+            check_config(dataclasses.replace(config, wall_friction=v), "--wall-frictions")
+        except ConfigError:
+            raise CliError(f"--wall-frictions {text}: every friction must be 0 or between {WALL_FRICTION_MIN:g} "
+                           "and 2 (sim.config's wall_friction)") from None
     return (configured, *sorted(set(values) - {configured}, reverse=True))
 
 
@@ -217,7 +224,7 @@ def cmd_walls(args: argparse.Namespace) -> int:
     env = read_envelope(input_file(args.envelope))
     config = contest_config(args.config) if args.config else ContestConfig()
     gains = _gains(args.gains)
-    frictions = _frictions(args.wall_frictions, float(config.wall_friction))
+    frictions = _frictions(args.wall_frictions, config)
     out = output_file(args.json) if args.json else None
     recs = []
     for path in args.recordings:
